@@ -1,0 +1,1 @@
+//! ig (in progress)

@@ -1,0 +1,16 @@
+//! host-gen: the offline half of salatr.
+//!
+//! CAD meshes in ([`mesh`], [`targets`]), BVH ray casting ([`raycast`]), IG images
+//! ([`ig`]), simulated SAL/SAR images ([`sim`]), templates and template packs
+//! ([`train`]). Frames, units and axes follow `DESIGN.md` section 2 ([`geometry`]).
+
+pub mod cli;
+pub mod fsutil;
+pub mod geometry;
+pub mod ig;
+pub mod mesh;
+pub mod npy;
+pub mod raycast;
+pub mod sim;
+pub mod targets;
+pub mod train;

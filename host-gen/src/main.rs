@@ -1,0 +1,43 @@
+//! `host-gen`: CAD meshes to IG images, simulated SAL/SAR images and template packs.
+
+use clap::{Parser, Subcommand};
+use host_gen::cli;
+
+#[derive(Parser, Debug)]
+#[command(name = "host-gen", version, about = "CAD meshes to IG images, SAL/SAR images and ATR template packs")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// List the built-in targets: name, size, triangles.
+    Targets(cli::targets::Args),
+    /// Write a built-in target as OBJ.
+    ExportMesh(cli::export_mesh::Args),
+    /// Form an IG image (one ray per cell, cos(gamma) per hit).
+    Ig(cli::ig::Args),
+    /// Simulate a SAL (or SAR) image.
+    Sal(cli::sal::Args),
+    /// Build a template pack.
+    Pack(cli::pack::Args),
+    /// Print a template pack's header.
+    Inspect(cli::inspect::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match &cli.cmd {
+        Cmd::Targets(a) => cli::targets::run(a),
+        Cmd::ExportMesh(a) => cli::export_mesh::run(a),
+        Cmd::Ig(a) => cli::ig::run(a),
+        Cmd::Sal(a) => cli::sal::run(a),
+        Cmd::Pack(a) => cli::pack::run(a),
+        Cmd::Inspect(a) => cli::inspect::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,1 @@
+//! SAL/SAR image simulation (in progress)

@@ -1,0 +1,1 @@
+//! targets (in progress)
