@@ -8,6 +8,7 @@ pub mod cli;
 pub mod fsutil;
 pub mod geometry;
 pub mod ig;
+pub mod imageio;
 pub mod mesh;
 pub mod npy;
 pub mod raycast;

@@ -1,1 +1,381 @@
-//! raycast (in progress)
+//! BVH ray casting of a mesh with far-field parallel rays (`DESIGN.md` section 4).
+//!
+//! A [`Scene`] holds one obvhs CWBVH over the mesh's triangles (as `f32`), built once.
+//! [`Scene::cast_grid`] shoots rays parallel to `-s` from a regular grid on the plane
+//! spanned by `v` and `n` through the origin and returns every first hit in a
+//! deterministic order (row by row along `n`, then along `v`), whatever the number of
+//! rayon threads.
+//!
+//! Traversal runs in `f32`; hit points are rebuilt in `f64` as `origin + t dir` (obvhs'
+//! `Triangle::compute_barycentric` is scaled wrongly, see crate notes), and facet
+//! normals come from the mesh's `f64` vertices.
+
+use glam::{DVec3, Vec3A};
+use obvhs::{
+    BvhBuildParams,
+    cwbvh::{CwBvh, builder::build_cwbvh_from_tris},
+    ray::{Ray, RayHit},
+    triangle::Triangle,
+};
+use rayon::prelude::*;
+
+use crate::geometry::Look;
+use crate::mesh::Mesh;
+
+/// Largest ray grid [`Scene::cast_grid`] will cast; beyond it (a near-zero elevation
+/// or a tiny pitch) the grid is returned empty rather than exhausting memory.
+pub const MAX_RAYS: usize = 200_000_000;
+
+/// The ray grid's spacing (`DESIGN.md` section 4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridSpec {
+    /// Image pixel pitch in metres (0.2 by default).
+    pub pitch: f64,
+    /// Ray spacing as a fraction of the pitch (0.7 by default, the study's grid scale).
+    pub scale: f64,
+    /// Extra subdivision in each direction: 1 for IG, 2 for SAL scatterers.
+    pub refine: usize,
+}
+
+impl Default for GridSpec {
+    fn default() -> Self {
+        Self {
+            pitch: 0.2,
+            scale: 0.7,
+            refine: 1,
+        }
+    }
+}
+
+impl GridSpec {
+    /// The IG grid: pitch 0.2 m, scale 0.7, refine 1.
+    pub fn ig() -> Self {
+        Self::default()
+    }
+
+    /// The SAL scatterer grid: the IG grid refined 2x in each direction.
+    pub fn sal() -> Self {
+        Self {
+            refine: 2,
+            ..Self::default()
+        }
+    }
+
+    /// Ray spacing `(g_v, g_n)` at elevation `el_deg`: `g_v = scale pitch / refine`,
+    /// `g_n = scale pitch sin(theta) / refine`, so that horizontal surfaces are hit
+    /// every `scale pitch / refine` in range.
+    pub fn steps(&self, el_deg: f64) -> (f64, f64) {
+        let refine = self.refine.max(1) as f64;
+        let g_v = self.scale * self.pitch / refine;
+        (g_v, g_v * el_deg.to_radians().sin())
+    }
+}
+
+/// One first hit of a ray.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Hit point, metres, target frame (`origin + t dir` in `f64`).
+    pub point: DVec3,
+    /// Unit geometric facet normal (from the winding `(v1 - v0) x (v2 - v0)`), not
+    /// flipped towards the sensor.
+    pub normal: DVec3,
+    /// Index of the hit triangle in the mesh.
+    pub tri: u32,
+    /// `N . s` with `s` the unit vector towards the sensor (`-dir`); signed: negative
+    /// means the ray hit the back face.
+    pub cos_gamma: f64,
+}
+
+/// The hits of one ray grid.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RayGrid {
+    /// First hits, in grid order (rows along `n`, then columns along `v`); rays that
+    /// miss leave no entry.
+    pub hits: Vec<Hit>,
+    /// Ray spacing along `v`, metres.
+    pub g_v: f64,
+    /// Ray spacing along `n`, metres.
+    pub g_n: f64,
+    /// Beam area of each ray, `g_v g_n`, square metres.
+    pub a_ray: f64,
+    /// Rays cast (hits and misses).
+    pub rays: usize,
+}
+
+/// A mesh ready for ray casting: its BVH, built once.
+pub struct Scene {
+    /// The BVH; `None` for a mesh with no usable triangle.
+    bvh: Option<CwBvh>,
+    /// Triangles in BVH primitive order (reordered so no indirection is needed).
+    tris: Vec<Triangle>,
+    /// Per BVH primitive: the triangle index in the mesh.
+    tri_id: Vec<u32>,
+    /// Per mesh triangle: unit normal in `f64` (zero for a degenerate triangle).
+    normals: Vec<DVec3>,
+    /// Corners of the mesh's bounding box (all zero for an empty mesh).
+    corners: [DVec3; 8],
+    /// Bounding-sphere centre and radius.
+    centre: DVec3,
+    radius: f64,
+}
+
+impl std::fmt::Debug for Scene {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Scene")
+            .field("triangles", &self.tris.len())
+            .field("centre", &self.centre)
+            .field("radius", &self.radius)
+            .finish()
+    }
+}
+
+impl Scene {
+    /// Builds the BVH of `mesh`. Degenerate triangles (zero area), triangles with
+    /// non-finite vertices and out-of-range indices are left out: they cannot be hit.
+    pub fn new(mesh: &Mesh) -> Scene {
+        let nv = mesh.vertices.len();
+        let mut normals = vec![DVec3::ZERO; mesh.triangles.len()];
+        let mut tris = Vec::with_capacity(mesh.triangles.len());
+        let mut ids = Vec::with_capacity(mesh.triangles.len());
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for (t, idx) in mesh.triangles.iter().enumerate() {
+            if idx.iter().any(|&i| i as usize >= nv) {
+                continue;
+            }
+            let [a, b, c] = idx.map(|i| mesh.vertices[i as usize]);
+            if !(a.is_finite() && b.is_finite() && c.is_finite()) {
+                continue;
+            }
+            let cross = (b - a).cross(c - a);
+            let len = cross.length();
+            // Relative threshold: a sliver whose normal is numerically meaningless.
+            let scale = (b - a).length_squared().max((c - a).length_squared());
+            if len.is_nan() || len <= 1e-12 * scale {
+                continue;
+            }
+            normals[t] = cross / len;
+            for p in [a, b, c] {
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+            tris.push(Triangle {
+                v0: Vec3A::from(a.as_vec3()),
+                v1: Vec3A::from(b.as_vec3()),
+                v2: Vec3A::from(c.as_vec3()),
+            });
+            ids.push(t as u32);
+        }
+        if tris.is_empty() {
+            return Scene {
+                bvh: None,
+                tris,
+                tri_id: ids,
+                normals,
+                corners: [DVec3::ZERO; 8],
+                centre: DVec3::ZERO,
+                radius: 0.0,
+            };
+        }
+        let bvh = build_cwbvh_from_tris(
+            &tris,
+            BvhBuildParams::medium_build(),
+            &mut std::time::Duration::default(),
+        );
+        // Reorder the primitives into BVH order so traversal indexes them directly.
+        let ordered: Vec<Triangle> = bvh
+            .primitive_indices
+            .iter()
+            .map(|&k| tris[k as usize])
+            .collect();
+        let tri_id: Vec<u32> = bvh
+            .primitive_indices
+            .iter()
+            .map(|&k| ids[k as usize])
+            .collect();
+        let corners = std::array::from_fn(|k| {
+            DVec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            )
+        });
+        Scene {
+            bvh: Some(bvh),
+            tris: ordered,
+            tri_id,
+            normals,
+            corners,
+            centre: (lo + hi) / 2.0,
+            radius: (hi - lo).length() / 2.0,
+        }
+    }
+
+    /// Number of triangles in the BVH (the mesh's triangles less degenerate ones).
+    pub fn triangles(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// The first triangle hit by the ray `origin + t dir`, `t > 0` (`dir` need not be
+    /// unit). `cos_gamma` is `N . (-dir / |dir|)`.
+    pub fn first_hit(&self, origin: DVec3, dir: DVec3) -> Option<Hit> {
+        let len = dir.length();
+        if !len.is_finite() || len <= 0.0 || !origin.is_finite() {
+            return None;
+        }
+        self.trace(origin, dir, -dir / len)
+    }
+
+    fn trace(&self, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
+        let bvh = self.bvh.as_ref()?;
+        let ray = Ray::new(
+            Vec3A::from(origin.as_vec3()),
+            Vec3A::from(dir.as_vec3()),
+            0.0,
+            f32::INFINITY,
+        );
+        let mut hit = RayHit::none();
+        if !bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
+            return None;
+        }
+        let tri = *self.tri_id.get(hit.primitive_id as usize)?;
+        let normal = self.normals[tri as usize];
+        Some(Hit {
+            point: origin + f64::from(hit.t) * dir,
+            normal,
+            tri,
+            cos_gamma: normal.dot(s),
+        })
+    }
+
+    /// Casts the ray grid of `spec` for `look` (`DESIGN.md` section 4): rays along
+    /// `-s` from points `a v + b n + d s`, with `a = (i + 1/2) g_v`, `b = (k + 1/2) g_n`
+    /// covering the projection of the mesh's bounding box padded by one step, and `d`
+    /// beyond the bounding sphere. The elevation must lie in (0, 90] degrees and
+    /// `spec` must be positive; otherwise (or above [`MAX_RAYS`]) the grid is empty.
+    pub fn cast_grid(&self, look: Look, spec: &GridSpec) -> RayGrid {
+        let (g_v, g_n) = spec.steps(look.el_deg);
+        let mut out = RayGrid {
+            hits: Vec::new(),
+            g_v,
+            g_n,
+            a_ray: g_v * g_n,
+            rays: 0,
+        };
+        let el_ok = look.el_deg > 0.0 && look.el_deg <= 90.0;
+        if self.bvh.is_none()
+            || !el_ok
+            || !g_v.is_finite()
+            || !g_n.is_finite()
+            || g_v <= 0.0
+            || g_n <= 0.0
+        {
+            return out;
+        }
+        let (s, v, n) = (look.s(), look.v(), look.n());
+        let span = |axis: DVec3, g: f64| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for p in &self.corners {
+                let x = p.dot(axis);
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+            // Lattice points (k + 1/2) g, padded by one step on each side.
+            let k0 = (lo / g - 0.5).floor() - 1.0;
+            let k1 = (hi / g - 0.5).ceil() + 1.0;
+            (k0, (k1 - k0 + 1.0).max(0.0))
+        };
+        let (iv0, nv) = span(v, g_v);
+        let (in0, nn) = span(n, g_n);
+        if nv.is_nan() || nn.is_nan() || nv * nn > MAX_RAYS as f64 {
+            return out;
+        }
+        let (nv, nn) = (nv as usize, nn as usize);
+        let back = self.centre.dot(s) + self.radius + 1.0;
+        let dir = -s;
+        let rows: Vec<Vec<Hit>> = (0..nn)
+            .into_par_iter()
+            .map(|k| {
+                let b = (in0 + k as f64 + 0.5) * g_n;
+                let mut row = Vec::new();
+                for i in 0..nv {
+                    let a = (iv0 + i as f64 + 0.5) * g_v;
+                    let origin = a * v + b * n + back * s;
+                    if let Some(h) = self.trace(origin, dir, s) {
+                        row.push(h);
+                    }
+                }
+                row
+            })
+            .collect();
+        out.rays = nv * nn;
+        out.hits = rows.concat();
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plate(z: f64) -> Mesh {
+        Mesh {
+            name: "plate".into(),
+            vertices: vec![
+                DVec3::new(-1.0, -1.0, z),
+                DVec3::new(1.0, -1.0, z),
+                DVec3::new(1.0, 1.0, z),
+                DVec3::new(-1.0, 1.0, z),
+            ],
+            triangles: vec![[0, 1, 2], [0, 2, 3]],
+            tri_group: vec![0, 0],
+            groups: vec!["plate".into()],
+        }
+    }
+
+    #[test]
+    fn first_hit_point_normal_and_sign() {
+        let sc = Scene::new(&plate(0.5));
+        assert_eq!(sc.triangles(), 2);
+        let h = sc
+            .first_hit(DVec3::new(0.3, -0.2, 5.0), DVec3::new(0.0, 0.0, -2.0))
+            .unwrap();
+        assert!(
+            (h.point - DVec3::new(0.3, -0.2, 0.5)).length() < 1e-5,
+            "{h:?}"
+        );
+        assert!((h.normal - DVec3::Z).length() < 1e-12 && (h.cos_gamma - 1.0).abs() < 1e-12);
+        let h = sc.first_hit(DVec3::new(0.3, -0.2, -5.0), DVec3::Z).unwrap();
+        assert!((h.cos_gamma + 1.0).abs() < 1e-12, "back face is negative");
+        assert!(sc.first_hit(DVec3::new(3.0, 0.0, 5.0), -DVec3::Z).is_none());
+        assert!(
+            sc.first_hit(DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO)
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn grid_counts_rays_on_a_plate_by_projected_area() {
+        let sc = Scene::new(&plate(0.0));
+        let look = Look::new(30.0, 40.0);
+        let g = sc.cast_grid(look, &GridSpec::ig());
+        // A horizontal plate of area 4 is crossed by area cos(gamma) / A_ray rays.
+        let expect = 4.0 * 40f64.to_radians().sin() / g.a_ray;
+        let got = g.hits.len() as f64;
+        assert!((got / expect - 1.0).abs() < 0.03, "{got} vs {expect}");
+        assert!(g.rays > g.hits.len());
+    }
+
+    #[test]
+    fn empty_mesh_and_bad_elevation_give_empty_grids() {
+        let sc = Scene::new(&Mesh::default());
+        assert_eq!(sc.triangles(), 0);
+        assert!(
+            sc.cast_grid(Look::new(0.0, 17.0), &GridSpec::ig())
+                .hits
+                .is_empty()
+        );
+        let sc = Scene::new(&plate(0.0));
+        assert_eq!(sc.cast_grid(Look::new(0.0, 0.0), &GridSpec::ig()).rays, 0);
+    }
+}
