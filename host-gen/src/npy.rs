@@ -1,1 +1,635 @@
-//! npy (in progress)
+//! NumPy `.npy` images (`DESIGN.md` section 2): little-endian `<f4` or `<f8`, C order,
+//! shape `(rows, cols)`, linear amplitude.
+//!
+//! Hand-written because the format is small: a magic string, a version, a header
+//! length and a Python-literal dict (`descr`, `fortran_order`, `shape`) padded so the
+//! data starts on a 64-byte boundary. Writing produces version 1.0; reading accepts
+//! versions 1.0, 2.0 and 3.0 (they differ only in the header length field) and
+//! validates everything, with one-line errors that name the file.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use crate::fsutil::write_atomic;
+use crate::imageio::Image;
+
+const MAGIC: &[u8; 6] = b"\x93NUMPY";
+
+/// The element type written to a `.npy` file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Dtype {
+    /// `<f4`, little-endian `f32` (the default for images).
+    #[default]
+    F32,
+    /// `<f8`, little-endian `f64`.
+    F64,
+}
+
+impl Dtype {
+    fn descr(self) -> &'static str {
+        match self {
+            Dtype::F32 => "<f4",
+            Dtype::F64 => "<f8",
+        }
+    }
+    fn size(self) -> usize {
+        match self {
+            Dtype::F32 => 4,
+            Dtype::F64 => 8,
+        }
+    }
+}
+
+/// What is wrong with a `.npy` file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum NpyErrorKind {
+    /// The file could not be read.
+    Io(String),
+    /// The file does not start with `\x93NUMPY`.
+    BadMagic,
+    /// A format version other than 1.0, 2.0, 3.0.
+    UnsupportedVersion(u8, u8),
+    /// The header dict is malformed (what was wrong).
+    BadHeader(String),
+    /// A dtype other than `<f4` / `<f8` (the dtype found).
+    UnsupportedDtype(String),
+    /// `fortran_order` is `True`.
+    FortranOrder,
+    /// The shape is not `(rows, cols)` (the shape found).
+    NotTwoD(Vec<usize>),
+    /// Fewer data bytes than the shape needs.
+    Truncated {
+        /// Bytes the shape and dtype need.
+        expected: usize,
+        /// Bytes present.
+        found: usize,
+    },
+    /// More data bytes than the shape needs.
+    TrailingData {
+        /// Bytes the shape and dtype need.
+        expected: usize,
+        /// Bytes present.
+        found: usize,
+    },
+    /// NaN or infinite pixels (count, first offending pixel).
+    NonFinite {
+        /// How many pixels.
+        count: usize,
+        /// The first one, `(row, col)`.
+        first: (usize, usize),
+    },
+    /// Negative pixels in an amplitude image (count, first offending pixel and value).
+    Negative {
+        /// How many pixels.
+        count: usize,
+        /// The first one, `(row, col)`.
+        first: (usize, usize),
+        /// Its value.
+        value: f64,
+    },
+}
+
+/// A `.npy` read failure: the file and what is wrong with it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NpyError {
+    /// The file.
+    pub path: PathBuf,
+    /// The problem.
+    pub kind: NpyErrorKind,
+}
+
+impl fmt::Display for NpyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let p = self.path.display();
+        match &self.kind {
+            NpyErrorKind::Io(e) => write!(f, "{p}: cannot read: {e}"),
+            NpyErrorKind::BadMagic => write!(
+                f,
+                "{p}: not a NumPy .npy file (bad magic; expected \\x93NUMPY)"
+            ),
+            NpyErrorKind::UnsupportedVersion(a, b) => {
+                write!(
+                    f,
+                    "{p}: unsupported .npy format version {a}.{b} (expected 1.0, 2.0 or 3.0)"
+                )
+            }
+            NpyErrorKind::BadHeader(e) => write!(f, "{p}: malformed .npy header: {e}"),
+            NpyErrorKind::UnsupportedDtype(d) => write!(
+                f,
+                "{p}: unsupported dtype '{d}' (expected little-endian float '<f4' or '<f8')"
+            ),
+            NpyErrorKind::FortranOrder => {
+                write!(
+                    f,
+                    "{p}: fortran_order is True (expected C order; save with np.ascontiguousarray)"
+                )
+            }
+            NpyErrorKind::NotTwoD(s) => {
+                write!(f, "{p}: shape {s:?} is not 2-D (expected (rows, cols))")
+            }
+            NpyErrorKind::Truncated { expected, found } => {
+                write!(
+                    f,
+                    "{p}: truncated data: {found} bytes, the header's shape needs {expected}"
+                )
+            }
+            NpyErrorKind::TrailingData { expected, found } => {
+                write!(
+                    f,
+                    "{p}: {found} data bytes, the header's shape needs only {expected}"
+                )
+            }
+            NpyErrorKind::NonFinite { count, first } => write!(
+                f,
+                "{p}: {count} NaN or infinite pixel(s), first at (row {}, col {}) (expected finite amplitudes)",
+                first.0, first.1
+            ),
+            NpyErrorKind::Negative {
+                count,
+                first,
+                value,
+            } => write!(
+                f,
+                "{p}: {count} negative pixel(s), first {value} at (row {}, col {}) (expected linear amplitude >= 0)",
+                first.0, first.1
+            ),
+        }
+    }
+}
+
+impl std::error::Error for NpyError {}
+
+/// The bytes of a version 1.0 `.npy` file holding `img` as `dtype`.
+pub fn to_bytes(img: &Image, dtype: Dtype) -> Vec<u8> {
+    let mut dict = format!(
+        "{{'descr': '{}', 'fortran_order': False, 'shape': ({}, {}), }}",
+        dtype.descr(),
+        img.rows,
+        img.cols
+    );
+    // Pad with spaces and a final newline so magic + version + length + dict is a
+    // multiple of 64 (what NumPy writes; lets readers map the data aligned).
+    let unpadded = MAGIC.len() + 2 + 2 + dict.len() + 1;
+    dict.push_str(&" ".repeat((64 - unpadded % 64) % 64));
+    dict.push('\n');
+    let mut out = Vec::with_capacity(MAGIC.len() + 4 + dict.len() + img.data.len() * dtype.size());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&[1, 0]);
+    // A 51 x 51 header is ~70 bytes; u16 overflow would need absurd dimensions.
+    out.extend_from_slice(&(dict.len().min(u16::MAX as usize) as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    match dtype {
+        Dtype::F32 => img
+            .data
+            .iter()
+            .for_each(|&x| out.extend_from_slice(&(x as f32).to_le_bytes())),
+        Dtype::F64 => img
+            .data
+            .iter()
+            .for_each(|&x| out.extend_from_slice(&x.to_le_bytes())),
+    }
+    out
+}
+
+/// Writes `img` to `path` as `dtype`, atomically.
+pub fn write(path: &Path, img: &Image, dtype: Dtype) -> Result<(), String> {
+    if img.data.len() != img.rows * img.cols {
+        return Err(format!(
+            "{}: image has {} pixels, its shape ({}, {}) needs {}",
+            path.display(),
+            img.data.len(),
+            img.rows,
+            img.cols,
+            img.rows * img.cols
+        ));
+    }
+    write_atomic(path, &to_bytes(img, dtype))
+}
+
+/// Parses `.npy` bytes (`path` only names the file in errors). Any finite or
+/// non-finite values are returned as they are; see [`read_amplitude_image`].
+pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
+    let err = |kind| NpyError {
+        path: path.to_path_buf(),
+        kind,
+    };
+    if bytes.len() < 8 || &bytes[..6] != MAGIC {
+        return Err(err(NpyErrorKind::BadMagic));
+    }
+    let (major, minor) = (bytes[6], bytes[7]);
+    let (hlen, start) = match (major, minor) {
+        (1, 0) => {
+            let b = bytes.get(8..10).ok_or_else(|| {
+                err(NpyErrorKind::BadHeader(
+                    "file ends in the header length".into(),
+                ))
+            })?;
+            (u16::from_le_bytes([b[0], b[1]]) as usize, 10usize)
+        }
+        (2, 0) | (3, 0) => {
+            let b = bytes.get(8..12).ok_or_else(|| {
+                err(NpyErrorKind::BadHeader(
+                    "file ends in the header length".into(),
+                ))
+            })?;
+            (u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize, 12usize)
+        }
+        _ => return Err(err(NpyErrorKind::UnsupportedVersion(major, minor))),
+    };
+    let header = bytes
+        .get(start..start.saturating_add(hlen))
+        .ok_or_else(|| {
+            err(NpyErrorKind::BadHeader(format!(
+                "file ends inside the {hlen}-byte header"
+            )))
+        })?;
+    let header = std::str::from_utf8(header)
+        .map_err(|_| err(NpyErrorKind::BadHeader("header is not text".into())))?;
+    let h = parse_header(header).map_err(|e| err(NpyErrorKind::BadHeader(e)))?;
+    let dtype = match h.descr.as_str() {
+        "<f4" => Dtype::F32,
+        "<f8" => Dtype::F64,
+        other => return Err(err(NpyErrorKind::UnsupportedDtype(other.to_string()))),
+    };
+    if h.fortran_order {
+        return Err(err(NpyErrorKind::FortranOrder));
+    }
+    let [rows, cols] = h.shape[..] else {
+        return Err(err(NpyErrorKind::NotTwoD(h.shape)));
+    };
+    let data = &bytes[start + hlen..];
+    let expected = rows
+        .checked_mul(cols)
+        .and_then(|n| n.checked_mul(dtype.size()))
+        .ok_or_else(|| {
+            err(NpyErrorKind::BadHeader(format!(
+                "shape ({rows}, {cols}) is too large"
+            )))
+        })?;
+    if data.len() < expected {
+        return Err(err(NpyErrorKind::Truncated {
+            expected,
+            found: data.len(),
+        }));
+    }
+    if data.len() > expected {
+        return Err(err(NpyErrorKind::TrailingData {
+            expected,
+            found: data.len(),
+        }));
+    }
+    let values: Vec<f64> = match dtype {
+        Dtype::F32 => data
+            .chunks_exact(4)
+            .map(|b| f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]])))
+            .collect(),
+        Dtype::F64 => data
+            .chunks_exact(8)
+            .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+            .collect(),
+    };
+    Ok(Image {
+        rows,
+        cols,
+        data: values,
+    })
+}
+
+/// Reads a 2-D `<f4` / `<f8` C-order `.npy` file.
+pub fn read(path: &Path) -> Result<Image, NpyError> {
+    let bytes = std::fs::read(path).map_err(|e| NpyError {
+        path: path.to_path_buf(),
+        kind: NpyErrorKind::Io(e.to_string()),
+    })?;
+    from_bytes(&bytes, path)
+}
+
+/// Reads a linear-amplitude image: as [`read`], and every pixel must be finite
+/// ([`NpyErrorKind::NonFinite`]) and non-negative ([`NpyErrorKind::Negative`]).
+pub fn read_amplitude_image(path: &Path) -> Result<Image, NpyError> {
+    let img = read(path)?;
+    validate_amplitude(&img).map_err(|kind| NpyError {
+        path: path.to_path_buf(),
+        kind,
+    })?;
+    Ok(img)
+}
+
+/// Checks that every pixel is finite and non-negative.
+pub fn validate_amplitude(img: &Image) -> Result<(), NpyErrorKind> {
+    let at = |k: usize| {
+        if img.cols == 0 {
+            (0, 0)
+        } else {
+            (k / img.cols, k % img.cols)
+        }
+    };
+    let bad: Vec<usize> = (0..img.data.len())
+        .filter(|&k| !img.data[k].is_finite())
+        .collect();
+    if let Some(&k) = bad.first() {
+        return Err(NpyErrorKind::NonFinite {
+            count: bad.len(),
+            first: at(k),
+        });
+    }
+    let neg: Vec<usize> = (0..img.data.len()).filter(|&k| img.data[k] < 0.0).collect();
+    if let Some(&k) = neg.first() {
+        return Err(NpyErrorKind::Negative {
+            count: neg.len(),
+            first: at(k),
+            value: img.data[k],
+        });
+    }
+    Ok(())
+}
+
+struct Header {
+    descr: String,
+    fortran_order: bool,
+    shape: Vec<usize>,
+}
+
+/// Parses the header dict, e.g. `{'descr': '<f4', 'fortran_order': False, 'shape': (51, 51), }`.
+/// Only the three keys NumPy writes are accepted, each exactly once.
+fn parse_header(text: &str) -> Result<Header, String> {
+    let t = text.trim_end_matches(['\n', ' ', '\0']).trim();
+    let inner = t
+        .strip_prefix('{')
+        .and_then(|s| s.strip_suffix('}'))
+        .ok_or_else(|| format!("expected a {{...}} dict, found {t:?}"))?;
+    let mut p = Cursor {
+        s: inner.as_bytes(),
+        i: 0,
+    };
+    let (mut descr, mut fortran, mut shape) = (None, None, None);
+    loop {
+        p.ws();
+        if p.done() {
+            break;
+        }
+        let key = p.string()?;
+        p.ws();
+        p.expect(b':')?;
+        p.ws();
+        match key.as_str() {
+            "descr" if descr.is_none() => descr = Some(p.string()?),
+            "fortran_order" if fortran.is_none() => fortran = Some(p.boolean()?),
+            "shape" if shape.is_none() => shape = Some(p.tuple()?),
+            "descr" | "fortran_order" | "shape" => {
+                return Err(format!("key '{key}' appears twice"));
+            }
+            _ => return Err(format!("unexpected key '{key}'")),
+        }
+        p.ws();
+        if p.done() {
+            break;
+        }
+        p.expect(b',')?;
+    }
+    Ok(Header {
+        descr: descr.ok_or("missing 'descr'")?,
+        fortran_order: fortran.ok_or("missing 'fortran_order'")?,
+        shape: shape.ok_or("missing 'shape'")?,
+    })
+}
+
+struct Cursor<'a> {
+    s: &'a [u8],
+    i: usize,
+}
+
+impl Cursor<'_> {
+    fn done(&self) -> bool {
+        self.i >= self.s.len()
+    }
+    fn ws(&mut self) {
+        while self.s.get(self.i).is_some_and(|c| c.is_ascii_whitespace()) {
+            self.i += 1;
+        }
+    }
+    fn expect(&mut self, c: u8) -> Result<(), String> {
+        if self.s.get(self.i) == Some(&c) {
+            self.i += 1;
+            Ok(())
+        } else {
+            Err(format!(
+                "expected '{}' at byte {} of the dict",
+                c as char,
+                self.i + 1
+            ))
+        }
+    }
+    fn string(&mut self) -> Result<String, String> {
+        let q = *self
+            .s
+            .get(self.i)
+            .ok_or("dict ends where a string was expected")?;
+        if q != b'\'' && q != b'"' {
+            return Err(format!(
+                "expected a quoted string at byte {} of the dict",
+                self.i + 1
+            ));
+        }
+        let start = self.i + 1;
+        let len = self.s[start..]
+            .iter()
+            .position(|&c| c == q)
+            .ok_or("unterminated string")?;
+        self.i = start + len + 1;
+        Ok(String::from_utf8_lossy(&self.s[start..start + len]).into_owned())
+    }
+    fn boolean(&mut self) -> Result<bool, String> {
+        for (word, v) in [(&b"True"[..], true), (&b"False"[..], false)] {
+            if self.s[self.i..].starts_with(word) {
+                self.i += word.len();
+                return Ok(v);
+            }
+        }
+        Err("fortran_order must be True or False".into())
+    }
+    fn tuple(&mut self) -> Result<Vec<usize>, String> {
+        self.expect(b'(')?;
+        let mut dims = Vec::new();
+        loop {
+            self.ws();
+            if self.s.get(self.i) == Some(&b')') {
+                self.i += 1;
+                return Ok(dims);
+            }
+            let start = self.i;
+            while self.s.get(self.i).is_some_and(|c| c.is_ascii_digit()) {
+                self.i += 1;
+            }
+            let digits = std::str::from_utf8(&self.s[start..self.i]).unwrap_or("");
+            dims.push(
+                digits
+                    .parse::<usize>()
+                    .map_err(|_| "shape must be a tuple of non-negative integers")?,
+            );
+            self.ws();
+            match self.s.get(self.i) {
+                Some(b',') => self.i += 1,
+                Some(b')') => {}
+                _ => return Err("shape must be a tuple of non-negative integers".into()),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn img() -> Image {
+        Image {
+            rows: 2,
+            cols: 3,
+            data: vec![0.0, 1.5, 2.25, 3.0, 0.125, 7.0],
+        }
+    }
+
+    fn header_bytes(dict: &str) -> Vec<u8> {
+        let mut b = MAGIC.to_vec();
+        b.extend_from_slice(&[1, 0]);
+        b.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+        b.extend_from_slice(dict.as_bytes());
+        b
+    }
+
+    fn kind(bytes: &[u8]) -> NpyErrorKind {
+        from_bytes(bytes, Path::new("x.npy")).unwrap_err().kind
+    }
+
+    #[test]
+    fn round_trips_f32_and_f64_and_aligns_data() {
+        for dt in [Dtype::F32, Dtype::F64] {
+            let b = to_bytes(&img(), dt);
+            let hlen = u16::from_le_bytes([b[8], b[9]]) as usize;
+            assert_eq!((10 + hlen) % 64, 0);
+            assert_eq!(b[10 + hlen - 1], b'\n');
+            let back = from_bytes(&b, Path::new("x.npy")).unwrap();
+            assert_eq!(back, img(), "{dt:?}");
+        }
+    }
+
+    #[test]
+    fn reads_numpy_written_headers() {
+        // Exactly what np.save writes for a (2, 3) float32 array, and a v2.0 file.
+        let mut b =
+            header_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }          \n");
+        b.extend(img().data.iter().flat_map(|&x| (x as f32).to_le_bytes()));
+        assert_eq!(from_bytes(&b, Path::new("x.npy")).unwrap(), img());
+        let dict = "{\"shape\": (2,3), \"fortran_order\": False, \"descr\": \"<f8\"}\n";
+        let mut b = MAGIC.to_vec();
+        b.extend_from_slice(&[2, 0]);
+        b.extend_from_slice(&(dict.len() as u32).to_le_bytes());
+        b.extend_from_slice(dict.as_bytes());
+        b.extend(img().data.iter().flat_map(|&x| x.to_le_bytes()));
+        assert_eq!(from_bytes(&b, Path::new("x.npy")).unwrap(), img());
+    }
+
+    #[test]
+    fn each_defect_is_its_own_error() {
+        assert_eq!(kind(b"PK\x03\x04 not npy"), NpyErrorKind::BadMagic);
+        assert_eq!(
+            kind(b"\x93NUMPY\x04\x00\x00\x00"),
+            NpyErrorKind::UnsupportedVersion(4, 0)
+        );
+        let d = |descr: &str, fo: &str, shape: &str| {
+            header_bytes(&format!(
+                "{{'descr': '{descr}', 'fortran_order': {fo}, 'shape': {shape}, }}\n"
+            ))
+        };
+        assert_eq!(
+            kind(&d("<i2", "False", "(2, 3)")),
+            NpyErrorKind::UnsupportedDtype("<i2".into())
+        );
+        assert_eq!(
+            kind(&d(">f4", "False", "(2, 3)")),
+            NpyErrorKind::UnsupportedDtype(">f4".into())
+        );
+        assert_eq!(
+            kind(&d("<f4", "True", "(2, 3)")),
+            NpyErrorKind::FortranOrder
+        );
+        assert_eq!(
+            kind(&d("<f4", "False", "(6,)")),
+            NpyErrorKind::NotTwoD(vec![6])
+        );
+        assert_eq!(
+            kind(&d("<f4", "False", "(1, 2, 3)")),
+            NpyErrorKind::NotTwoD(vec![1, 2, 3])
+        );
+        let mut b = to_bytes(&img(), Dtype::F32);
+        b.truncate(b.len() - 3);
+        assert_eq!(
+            kind(&b),
+            NpyErrorKind::Truncated {
+                expected: 24,
+                found: 21
+            }
+        );
+        let mut b = to_bytes(&img(), Dtype::F32);
+        b.push(0);
+        assert_eq!(
+            kind(&b),
+            NpyErrorKind::TrailingData {
+                expected: 24,
+                found: 25
+            }
+        );
+        assert!(matches!(
+            kind(&header_bytes("{'descr': '<f4'\n")),
+            NpyErrorKind::BadHeader(_)
+        ));
+        assert!(matches!(
+            kind(&header_bytes("{'descr': '<f4', 'shape': (2, 3)}\n")),
+            NpyErrorKind::BadHeader(_)
+        ));
+        assert!(matches!(
+            kind(&b"\x93NUMPY\x01\x00\xff\x00{"[..]),
+            NpyErrorKind::BadHeader(_)
+        ));
+    }
+
+    #[test]
+    fn amplitude_read_rejects_nan_inf_and_negative_and_names_the_file() {
+        let dir = std::env::temp_dir().join(format!("salatr-npy-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.npy");
+        write(&p, &img(), Dtype::F32).unwrap();
+        assert_eq!(read_amplitude_image(&p).unwrap(), img());
+        let mut bad = img();
+        bad.data[4] = f64::NAN;
+        bad.data[5] = f64::INFINITY;
+        write(&p, &bad, Dtype::F64).unwrap();
+        let e = read_amplitude_image(&p).unwrap_err();
+        assert_eq!(
+            e.kind,
+            NpyErrorKind::NonFinite {
+                count: 2,
+                first: (1, 1)
+            }
+        );
+        assert!(
+            e.to_string().starts_with(&p.display().to_string()) && !e.to_string().contains('\n')
+        );
+        let mut bad = img();
+        bad.data[2] = -0.5;
+        write(&p, &bad, Dtype::F32).unwrap();
+        let e = read_amplitude_image(&p).unwrap_err();
+        assert_eq!(
+            e.kind,
+            NpyErrorKind::Negative {
+                count: 1,
+                first: (0, 2),
+                value: -0.5
+            }
+        );
+        assert!(read(&p).is_ok(), "plain read does not judge values");
+        let e = read(&dir.join("missing.npy")).unwrap_err();
+        assert!(matches!(e.kind, NpyErrorKind::Io(_)) && e.to_string().contains("missing.npy"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
