@@ -1,1 +1,122 @@
-//! `--target NAME | --mesh F [--units U] [--up A] [--forward A]`, shared by ig, sal and pack (in progress).
+//! `--target NAME | --mesh F [--units U] [--up A] [--forward A]`: where a command's
+//! mesh comes from. Shared by ig, sal and pack through `#[command(flatten)]`.
+
+use std::path::PathBuf;
+
+use crate::mesh::{Forward, Mesh, NormalizeOptions, Units, UpAxis};
+
+/// A built-in target or a mesh file with its units and axes.
+///
+/// ```
+/// use clap::Parser;
+/// #[derive(Parser)]
+/// struct Cli {
+///     #[command(flatten)]
+///     src: host_gen::cli::mesh_source::MeshSource,
+/// }
+/// let cli = Cli::parse_from(["x", "--mesh", "car.obj", "--up", "y", "--forward", "-z"]);
+/// assert_eq!(cli.src.mesh.as_deref(), Some(std::path::Path::new("car.obj")));
+/// ```
+#[derive(clap::Args, Debug, Clone)]
+pub struct MeshSource {
+    /// Built-in target (`host-gen targets` lists them).
+    #[arg(
+        long,
+        value_name = "NAME",
+        conflicts_with = "mesh",
+        required_unless_present = "mesh"
+    )]
+    pub target: Option<String>,
+    /// Mesh file: .obj, .stl (binary or ASCII) or .facet.
+    #[arg(long, value_name = "FILE")]
+    pub mesh: Option<PathBuf>,
+    /// Units of the mesh file's coordinates (a facet title naming its units wins).
+    #[arg(long, value_enum, default_value_t = Units::M)]
+    pub units: Units,
+    /// Which file axis points up.
+    #[arg(long, value_enum, default_value_t = UpAxis::Z)]
+    pub up: UpAxis,
+    /// Which file axis points to the nose.
+    #[arg(long, value_enum, default_value_t = Forward::X, allow_hyphen_values = true)]
+    pub forward: Forward,
+}
+
+impl MeshSource {
+    /// A source for a built-in target.
+    pub fn builtin(name: &str) -> Self {
+        MeshSource {
+            target: Some(name.to_string()),
+            mesh: None,
+            units: Units::M,
+            up: UpAxis::Z,
+            forward: Forward::X,
+        }
+    }
+
+    /// A source for a mesh file with the given units and axes.
+    pub fn file(path: impl Into<PathBuf>, opts: NormalizeOptions) -> Self {
+        MeshSource {
+            target: None,
+            mesh: Some(path.into()),
+            units: opts.units,
+            up: opts.up,
+            forward: opts.forward,
+        }
+    }
+
+    /// The units and axes as normalisation options.
+    pub fn options(&self) -> NormalizeOptions {
+        NormalizeOptions {
+            units: self.units,
+            up: self.up,
+            forward: self.forward,
+        }
+    }
+
+    /// A short name: the target name or the file's stem.
+    pub fn label(&self) -> String {
+        match (&self.target, &self.mesh) {
+            (Some(t), _) => t.clone(),
+            (None, Some(p)) => p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            (None, None) => String::new(),
+        }
+    }
+
+    /// Loads the mesh in the target frame without printing anything.
+    pub fn load_quiet(&self) -> Result<(Mesh, Option<crate::mesh::NormalizeReport>), String> {
+        match (&self.target, &self.mesh) {
+            (Some(name), None) => crate::targets::builtin(name)
+                .map(|m| (m, None))
+                .map_err(|e| e.to_string()),
+            (None, Some(path)) => crate::mesh::load_file(path, &self.options())
+                .map(|(m, r)| (m, Some(r)))
+                .map_err(|e| e.to_string()),
+            (Some(_), Some(_)) => Err("give either --target or --mesh, not both".into()),
+            (None, None) => Err("give --target NAME or --mesh FILE".into()),
+        }
+    }
+
+    /// Loads the mesh in the target frame and prints the normalisation report (or, for
+    /// a built-in target, its size) to stderr.
+    pub fn load(&self) -> Result<Mesh, String> {
+        let (mesh, report) = self.load_quiet()?;
+        match report {
+            Some(r) => eprintln!("{r}"),
+            None => {
+                let e = mesh.extents();
+                eprintln!(
+                    "target {}: built-in, {} triangles, {:.3} x {:.3} x {:.3} m (L x W x H)",
+                    mesh.name,
+                    mesh.triangles.len(),
+                    e.x,
+                    e.y,
+                    e.z
+                );
+            }
+        }
+        Ok(mesh)
+    }
+}

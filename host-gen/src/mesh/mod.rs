@@ -1,10 +1,27 @@
 //! Triangle meshes in the target frame, and their loaders.
 //!
-//! Every loader returns a [`Mesh`] already normalised into the target frame of
+//! [`load_file`] reads OBJ ([`obj`], via tobj), STL ([`stl`], binary and ASCII, via
+//! stl_io) and ACAD facet files ([`facet`]), picked by extension or, failing that, by
+//! content, and normalises the result ([`normalize`]) into the target frame of
 //! `DESIGN.md` section 2 (metres, x forward, y left, z up, footprint centred on the
-//! origin, lowest vertex at z = 0).
+//! origin, lowest vertex at z = 0). Every failure is a [`MeshError`] whose `Display`
+//! is one line naming the file and, where there is one, the line or face.
+
+use std::path::Path;
 
 use glam::DVec3;
+
+pub mod error;
+pub mod facet;
+pub mod normalize;
+pub mod obj;
+pub mod stl;
+
+pub use error::MeshError;
+pub use normalize::{
+    Forward, MAX_EXTENT_M, NormalizeOptions, NormalizeReport, Units, UpAxis, check_fits_scene,
+    normalize,
+};
 
 /// A triangle mesh in the target frame.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -25,12 +42,137 @@ impl Mesh {
     /// The three corners of triangle `t`.
     pub fn triangle(&self, t: usize) -> [DVec3; 3] {
         let [a, b, c] = self.triangles[t];
-        [self.vertices[a as usize], self.vertices[b as usize], self.vertices[c as usize]]
+        [
+            self.vertices[a as usize],
+            self.vertices[b as usize],
+            self.vertices[c as usize],
+        ]
     }
 
     /// Axis-aligned bounds `(min, max)`; `None` for a mesh with no vertices.
     pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
         let first = *self.vertices.first()?;
-        Some(self.vertices.iter().fold((first, first), |(lo, hi), v| (lo.min(*v), hi.max(*v))))
+        Some(
+            self.vertices
+                .iter()
+                .fold((first, first), |(lo, hi), v| (lo.min(*v), hi.max(*v))),
+        )
     }
+
+    /// Length (x) x width (y) x height (z); zero for an empty mesh.
+    pub fn extents(&self) -> DVec3 {
+        self.bounds().map(|(lo, hi)| hi - lo).unwrap_or(DVec3::ZERO)
+    }
+
+    /// The name of triangle `t`'s group ("" when it has none).
+    pub fn group_of(&self, t: usize) -> &str {
+        self.tri_group
+            .get(t)
+            .and_then(|&g| self.groups.get(g as usize))
+            .map(String::as_str)
+            .unwrap_or("")
+    }
+}
+
+/// A mesh file format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Wavefront OBJ.
+    Obj,
+    /// STL, binary or ASCII.
+    Stl,
+    /// ACAD / DEMACO facet file.
+    Facet,
+}
+
+/// Picks the format by extension (.obj, .stl, .facet/.fac), else by content.
+pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("obj") => return Some(Format::Obj),
+        Some("stl") => return Some(Format::Stl),
+        Some("facet") | Some("fac") => return Some(Format::Facet),
+        _ => {}
+    }
+    if stl::looks_binary(bytes) || stl::looks_ascii(bytes) {
+        return Some(Format::Stl);
+    }
+    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(4096)]);
+    let first = head.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
+    if first.to_ascii_uppercase().contains("FACET") {
+        return Some(Format::Facet);
+    }
+    let obj_like = head.lines().any(|l| {
+        let l = l.trim_start();
+        l.starts_with("v ") || l.starts_with("f ") || l.starts_with("g ") || l.starts_with("o ")
+    });
+    obj_like.then_some(Format::Obj)
+}
+
+/// Reads `path` (any supported format) in file coordinates, with the units the file
+/// itself states (facet titles), if any.
+pub fn load_raw(path: &Path) -> Result<(Mesh, Option<Units>), MeshError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| MeshError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    load_raw_bytes(&bytes, path)
+}
+
+/// As [`load_raw`], from bytes already read; `path` names them and picks the format.
+pub fn load_raw_bytes(bytes: &[u8], path: &Path) -> Result<(Mesh, Option<Units>), MeshError> {
+    let file = path.display().to_string();
+    match detect_format(path, bytes) {
+        Some(Format::Obj) => Ok((obj::parse(bytes, &file)?, None)),
+        Some(Format::Stl) => Ok((stl::parse(bytes, &file)?, None)),
+        Some(Format::Facet) => {
+            let f = facet::parse(bytes, &file)?;
+            Ok((f.mesh, f.units))
+        }
+        None if is_binary(bytes) => Err(MeshError::Binary {
+            file,
+            detail:
+                "binary data that is no mesh format salatr reads (expected .obj, .stl or .facet)"
+                    .into(),
+        }),
+        None => Err(MeshError::UnknownFormat { file }),
+    }
+}
+
+/// Loads `path` and normalises it into the target frame. A facet file whose title
+/// names its units overrides `opts.units`.
+pub fn load_file(
+    path: &Path,
+    opts: &NormalizeOptions,
+) -> Result<(Mesh, NormalizeReport), MeshError> {
+    let (mesh, file_units) = load_raw(path)?;
+    let (opts, source) = match file_units {
+        Some(units) => (NormalizeOptions { units, ..*opts }, "file title"),
+        None => (*opts, "--units"),
+    };
+    normalize(mesh, &opts, source)
+}
+
+fn is_binary(bytes: &[u8]) -> bool {
+    bytes.iter().take(4096).any(|&b| b == 0) || std::str::from_utf8(bytes).is_err()
+}
+
+/// The bytes as text, or a [`MeshError::Binary`] saying where the binary data starts.
+pub(crate) fn text_of<'a>(bytes: &'a [u8], file: &str, format: &str) -> Result<&'a str, MeshError> {
+    let bad = |at: usize| {
+        let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        MeshError::Binary {
+            file: file.to_string(),
+            detail: format!(
+                "line {line}: binary data (byte {at}) in what should be a text {format} file"
+            ),
+        }
+    };
+    if let Some(at) = bytes.iter().position(|&b| b == 0) {
+        return Err(bad(at));
+    }
+    std::str::from_utf8(bytes).map_err(|e| bad(e.valid_up_to()))
 }

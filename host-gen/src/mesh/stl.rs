@@ -1,0 +1,173 @@
+//! STL, binary and ASCII, through stl_io.
+//!
+//! The variant is sniffed here rather than by stl_io: many binary files start their
+//! 80-byte header with "solid", so a binary file is recognised by its size
+//! (84 + 50 x triangle count) first. A binary header whose count does not match the
+//! file size is an error before anything is allocated. ASCII vertex lines are
+//! scanned first so that a bad coordinate gets a line number.
+
+use std::collections::HashMap;
+use std::io::Cursor;
+
+use glam::DVec3;
+
+use super::{Mesh, MeshError};
+
+/// Loads an STL file (file coordinates, not normalised).
+pub fn load(path: &std::path::Path) -> Result<Mesh, MeshError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| MeshError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    parse(&bytes, &file)
+}
+
+/// True when `bytes` is sized like a binary STL with the triangle count in its header.
+pub fn looks_binary(bytes: &[u8]) -> bool {
+    binary_count(bytes).is_some_and(|n| bytes.len() as u64 == 84 + 50 * n)
+}
+
+fn binary_count(bytes: &[u8]) -> Option<u64> {
+    let c = bytes.get(80..84)?;
+    Some(u64::from(u32::from_le_bytes([c[0], c[1], c[2], c[3]])))
+}
+
+/// True when `bytes` starts like an ASCII STL ("solid").
+pub fn looks_ascii(bytes: &[u8]) -> bool {
+    let start = bytes
+        .iter()
+        .position(|b| !b.is_ascii_whitespace())
+        .unwrap_or(bytes.len());
+    bytes[start..].starts_with(b"solid")
+}
+
+/// Parses STL bytes; `file` names them in errors and becomes the mesh name.
+pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
+    let stl_err = |e: std::io::Error| MeshError::Stl {
+        file: file.to_string(),
+        message: e.to_string(),
+    };
+    let data: Vec<u8>;
+    let input: &[u8] = if looks_binary(bytes) {
+        // stl_io decides by the "solid " prefix; hide it so it takes the binary path.
+        if bytes.starts_with(b"solid") {
+            let mut d = bytes.to_vec();
+            d[..5].copy_from_slice(b"SOLID");
+            data = d;
+            &data
+        } else {
+            bytes
+        }
+    } else if looks_ascii(bytes) {
+        let text = super::text_of(bytes, file, "ASCII STL")?;
+        prescan_ascii(text, file)?;
+        // stl_io wants "solid <name>" on the first line; a bare "solid" is legal STL.
+        let trimmed = text.trim_start();
+        let first_end = trimmed.find('\n').unwrap_or(trimmed.len());
+        let first = trimmed[..first_end].trim_end();
+        let mut fixed = String::with_capacity(trimmed.len() + 8);
+        if first == "solid" {
+            fixed.push_str("solid unnamed");
+        } else {
+            fixed.push_str(first);
+        }
+        fixed.push('\n');
+        fixed.push_str(trimmed.get(first_end + 1..).unwrap_or(""));
+        data = fixed.into_bytes();
+        &data
+    } else {
+        let detail = match binary_count(bytes) {
+            Some(n) => format!(
+                "not an STL file: not ASCII (no \"solid\") and not binary (header says {n} triangles = {} bytes, file has {})",
+                84 + 50 * n,
+                bytes.len()
+            ),
+            None => format!(
+                "not an STL file: {} bytes, shorter than a binary STL header",
+                bytes.len()
+            ),
+        };
+        return Err(MeshError::Binary {
+            file: file.to_string(),
+            detail,
+        });
+    };
+
+    let mut cursor = Cursor::new(input);
+    let reader = stl_io::create_stl_reader(&mut cursor).map_err(stl_err)?;
+    let mut mesh = Mesh {
+        name: file.to_string(),
+        groups: vec![stem(file)],
+        ..Default::default()
+    };
+    // Weld corners with identical bits so that the mesh is indexed like the others.
+    let mut index: HashMap<[u32; 3], u32> = HashMap::new();
+    for (t, tri) in reader.enumerate() {
+        let tri = tri.map_err(|e| MeshError::Stl {
+            file: file.to_string(),
+            message: format!("triangle {}: {e}", t + 1),
+        })?;
+        let mut ids = [0u32; 3];
+        for (k, v) in tri.vertices.iter().enumerate() {
+            let p = v.0;
+            if !p.iter().all(|x| x.is_finite()) {
+                return Err(MeshError::NonFinite {
+                    file: file.to_string(),
+                    at: format!("triangle {}", t + 1),
+                });
+            }
+            let key = [p[0].to_bits(), p[1].to_bits(), p[2].to_bits()];
+            let next = mesh.vertices.len() as u32;
+            ids[k] = *index.entry(key).or_insert_with(|| {
+                mesh.vertices.push(DVec3::new(
+                    f64::from(p[0]),
+                    f64::from(p[1]),
+                    f64::from(p[2]),
+                ));
+                next
+            });
+        }
+        mesh.triangles.push(ids);
+        mesh.tri_group.push(0);
+    }
+    Ok(mesh)
+}
+
+fn stem(file: &str) -> String {
+    std::path::Path::new(file)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "stl".to_string())
+}
+
+fn prescan_ascii(text: &str, file: &str) -> Result<(), MeshError> {
+    for (i, raw) in text.lines().enumerate() {
+        let mut words = raw.split_whitespace();
+        if words.next() != Some("vertex") {
+            continue;
+        }
+        let nums: Vec<&str> = words.collect();
+        if nums.len() != 3 {
+            return Err(MeshError::Syntax {
+                file: file.to_string(),
+                line: i + 1,
+                message: format!("vertex needs 3 coordinates, found {}", nums.len()),
+            });
+        }
+        for w in nums {
+            let x: f64 = w.parse().map_err(|_| MeshError::Syntax {
+                file: file.to_string(),
+                line: i + 1,
+                message: format!("vertex coordinate {w:?} is not a number"),
+            })?;
+            if !x.is_finite() || x.abs() > f64::from(f32::MAX) {
+                return Err(MeshError::NonFinite {
+                    file: file.to_string(),
+                    at: format!("line {}", i + 1),
+                });
+            }
+        }
+    }
+    Ok(())
+}
