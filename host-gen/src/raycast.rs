@@ -228,9 +228,12 @@ impl Scene {
 
     fn trace(&self, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
         let bvh = self.bvh.as_ref()?;
+        // `+ 0.0` turns -0.0 components into +0.0: obvhs picks the slab order from
+        // `direction < 0` but the inverse from the sign bit, so a -0.0 component (e.g.
+        // `-s` at azimuth 0) made every ray miss.
         let ray = Ray::new(
             Vec3A::from(origin.as_vec3()),
-            Vec3A::from(dir.as_vec3()),
+            Vec3A::from(dir.as_vec3()) + Vec3A::ZERO,
             0.0,
             f32::INFINITY,
         );
@@ -364,6 +367,28 @@ mod tests {
         let got = g.hits.len() as f64;
         assert!((got / expect - 1.0).abs() < 0.03, "{got} vs {expect}");
         assert!(g.rays > g.hits.len());
+    }
+
+    #[test]
+    fn zero_and_negative_zero_direction_components_still_hit() {
+        // -s at azimuth 0 has a -0.0 y component; straight down has two zeros.
+        let sc = Scene::new(&plate(0.0));
+        for look in [
+            Look::new(0.0, 17.0),
+            Look::new(90.0, 17.0),
+            Look::new(180.0, 60.0),
+            Look::new(0.0, 90.0),
+        ] {
+            let g = sc.cast_grid(look, &GridSpec::ig());
+            let expect = 4.0 * look.el_deg.to_radians().sin() / g.a_ray;
+            assert!(
+                (g.hits.len() as f64 / expect - 1.0).abs() < 0.05,
+                "{look:?}: {} vs {expect}",
+                g.hits.len()
+            );
+        }
+        let h = sc.first_hit(DVec3::new(0.1, 0.07, 5.0), DVec3::new(-0.0, -0.0, -1.0));
+        assert!(h.is_some());
     }
 
     #[test]
