@@ -1,1 +1,436 @@
-//! ig (in progress)
+//! IG images: a mesh's visible facets, lit by `cos(gamma)`, on the image grid
+//! (`DESIGN.md` section 4, the study's Sections 4.2.1-4.2.5).
+//!
+//! One ray grid ([`crate::raycast::Scene::cast_grid`]) gives first hits `H` with facet
+//! normal `N`; each hit carries `fc = |cos gamma| f_m(gamma)` (Eq 4.11; two-sided
+//! facets by default, or `fc = 0` on back faces with [`IgParams::one_sided`], which
+//! still occlude) and the beam area `A_ray` of its ray. Shadowed surfaces are never
+//! hit; layover falls out of the slant-plane projection.
+//!
+//! Pixel values ([`Value`]):
+//! - [`Value::Amplitude`] (default): `sqrt( sum_H fc^2 A_ray |h(r_pix - r_H)|^2
+//!   |h(c_pix - c_H)|^2 )` with `h` the image's periodic Dirichlet point-spread
+//!   function ([`dirichlet_power`]); the expected amplitude of a speckle-averaged SAL
+//!   image of the same scatterers. Every hit reaches every pixel (periodically); the
+//!   sum is separable, so each hit costs one `rows`-vector, one `cols`-vector and an
+//!   outer-product accumulation.
+//! - [`Value::Sum`]: the study's IG, the sum of `fc` of the hits whose image
+//!   coordinates fall in the pixel's cell (tracks intensity, not amplitude).
+//!
+//! Every projected point passes the shared scene-extent check
+//! ([`crate::geometry::check_extent`]): an error by default, or counted and dropped
+//! under [`ExtentPolicy::Warn`].
+
+use std::collections::BTreeMap;
+use std::fmt;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::geometry::{
+    ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, Plane, check_extent,
+};
+pub use crate::imageio::Image;
+use crate::mesh::Mesh;
+use crate::raycast::{GridSpec, Hit, Scene};
+
+/// What a pixel holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Value {
+    /// PSF-weighted amplitude, the SAL-equivalent IG (default).
+    #[default]
+    Amplitude,
+    /// Sum of `fc` of the hits in the pixel cell (the study's IG).
+    Sum,
+}
+
+/// Which point of a hit facet is imaged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Point {
+    /// The ray's hit point (the study's improved IG, Section 4.2.5). Default.
+    #[default]
+    Hit,
+    /// The centroid of the hit facet (the study's first IG, Eq 4.14).
+    Center,
+}
+
+/// A diffuse material: its BRDF factor `f_m(gamma)` in `fc = |cos gamma| f_m(gamma)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Material {
+    /// Lambertian scale: `f_m(gamma) = lambert` for every angle (1 = the study's
+    /// perfectly diffuse surface, Eq 4.12).
+    pub lambert: f64,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self { lambert: 1.0 }
+    }
+}
+
+impl Material {
+    /// `f_m(gamma)` at `cos_gamma` (unsigned). Lambertian: constant.
+    pub fn f_m(&self, _cos_gamma: f64) -> f64 {
+        self.lambert
+    }
+}
+
+/// Materials by mesh group name; groups not listed get `default`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MaterialTable {
+    /// The material of unlisted groups (Lambertian 1 by default).
+    pub default: Material,
+    /// Group name -> material.
+    pub by_group: BTreeMap<String, Material>,
+}
+
+impl MaterialTable {
+    /// The material of group `name`.
+    pub fn get(&self, name: &str) -> Material {
+        self.by_group.get(name).copied().unwrap_or(self.default)
+    }
+}
+
+/// IG parameters. `Default` is the DESIGN default: amplitude, slant plane, hit
+/// point, two-sided, 51 x 51 at 0.2 m, grid scale 0.7, extent errors, Lambertian.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IgParams {
+    /// Pixel value.
+    pub value: Value,
+    /// Image plane.
+    pub plane: Plane,
+    /// Imaged point of each hit.
+    pub point: Point,
+    /// Back faces get `fc = 0` (they still occlude).
+    pub one_sided: bool,
+    /// The image grid.
+    pub grid: ImageGrid,
+    /// The ray grid.
+    pub spec: GridSpec,
+    /// What a point outside the scene does.
+    pub extent: ExtentPolicy,
+    /// BRDF per mesh group.
+    pub materials: MaterialTable,
+}
+
+/// Why an IG image could not be formed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum IgError {
+    /// Part of the target falls outside the scene.
+    Extent(ExtentError),
+    /// A parameter or look is out of range, or the mesh does not match the scene.
+    Params(String),
+}
+
+impl fmt::Display for IgError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            IgError::Extent(e) => e.fmt(f),
+            IgError::Params(s) => f.write_str(s),
+        }
+    }
+}
+
+impl std::error::Error for IgError {}
+
+impl From<ExtentError> for IgError {
+    fn from(e: ExtentError) -> Self {
+        IgError::Extent(e)
+    }
+}
+
+/// An IG image with its bookkeeping.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IgOutput {
+    /// The image.
+    pub image: Image,
+    /// The extent check of the imaged points (`outside` > 0 only under `Warn`).
+    pub extent: ExtentReport,
+    /// Rays cast.
+    pub rays: usize,
+    /// First hits (including back faces and points later dropped as outside).
+    pub hits: usize,
+    /// Beam area per ray, square metres.
+    pub a_ray: f64,
+}
+
+/// `|h(x)|^2` of the periodic Dirichlet PSF of an `n`-sample image, with `x` in
+/// pixels: `h(x) = sin(pi x) / (n sin(pi x / n))`, `h(0) = 1`. Over any `n`
+/// consecutive integer-spaced samples it sums to 1 (Parseval), so an image's power
+/// equals the sum of its scatterers' powers.
+pub fn dirichlet_power(x: f64, n: usize) -> f64 {
+    let n = n.max(1) as f64;
+    // Reduce to the nearest period so the small-angle limit is found exactly.
+    let d = x - n * (x / n).round();
+    if d.abs() < 1e-9 {
+        return 1.0;
+    }
+    let h = (std::f64::consts::PI * d).sin() / (n * (std::f64::consts::PI * d / n).sin());
+    h * h
+}
+
+/// Fills `out[k]` with `|h(k - u)|^2`, `k = 0..n` for an offset `u` in pixels from
+/// pixel 0, using `table[k] = (sin, cos)(pi k / n)` so each call costs three
+/// transcendental evaluations instead of `n`.
+fn psf_row(u: f64, table: &[(f64, f64)], out: &mut [f64]) {
+    let n = table.len();
+    let nf = n as f64;
+    let m = u.round();
+    let f = u - m; // in [-1/2, 1/2]
+    // Integer shift of pixel 0 relative to the nearest sample, mod n.
+    let shift = (m.rem_euclid(nf)) as usize % n.max(1);
+    if f.abs() < 1e-9 {
+        out.iter_mut().for_each(|o| *o = 0.0);
+        out[shift] = 1.0;
+        return;
+    }
+    let pi = std::f64::consts::PI;
+    let num = (pi * f).sin();
+    let num2 = num * num / (nf * nf);
+    let (sf, cf) = (pi * f / nf).sin_cos();
+    for (k, o) in out.iter_mut().enumerate() {
+        // Distance from pixel k to the point, in samples, is (k - shift) - f; h has
+        // period n in |h|^2, so index the table by (k - shift) mod n.
+        let kk = (k + n - shift) % n;
+        let (sk, ck) = table[kk];
+        let den = sk * cf - ck * sf; // sin(pi (kk - f) / n)
+        *o = num2 / (den * den);
+    }
+}
+
+fn trig_table(n: usize) -> Vec<(f64, f64)> {
+    (0..n)
+        .map(|k| (std::f64::consts::PI * k as f64 / n as f64).sin_cos())
+        .collect()
+}
+
+/// `fc` of a hit: `|cos gamma| f_m` (two-sided), or 0 on a back face when
+/// `one_sided`.
+pub fn fc(cos_gamma: f64, one_sided: bool, material: &Material) -> f64 {
+    if one_sided && cos_gamma < 0.0 {
+        0.0
+    } else {
+        let c = cos_gamma.abs().min(1.0);
+        c * material.f_m(c)
+    }
+}
+
+fn check_params(look: Look, p: &IgParams) -> Result<(), IgError> {
+    let g = &p.grid;
+    if g.rows == 0 || g.cols == 0 || !(g.pitch.is_finite() && g.pitch > 0.0) {
+        return Err(IgError::Params(format!(
+            "image grid {} x {} at pitch {} m: expected at least 1 x 1 and a positive pitch",
+            g.rows, g.cols, g.pitch
+        )));
+    }
+    let s = &p.spec;
+    if s.refine == 0
+        || !(s.pitch.is_finite() && s.pitch > 0.0 && s.scale.is_finite() && s.scale > 0.0)
+    {
+        return Err(IgError::Params(format!(
+            "ray grid pitch {} m, scale {}, refine {}: expected positive values",
+            s.pitch, s.scale, s.refine
+        )));
+    }
+    if !look.az_deg.is_finite() || !(look.el_deg > 0.0 && look.el_deg <= 90.0) {
+        return Err(IgError::Params(format!(
+            "look az {} el {}: expected a finite azimuth and an elevation in (0, 90] degrees",
+            look.az_deg, look.el_deg
+        )));
+    }
+    Ok(())
+}
+
+/// The IG image of `mesh` (whose [`Scene`] is `scene`) seen from `look`.
+pub fn ig_image(scene: &Scene, mesh: &Mesh, look: Look, p: &IgParams) -> Result<Image, IgError> {
+    ig_image_report(scene, mesh, look, p).map(|o| o.image)
+}
+
+/// As [`ig_image`], with the extent report and ray counts.
+pub fn ig_image_report(
+    scene: &Scene,
+    mesh: &Mesh,
+    look: Look,
+    p: &IgParams,
+) -> Result<IgOutput, IgError> {
+    check_params(look, p)?;
+    let rg = scene.cast_grid(look, &p.spec);
+    image_from_hits(&rg.hits, rg.a_ray, mesh, look, p).map(|(image, extent)| IgOutput {
+        image,
+        extent,
+        rays: rg.rays,
+        hits: rg.hits.len(),
+        a_ray: rg.a_ray,
+    })
+}
+
+/// Forms the image of given hits, each of beam area `a_ray` (exposed so other
+/// imagers can reuse the projection, `fc` and PSF rules).
+pub fn image_from_hits(
+    hits: &[Hit],
+    a_ray: f64,
+    mesh: &Mesh,
+    look: Look,
+    p: &IgParams,
+) -> Result<(Image, ExtentReport), IgError> {
+    check_params(look, p)?;
+    let g = &p.grid;
+    // Per group: its material factor (groups are few; looked up once per image).
+    let group_mat: Vec<Material> = mesh
+        .groups
+        .iter()
+        .map(|name| p.materials.get(name))
+        .collect();
+    let mut pts: Vec<(f64, f64, f64)> = Vec::with_capacity(hits.len());
+    for h in hits {
+        let t = h.tri as usize;
+        let point = match p.point {
+            Point::Hit => h.point,
+            Point::Center => {
+                let idx = mesh.triangles.get(t).ok_or_else(|| mismatch(mesh, h.tri))?;
+                let vs = idx.map(|i| mesh.vertices.get(i as usize).copied());
+                match vs {
+                    [Some(a), Some(b), Some(c)] => (a + b + c) / 3.0,
+                    _ => return Err(mismatch(mesh, h.tri)),
+                }
+            }
+        };
+        let mat = mesh
+            .tri_group
+            .get(t)
+            .and_then(|&gi| group_mat.get(gi as usize))
+            .copied()
+            .unwrap_or(p.materials.default);
+        let (r, c) = look.project(point, p.plane);
+        pts.push((r, c, fc(h.cos_gamma, p.one_sided, &mat)));
+    }
+    let report = check_extent(look, g, pts.iter().map(|&(r, c, _)| (r, c)), p.extent)?;
+    let inside = pts.iter().filter(|&&(r, c, _)| g.contains(r, c));
+    let mut img = Image::zeros(g.rows, g.cols);
+    match p.value {
+        Value::Sum => {
+            for &(r, c, w) in inside {
+                if let Some((i, j)) = g.pixel_of(r, c) {
+                    img.data[i * g.cols + j] += w;
+                }
+            }
+        }
+        Value::Amplitude => {
+            let (trow, tcol) = (trig_table(g.rows), trig_table(g.cols));
+            let (mut hr, mut hc) = (vec![0.0; g.rows], vec![0.0; g.cols]);
+            for &(r, c, f) in inside {
+                let w = f * f * a_ray;
+                if w == 0.0 {
+                    continue;
+                }
+                // Offsets from pixel 0 in pixels: pixel i sits at (i - ic) pitch.
+                psf_row(r / g.pitch + g.ic(), &trow, &mut hr);
+                psf_row(c / g.pitch + g.jc(), &tcol, &mut hc);
+                for (row, &a) in img.data.chunks_exact_mut(g.cols).zip(&hr) {
+                    let wa = w * a;
+                    for (o, &b) in row.iter_mut().zip(&hc) {
+                        *o += wa * b;
+                    }
+                }
+            }
+            img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
+        }
+    }
+    Ok((img, report))
+}
+
+fn mismatch(mesh: &Mesh, tri: u32) -> IgError {
+    IgError::Params(format!(
+        "mesh {}: hit triangle {tri} is not in the mesh ({} triangles, {} vertices): the scene was built from another mesh",
+        mesh.name,
+        mesh.triangles.len(),
+        mesh.vertices.len()
+    ))
+}
+
+/// IG images at elevation `el` for each of `azimuths`, in that order, in parallel
+/// (rayon) with identical results whatever the thread count. With `progress`, an
+/// indicatif bar is drawn on stderr. The first failing azimuth (in list order) is
+/// the error.
+pub fn ig_sweep(
+    scene: &Scene,
+    mesh: &Mesh,
+    el: f64,
+    azimuths: &[f64],
+    p: &IgParams,
+    progress: bool,
+) -> Result<Vec<Image>, IgError> {
+    let bar = if progress {
+        let b = indicatif::ProgressBar::with_draw_target(
+            Some(azimuths.len() as u64),
+            indicatif::ProgressDrawTarget::stderr(),
+        );
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "IG {msg} [{bar:30}] {pos}/{len} looks ({elapsed})",
+        ) {
+            b.set_style(style.progress_chars("=> "));
+        }
+        b.set_message(mesh.name.clone());
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let results: Vec<Result<Image, IgError>> = azimuths
+        .par_iter()
+        .map(|&az| {
+            let r = ig_image(scene, mesh, Look::new(az, el), p);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    results.into_iter().collect()
+}
+
+/// The image coordinates of a 3-D point in `plane` (re-exported for callers that
+/// image points, e.g. markers on figures).
+pub fn project(look: Look, p: DVec3, plane: Plane) -> (f64, f64) {
+    look.project(p, plane)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dirichlet_is_one_at_zero_zero_at_integers_and_sums_to_one() {
+        assert_eq!(dirichlet_power(0.0, 51), 1.0);
+        assert_eq!(dirichlet_power(51.0, 51), 1.0);
+        assert!(dirichlet_power(3.0, 51) < 1e-25);
+        // Half-pixel offset: |h|^2 = (1 / (51 sin(pi / 102)))^2 ~ 0.405 (-3.92 dB).
+        let db = 10.0 * dirichlet_power(0.5, 51).log10();
+        assert!((db + 3.92).abs() < 0.01, "{db}");
+        for u in [0.0, 0.3, 0.5, 17.77, -4.2] {
+            let s: f64 = (0..51).map(|k| dirichlet_power(k as f64 - u, 51)).sum();
+            assert!((s - 1.0).abs() < 1e-12, "{u}: {s}");
+        }
+    }
+
+    #[test]
+    fn psf_row_matches_dirichlet_power() {
+        for n in [51usize, 7, 8] {
+            let t = trig_table(n);
+            let mut out = vec![0.0; n];
+            for u in [0.0, 0.25, 25.0, 24.6, 49.9, -0.3, 60.2, 1e-12] {
+                psf_row(u, &t, &mut out);
+                for (k, &o) in out.iter().enumerate() {
+                    let want = dirichlet_power(k as f64 - u, n);
+                    assert!((o - want).abs() < 1e-12, "n {n} u {u} k {k}: {o} vs {want}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fc_two_and_one_sided() {
+        let m = Material { lambert: 0.5 };
+        assert_eq!(fc(-0.8, false, &m), 0.4);
+        assert_eq!(fc(-0.8, true, &m), 0.0);
+        assert_eq!(fc(0.8, true, &m), 0.4);
+    }
+}
