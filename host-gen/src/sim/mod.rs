@@ -1,1 +1,441 @@
-//! SAL/SAR image simulation (in progress)
+//! SAL and SAR image simulation (`DESIGN.md` section 5).
+//!
+//! Pipeline for SAL (diffuse, speckled):
+//! 1. scatterers ([`scatterers`]): the first hits of the IG ray grid refined
+//!    `refine` x in each direction, amplitude `a_i = fc sqrt(A_ray)` with the IG's own
+//!    `fc` ([`crate::ig::fc`]), so `E[SAL^2]` equals the IG amplitude squared;
+//! 2. per speckle look `k`: weights `a_i A_i`, `A_i ~ CN(0, 1)` from stream `k` of the
+//!    image seed ([`speckle`]), and the phase history `S = R^T diag(w) Z` from the
+//!    separable SAL factors ([`phase_history::Separable`], QPE folded in);
+//! 3. image formation by 2-D DFT ([`pfa`]), intensity accumulated over the `sa`
+//!    looks in look order; the stored image is `sqrt(mean intensity)`.
+//!
+//! The factors depend on the look geometry only, so they are built once and reused
+//! by every speckle look ([`PreparedLook`]); a 51 x 51 look costs one
+//! `51 x N x 51` complex product and a 51 x 51 FFT.
+//!
+//! SAR ([`Mode::Sar`]): specular physical optics per visible facet (the study's
+//! Appendix B, Eq B.3; [`sar`]), single bounce, no speckle (a coherent PO return has no
+//! random phase of its own; `sa`, `seed` are ignored), exact synthesis over the
+//! 4.3 degree aperture and backprojection ([`backprojection`]).
+//!
+//! Amplitude scale: images are divided by `N_f N_m`, so a unit scatterer on a pixel
+//! centre has amplitude 1 on that pixel. SAL amplitudes are then on the IG scale; SAR
+//! amplitudes are `sqrt(RCS)` in metres.
+
+pub mod backprojection;
+pub mod pfa;
+pub mod phase_history;
+pub mod sar;
+pub mod scatterers;
+pub mod speckle;
+
+use std::fmt;
+use std::sync::{Arc, Mutex};
+
+use glam::DVec3;
+use rayon::prelude::*;
+use rustfft::num_complex::{Complex, Complex32, Complex64};
+
+use crate::geometry::{ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, check_extent};
+pub use crate::imageio::Image;
+use crate::ig::MaterialTable;
+use crate::mesh::Mesh;
+use crate::raycast::{GridSpec, Scene};
+use pfa::Pfa;
+use phase_history::{PhaseHistory, Separable, Waveform};
+
+/// SAL (diffuse, speckled) or SAR (specular physical optics).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Mode {
+    /// Synthetic-aperture ladar, 1.5 um: diffuse facets with speckle.
+    #[default]
+    Sal,
+    /// X-band SAR, 3 cm: specular PO facets, no speckle.
+    Sar,
+}
+
+/// Simulation parameters. [`SalParams::sal`] (= `Default`) and [`SalParams::sar`] are
+/// the DESIGN defaults (Tables 4.1-4.3).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SalParams {
+    /// SAL or SAR.
+    pub mode: Mode,
+    /// Speckle looks averaged in intensity (SAL; at least 1).
+    pub sa: usize,
+    /// Peak quadratic phase error at the aperture edges, radians.
+    pub qpe: f64,
+    /// Speckle seed: the image is a function of (scene, look, parameters, seed).
+    pub seed: u64,
+    /// Scatterer grid refinement over the IG ray grid, per direction (2).
+    pub refine: usize,
+    /// IG ray spacing as a fraction of the pitch (0.7).
+    pub grid_scale: f64,
+    /// Wavelength, metres (1.5e-6 SAL, 0.03 SAR).
+    pub lambda: f64,
+    /// The image grid: `rows` frequency samples, `cols` slow-time samples and
+    /// `pitch` = the resolution in both axes (bandwidth `c / (2 pitch)`, aperture
+    /// `lambda / (2 pitch)`), 51 x 51 at 0.2 m.
+    pub grid: ImageGrid,
+    /// What a point outside the scene does (error by default).
+    pub extent: ExtentPolicy,
+    /// Back faces give nothing (they still occlude), as in IG.
+    pub one_sided: bool,
+    /// BRDF per mesh group, as in IG.
+    pub materials: MaterialTable,
+}
+
+impl Default for SalParams {
+    fn default() -> Self {
+        Self::sal()
+    }
+}
+
+impl SalParams {
+    /// SAL defaults: 1.5 um, SA 1, no QPE, seed 0, refine 2.
+    pub fn sal() -> Self {
+        Self {
+            mode: Mode::Sal,
+            sa: 1,
+            qpe: 0.0,
+            seed: 0,
+            refine: 2,
+            grid_scale: 0.7,
+            lambda: 1.5e-6,
+            grid: ImageGrid::default(),
+            extent: ExtentPolicy::Error,
+            one_sided: false,
+            materials: MaterialTable::default(),
+        }
+    }
+
+    /// SAR defaults: 3 cm (X band), otherwise as [`SalParams::sal`].
+    pub fn sar() -> Self {
+        Self { mode: Mode::Sar, lambda: 0.03, ..Self::sal() }
+    }
+
+    /// The defaults of `mode`.
+    pub fn for_mode(mode: Mode) -> Self {
+        match mode {
+            Mode::Sal => Self::sal(),
+            Mode::Sar => Self::sar(),
+        }
+    }
+
+    /// The waveform of `look`.
+    pub fn waveform(&self, look: Look) -> Waveform {
+        Waveform::new(look, self.lambda, self.grid.pitch, self.grid.rows, self.grid.cols, self.qpe)
+    }
+
+    /// The scatterer ray grid: the IG grid refined `refine` x.
+    pub fn grid_spec(&self) -> GridSpec {
+        GridSpec { pitch: self.grid.pitch, scale: self.grid_scale, refine: self.refine }
+    }
+
+    /// Checks every parameter and the look.
+    pub fn validate(&self, look: Look) -> Result<(), SimError> {
+        let g = &self.grid;
+        let bad = |s: String| Err(SimError::Params(s));
+        if g.rows < 2 || g.cols < 2 || g.rows > 4096 || g.cols > 4096 || !(g.pitch.is_finite() && g.pitch > 0.0) {
+            return bad(format!(
+                "image grid {} x {} at pitch {} m: expected 2..4096 samples per axis and a positive pitch",
+                g.rows, g.cols, g.pitch
+            ));
+        }
+        if self.sa == 0 || self.sa > 100_000 {
+            return bad(format!("sa {}: expected 1..100000 speckle looks", self.sa));
+        }
+        if !self.qpe.is_finite() {
+            return bad(format!("qpe {}: expected a finite phase in radians", self.qpe));
+        }
+        if self.refine == 0 || self.refine > 64 || !(self.grid_scale.is_finite() && self.grid_scale > 0.0) {
+            return bad(format!(
+                "refine {}, grid scale {}: expected refine 1..64 and a positive scale",
+                self.refine, self.grid_scale
+            ));
+        }
+        if !(self.lambda.is_finite() && self.lambda > 0.0 && self.lambda < g.pitch) {
+            return bad(format!(
+                "wavelength {} m: expected a positive wavelength below the resolution {} m",
+                self.lambda, g.pitch
+            ));
+        }
+        if !look.az_deg.is_finite() || !(look.el_deg > 0.0 && look.el_deg < 90.0) {
+            return bad(format!(
+                "look az {} el {}: expected a finite azimuth and an elevation in (0, 90) degrees",
+                look.az_deg, look.el_deg
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Why an image could not be simulated.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimError {
+    /// Part of the target falls outside the scene (it would wrap).
+    Extent(ExtentError),
+    /// A parameter or look is out of range, or the mesh does not match the scene.
+    Params(String),
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SimError::Extent(e) => e.fmt(f),
+            SimError::Params(s) => f.write_str(s),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+impl From<ExtentError> for SimError {
+    fn from(e: ExtentError) -> Self {
+        SimError::Extent(e)
+    }
+}
+
+/// A point scatterer: position in the target frame and real amplitude (speckle
+/// multiplies it by `CN(0, 1)` per look).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scatterer {
+    /// Position, metres, target frame.
+    pub pos: DVec3,
+    /// Amplitude (`fc sqrt(A_ray)` for mesh scatterers).
+    pub amp: f64,
+}
+
+/// Speckle looks per parallel work unit. Fixed, so the summation order (within a
+/// chunk in look order, then chunks in order) never depends on the thread count.
+const LOOKS_PER_CHUNK: usize = 4;
+
+/// The geometry of one SAL look, prepared once: separable factors of its scatterers
+/// and the planned FFTs. [`PreparedLook::image`] then costs one complex product and
+/// one FFT per speckle look, so many seeds of the same look (nDups, Monte Carlo) are
+/// cheap.
+#[derive(Debug, Clone)]
+pub struct PreparedLook {
+    sep: Separable,
+    pfa: Arc<Pfa>,
+    grid: ImageGrid,
+    wf: Waveform,
+}
+
+impl PreparedLook {
+    /// Prepares `scatterers` (already extent-checked) for SAL imaging.
+    pub fn new(scatterers: &[Scatterer], look: Look, p: &SalParams) -> Result<Self, SimError> {
+        p.validate(look)?;
+        let pfa = Arc::new(Pfa::new(p.grid.rows, p.grid.cols));
+        Ok(Self::with_pfa(scatterers, look, p, pfa))
+    }
+
+    fn with_pfa(scatterers: &[Scatterer], look: Look, p: &SalParams, pfa: Arc<Pfa>) -> Self {
+        let wf = p.waveform(look);
+        let pos: Vec<DVec3> = scatterers.iter().map(|s| s.pos).collect();
+        let amp: Vec<f64> = scatterers.iter().map(|s| s.amp).collect();
+        Self { sep: Separable::new(&pos, &amp, &wf), pfa, grid: p.grid, wf }
+    }
+
+    /// Scatterers in the look.
+    pub fn scatterers(&self) -> usize {
+        self.sep.n_scat
+    }
+
+    /// The waveform of the look.
+    pub fn waveform(&self) -> &Waveform {
+        &self.wf
+    }
+
+    /// The complex image of speckle look `look` of seed `seed` (unit weights when
+    /// `speckle` is false), row-major.
+    pub fn complex_look(&self, seed: u64, look: u64, speckle: bool) -> Vec<Complex64> {
+        let mut w = vec![Complex::new(1.0f32, 0.0); self.sep.n_scat];
+        if speckle {
+            speckle::fill_cn01(&mut speckle::look_rng(seed, look), &mut w);
+        }
+        let mut s = vec![Complex::new(0.0f32, 0.0); self.grid.rows * self.grid.cols];
+        self.sep.synth_into(&w, &mut Vec::new(), &mut s);
+        self.pfa.form(&to_history(&s, &self.grid))
+    }
+
+    /// The SAL amplitude image: `sqrt` of the mean intensity of `sa` speckle looks
+    /// (streams `0..sa` of `seed`). Looks run in parallel in fixed chunks and are
+    /// summed in look order: the same bits whatever the thread count.
+    pub fn image(&self, sa: usize, seed: u64) -> Image {
+        let sa = sa.max(1);
+        let npix = self.grid.rows * self.grid.cols;
+        let chunks = sa.div_ceil(LOOKS_PER_CHUNK);
+        let parts: Vec<Vec<f64>> = (0..chunks)
+            .into_par_iter()
+            .map(|ch| {
+                let mut acc = vec![0.0f64; npix];
+                let mut w = vec![Complex::new(0.0f32, 0.0); self.sep.n_scat];
+                let mut s = vec![Complex::new(0.0f32, 0.0); npix];
+                let mut scratch = Vec::new();
+                for k in ch * LOOKS_PER_CHUNK..((ch + 1) * LOOKS_PER_CHUNK).min(sa) {
+                    speckle::fill_cn01(&mut speckle::look_rng(seed, k as u64), &mut w);
+                    self.sep.synth_into(&w, &mut scratch, &mut s);
+                    let img = self.pfa.form(&to_history(&s, &self.grid));
+                    for (a, z) in acc.iter_mut().zip(&img) {
+                        *a += z.norm_sqr();
+                    }
+                }
+                acc
+            })
+            .collect();
+        let mut total = vec![0.0f64; npix];
+        for part in &parts {
+            for (t, x) in total.iter_mut().zip(part) {
+                *t += x;
+            }
+        }
+        let inv = 1.0 / sa as f64;
+        Image { rows: self.grid.rows, cols: self.grid.cols, data: total.iter().map(|&x| (x * inv).sqrt()).collect() }
+    }
+}
+
+fn to_history(s: &[Complex32], grid: &ImageGrid) -> PhaseHistory {
+    PhaseHistory {
+        n_freq: grid.rows,
+        n_slow: grid.cols,
+        data: s.iter().map(|c| Complex::new(c.re as f64, c.im as f64)).collect(),
+    }
+}
+
+/// Runs the shared extent check on scatterer positions and, under
+/// [`ExtentPolicy::Warn`], drops the outside ones.
+pub fn check_scatterers(
+    scatterers: &[Scatterer],
+    look: Look,
+    p: &SalParams,
+) -> Result<(Vec<Scatterer>, ExtentReport), SimError> {
+    let rep = check_extent(look, &p.grid, scatterers.iter().map(|s| look.slant(s.pos)), p.extent)?;
+    let kept = if rep.outside > 0 {
+        scatterers
+            .iter()
+            .filter(|s| {
+                let (r, c) = look.slant(s.pos);
+                p.grid.contains(r, c)
+            })
+            .copied()
+            .collect()
+    } else {
+        scatterers.to_vec()
+    };
+    Ok((kept, rep))
+}
+
+/// The image of explicit point scatterers seen from `look`: SAL with speckle (`sa`
+/// looks of `seed`) by the separable synthesis and DFT, or SAR without speckle by
+/// exact synthesis and backprojection. Scatterers pass the shared extent check.
+pub fn image_from_scatterers(scatterers: &[Scatterer], look: Look, p: &SalParams) -> Result<Image, SimError> {
+    p.validate(look)?;
+    let (kept, _) = check_scatterers(scatterers, look, p)?;
+    match p.mode {
+        Mode::Sal => Ok(PreparedLook::new(&kept, look, p)?.image(p.sa, p.seed)),
+        Mode::Sar => {
+            let wf = p.waveform(look);
+            let pts: Vec<(DVec3, Complex64)> = kept.iter().map(|s| (s.pos, Complex::new(s.amp, 0.0))).collect();
+            let ph = phase_history::synth_exact(&pts, &wf);
+            Ok(amplitude(&backprojection::backproject_grid(&ph, &wf, &p.grid), &p.grid))
+        }
+    }
+}
+
+fn amplitude(z: &[Complex64], grid: &ImageGrid) -> Image {
+    Image { rows: grid.rows, cols: grid.cols, data: z.iter().map(|c| c.norm()).collect() }
+}
+
+/// One simulated image of `mesh` (whose [`Scene`] is `scene`) from `look`.
+pub fn sal_image(scene: &Scene, mesh: &Mesh, look: Look, p: &SalParams) -> Result<Image, SimError> {
+    p.validate(look)?;
+    match p.mode {
+        Mode::Sal => {
+            let (scat, _) = scatterers::from_scene(scene, mesh, look, p)?;
+            Ok(PreparedLook::new(&scat, look, p)?.image(p.sa, p.seed))
+        }
+        Mode::Sar => sar::sar_image(scene, mesh, look, p),
+    }
+}
+
+/// A simulator prepared for one mesh: its BVH (built once) and cached FFT plans.
+/// Thread-safe; call [`Simulator::image`] from many threads at once.
+pub struct Simulator {
+    mesh: Mesh,
+    scene: Scene,
+    plans: Mutex<Vec<Arc<Pfa>>>,
+}
+
+impl fmt::Debug for Simulator {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Simulator").field("mesh", &self.mesh.name).field("scene", &self.scene).finish()
+    }
+}
+
+impl Simulator {
+    /// Builds the BVH of `mesh`.
+    pub fn new(mesh: &Mesh) -> Self {
+        Self { mesh: mesh.clone(), scene: Scene::new(mesh), plans: Mutex::new(Vec::new()) }
+    }
+
+    /// The mesh.
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    /// The ray-casting scene.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    fn pfa(&self, grid: &ImageGrid) -> Arc<Pfa> {
+        let mut plans = self.plans.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(p) = plans.iter().find(|p| p.shape() == (grid.rows, grid.cols)) {
+            return p.clone();
+        }
+        let p = Arc::new(Pfa::new(grid.rows, grid.cols));
+        plans.push(p.clone());
+        p
+    }
+
+    /// The SAL scatterers of `look` with their extent report.
+    pub fn scatterers(&self, look: Look, p: &SalParams) -> Result<(Vec<Scatterer>, ExtentReport), SimError> {
+        p.validate(look)?;
+        scatterers::from_scene(&self.scene, &self.mesh, look, p)
+    }
+
+    /// Prepares the SAL geometry of `look` for many speckle realisations.
+    pub fn prepare(&self, look: Look, p: &SalParams) -> Result<PreparedLook, SimError> {
+        let (scat, _) = self.scatterers(look, p)?;
+        Ok(PreparedLook::with_pfa(&scat, look, p, self.pfa(&p.grid)))
+    }
+
+    /// One image of `look` (SAL or SAR by `p.mode`).
+    pub fn image(&self, look: Look, p: &SalParams) -> Result<Image, SimError> {
+        match p.mode {
+            Mode::Sal => Ok(self.prepare(look, p)?.image(p.sa, p.seed)),
+            Mode::Sar => {
+                p.validate(look)?;
+                sar::sar_image(&self.scene, &self.mesh, look, p)
+            }
+        }
+    }
+
+    /// Images at elevation `el` for each of `azimuths`, in parallel over looks, the
+    /// speckle seed of look `k` being [`speckle::derive_seed`]`(p.seed, k)`. The same
+    /// bits whatever the thread count; the first failing look (in list order) is the
+    /// error.
+    pub fn sweep(&self, el: f64, azimuths: &[f64], p: &SalParams) -> Result<Vec<Image>, SimError> {
+        azimuths
+            .par_iter()
+            .enumerate()
+            .map(|(k, &az)| {
+                let pk = SalParams { seed: speckle::derive_seed(p.seed, k as u64), ..p.clone() };
+                self.image(Look::new(az, el), &pk)
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .collect()
+    }
+}

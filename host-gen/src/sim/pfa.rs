@@ -1,0 +1,111 @@
+//! Polar-format image formation without polar reformatting: for SAL the 3.75 urad
+//! aperture makes the k-space samples a rectangle to 2e-5 of a sample, so the image is
+//! a 2-D DFT of the phase history (`DESIGN.md` section 5):
+//!
+//! `image(p, q) = 1/(N_f N_m) sum_n sum_m S(n, m) exp(+j 2 pi (n - nc)(p - pc)/P_f)
+//!                exp(-j 2 pi (m - mc)(q - qc)/P_m)`,
+//!
+//! an inverse DFT over frequency (a plain forward DFT would mirror range) and a
+//! forward DFT over slow time. With `P = N` (the default) pixel `p` is centred on
+//! `r = (p - pc) res`; zero padding (`P > N`) samples the same image more finely.
+//! Because indices are centred, samples are rotated left by the centre index before
+//! the FFT and the output right by the output centre after it; fftshift on both sides
+//! is wrong for odd sizes.
+//!
+//! For SAR this plain transform loses 3-4 dB at the scene edge (the history is a polar
+//! annulus sector, not a rectangle); SAR images come from [`crate::sim::backprojection`].
+
+use std::sync::Arc;
+
+use rustfft::num_complex::{Complex, Complex64};
+use rustfft::{Fft, FftPlanner};
+
+use super::phase_history::PhaseHistory;
+
+/// Planned transforms for one history size and one output size.
+pub struct Pfa {
+    n_freq: usize,
+    n_slow: usize,
+    p_f: usize,
+    p_m: usize,
+    inv_f: Arc<dyn Fft<f64>>,
+    fwd_m: Arc<dyn Fft<f64>>,
+}
+
+impl std::fmt::Debug for Pfa {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pfa")
+            .field("history", &(self.n_freq, self.n_slow))
+            .field("image", &(self.p_f, self.p_m))
+            .finish()
+    }
+}
+
+impl Pfa {
+    /// Transforms for an `n_freq x n_slow` history imaged on the same number of pixels.
+    pub fn new(n_freq: usize, n_slow: usize) -> Self {
+        Self::padded(n_freq, n_slow, n_freq, n_slow)
+    }
+
+    /// Transforms for an `n_freq x n_slow` history zero-padded to a `p_f x p_m` image
+    /// (`p >= n`; pixel spacing `res n / p`).
+    pub fn padded(n_freq: usize, n_slow: usize, p_f: usize, p_m: usize) -> Self {
+        let (p_f, p_m) = (p_f.max(n_freq).max(1), p_m.max(n_slow).max(1));
+        let mut planner = FftPlanner::new();
+        Self {
+            n_freq,
+            n_slow,
+            p_f,
+            p_m,
+            inv_f: planner.plan_fft_inverse(p_f),
+            fwd_m: planner.plan_fft_forward(p_m),
+        }
+    }
+
+    /// Image size `(rows, cols)`.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.p_f, self.p_m)
+    }
+
+    /// The complex image, row-major `[p * cols + q]`, normalised by `N_f N_m` so that a
+    /// unit scatterer on a pixel centre gives amplitude 1 there. A history of another
+    /// size than planned gives an all-zero image.
+    pub fn form(&self, ph: &PhaseHistory) -> Vec<Complex64> {
+        let (nf, nm, pf, pm) = (self.n_freq, self.n_slow, self.p_f, self.p_m);
+        let zero = Complex::new(0.0, 0.0);
+        let mut img = vec![zero; pf * pm];
+        if ph.n_freq != nf || ph.n_slow != nm || ph.data.len() != nf * nm {
+            return img;
+        }
+        let (nc, mc) = ((nf - 1) / 2, (nm - 1) / 2);
+        let (pc, qc) = ((pf - 1) / 2, (pm - 1) / 2);
+        let norm = 1.0 / (nf * nm) as f64;
+        // Slow time first: row n of S -> buf[(m - mc) mod P_m] -> FFT -> out[(q - qc) mod P_m].
+        let mut tmp = vec![zero; nf * pm];
+        let mut buf = vec![zero; pm];
+        let mut scratch = vec![zero; self.fwd_m.get_inplace_scratch_len().max(self.inv_f.get_inplace_scratch_len())];
+        for n in 0..nf {
+            buf.iter_mut().for_each(|x| *x = zero);
+            for m in 0..nm {
+                buf[(m + pm - mc) % pm] = ph.data[n * nm + m] * norm;
+            }
+            self.fwd_m.process_with_scratch(&mut buf, &mut scratch);
+            buf.rotate_right(qc);
+            tmp[n * pm..(n + 1) * pm].copy_from_slice(&buf);
+        }
+        // Then frequency, per output column.
+        let mut col = vec![zero; pf];
+        for q in 0..pm {
+            col.iter_mut().for_each(|x| *x = zero);
+            for n in 0..nf {
+                col[(n + pf - nc) % pf] = tmp[n * pm + q];
+            }
+            self.inv_f.process_with_scratch(&mut col, &mut scratch);
+            col.rotate_right(pc);
+            for p in 0..pf {
+                img[p * pm + q] = col[p];
+            }
+        }
+        img
+    }
+}

@@ -1,0 +1,394 @@
+//! Stepped-frequency spotlight phase histories (`DESIGN.md` section 5).
+//!
+//! `S(n, m) = sum_i a_i exp(-j k_n dR_i(phi_m))` with `k_n = 4 pi f_n / c`,
+//! `dR_i = -H_i . s(phi_m)`, `f_n = f0 + (n - nc) B / N_f`,
+//! `phi_m = phi + (m - mc) dphi / N_m`, `dphi = lambda / (2 res cos theta)`.
+//!
+//! SAL phases reach ~6e7 rad, where `f32` values are 4 rad apart: every phase here
+//! is formed in `f64` and reduced modulo 2 pi before it is rounded to `f32`.
+//!
+//! Two synthesis paths:
+//! - [`synth_exact`]: the exact far-field sum, any wavelength (SAR, tests).
+//! - [`Separable`]: for SAL the exponent splits into a range factor `R_i(n)` and an
+//!   azimuth factor `Z_i(m)` (the neglected cross term `(k_n - k_c) H.(s_m - s_c)` is
+//!   below 1.5e-4 rad), so `S = R^T diag(w) Z` is one complex matrix product per
+//!   speckle look, with `R` and `Z` computed once per look geometry.
+
+use glam::DVec3;
+use rustfft::num_complex::{Complex, Complex32, Complex64};
+
+use crate::geometry::Look;
+
+/// Speed of light, m/s.
+pub const C: f64 = 299_792_458.0;
+
+const TAU: f64 = std::f64::consts::TAU;
+
+/// The sampling of one phase history: frequencies, slow-time azimuths and QPE.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Waveform {
+    /// Centre frequency `f0 = c / lambda`, Hz.
+    pub f0: f64,
+    /// Frequency step `B / N_f`, Hz.
+    pub df: f64,
+    /// Frequency samples `N_f`.
+    pub n_freq: usize,
+    /// Slow-time samples `N_m`.
+    pub n_slow: usize,
+    /// Centre azimuth, radians.
+    pub az0: f64,
+    /// Elevation (fixed over the aperture), radians.
+    pub el: f64,
+    /// Slow-time azimuth step `dphi / N_m`, radians.
+    pub daz: f64,
+    /// Peak quadratic phase error at the aperture edges, radians.
+    pub qpe: f64,
+}
+
+impl Waveform {
+    /// The waveform for `look` with wavelength `lambda`, resolution `res` (range and
+    /// cross-range), `n_freq x n_slow` samples and quadratic phase error `qpe`.
+    pub fn new(look: Look, lambda: f64, res: f64, n_freq: usize, n_slow: usize, qpe: f64) -> Self {
+        let el = look.el_deg.to_radians();
+        let bandwidth = C / (2.0 * res);
+        let dphi = lambda / (2.0 * res * el.cos());
+        Self {
+            f0: C / lambda,
+            df: bandwidth / n_freq as f64,
+            n_freq,
+            n_slow,
+            az0: look.az_deg.to_radians(),
+            el,
+            daz: dphi / n_slow as f64,
+            qpe,
+        }
+    }
+
+    /// Centre frequency index `nc = (N_f - 1) / 2` (25 for 51 samples).
+    pub fn nc(&self) -> usize {
+        self.n_freq.saturating_sub(1) / 2
+    }
+
+    /// Centre slow-time index `mc = (N_m - 1) / 2`.
+    pub fn mc(&self) -> usize {
+        self.n_slow.saturating_sub(1) / 2
+    }
+
+    /// Two-way wavenumber `k_n = 4 pi f_n / c`, rad/m.
+    pub fn k(&self, n: usize) -> f64 {
+        4.0 * std::f64::consts::PI * (self.f0 + (n as f64 - self.nc() as f64) * self.df) / C
+    }
+
+    /// Two-way wavenumber step `4 pi df / c` (= 2 pi / (N_f res)).
+    pub fn dk(&self) -> f64 {
+        4.0 * std::f64::consts::PI * self.df / C
+    }
+
+    /// Azimuth offset of slow-time sample `m` from the centre, radians.
+    pub fn mu(&self, m: usize) -> f64 {
+        (m as f64 - self.mc() as f64) * self.daz
+    }
+
+    /// Unit vector to the sensor at slow-time sample `m`.
+    pub fn s(&self, m: usize) -> DVec3 {
+        let (sp, cp) = (self.az0 + self.mu(m)).sin_cos();
+        let (st, ct) = self.el.sin_cos();
+        DVec3::new(ct * cp, ct * sp, st)
+    }
+
+    /// `s(phi_m) - s(phi_c)`, formed with difference identities so that the
+    /// micro-radian SAL offsets keep full relative precision.
+    pub fn ds(&self, m: usize) -> DVec3 {
+        let mu = self.mu(m);
+        let h = 0.5 * mu;
+        let s2 = h.sin();
+        let (sm, cm) = (self.az0 + h).sin_cos();
+        let ct = self.el.cos();
+        // cos(a + mu) - cos a = -2 sin(mu/2) sin(a + mu/2); sin(a + mu) - sin a = 2 sin(mu/2) cos(a + mu/2).
+        DVec3::new(-2.0 * s2 * sm * ct, 2.0 * s2 * cm * ct, 0.0)
+    }
+
+    /// QPE phase of slow-time sample `m`: `QPE ((m - mc) / mc)^2`.
+    pub fn qpe_phase(&self, m: usize) -> f64 {
+        let mc = self.mc();
+        if mc == 0 {
+            return 0.0;
+        }
+        let t = (m as f64 - mc as f64) / mc as f64;
+        self.qpe * t * t
+    }
+}
+
+/// `exp(j x)` with `x` reduced modulo 2 pi in `f64` first.
+pub fn cis(x: f64) -> Complex64 {
+    let (s, c) = x.rem_euclid(TAU).sin_cos();
+    Complex::new(c, s)
+}
+
+/// A phase history, row-major: `data[n * n_slow + m]` is frequency `n`, slow time `m`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PhaseHistory {
+    /// Frequency samples.
+    pub n_freq: usize,
+    /// Slow-time samples.
+    pub n_slow: usize,
+    /// Samples, row-major by frequency.
+    pub data: Vec<Complex64>,
+}
+
+impl PhaseHistory {
+    /// An all-zero history.
+    pub fn zeros(n_freq: usize, n_slow: usize) -> Self {
+        Self { n_freq, n_slow, data: vec![Complex::new(0.0, 0.0); n_freq * n_slow] }
+    }
+
+    /// Multiplies slow-time sample `m` by `exp(j QPE ((m - mc)/mc)^2)`.
+    pub fn apply_qpe(&mut self, wf: &Waveform) {
+        if wf.qpe == 0.0 {
+            return;
+        }
+        let q: Vec<Complex64> = (0..self.n_slow).map(|m| cis(wf.qpe_phase(m))).collect();
+        for row in self.data.chunks_exact_mut(self.n_slow) {
+            for (x, qm) in row.iter_mut().zip(&q) {
+                *x *= qm;
+            }
+        }
+    }
+}
+
+/// The exact far-field phase history of point scatterers `(H_i, a_i)` (complex
+/// amplitudes), QPE included: `S(n, m) = sum_i a_i exp(j k_n H_i . s_m)`.
+///
+/// The phase steps along frequency by the exact increment `dk H.s_m` (complex
+/// recursion from an `f64` base, 51 steps: error ~1e-14 rad).
+pub fn synth_exact(points: &[(DVec3, Complex64)], wf: &Waveform) -> PhaseHistory {
+    let mut ph = PhaseHistory::zeros(wf.n_freq, wf.n_slow);
+    let k_first = wf.k(0);
+    let dk = wf.dk();
+    for m in 0..wf.n_slow {
+        let s = wf.s(m);
+        for &(h, a) in points {
+            let x = h.dot(s);
+            let mut e = a * cis(k_first * x);
+            let step = cis(dk * x);
+            for n in 0..wf.n_freq {
+                ph.data[n * wf.n_slow + m] += e;
+                e *= step;
+            }
+        }
+    }
+    ph.apply_qpe(wf);
+    ph
+}
+
+/// The separable SAL synthesis factors of a scatterer set for one look, QPE folded
+/// into the azimuth factor. Stored transposed (`[n][i]`, `[m][i]`, real and imaginary
+/// parts apart) so that the per-look product runs over contiguous memory.
+#[derive(Clone, Debug)]
+pub struct Separable {
+    /// Scatterers, padded up to a multiple of [`LANES`] with zero amplitude.
+    pub n_pad: usize,
+    /// Scatterers actually present.
+    pub n_scat: usize,
+    /// `R_i(n) = a_i exp(j k_n H_i.s_c)`, real parts, `[n * n_pad + i]`.
+    r_re: Vec<f32>,
+    r_im: Vec<f32>,
+    /// `Z_i(m) = exp(j k_c H_i.(s_m - s_c) + j qpe_m)`, `[m * n_pad + i]`.
+    z_re: Vec<f32>,
+    z_im: Vec<f32>,
+    n_freq: usize,
+    n_slow: usize,
+}
+
+/// Lane count of the product kernel (scatterers are padded to a multiple of it).
+pub const LANES: usize = 8;
+
+impl Separable {
+    /// Factors for scatterers at `pos` with real amplitudes `amp`.
+    pub fn new(pos: &[DVec3], amp: &[f64], wf: &Waveform) -> Self {
+        let n_scat = pos.len().min(amp.len());
+        let n_pad = n_scat.div_ceil(LANES) * LANES;
+        let (nf, nm) = (wf.n_freq, wf.n_slow);
+        let mut r_re = vec![0f32; nf * n_pad];
+        let mut r_im = vec![0f32; nf * n_pad];
+        let mut z_re = vec![0f32; nm * n_pad];
+        let mut z_im = vec![0f32; nm * n_pad];
+        let s_c = DVec3::new(wf.el.cos() * wf.az0.cos(), wf.el.cos() * wf.az0.sin(), wf.el.sin());
+        let k_first = wf.k(0);
+        let k_c = wf.k(wf.nc());
+        let dk = wf.dk();
+        let (s_az, c_az) = wf.az0.sin_cos();
+        let kc_ct = k_c * wf.el.cos();
+        let mc = wf.mc() as f64;
+        let q: Vec<Complex64> = (0..nm).map(|m| cis(wf.qpe_phase(m))).collect();
+        for i in 0..n_scat {
+            let (h, a) = (pos[i], amp[i]);
+            let x = h.dot(s_c);
+            let mut e = cis(k_first * x) * a;
+            let step = cis(dk * x);
+            for n in 0..nf {
+                r_re[n * n_pad + i] = e.re as f32;
+                r_im[n * n_pad + i] = e.im as f32;
+                e *= step;
+            }
+            // k_c H.(s_m - s_c) = k_c cos(th) (c sin(mu) + b (cos(mu) - 1)) with c = H.v and
+            // b = H.(cos ph, sin ph, 0), exactly. For SAL mu < 2e-6 rad, so
+            // alpha t + beta t^2 (t = m - mc) is exact to 1e-9 rad and a second-order
+            // complex recursion replaces 51 sincos per scatterer.
+            let c = -h.x * s_az + h.y * c_az;
+            let b = h.x * c_az + h.y * s_az;
+            let alpha = kc_ct * c * wf.daz;
+            let beta = -0.5 * kc_ct * b * wf.daz * wf.daz;
+            let t0 = -mc;
+            let mut z = cis(alpha * t0 + beta * t0 * t0);
+            let mut d = cis(alpha + beta * (2.0 * t0 + 1.0));
+            let dd = cis(2.0 * beta);
+            for m in 0..nm {
+                let zq = z * q[m];
+                z_re[m * n_pad + i] = zq.re as f32;
+                z_im[m * n_pad + i] = zq.im as f32;
+                z *= d;
+                d *= dd;
+            }
+        }
+        Self { n_pad, n_scat, r_re, r_im, z_re, z_im, n_freq: nf, n_slow: nm }
+    }
+
+    /// The phase history for per-scatterer complex weights `w` (speckle; missing
+    /// weights count as 0), written into `out` (`n_freq * n_slow`, row-major).
+    /// `scratch` holds `w_i R_i(n)` and is resized as needed.
+    pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
+        let np = self.n_pad;
+        scratch.clear();
+        scratch.resize(2 * self.n_freq * np, 0.0);
+        let (a_re, a_im) = scratch.split_at_mut(self.n_freq * np);
+        let nw = w.len().min(self.n_scat);
+        for n in 0..self.n_freq {
+            let rr = &self.r_re[n * np..n * np + nw];
+            let ri = &self.r_im[n * np..n * np + nw];
+            let ar = &mut a_re[n * np..n * np + nw];
+            let ai = &mut a_im[n * np..n * np + nw];
+            for i in 0..nw {
+                ar[i] = w[i].re * rr[i] - w[i].im * ri[i];
+                ai[i] = w[i].re * ri[i] + w[i].im * rr[i];
+            }
+        }
+        cgemm_nt(a_re, a_im, self.n_freq, &self.z_re, &self.z_im, self.n_slow, np, out);
+    }
+
+    /// The phase history with unit weights (no speckle).
+    pub fn synth_unit(&self) -> PhaseHistory {
+        let w = vec![Complex::new(1.0f32, 0.0); self.n_scat];
+        let mut out = vec![Complex::new(0.0f32, 0.0); self.n_freq * self.n_slow];
+        self.synth_into(&w, &mut Vec::new(), &mut out);
+        PhaseHistory {
+            n_freq: self.n_freq,
+            n_slow: self.n_slow,
+            data: out.iter().map(|c| Complex::new(c.re as f64, c.im as f64)).collect(),
+        }
+    }
+}
+
+/// `out[n * rows_z + m] = sum_i A[n][i] Z[m][i]` for complex `A` (`rows_a x k`) and
+/// `Z` (`rows_z x k`), split into real and imaginary planes; `k` is a multiple of
+/// [`LANES`]. Blocks of 2 x 2 outputs reuse every loaded operand twice; lane
+/// accumulators are summed in a fixed order, so the result does not depend on
+/// anything but the inputs.
+#[allow(clippy::too_many_arguments)]
+fn cgemm_nt(
+    a_re: &[f32],
+    a_im: &[f32],
+    rows_a: usize,
+    z_re: &[f32],
+    z_im: &[f32],
+    rows_z: usize,
+    k: usize,
+    out: &mut [Complex32],
+) {
+    for n0 in (0..rows_a).step_by(2) {
+        let n1 = (n0 + 1).min(rows_a - 1);
+        for m0 in (0..rows_z).step_by(2) {
+            let m1 = (m0 + 1).min(rows_z - 1);
+            let s = block2x2(
+                [row(a_re, n0, k), row(a_im, n0, k), row(a_re, n1, k), row(a_im, n1, k)],
+                [row(z_re, m0, k), row(z_im, m0, k), row(z_re, m1, k), row(z_im, m1, k)],
+            );
+            out[n0 * rows_z + m0] = s[0];
+            out[n0 * rows_z + m1] = s[1];
+            out[n1 * rows_z + m0] = s[2];
+            out[n1 * rows_z + m1] = s[3];
+        }
+    }
+}
+
+fn row(p: &[f32], r: usize, k: usize) -> &[f32] {
+    &p[r * k..(r + 1) * k]
+}
+
+#[inline(always)]
+fn block2x2(a: [&[f32]; 4], z: [&[f32]; 4]) -> [Complex32; 4] {
+    let mut acc = [[0f32; LANES]; 8];
+    let chunks = a[0].len() / LANES;
+    for c in 0..chunks {
+        let o = c * LANES;
+        let a0r: &[f32; LANES] = a[0][o..o + LANES].try_into().unwrap_or(&[0.0; LANES]);
+        let a0i: &[f32; LANES] = a[1][o..o + LANES].try_into().unwrap_or(&[0.0; LANES]);
+        let a1r: &[f32; LANES] = a[2][o..o + LANES].try_into().unwrap_or(&[0.0; LANES]);
+        let a1i: &[f32; LANES] = a[3][o..o + LANES].try_into().unwrap_or(&[0.0; LANES]);
+        let z0r: &[f32; LANES] = z[0][o..o + LANES].try_into().unwrap_or(&[0.0; LANES]);
+        let z0i: &[f32; LANES] = z[1][o..o + LANES].try_into().unwrap_or(&[0.0; LANES]);
+        let z1r: &[f32; LANES] = z[2][o..o + LANES].try_into().unwrap_or(&[0.0; LANES]);
+        let z1i: &[f32; LANES] = z[3][o..o + LANES].try_into().unwrap_or(&[0.0; LANES]);
+        for l in 0..LANES {
+            acc[0][l] += a0r[l] * z0r[l] - a0i[l] * z0i[l];
+            acc[1][l] += a0r[l] * z0i[l] + a0i[l] * z0r[l];
+            acc[2][l] += a0r[l] * z1r[l] - a0i[l] * z1i[l];
+            acc[3][l] += a0r[l] * z1i[l] + a0i[l] * z1r[l];
+            acc[4][l] += a1r[l] * z0r[l] - a1i[l] * z0i[l];
+            acc[5][l] += a1r[l] * z0i[l] + a1i[l] * z0r[l];
+            acc[6][l] += a1r[l] * z1r[l] - a1i[l] * z1i[l];
+            acc[7][l] += a1r[l] * z1i[l] + a1i[l] * z1r[l];
+        }
+    }
+    let sum = |v: &[f32; LANES]| v.iter().sum::<f32>();
+    [
+        Complex::new(sum(&acc[0]), sum(&acc[1])),
+        Complex::new(sum(&acc[2]), sum(&acc[3])),
+        Complex::new(sum(&acc[4]), sum(&acc[5])),
+        Complex::new(sum(&acc[6]), sum(&acc[7])),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sal_waveform_numbers() {
+        let wf = Waveform::new(Look::new(0.0, 17.0), 1.5e-6, 0.2, 51, 51, 0.0);
+        assert!((wf.f0 - 199.86e12).abs() < 0.01e12);
+        assert!((wf.df * 51.0 - 749.48e6).abs() < 0.01e6);
+        assert!((wf.daz * 51.0 - 3.921e-6).abs() < 0.001e-6);
+        assert!((wf.dk() - std::f64::consts::TAU / (51.0 * 0.2)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn separable_matches_exact_for_sal() {
+        let wf = Waveform::new(Look::new(33.0, 17.0), 1.5e-6, 0.2, 51, 51, 1.0);
+        let pts: Vec<DVec3> = (0..37)
+            .map(|i| {
+                let t = i as f64;
+                DVec3::new(3.0 * (t * 0.37).sin(), 3.0 * (t * 0.71).cos(), 2.0 * (t * 0.13).sin().abs())
+            })
+            .collect();
+        let amps: Vec<f64> = (0..37).map(|i| 0.5 + (i % 5) as f64 * 0.1).collect();
+        let exact = synth_exact(
+            &pts.iter().zip(&amps).map(|(&p, &a)| (p, Complex::new(a, 0.0))).collect::<Vec<_>>(),
+            &wf,
+        );
+        let sep = Separable::new(&pts, &amps, &wf).synth_unit();
+        let scale: f64 = amps.iter().sum();
+        let err = exact.data.iter().zip(&sep.data).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        assert!(err / scale < 3e-4, "separable error {err} (scale {scale})");
+    }
+}
