@@ -1,10 +1,40 @@
-//! `host-gen targets` (in progress).
+//! `host-gen targets [--json]`: the built-in targets, their sizes and triangle counts.
+
+use serde_json::json;
 
 /// Arguments of `host-gen targets`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Print one JSON object on stdout instead of a table on stderr.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// Runs the command.
-pub fn run(_args: &Args) -> Result<(), String> {
-    Err("host-gen targets: not built yet".into())
+pub fn run(args: &Args) -> Result<(), String> {
+    let mut rows = Vec::new();
+    for &name in crate::targets::builtin_names() {
+        let mesh = crate::targets::builtin(name).map_err(|e| e.to_string())?;
+        rows.push((name, mesh.extents(), mesh.triangles.len()));
+    }
+    if args.json {
+        let targets: Vec<_> = rows
+            .iter()
+            .map(|(name, e, n)| {
+                // Millimetres are the precision that means anything here.
+                let mm = |v: f64| (v * 1000.0).round() / 1000.0;
+                json!({"name": name, "length_m": mm(e.x), "width_m": mm(e.y), "height_m": mm(e.z), "triangles": n})
+            })
+            .collect();
+        println!("{}", json!({ "targets": targets }));
+    } else {
+        eprintln!(
+            "{:<8} {:>8} {:>8} {:>8} {:>10}",
+            "name", "length_m", "width_m", "height_m", "triangles"
+        );
+        for (name, e, n) in &rows {
+            eprintln!("{name:<8} {:>8.3} {:>8.3} {:>8.3} {n:>10}", e.x, e.y, e.z);
+        }
+    }
+    Ok(())
 }
