@@ -50,12 +50,18 @@ pub fn align(image: &[u16], rows: usize, cols: usize, pose: Pose, out: &mut [u16
     let cols_i = cols as i64;
     let mut out_rows = out.chunks_mut(cols.max(1));
     for i in 0..rows_i {
-        let Some(out_row) = out_rows.next() else { return };
+        let Some(out_row) = out_rows.next() else {
+            return;
+        };
         let di = i.wrapping_sub(ic);
         let dj0 = jc.wrapping_neg();
         // Source coordinates at j = 0; each step in j adds (-sin, +cos).
-        let mut si = (ic << 30).wrapping_add(di.wrapping_mul(c)).wrapping_sub(dj0.wrapping_mul(s));
-        let mut sj = (jc << 30).wrapping_add(di.wrapping_mul(s)).wrapping_add(dj0.wrapping_mul(c));
+        let mut si = (ic << 30)
+            .wrapping_add(di.wrapping_mul(c))
+            .wrapping_sub(dj0.wrapping_mul(s));
+        let mut sj = (jc << 30)
+            .wrapping_add(di.wrapping_mul(s))
+            .wrapping_add(dj0.wrapping_mul(c));
         for px in out_row.iter_mut() {
             let r = round_q30(si);
             let q = round_q30(sj);

@@ -7,10 +7,10 @@
 //! as a [`ClassifyError`].
 
 use crate::align::align;
-use crate::pack::{PackView, MAX_CLASSES};
+use crate::pack::{MAX_CLASSES, PackView};
 use crate::pose::Pose;
 use crate::quantize::quantize;
-use crate::shift::{shifts, Shift};
+use crate::shift::{Shift, shifts};
 use crate::{mpm, qmse};
 
 /// The largest registration search radius, pixels.
@@ -54,7 +54,10 @@ pub struct Scratch<const N: usize> {
 impl<const N: usize> Scratch<N> {
     /// Zeroed scratch; `const` so it can live in a `static` on a target.
     pub const fn new() -> Self {
-        Self { aligned: [0; N], levels: [0; N] }
+        Self {
+            aligned: [0; N],
+            levels: [0; N],
+        }
     }
     /// Bytes this scratch occupies.
     pub const fn bytes() -> usize {
@@ -106,7 +109,9 @@ pub struct Decision {
 impl Decision {
     /// Every class's score, in class-index order.
     pub fn scores(&self) -> &[ClassScore] {
-        self.scores.get(..usize::from(self.n_classes)).unwrap_or(&[])
+        self.scores
+            .get(..usize::from(self.n_classes))
+            .unwrap_or(&[])
     }
     /// Whether the aligned image was all zero.
     pub fn zero_image(&self) -> bool {
@@ -149,16 +154,25 @@ impl core::fmt::Display for ClassifyError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {
             ClassifyError::ImageSize { expected, found } => {
-                write!(f, "image has {found} pixels, the pack's images have {expected}")
+                write!(
+                    f,
+                    "image has {found} pixels, the pack's images have {expected}"
+                )
             }
             ClassifyError::ScratchTooSmall { needed, capacity } => {
-                write!(f, "scratch holds {capacity} pixels, the pack needs {needed}")
+                write!(
+                    f,
+                    "scratch holds {capacity} pixels, the pack needs {needed}"
+                )
             }
             ClassifyError::AlgorithmNotInPack { algorithm } => {
                 write!(f, "the pack holds no {algorithm} tables")
             }
             ClassifyError::ShiftTooLarge { requested } => {
-                write!(f, "shift search radius {requested} is above the maximum {MAX_SHIFT}")
+                write!(
+                    f,
+                    "shift search radius {requested} is above the maximum {MAX_SHIFT}"
+                )
             }
         }
     }
@@ -187,20 +201,30 @@ pub fn classify<const N: usize>(
 ) -> Result<Decision, ClassifyError> {
     let (rows, cols, pixels) = (pack.rows(), pack.cols(), pack.pixels());
     if image.len() != pixels {
-        return Err(ClassifyError::ImageSize { expected: pixels, found: image.len() });
+        return Err(ClassifyError::ImageSize {
+            expected: pixels,
+            found: image.len(),
+        });
     }
     if N < pixels {
-        return Err(ClassifyError::ScratchTooSmall { needed: pixels, capacity: N });
+        return Err(ClassifyError::ScratchTooSmall {
+            needed: pixels,
+            capacity: N,
+        });
     }
     let available = match opts.algorithm {
         Algorithm::Qmse => pack.has_qmse(),
         Algorithm::Mpm => pack.has_mpm(),
     };
     if !available {
-        return Err(ClassifyError::AlgorithmNotInPack { algorithm: opts.algorithm });
+        return Err(ClassifyError::AlgorithmNotInPack {
+            algorithm: opts.algorithm,
+        });
     }
     if opts.max_shift > MAX_SHIFT {
-        return Err(ClassifyError::ShiftTooLarge { requested: opts.max_shift });
+        return Err(ClassifyError::ShiftTooLarge {
+            requested: opts.max_shift,
+        });
     }
     let h = pack.header();
     let aligned = scratch.aligned.get_mut(..pixels).unwrap_or(&mut []);
@@ -217,7 +241,14 @@ pub fn classify<const N: usize>(
         let mut best: Option<ClassScore> = None;
         for shift in shifts(opts.max_shift) {
             let score = match opts.algorithm {
-                Algorithm::Qmse => qmse::score(pack.qmse_template(bin, class), levels, rows, cols, h.qmse_frac_bits, shift),
+                Algorithm::Qmse => qmse::score(
+                    pack.qmse_template(bin, class),
+                    levels,
+                    rows,
+                    cols,
+                    h.qmse_frac_bits,
+                    shift,
+                ),
                 Algorithm::Mpm => mpm::score(
                     pack.mpm_indices(bin, class),
                     h.mpm_index_width,

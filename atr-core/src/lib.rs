@@ -61,7 +61,9 @@ pub mod reference;
 #[cfg(feature = "std")]
 pub mod train;
 
-pub use classify::{classify, Algorithm, ClassScore, ClassifyError, Decision, Options, Scratch, MAX_SHIFT};
-pub use pack::{Header, Pack, PackError, PackView, FORMAT_VERSION, MAX_CLASSES};
+pub use classify::{
+    Algorithm, ClassScore, ClassifyError, Decision, MAX_SHIFT, Options, Scratch, classify,
+};
+pub use pack::{FORMAT_VERSION, Header, MAX_CLASSES, Pack, PackError, PackView};
 pub use pose::Pose;
 pub use shift::Shift;

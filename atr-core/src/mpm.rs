@@ -8,7 +8,7 @@
 //! of `2^-f`; lowest wins. At most `2^16` terms of `|x| <= 2^15`: an `i64` never
 //! overflows.
 
-use crate::shift::{for_each_shifted, Shift};
+use crate::shift::{Shift, for_each_shifted};
 
 /// The MPM score of `levels` against one template.
 #[allow(clippy::too_many_arguments)]
@@ -26,7 +26,10 @@ pub(crate) fn score(
     let mut acc: i64 = 0;
     let mut add = |row: usize, l: u8| {
         // Validated packs keep row < palette rows and 1 <= l <= nQ.
-        let k = row.wrapping_mul(n).wrapping_add(usize::from(l.wrapping_sub(1))).wrapping_mul(2);
+        let k = row
+            .wrapping_mul(n)
+            .wrapping_add(usize::from(l.wrapping_sub(1)))
+            .wrapping_mul(2);
         if let Some(&[a, b]) = palette.get(k..k.wrapping_add(2)) {
             acc = acc.wrapping_add(i64::from(i16::from_le_bytes([a, b])));
         }

@@ -250,7 +250,10 @@ impl core::fmt::Display for PackError {
                 "pack format version {found} is not supported (this core reads version {supported})"
             ),
             PackError::BadTotalLength { declared } => {
-                write!(f, "pack declares a total length of {declared} bytes, too small")
+                write!(
+                    f,
+                    "pack declares a total length of {declared} bytes, too small"
+                )
             }
             PackError::TrailingBytes { declared, found } => {
                 write!(f, "pack declares {declared} bytes but {found} were given")
@@ -261,7 +264,10 @@ impl core::fmt::Display for PackError {
             ),
             PackError::BadHeader => write!(f, "pack header does not decode"),
             PackError::BadGeometry { rows, cols } => {
-                write!(f, "pack geometry {rows} x {cols} is invalid (1..={MAX_PIXELS} pixels)")
+                write!(
+                    f,
+                    "pack geometry {rows} x {cols} is invalid (1..={MAX_PIXELS} pixels)"
+                )
             }
             PackError::NoClasses => write!(f, "pack holds no classes"),
             PackError::EmptyClassName { class } => write!(f, "class {class} has an empty name"),
@@ -272,15 +278,25 @@ impl core::fmt::Display for PackError {
                 write!(f, "bin size {bin_mdeg} millidegrees is outside 1..=360000")
             }
             PackError::BinCountMismatch { expected, found } => {
-                write!(f, "pack has {found} pose bins, its bin size implies {expected}")
+                write!(
+                    f,
+                    "pack has {found} pose bins, its bin size implies {expected}"
+                )
             }
             PackError::BadFloor => write!(f, "quantization floor ratio is above 1"),
             PackError::BadAlgorithms { flags } => {
-                write!(f, "algorithm flags {flags:#04x} are invalid (1 = QMSE, 2 = MPM)")
+                write!(
+                    f,
+                    "algorithm flags {flags:#04x} are invalid (1 = QMSE, 2 = MPM)"
+                )
             }
             PackError::BadQFormat { table } => write!(f, "{table}: unsupported Q format or width"),
             PackError::BlobOutOfBounds { table } => write!(f, "{table} lies outside the pack body"),
-            PackError::BlobLength { table, expected, found } => write!(
+            PackError::BlobLength {
+                table,
+                expected,
+                found,
+            } => write!(
                 f,
                 "{table} is {found} bytes, the pack's dimensions imply {expected}"
             ),
@@ -307,7 +323,10 @@ impl Pack {
     pub fn from_bytes(bytes: &[u8]) -> Result<PackView<'_>, PackError> {
         let (view, rest) = Self::take_from_bytes(bytes)?;
         if !rest.is_empty() {
-            return Err(PackError::TrailingBytes { declared: view.bytes.len(), found: bytes.len() });
+            return Err(PackError::TrailingBytes {
+                declared: view.bytes.len(),
+                found: bytes.len(),
+            });
         }
         Ok(view)
     }
@@ -316,13 +335,19 @@ impl Pack {
     /// returns the view and the bytes after it.
     pub fn take_from_bytes(bytes: &[u8]) -> Result<(PackView<'_>, &[u8]), PackError> {
         let min = PREAMBLE_LEN.wrapping_add(CRC_LEN);
-        let pre = bytes.get(..PREAMBLE_LEN).ok_or(PackError::Truncated { needed: min, found: bytes.len() })?;
+        let pre = bytes.get(..PREAMBLE_LEN).ok_or(PackError::Truncated {
+            needed: min,
+            found: bytes.len(),
+        })?;
         if pre.get(..4) != Some(&MAGIC[..]) {
             return Err(PackError::BadMagic);
         }
         let version = u16::from_le_bytes([byte(pre, 4), byte(pre, 5)]);
         if version != FORMAT_VERSION {
-            return Err(PackError::UnsupportedVersion { found: version, supported: FORMAT_VERSION });
+            return Err(PackError::UnsupportedVersion {
+                found: version,
+                supported: FORMAT_VERSION,
+            });
         }
         let declared = le_u32(pre, 6);
         let total = declared as usize;
@@ -330,19 +355,31 @@ impl Pack {
             return Err(PackError::BadTotalLength { declared });
         }
         if bytes.len() < total {
-            return Err(PackError::Truncated { needed: total, found: bytes.len() });
+            return Err(PackError::Truncated {
+                needed: total,
+                found: bytes.len(),
+            });
         }
-        let (pack, rest) = bytes.split_at_checked(total).ok_or(PackError::Truncated { needed: total, found: bytes.len() })?;
+        let (pack, rest) = bytes.split_at_checked(total).ok_or(PackError::Truncated {
+            needed: total,
+            found: bytes.len(),
+        })?;
         let body_end = total.wrapping_sub(CRC_LEN);
-        let (body, crc_bytes) = pack.split_at_checked(body_end).ok_or(PackError::BadHeader)?;
+        let (body, crc_bytes) = pack
+            .split_at_checked(body_end)
+            .ok_or(PackError::BadHeader)?;
         let stored = le_u32(crc_bytes, 0);
         let computed = CRC32.checksum(body);
         if stored != computed {
             return Err(PackError::BadCrc { stored, computed });
         }
         let header_len = le_u32(pre, 10) as usize;
-        let header_end = PREAMBLE_LEN.checked_add(header_len).ok_or(PackError::BadHeader)?;
-        let header_bytes = body.get(PREAMBLE_LEN..header_end).ok_or(PackError::BadHeader)?;
+        let header_end = PREAMBLE_LEN
+            .checked_add(header_len)
+            .ok_or(PackError::BadHeader)?;
+        let header_bytes = body
+            .get(PREAMBLE_LEN..header_end)
+            .ok_or(PackError::BadHeader)?;
         let (header, extra): (Header<'_>, &[u8]) =
             postcard::take_from_bytes(header_bytes).map_err(|_| PackError::BadHeader)?;
         if !extra.is_empty() {
@@ -358,7 +395,12 @@ fn byte(b: &[u8], i: usize) -> u8 {
 }
 
 fn le_u32(b: &[u8], at: usize) -> u32 {
-    u32::from_le_bytes([byte(b, at), byte(b, at.wrapping_add(1)), byte(b, at.wrapping_add(2)), byte(b, at.wrapping_add(3))])
+    u32::from_le_bytes([
+        byte(b, at),
+        byte(b, at.wrapping_add(1)),
+        byte(b, at.wrapping_add(2)),
+        byte(b, at.wrapping_add(3)),
+    ])
 }
 
 /// A validated pack: the header and its tables, borrowed from the pack bytes.
@@ -373,12 +415,20 @@ pub struct PackView<'a> {
 }
 
 impl<'a> PackView<'a> {
-    fn check(header: Header<'a>, pack: &'a [u8], body_start: usize, body_end: usize) -> Result<Self, PackError> {
+    fn check(
+        header: Header<'a>,
+        pack: &'a [u8],
+        body_start: usize,
+        body_end: usize,
+    ) -> Result<Self, PackError> {
         let h = &header;
         let (rows, cols) = (usize::from(h.rows), usize::from(h.cols));
         let pixels = rows.wrapping_mul(cols); // both < 2^16: no overflow in usize >= 32 bits
         if rows == 0 || cols == 0 || pixels > MAX_PIXELS {
-            return Err(PackError::BadGeometry { rows: h.rows, cols: h.cols });
+            return Err(PackError::BadGeometry {
+                rows: h.rows,
+                cols: h.cols,
+            });
         }
         if h.class_names.is_empty() {
             return Err(PackError::NoClasses);
@@ -387,41 +437,62 @@ impl<'a> PackView<'a> {
             return Err(PackError::EmptyClassName { class: i as u8 });
         }
         if !(crate::quantize::MIN_LEVELS..=crate::quantize::MAX_LEVELS).contains(&h.n_levels) {
-            return Err(PackError::BadLevels { n_levels: h.n_levels });
+            return Err(PackError::BadLevels {
+                n_levels: h.n_levels,
+            });
         }
         if h.bin_mdeg == 0 || h.bin_mdeg > crate::pose::FULL_TURN_MDEG {
-            return Err(PackError::BadBinSize { bin_mdeg: h.bin_mdeg });
+            return Err(PackError::BadBinSize {
+                bin_mdeg: h.bin_mdeg,
+            });
         }
         let expected_bins = crate::pose::bin_count(h.bin_mdeg);
         if u32::from(h.n_bins) != expected_bins {
-            return Err(PackError::BinCountMismatch { expected: expected_bins, found: h.n_bins });
+            return Err(PackError::BinCountMismatch {
+                expected: expected_bins,
+                found: h.n_bins,
+            });
         }
         if h.floor_q32 > 1 << 32 {
             return Err(PackError::BadFloor);
         }
         if h.algorithms == 0 || h.algorithms & !(ALGO_QMSE | ALGO_MPM) != 0 {
-            return Err(PackError::BadAlgorithms { flags: h.algorithms });
+            return Err(PackError::BadAlgorithms {
+                flags: h.algorithms,
+            });
         }
         let n_levels = usize::from(h.n_levels);
         // templates * pixels <= 65535 * 32 * 65536 < 2^37: checked for 32-bit targets.
         let cells = usize::from(h.n_bins)
             .checked_mul(h.class_names.len())
             .and_then(|t| t.checked_mul(pixels));
-        let blob = |table: Table, b: Blob, expected: Option<usize>| -> Result<&'a [u8], PackError> {
-            let expected = expected.ok_or(PackError::BlobLength { table, expected: usize::MAX, found: b.len as usize })?;
-            if b.len as usize != expected {
-                return Err(PackError::BlobLength { table, expected, found: b.len as usize });
-            }
-            if b.len == 0 {
-                return Ok(&[]);
-            }
-            let start = b.offset as usize;
-            let end = start.checked_add(b.len as usize).ok_or(PackError::BlobOutOfBounds { table })?;
-            if start < body_start || end > body_end {
-                return Err(PackError::BlobOutOfBounds { table });
-            }
-            pack.get(start..end).ok_or(PackError::BlobOutOfBounds { table })
-        };
+        let blob =
+            |table: Table, b: Blob, expected: Option<usize>| -> Result<&'a [u8], PackError> {
+                let expected = expected.ok_or(PackError::BlobLength {
+                    table,
+                    expected: usize::MAX,
+                    found: b.len as usize,
+                })?;
+                if b.len as usize != expected {
+                    return Err(PackError::BlobLength {
+                        table,
+                        expected,
+                        found: b.len as usize,
+                    });
+                }
+                if b.len == 0 {
+                    return Ok(&[]);
+                }
+                let start = b.offset as usize;
+                let end = start
+                    .checked_add(b.len as usize)
+                    .ok_or(PackError::BlobOutOfBounds { table })?;
+                if start < body_start || end > body_end {
+                    return Err(PackError::BlobOutOfBounds { table });
+                }
+                pack.get(start..end)
+                    .ok_or(PackError::BlobOutOfBounds { table })
+            };
 
         let qmse = if h.algorithms & ALGO_QMSE != 0 {
             if h.qmse_frac_bits > MAX_QMSE_FRAC_BITS {
@@ -433,7 +504,10 @@ impl<'a> PackView<'a> {
             for (index, v) in t.chunks_exact(2).enumerate() {
                 let v = u16::from_le_bytes([byte(v, 0), byte(v, 1)]);
                 if v < lo || v > hi {
-                    return Err(PackError::BadTableEntry { table: Table::Qmse, index });
+                    return Err(PackError::BadTableEntry {
+                        table: Table::Qmse,
+                        index,
+                    });
                 }
             }
             t
@@ -449,27 +523,54 @@ impl<'a> PackView<'a> {
                 _ => false,
             };
             if !rows_ok {
-                return Err(PackError::BadQFormat { table: Table::MpmIndex });
+                return Err(PackError::BadQFormat {
+                    table: Table::MpmIndex,
+                });
             }
             if h.mpm_frac_bits > MAX_MPM_FRAC_BITS {
-                return Err(PackError::BadQFormat { table: Table::MpmPalette });
+                return Err(PackError::BadQFormat {
+                    table: Table::MpmPalette,
+                });
             }
-            let pal_len = (h.mpm_palette_rows as usize).checked_mul(n_levels).and_then(|v| v.checked_mul(2));
+            let pal_len = (h.mpm_palette_rows as usize)
+                .checked_mul(n_levels)
+                .and_then(|v| v.checked_mul(2));
             let palette = blob(Table::MpmPalette, h.mpm_palette, pal_len)?;
-            let index = blob(Table::MpmIndex, h.mpm_index, cells.and_then(|c| c.checked_mul(width)))?;
+            let index = blob(
+                Table::MpmIndex,
+                h.mpm_index,
+                cells.and_then(|c| c.checked_mul(width)),
+            )?;
             let n_rows = h.mpm_palette_rows as usize;
             for (i, chunk) in index.chunks_exact(width).enumerate() {
-                let idx = if width == 1 { usize::from(byte(chunk, 0)) } else { usize::from(u16::from_le_bytes([byte(chunk, 0), byte(chunk, 1)])) };
+                let idx = if width == 1 {
+                    usize::from(byte(chunk, 0))
+                } else {
+                    usize::from(u16::from_le_bytes([byte(chunk, 0), byte(chunk, 1)]))
+                };
                 if idx >= n_rows {
-                    return Err(PackError::BadTableEntry { table: Table::MpmIndex, index: i });
+                    return Err(PackError::BadTableEntry {
+                        table: Table::MpmIndex,
+                        index: i,
+                    });
                 }
             }
             (index, palette)
         } else {
-            (blob(Table::MpmIndex, h.mpm_index, Some(0))?, blob(Table::MpmPalette, h.mpm_palette, Some(0))?)
+            (
+                blob(Table::MpmIndex, h.mpm_index, Some(0))?,
+                blob(Table::MpmPalette, h.mpm_palette, Some(0))?,
+            )
         };
 
-        Ok(Self { header, bytes: pack, qmse, mpm_index, mpm_palette, pixels })
+        Ok(Self {
+            header,
+            bytes: pack,
+            qmse,
+            mpm_index,
+            mpm_palette,
+            pixels,
+        })
     }
 
     /// The decoded header.
@@ -518,14 +619,24 @@ impl<'a> PackView<'a> {
     }
     /// The QMSE means of `(bin, class)`: `pixels` `u16` LE (empty if absent).
     pub(crate) fn qmse_template(&self, bin: usize, class: usize) -> &'a [u8] {
-        let start = self.template_index(bin, class).wrapping_mul(self.pixels).wrapping_mul(2);
-        self.qmse.get(start..start.wrapping_add(self.pixels.wrapping_mul(2))).unwrap_or(&[])
+        let start = self
+            .template_index(bin, class)
+            .wrapping_mul(self.pixels)
+            .wrapping_mul(2);
+        self.qmse
+            .get(start..start.wrapping_add(self.pixels.wrapping_mul(2)))
+            .unwrap_or(&[])
     }
     /// The MPM palette indices of `(bin, class)` (empty if absent).
     pub(crate) fn mpm_indices(&self, bin: usize, class: usize) -> &'a [u8] {
         let w = usize::from(self.header.mpm_index_width);
-        let start = self.template_index(bin, class).wrapping_mul(self.pixels).wrapping_mul(w);
-        self.mpm_index.get(start..start.wrapping_add(self.pixels.wrapping_mul(w))).unwrap_or(&[])
+        let start = self
+            .template_index(bin, class)
+            .wrapping_mul(self.pixels)
+            .wrapping_mul(w);
+        self.mpm_index
+            .get(start..start.wrapping_add(self.pixels.wrapping_mul(w)))
+            .unwrap_or(&[])
     }
     /// The MPM palette bytes.
     pub(crate) fn mpm_palette(&self) -> &'a [u8] {

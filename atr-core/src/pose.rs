@@ -23,7 +23,9 @@ impl Pose {
     pub const fn from_millidegrees(mdeg: i64) -> Self {
         // rem_euclid by a positive constant cannot overflow and lands in [0, 360_000).
         let wrapped = mdeg.rem_euclid(FULL_TURN_MDEG as i64);
-        Self { mdeg: wrapped as u32 }
+        Self {
+            mdeg: wrapped as u32,
+        }
     }
 
     /// The wrapped pose in millidegrees, `0..360_000`.
@@ -81,7 +83,7 @@ mod tests {
         assert_eq!(Pose::from_millidegrees(359_900).millidegrees(), 359_900);
         assert_eq!(Pose::from_millidegrees(360_000).millidegrees(), 0);
         assert_eq!(Pose::from_millidegrees(-100).millidegrees(), 359_900);
-        assert_eq!(Pose::from_millidegrees(i64::MIN).millidegrees() < 360_000, true);
+        assert!(Pose::from_millidegrees(i64::MIN).millidegrees() < 360_000);
         assert_eq!(Pose::from_degrees(-0.0004).unwrap().millidegrees(), 0);
         assert_eq!(Pose::from_degrees(359.9).unwrap().millidegrees(), 359_900);
         assert_eq!(Pose::from_degrees(f64::NAN), None);

@@ -7,10 +7,17 @@
 //! by `2^2f` times the pixel count gives the study's mean squared error. Lowest wins.
 //! Every term is below `2^30`, the sum of at most `2^16` terms fits an `i64`.
 
-use crate::shift::{for_each_shifted, Shift};
+use crate::shift::{Shift, for_each_shifted};
 
 /// The QMSE score of `levels` against one template (`u16` LE bytes).
-pub(crate) fn score(template: &[u8], levels: &[u8], rows: usize, cols: usize, frac_bits: u8, shift: Shift) -> i64 {
+pub(crate) fn score(
+    template: &[u8],
+    levels: &[u8],
+    rows: usize,
+    cols: usize,
+    frac_bits: u8,
+    shift: Shift,
+) -> i64 {
     let mut acc: i64 = 0;
     for_each_shifted(levels, rows, cols, shift, |p, l| {
         let o = p.wrapping_mul(2);

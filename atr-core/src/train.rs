@@ -1,0 +1,379 @@
+//! Template training (host side): QMSE means and MPM penalty tables from quantized
+//! training images, in f64 (`DESIGN.md` section 6, the study's Eqs 4.1, 4.3-4.7).
+//!
+//! Training images are aligned by their true pose and quantized by the same code
+//! the classifier runs ([`FrontEnd::Fixed`]: this crate's [`crate::align`] and
+//! [`crate::quantize`]), so training and test quantize bit for bit alike. The
+//! float64 reference pipeline trains with [`FrontEnd::Float`] instead
+//! ([`crate::reference`]). Means and penalties are computed in f64 from the level
+//! counts; [`crate::pack_write`] rounds them into the pack's Q formats.
+
+#![allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)]
+
+use crate::pose::Pose;
+use crate::quantize::{MAX_LEVELS, MIN_LEVELS};
+
+/// The study's MPM hedge v (Eq 4.4).
+pub const DEFAULT_HEDGE: f64 = 0.01;
+
+/// What the templates are for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainConfig {
+    /// Image rows.
+    pub rows: usize,
+    /// Image columns.
+    pub cols: usize,
+    /// Quantization levels nQ, 2..=16.
+    pub n_levels: u8,
+    /// Quantization floor tau, dB below the image maximum.
+    pub tau_db: f64,
+    /// Pose-bin size in degrees (integer millidegrees after rounding).
+    pub bin_deg: f64,
+    /// MPM hedge v.
+    pub hedge: f64,
+    /// Class names in class-index order.
+    pub class_names: Vec<String>,
+}
+
+impl TrainConfig {
+    /// Bin size in millidegrees.
+    pub fn bin_mdeg(&self) -> u32 {
+        (self.bin_deg * 1000.0).round().clamp(0.0, 360_000.0) as u32
+    }
+    /// Number of pose bins, `ceil(360 / bin)`.
+    pub fn n_bins(&self) -> usize {
+        crate::pose::bin_count(self.bin_mdeg()) as usize
+    }
+    /// Pixels per image.
+    pub fn pixels(&self) -> usize {
+        self.rows * self.cols
+    }
+}
+
+/// How training images are aligned and quantized.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrontEnd {
+    /// The core's own fixed-point code (what packs are built with).
+    Fixed,
+    /// The float64 reference formulas.
+    Float,
+}
+
+/// Why training failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TrainError {
+    /// A configuration value is out of range.
+    Config(String),
+    /// An image has the wrong pixel count.
+    ImageSize {
+        /// Expected pixels.
+        expected: usize,
+        /// Pixels given.
+        found: usize,
+    },
+    /// A class index outside the class list.
+    NoSuchClass(usize),
+    /// A pose that is not finite.
+    BadPose(f64),
+    /// A (class, bin) received no training image.
+    EmptyBin {
+        /// Class name.
+        class: String,
+        /// Bin index.
+        bin: usize,
+    },
+}
+
+impl std::fmt::Display for TrainError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TrainError::Config(s) => write!(f, "bad training configuration: {s}"),
+            TrainError::ImageSize { expected, found } => {
+                write!(f, "training image has {found} pixels, expected {expected}")
+            }
+            TrainError::NoSuchClass(c) => write!(f, "class index {c} is not in the class list"),
+            TrainError::BadPose(p) => write!(f, "training pose {p} is not finite"),
+            TrainError::EmptyBin { class, bin } => write!(
+                f,
+                "class {class}, pose bin {bin} has no training images (azimuth step coarser than the bin?)"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for TrainError {}
+
+/// Accumulates quantized training images per (bin, class).
+#[derive(Clone, Debug)]
+pub struct Trainer {
+    cfg: TrainConfig,
+    front: FrontEnd,
+    n_bins: usize,
+    /// `[bin][class][pixel][level-1]` level counts.
+    counts: Vec<u32>,
+    /// `[bin][class]` image counts.
+    n_images: Vec<u32>,
+    aligned: Vec<u16>,
+    levels: Vec<u8>,
+}
+
+impl Trainer {
+    /// A trainer for `cfg`.
+    pub fn new(cfg: TrainConfig, front: FrontEnd) -> Result<Self, TrainError> {
+        if !(MIN_LEVELS..=MAX_LEVELS).contains(&cfg.n_levels) {
+            return Err(TrainError::Config(format!(
+                "nQ = {} is outside 2..=16",
+                cfg.n_levels
+            )));
+        }
+        if cfg.rows == 0
+            || cfg.cols == 0
+            || cfg.pixels() > crate::pack::MAX_PIXELS
+            || cfg.rows > 65_535
+            || cfg.cols > 65_535
+        {
+            return Err(TrainError::Config(format!(
+                "image size {} x {} is invalid",
+                cfg.rows, cfg.cols
+            )));
+        }
+        if !(cfg.bin_deg.is_finite() && cfg.bin_mdeg() >= 1 && cfg.bin_deg <= 360.0) {
+            return Err(TrainError::Config(format!(
+                "bin size {} degrees is outside (0, 360]",
+                cfg.bin_deg
+            )));
+        }
+        if cfg.class_names.is_empty() || cfg.class_names.len() > crate::pack::MAX_CLASSES {
+            return Err(TrainError::Config(format!(
+                "{} classes given, 1..={} supported",
+                cfg.class_names.len(),
+                crate::pack::MAX_CLASSES
+            )));
+        }
+        if !(cfg.tau_db.is_finite() && cfg.tau_db >= 0.0) {
+            return Err(TrainError::Config(format!(
+                "tau = {} dB must be finite and >= 0",
+                cfg.tau_db
+            )));
+        }
+        if !(cfg.hedge.is_finite() && cfg.hedge > 0.0) {
+            return Err(TrainError::Config(format!(
+                "MPM hedge v = {} must be > 0",
+                cfg.hedge
+            )));
+        }
+        let n_bins = cfg.n_bins();
+        let nc = cfg.class_names.len();
+        let px = cfg.pixels();
+        Ok(Self {
+            counts: vec![0; n_bins * nc * px * usize::from(cfg.n_levels)],
+            n_images: vec![0; n_bins * nc],
+            aligned: vec![0; px],
+            levels: vec![0; px],
+            n_bins,
+            front,
+            cfg,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+
+    /// Adds one training image of `class` at its true pose `pose_deg`.
+    pub fn add(&mut self, class: usize, pose_deg: f64, image: &[u16]) -> Result<(), TrainError> {
+        let px = self.cfg.pixels();
+        if image.len() != px {
+            return Err(TrainError::ImageSize {
+                expected: px,
+                found: image.len(),
+            });
+        }
+        if class >= self.cfg.class_names.len() {
+            return Err(TrainError::NoSuchClass(class));
+        }
+        let pose = Pose::from_degrees(pose_deg).ok_or(TrainError::BadPose(pose_deg))?;
+        let bin = match self.front {
+            FrontEnd::Fixed => {
+                crate::align::align(image, self.cfg.rows, self.cfg.cols, pose, &mut self.aligned);
+                let floor = crate::quantize::floor_ratio_q32(self.cfg.tau_db);
+                crate::quantize::quantize(
+                    &self.aligned,
+                    self.cfg.n_levels,
+                    floor,
+                    &mut self.levels,
+                );
+                pose.bin(self.cfg.bin_mdeg()) as usize
+            }
+            FrontEnd::Float => {
+                let img: Vec<f64> = image.iter().map(|&v| f64::from(v)).collect();
+                let al = crate::reference::align(&img, self.cfg.rows, self.cfg.cols, pose_deg);
+                self.levels = crate::reference::quantize(&al, self.cfg.n_levels, self.cfg.tau_db);
+                crate::reference::bin_of(pose_deg, self.cfg.bin_deg, self.n_bins)
+            }
+        };
+        self.add_levels(class, bin.min(self.n_bins - 1));
+        Ok(())
+    }
+
+    fn add_levels(&mut self, class: usize, bin: usize) {
+        let nq = usize::from(self.cfg.n_levels);
+        let t = bin * self.cfg.class_names.len() + class;
+        self.n_images[t] += 1;
+        let base = t * self.cfg.pixels() * nq;
+        for (p, &l) in self.levels.iter().enumerate() {
+            self.counts[base + p * nq + usize::from(l) - 1] += 1;
+        }
+    }
+
+    /// Means and penalty tables of every (bin, class).
+    pub fn finish(&self) -> Result<Templates, TrainError> {
+        let nc = self.cfg.class_names.len();
+        let nq = usize::from(self.cfg.n_levels);
+        let px = self.cfg.pixels();
+        for (t, &n) in self.n_images.iter().enumerate() {
+            if n == 0 {
+                return Err(TrainError::EmptyBin {
+                    class: self.cfg.class_names[t % nc].clone(),
+                    bin: t / nc,
+                });
+            }
+        }
+        let mut qmse = vec![0.0; self.n_bins * nc * px];
+        let mut mpm = vec![0.0; self.n_bins * nc * px * nq];
+        for t in 0..self.n_bins * nc {
+            let n = self.n_images[t];
+            for p in 0..px {
+                let c = &self.counts[(t * px + p) * nq..(t * px + p + 1) * nq];
+                let sum: u64 = c
+                    .iter()
+                    .enumerate()
+                    .map(|(q, &k)| (q as u64 + 1) * u64::from(k))
+                    .sum();
+                qmse[t * px + p] = sum as f64 / f64::from(n);
+                mpm_penalties(
+                    c,
+                    n,
+                    self.cfg.hedge,
+                    &mut mpm[(t * px + p) * nq..(t * px + p + 1) * nq],
+                );
+            }
+        }
+        Ok(Templates {
+            cfg: self.cfg.clone(),
+            n_bins: self.n_bins,
+            n_images: self.n_images.clone(),
+            qmse,
+            mpm,
+        })
+    }
+}
+
+/// The MPM penalties of one pixel from its level counts (Eqs 4.4-4.7, hedged
+/// probabilities throughout): `P_q = (c_q + v) / (N + nQ v)`, `x_q = (1 - P_q)^2`,
+/// `mu = sum P_q x_q`, `sigma^2 = sum P_q x_q^2 - mu^2`, penalty `(x_q - mu) / sigma`;
+/// a pixel with `sigma = 0` gets penalty 0 at every level.
+pub fn mpm_penalties(counts: &[u32], n: u32, hedge: f64, out: &mut [f64]) {
+    let nq = counts.len() as f64;
+    let den = f64::from(n) + nq * hedge;
+    let p: Vec<f64> = counts
+        .iter()
+        .map(|&c| (f64::from(c) + hedge) / den)
+        .collect();
+    let x: Vec<f64> = p.iter().map(|&pq| (1.0 - pq) * (1.0 - pq)).collect();
+    let mu: f64 = p.iter().zip(&x).map(|(pq, xq)| pq * xq).sum();
+    let var: f64 = p.iter().zip(&x).map(|(pq, xq)| pq * xq * xq).sum::<f64>() - mu * mu;
+    // Relative guard: equal x_q give var = 0 up to rounding.
+    let sigma = if var > 1e-24 { var.sqrt() } else { 0.0 };
+    for (o, xq) in out.iter_mut().zip(&x) {
+        *o = if sigma > 0.0 { (xq - mu) / sigma } else { 0.0 };
+    }
+}
+
+/// Trained templates in f64: what a pack is rounded from, and what the float
+/// reference classifies with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Templates {
+    /// The configuration they were trained with.
+    pub cfg: TrainConfig,
+    /// Number of pose bins.
+    pub n_bins: usize,
+    /// Training images per `[bin][class]`.
+    pub n_images: Vec<u32>,
+    /// QMSE means `[bin][class][pixel]`, levels in `[1, nQ]`.
+    pub qmse: Vec<f64>,
+    /// MPM penalties `[bin][class][pixel][level-1]`.
+    pub mpm: Vec<f64>,
+}
+
+impl Templates {
+    /// The QMSE means of `(bin, class)`.
+    pub fn qmse_template(&self, bin: usize, class: usize) -> &[f64] {
+        let px = self.cfg.pixels();
+        let t = bin * self.cfg.class_names.len() + class;
+        &self.qmse[t * px..(t + 1) * px]
+    }
+    /// The MPM penalties of `(bin, class)`, `[pixel][level-1]`.
+    pub fn mpm_template(&self, bin: usize, class: usize) -> &[f64] {
+        let px = self.cfg.pixels() * usize::from(self.cfg.n_levels);
+        let t = bin * self.cfg.class_names.len() + class;
+        &self.mpm[t * px..(t + 1) * px]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn penalties_are_standardised_under_the_hedged_distribution() {
+        let mut out = [0.0; 4];
+        mpm_penalties(&[3, 1, 1, 0], 5, 0.01, &mut out);
+        let den = 5.0 + 4.0 * 0.01;
+        let p = [3.01 / den, 1.01 / den, 1.01 / den, 0.01 / den];
+        let mean: f64 = p.iter().zip(&out).map(|(a, b)| a * b).sum();
+        let var: f64 = p.iter().zip(&out).map(|(a, b)| a * b * b).sum();
+        assert!(
+            mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-12,
+            "{mean} {var}"
+        );
+        // The most frequent level is the cheapest.
+        assert!(out[0] < out[1] && out[1] < out[3]);
+    }
+
+    #[test]
+    fn sigma_zero_pixel_gets_zero_penalty() {
+        // nQ = 2 with equal counts: x_1 = x_2, so sigma = 0.
+        let mut out = [9.0; 2];
+        mpm_penalties(&[2, 2], 4, 0.01, &mut out);
+        assert_eq!(out, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn empty_bin_is_an_error() {
+        let cfg = TrainConfig {
+            rows: 3,
+            cols: 3,
+            n_levels: 4,
+            tau_db: 20.0,
+            bin_deg: 180.0,
+            hedge: 0.01,
+            class_names: vec!["a".into()],
+        };
+        let mut t = Trainer::new(cfg, FrontEnd::Fixed).unwrap();
+        t.add(0, 10.0, &[1; 9]).unwrap();
+        assert!(matches!(
+            t.finish(),
+            Err(TrainError::EmptyBin { bin: 1, .. })
+        ));
+        assert!(matches!(
+            t.add(0, 10.0, &[1; 8]),
+            Err(TrainError::ImageSize { .. })
+        ));
+        assert!(matches!(
+            t.add(2, 10.0, &[1; 9]),
+            Err(TrainError::NoSuchClass(2))
+        ));
+    }
+}

@@ -24,7 +24,9 @@ fn sin_quarter(a: u32) -> i32 {
     let lo = i64::from(SIN_Q30.get(k).copied().unwrap_or(ONE_Q30));
     let hi = i64::from(SIN_Q30.get(k.wrapping_add(1)).copied().unwrap_or(ONE_Q30));
     // |hi - lo| < 2^23 and frac < 250: the product fits i64 with room to spare.
-    let num = (hi.wrapping_sub(lo)).wrapping_mul(frac).wrapping_add(i64::from(STEP_MDEG / 2));
+    let num = (hi.wrapping_sub(lo))
+        .wrapping_mul(frac)
+        .wrapping_add(i64::from(STEP_MDEG / 2));
     let v = lo.wrapping_add(num.div_euclid(i64::from(STEP_MDEG)));
     v as i32
 }
@@ -50,7 +52,9 @@ pub fn sin_q30(pose: Pose) -> i32 {
 
 /// `cos(pose)` in Q1.30.
 pub fn cos_q30(pose: Pose) -> i32 {
-    sin_q30(Pose::from_millidegrees(i64::from(pose.millidegrees()).wrapping_add(90_000)))
+    sin_q30(Pose::from_millidegrees(
+        i64::from(pose.millidegrees()).wrapping_add(90_000),
+    ))
 }
 
 #[cfg(test)]
@@ -61,7 +65,10 @@ mod tests {
     fn table_matches_f64() {
         for (k, &v) in SIN_Q30.iter().enumerate() {
             let exact = (k as f64 * 0.25).to_radians().sin() * f64::from(ONE_Q30);
-            assert!((f64::from(v) - exact).abs() <= 1.0, "entry {k}: {v} vs {exact}");
+            assert!(
+                (f64::from(v) - exact).abs() <= 1.0,
+                "entry {k}: {v} vs {exact}"
+            );
         }
     }
 
@@ -80,7 +87,12 @@ mod tests {
 
     #[test]
     fn exact_at_quadrants() {
-        for (mdeg, s, c) in [(0, 0, ONE_Q30), (90_000, ONE_Q30, 0), (180_000, 0, -ONE_Q30), (270_000, -ONE_Q30, 0)] {
+        for (mdeg, s, c) in [
+            (0, 0, ONE_Q30),
+            (90_000, ONE_Q30, 0),
+            (180_000, 0, -ONE_Q30),
+            (270_000, -ONE_Q30, 0),
+        ] {
             let p = Pose::from_millidegrees(mdeg);
             assert_eq!((sin_q30(p), cos_q30(p)), (s, c), "at {mdeg}");
         }
