@@ -1,10 +1,164 @@
-//! `host-gen ig` (in progress).
+//! `host-gen ig`: one IG image of a built-in target or a mesh file, as an f32 `.npy`
+//! (linear amplitude for `--value amplitude`), with an optional PNG preview.
+//!
+//! ```text
+//! host-gen ig (--target NAME | --mesh F [--units U] [--up A] [--forward A]) --az D --el D
+//!             --out F.npy [--value amplitude|sum] [--plane slant|ground] [--point hit|center]
+//!             [--one-sided] [--png F.png] [--allow-outside]
+//! ```
+
+use std::path::PathBuf;
+
+use crate::cli::mesh_source::MeshSource;
+use crate::geometry::{ExtentPolicy, Look, Plane};
+use crate::ig::{IgError, IgParams, Point, Value, ig_image_report};
+use crate::imageio::{PngScale, write_png};
+use crate::npy::{self, Dtype};
+use crate::raycast::Scene;
+
+/// `--value`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ValueArg {
+    /// PSF-weighted amplitude, the SAL-equivalent IG.
+    #[default]
+    Amplitude,
+    /// Sum of fc per pixel cell (the study's IG).
+    Sum,
+}
+
+/// `--plane`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PlaneArg {
+    /// Slant plane (layover included).
+    #[default]
+    Slant,
+    /// The study's top-down ground plane.
+    Ground,
+}
+
+/// `--point`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PointArg {
+    /// The ray's hit point.
+    #[default]
+    Hit,
+    /// The hit facet's centroid (the study's first IG).
+    Center,
+}
 
 /// Arguments of `host-gen ig`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Where the mesh comes from.
+    #[command(flatten)]
+    pub source: MeshSource,
+    /// Azimuth, degrees from +x counter-clockwise (0 looks at the nose).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub az: f64,
+    /// Elevation, degrees above the ground, in (0, 90].
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub el: f64,
+    /// Output image, NumPy .npy (f32, shape (51, 51), row 0 nearest range).
+    #[arg(long, value_name = "F.npy")]
+    pub out: PathBuf,
+    /// Pixel value.
+    #[arg(long, value_enum, default_value_t)]
+    pub value: ValueArg,
+    /// Image plane.
+    #[arg(long, value_enum, default_value_t)]
+    pub plane: PlaneArg,
+    /// Imaged point of each hit facet.
+    #[arg(long, value_enum, default_value_t)]
+    pub point: PointArg,
+    /// Back faces contribute nothing (they still occlude).
+    #[arg(long)]
+    pub one_sided: bool,
+    /// Also write a greyscale PNG preview (40 dB below the maximum is black).
+    #[arg(long, value_name = "F.png")]
+    pub png: Option<PathBuf>,
+    /// Drop and count points outside the 10.2 m scene instead of failing.
+    #[arg(long)]
+    pub allow_outside: bool,
+}
+
+impl Args {
+    /// The IG parameters these arguments select.
+    pub fn params(&self) -> IgParams {
+        IgParams {
+            value: match self.value {
+                ValueArg::Amplitude => Value::Amplitude,
+                ValueArg::Sum => Value::Sum,
+            },
+            plane: match self.plane {
+                PlaneArg::Slant => Plane::Slant,
+                PlaneArg::Ground => Plane::Ground,
+            },
+            point: match self.point {
+                PointArg::Hit => Point::Hit,
+                PointArg::Center => Point::Center,
+            },
+            one_sided: self.one_sided,
+            extent: if self.allow_outside {
+                ExtentPolicy::Warn
+            } else {
+                ExtentPolicy::Error
+            },
+            ..IgParams::default()
+        }
+    }
+}
 
 /// Runs the command.
-pub fn run(_args: &Args) -> Result<(), String> {
-    Err("host-gen ig: not built yet".into())
+pub fn run(args: &Args) -> Result<(), String> {
+    let out_ext = args.out.extension().and_then(|e| e.to_str());
+    if out_ext != Some("npy") {
+        return Err(format!(
+            "{}: --out must name a .npy file",
+            args.out.display()
+        ));
+    }
+    let mesh = args.source.load()?;
+    // Errors name the file for a mesh file, the target otherwise.
+    let label = match &args.source.mesh {
+        Some(path) => path.display().to_string(),
+        None => args.source.label(),
+    };
+    let t0 = std::time::Instant::now();
+    let scene = Scene::new(&mesh);
+    let look = Look::new(args.az, args.el);
+    let p = args.params();
+    let out = ig_image_report(&scene, &mesh, look, &p).map_err(|e| match e {
+        IgError::Extent(e) => {
+            format!("{label}: {e} (--allow-outside drops and counts such points)")
+        }
+        IgError::Params(e) => format!("{label}: {e}"),
+    })?;
+    if out.extent.outside > 0 {
+        eprintln!(
+            "warning: {label}: {} of {} imaged points fall outside the scene (|r|, |c| < {:.2} m) and were dropped",
+            out.extent.outside,
+            out.extent.checked,
+            p.grid.half_extent_r()
+        );
+    }
+    if out.hits == 0 {
+        eprintln!("warning: {label}: no ray hit the mesh; the image is all zero");
+    }
+    npy::write(&args.out, &out.image, Dtype::F32)?;
+    if let Some(png) = &args.png {
+        write_png(png, &out.image, PngScale::default())?;
+    }
+    eprintln!(
+        "{label}: az {} el {}: {} triangles, {} rays, {} hits (A_ray {:.3e} m^2), max {:.4e}, {:.1} ms -> {}",
+        args.az,
+        args.el,
+        scene.triangles(),
+        out.rays,
+        out.hits,
+        out.a_ray,
+        out.image.max(),
+        t0.elapsed().as_secs_f64() * 1e3,
+        args.out.display()
+    );
+    Ok(())
 }

@@ -1,0 +1,177 @@
+//! `host-gen ig` end to end: files written, values, and one-line errors.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use host_gen::npy::read_amplitude_image;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("salatr-ig-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// The `error:` lines of a run's stderr (info lines may precede them).
+fn errors(stderr: &str) -> Vec<&str> {
+    stderr.lines().filter(|l| l.starts_with("error")).collect()
+}
+
+fn host_gen(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_host-gen"))
+        .arg("ig")
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// A flat rectangle `len` x 1 m as OBJ.
+fn plate_obj(path: &Path, len: f64) {
+    let h = len / 2.0;
+    let text = format!(
+        "v {} -0.5 0\nv {h} -0.5 0\nv {h} 0.5 0\nv {} 0.5 0\nf 1 2 3\nf 1 3 4\n",
+        -h, -h
+    );
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn writes_a_valid_amplitude_npy_and_png() {
+    let out = tmp("a.npy");
+    let png = tmp("a.png");
+    let (ok, err) = host_gen(&[
+        "--target",
+        "avalon",
+        "--az",
+        "40",
+        "--el",
+        "17",
+        "--out",
+        out.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let img = read_amplitude_image(&out).unwrap();
+    assert_eq!((img.rows, img.cols), (51, 51));
+    assert!(img.max() > 0.0);
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    // sum, ground plane, facet centres, one-sided: the study's first IG.
+    let out2 = tmp("b.npy");
+    let args = [
+        "--target",
+        "avalon",
+        "--az",
+        "40",
+        "--el",
+        "17",
+        "--out",
+        out2.to_str().unwrap(),
+    ];
+    let mut a = args.to_vec();
+    a.extend([
+        "--value",
+        "sum",
+        "--plane",
+        "ground",
+        "--point",
+        "center",
+        "--one-sided",
+    ]);
+    let (ok, err) = host_gen(&a);
+    assert!(ok, "{err}");
+    let s = read_amplitude_image(&out2).unwrap();
+    assert!(s.sum() > 0.0 && s != img);
+}
+
+#[test]
+fn a_too_large_mesh_fails_in_one_line_unless_allowed() {
+    let obj = tmp("long.obj");
+    plate_obj(&obj, 12.0);
+    let out = tmp("long.npy");
+    let base = [
+        "--mesh",
+        obj.to_str().unwrap(),
+        "--az",
+        "0",
+        "--el",
+        "17",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let (ok, err) = host_gen(&base);
+    assert!(!ok);
+    let e = errors(&err);
+    assert_eq!(e.len(), 1, "{err}");
+    assert!(
+        e[0].contains("does not fit") && e[0].contains("long.obj"),
+        "{err}"
+    );
+    assert!(!out.exists(), "no output on failure");
+    let mut a = base.to_vec();
+    a.push("--allow-outside");
+    let (ok, err) = host_gen(&a);
+    assert!(ok, "{err}");
+    assert!(err.contains("outside the scene"), "{err}");
+    assert!(read_amplitude_image(&out).unwrap().max() > 0.0);
+}
+
+#[test]
+fn bad_arguments_are_one_line_errors() {
+    let out = tmp("c.npy");
+    let o = out.to_str().unwrap();
+    for (args, want) in [
+        (
+            vec!["--target", "avalon", "--az", "0", "--el", "0", "--out", o],
+            "elevation",
+        ),
+        (
+            vec![
+                "--target",
+                "avalon",
+                "--az",
+                "0",
+                "--el",
+                "17",
+                "--out",
+                "/tmp/x.txt",
+            ],
+            ".npy",
+        ),
+        (
+            vec![
+                "--mesh",
+                "/nonexistent/car.obj",
+                "--az",
+                "0",
+                "--el",
+                "17",
+                "--out",
+                o,
+            ],
+            "/nonexistent/car.obj",
+        ),
+        (
+            vec![
+                "--target",
+                "avalon",
+                "--az",
+                "0",
+                "--el",
+                "17",
+                "--out",
+                "/nonexistent-dir/x.npy",
+            ],
+            "/nonexistent-dir",
+        ),
+    ] {
+        let (ok, err) = host_gen(&args);
+        assert!(!ok, "{args:?}");
+        let e = errors(&err);
+        assert_eq!(e.len(), 1, "{err}");
+        assert!(e[0].contains(want), "{args:?}: {err}");
+    }
+}
