@@ -29,10 +29,10 @@ fn fixed_and_float_decisions_agree() {
             let (mut fx, mut fl) = (Vec::new(), Vec::new());
             let mut agree = 0usize;
             let n_images = 60;
-            for k in 0..cls.len() {
+            for (k, class) in cls.iter().enumerate() {
                 for _ in 0..n_images {
                     let az: f64 = rng.random_range(0.0..360.0);
-                    let img = cls[k].image(az, 0.9, &mut rng);
+                    let img = class.image(az, 0.9, &mut rng);
                     let est = az + rng.random_range(-4.0..4.0);
                     let pose = Pose::from_degrees(est).unwrap();
                     let max_shift = (rng.random::<u32>() % 2) as u8;
