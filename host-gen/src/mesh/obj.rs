@@ -28,7 +28,7 @@ pub fn load(path: &std::path::Path) -> Result<Mesh, MeshError> {
 /// Parses OBJ text; `file` names it in errors and becomes the mesh name.
 pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
     let text = text_of(bytes, file, "OBJ")?;
-    let materials = prescan(text, file)?;
+    let (materials, clean) = prescan(text, file)?;
     let opts = tobj::LoadOptions {
         single_index: true,
         triangulate: true,
@@ -36,7 +36,7 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         ignore_lines: true,
         ..Default::default()
     };
-    let mut reader = std::io::BufReader::new(text.as_bytes());
+    let mut reader = std::io::BufReader::new(clean.as_bytes());
     let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_mtl_path| {
         // Stand-in materials named after the OBJ's own `usemtl` lines.
         let mats = materials
@@ -62,9 +62,9 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         name: file.to_string(),
         ..Default::default()
     };
+    let mut weld: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::new();
     for model in &models {
         let m = &model.mesh;
-        let base = mesh.vertices.len();
         let group_name = match m.material_id.and_then(|id| materials.get(id)) {
             Some(mat) => format!("{}/{}", model.name, mat),
             None => model.name.clone(),
@@ -76,35 +76,49 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
                 mesh.groups.len() - 1
             }
         } as u32;
-        mesh.vertices.extend(
-            m.positions
-                .chunks_exact(3)
-                .map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))),
-        );
-        let nv = m.positions.len() / 3;
+        // tobj gives every model its own copy of the vertices it uses; weld them back
+        // (by exact position) so that groups share edges as they do in the file.
+        let ids: Vec<u32> = m
+            .positions
+            .chunks_exact(3)
+            .map(|p| {
+                let key = [p[0].to_bits(), p[1].to_bits(), p[2].to_bits()];
+                let next = mesh.vertices.len() as u32;
+                *weld.entry(key).or_insert_with(|| {
+                    mesh.vertices.push(DVec3::new(
+                        f64::from(p[0]),
+                        f64::from(p[1]),
+                        f64::from(p[2]),
+                    ));
+                    next
+                })
+            })
+            .collect();
         for (t, tri) in m.indices.chunks_exact(3).enumerate() {
-            if let Some(&bad) = tri.iter().find(|&&i| i as usize >= nv) {
+            let corner = |i: u32| ids.get(i as usize).copied();
+            let (Some(a), Some(b), Some(c)) = (corner(tri[0]), corner(tri[1]), corner(tri[2]))
+            else {
                 // The prescan makes this unreachable for well-formed text; keep the
                 // check so that a tobj surprise is an error, not a panic.
                 return Err(MeshError::IndexOutOfRange {
                     file: file.to_string(),
                     at: format!("group {} triangle {}", model.name, t + 1),
-                    index: i64::from(bad) + 1,
-                    vertices: nv,
+                    index: i64::from(tri.iter().copied().max().unwrap_or(0)) + 1,
+                    vertices: ids.len(),
                 });
-            }
-            let off = base as u32;
-            mesh.triangles
-                .push([tri[0] + off, tri[1] + off, tri[2] + off]);
+            };
+            mesh.triangles.push([a, b, c]);
             mesh.tri_group.push(g);
         }
     }
     Ok(mesh)
 }
 
-/// Checks `v` and `f` lines with line numbers; returns the `usemtl` names in order of
-/// first use.
-fn prescan(text: &str, file: &str) -> Result<Vec<String>, MeshError> {
+/// Checks `v` and `f` lines with line numbers. Returns the `usemtl` names in order of
+/// first use, and the text for tobj with every `v` line cut to its three coordinates:
+/// tobj rejects a file in which only some `v` lines carry a colour, and salatr has no
+/// use for vertex colours.
+fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
     let syntax = |line: usize, message: String| MeshError::Syntax {
         file: file.to_string(),
         line,
@@ -115,6 +129,7 @@ fn prescan(text: &str, file: &str) -> Result<Vec<String>, MeshError> {
     // Face references are checked against the final vertex count (tobj resolves them
     // after reading the whole file), negative ones against the count so far.
     let mut pending: Vec<(usize, i64)> = Vec::new();
+    let mut clean = String::with_capacity(text.len());
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
         let line = raw.split('#').next().unwrap_or("").trim();
@@ -140,6 +155,10 @@ fn prescan(text: &str, file: &str) -> Result<Vec<String>, MeshError> {
                     }
                 }
                 nv += 1;
+                clean.push_str("v ");
+                clean.push_str(&nums[..3].join(" "));
+                clean.push('\n');
+                continue;
             }
             Some("f") => {
                 let refs: Vec<&str> = words.collect();
@@ -181,6 +200,8 @@ fn prescan(text: &str, file: &str) -> Result<Vec<String>, MeshError> {
             }
             _ => {}
         }
+        clean.push_str(raw);
+        clean.push('\n');
     }
     if let Some(&(line_no, idx)) = pending.iter().find(|(_, idx)| *idx > nv) {
         return Err(MeshError::IndexOutOfRange {
@@ -190,7 +211,7 @@ fn prescan(text: &str, file: &str) -> Result<Vec<String>, MeshError> {
             vertices: nv as usize,
         });
     }
-    Ok(materials)
+    Ok((materials, clean))
 }
 
 /// Writes `mesh` as OBJ text with one `g` per group. Coordinates use Rust's shortest
