@@ -109,9 +109,7 @@ pub struct Decision {
 impl Decision {
     /// Every class's score, in class-index order.
     pub fn scores(&self) -> &[ClassScore] {
-        self.scores
-            .get(..usize::from(self.n_classes))
-            .unwrap_or(&[])
+        self.scores.get(..usize::from(self.n_classes)).unwrap_or(&[])
     }
     /// Whether the aligned image was all zero.
     pub fn zero_image(&self) -> bool {
@@ -154,25 +152,16 @@ impl core::fmt::Display for ClassifyError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {
             ClassifyError::ImageSize { expected, found } => {
-                write!(
-                    f,
-                    "image has {found} pixels, the pack's images have {expected}"
-                )
+                write!(f, "image has {found} pixels, the pack's images have {expected}")
             }
             ClassifyError::ScratchTooSmall { needed, capacity } => {
-                write!(
-                    f,
-                    "scratch holds {capacity} pixels, the pack needs {needed}"
-                )
+                write!(f, "scratch holds {capacity} pixels, the pack needs {needed}")
             }
             ClassifyError::AlgorithmNotInPack { algorithm } => {
                 write!(f, "the pack holds no {algorithm} tables")
             }
             ClassifyError::ShiftTooLarge { requested } => {
-                write!(
-                    f,
-                    "shift search radius {requested} is above the maximum {MAX_SHIFT}"
-                )
+                write!(f, "shift search radius {requested} is above the maximum {MAX_SHIFT}")
             }
         }
     }

@@ -61,9 +61,7 @@ pub mod reference;
 #[cfg(feature = "std")]
 pub mod train;
 
-pub use classify::{
-    Algorithm, ClassScore, ClassifyError, Decision, MAX_SHIFT, Options, Scratch, classify,
-};
+pub use classify::{Algorithm, ClassScore, ClassifyError, Decision, MAX_SHIFT, Options, Scratch, classify};
 pub use pack::{FORMAT_VERSION, Header, MAX_CLASSES, Pack, PackError, PackView};
 pub use pose::Pose;
 pub use shift::Shift;

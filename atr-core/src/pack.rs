@@ -250,10 +250,7 @@ impl core::fmt::Display for PackError {
                 "pack format version {found} is not supported (this core reads version {supported})"
             ),
             PackError::BadTotalLength { declared } => {
-                write!(
-                    f,
-                    "pack declares a total length of {declared} bytes, too small"
-                )
+                write!(f, "pack declares a total length of {declared} bytes, too small")
             }
             PackError::TrailingBytes { declared, found } => {
                 write!(f, "pack declares {declared} bytes but {found} were given")
@@ -264,10 +261,7 @@ impl core::fmt::Display for PackError {
             ),
             PackError::BadHeader => write!(f, "pack header does not decode"),
             PackError::BadGeometry { rows, cols } => {
-                write!(
-                    f,
-                    "pack geometry {rows} x {cols} is invalid (1..={MAX_PIXELS} pixels)"
-                )
+                write!(f, "pack geometry {rows} x {cols} is invalid (1..={MAX_PIXELS} pixels)")
             }
             PackError::NoClasses => write!(f, "pack holds no classes"),
             PackError::EmptyClassName { class } => write!(f, "class {class} has an empty name"),
@@ -278,28 +272,17 @@ impl core::fmt::Display for PackError {
                 write!(f, "bin size {bin_mdeg} millidegrees is outside 1..=360000")
             }
             PackError::BinCountMismatch { expected, found } => {
-                write!(
-                    f,
-                    "pack has {found} pose bins, its bin size implies {expected}"
-                )
+                write!(f, "pack has {found} pose bins, its bin size implies {expected}")
             }
             PackError::BadFloor => write!(f, "quantization floor ratio is above 1"),
             PackError::BadAlgorithms { flags } => {
-                write!(
-                    f,
-                    "algorithm flags {flags:#04x} are invalid (1 = QMSE, 2 = MPM)"
-                )
+                write!(f, "algorithm flags {flags:#04x} are invalid (1 = QMSE, 2 = MPM)")
             }
             PackError::BadQFormat { table } => write!(f, "{table}: unsupported Q format or width"),
             PackError::BlobOutOfBounds { table } => write!(f, "{table} lies outside the pack body"),
-            PackError::BlobLength {
-                table,
-                expected,
-                found,
-            } => write!(
-                f,
-                "{table} is {found} bytes, the pack's dimensions imply {expected}"
-            ),
+            PackError::BlobLength { table, expected, found } => {
+                write!(f, "{table} is {found} bytes, the pack's dimensions imply {expected}")
+            }
             PackError::BadTableEntry { table, index } => {
                 write!(f, "{table}: entry {index} is out of range")
             }
@@ -365,21 +348,15 @@ impl Pack {
             found: bytes.len(),
         })?;
         let body_end = total.wrapping_sub(CRC_LEN);
-        let (body, crc_bytes) = pack
-            .split_at_checked(body_end)
-            .ok_or(PackError::BadHeader)?;
+        let (body, crc_bytes) = pack.split_at_checked(body_end).ok_or(PackError::BadHeader)?;
         let stored = le_u32(crc_bytes, 0);
         let computed = CRC32.checksum(body);
         if stored != computed {
             return Err(PackError::BadCrc { stored, computed });
         }
         let header_len = le_u32(pre, 10) as usize;
-        let header_end = PREAMBLE_LEN
-            .checked_add(header_len)
-            .ok_or(PackError::BadHeader)?;
-        let header_bytes = body
-            .get(PREAMBLE_LEN..header_end)
-            .ok_or(PackError::BadHeader)?;
+        let header_end = PREAMBLE_LEN.checked_add(header_len).ok_or(PackError::BadHeader)?;
+        let header_bytes = body.get(PREAMBLE_LEN..header_end).ok_or(PackError::BadHeader)?;
         let (header, extra): (Header<'_>, &[u8]) =
             postcard::take_from_bytes(header_bytes).map_err(|_| PackError::BadHeader)?;
         if !extra.is_empty() {
@@ -415,12 +392,7 @@ pub struct PackView<'a> {
 }
 
 impl<'a> PackView<'a> {
-    fn check(
-        header: Header<'a>,
-        pack: &'a [u8],
-        body_start: usize,
-        body_end: usize,
-    ) -> Result<Self, PackError> {
+    fn check(header: Header<'a>, pack: &'a [u8], body_start: usize, body_end: usize) -> Result<Self, PackError> {
         let h = &header;
         let (rows, cols) = (usize::from(h.rows), usize::from(h.cols));
         let pixels = rows.wrapping_mul(cols); // both < 2^16: no overflow in usize >= 32 bits
@@ -437,14 +409,10 @@ impl<'a> PackView<'a> {
             return Err(PackError::EmptyClassName { class: i as u8 });
         }
         if !(crate::quantize::MIN_LEVELS..=crate::quantize::MAX_LEVELS).contains(&h.n_levels) {
-            return Err(PackError::BadLevels {
-                n_levels: h.n_levels,
-            });
+            return Err(PackError::BadLevels { n_levels: h.n_levels });
         }
         if h.bin_mdeg == 0 || h.bin_mdeg > crate::pose::FULL_TURN_MDEG {
-            return Err(PackError::BadBinSize {
-                bin_mdeg: h.bin_mdeg,
-            });
+            return Err(PackError::BadBinSize { bin_mdeg: h.bin_mdeg });
         }
         let expected_bins = crate::pose::bin_count(h.bin_mdeg);
         if u32::from(h.n_bins) != expected_bins {
@@ -457,42 +425,38 @@ impl<'a> PackView<'a> {
             return Err(PackError::BadFloor);
         }
         if h.algorithms == 0 || h.algorithms & !(ALGO_QMSE | ALGO_MPM) != 0 {
-            return Err(PackError::BadAlgorithms {
-                flags: h.algorithms,
-            });
+            return Err(PackError::BadAlgorithms { flags: h.algorithms });
         }
         let n_levels = usize::from(h.n_levels);
         // templates * pixels <= 65535 * 32 * 65536 < 2^37: checked for 32-bit targets.
         let cells = usize::from(h.n_bins)
             .checked_mul(h.class_names.len())
             .and_then(|t| t.checked_mul(pixels));
-        let blob =
-            |table: Table, b: Blob, expected: Option<usize>| -> Result<&'a [u8], PackError> {
-                let expected = expected.ok_or(PackError::BlobLength {
+        let blob = |table: Table, b: Blob, expected: Option<usize>| -> Result<&'a [u8], PackError> {
+            let expected = expected.ok_or(PackError::BlobLength {
+                table,
+                expected: usize::MAX,
+                found: b.len as usize,
+            })?;
+            if b.len as usize != expected {
+                return Err(PackError::BlobLength {
                     table,
-                    expected: usize::MAX,
+                    expected,
                     found: b.len as usize,
-                })?;
-                if b.len as usize != expected {
-                    return Err(PackError::BlobLength {
-                        table,
-                        expected,
-                        found: b.len as usize,
-                    });
-                }
-                if b.len == 0 {
-                    return Ok(&[]);
-                }
-                let start = b.offset as usize;
-                let end = start
-                    .checked_add(b.len as usize)
-                    .ok_or(PackError::BlobOutOfBounds { table })?;
-                if start < body_start || end > body_end {
-                    return Err(PackError::BlobOutOfBounds { table });
-                }
-                pack.get(start..end)
-                    .ok_or(PackError::BlobOutOfBounds { table })
-            };
+                });
+            }
+            if b.len == 0 {
+                return Ok(&[]);
+            }
+            let start = b.offset as usize;
+            let end = start
+                .checked_add(b.len as usize)
+                .ok_or(PackError::BlobOutOfBounds { table })?;
+            if start < body_start || end > body_end {
+                return Err(PackError::BlobOutOfBounds { table });
+            }
+            pack.get(start..end).ok_or(PackError::BlobOutOfBounds { table })
+        };
 
         let qmse = if h.algorithms & ALGO_QMSE != 0 {
             if h.qmse_frac_bits > MAX_QMSE_FRAC_BITS {
@@ -523,9 +487,7 @@ impl<'a> PackView<'a> {
                 _ => false,
             };
             if !rows_ok {
-                return Err(PackError::BadQFormat {
-                    table: Table::MpmIndex,
-                });
+                return Err(PackError::BadQFormat { table: Table::MpmIndex });
             }
             if h.mpm_frac_bits > MAX_MPM_FRAC_BITS {
                 return Err(PackError::BadQFormat {
@@ -536,11 +498,7 @@ impl<'a> PackView<'a> {
                 .checked_mul(n_levels)
                 .and_then(|v| v.checked_mul(2));
             let palette = blob(Table::MpmPalette, h.mpm_palette, pal_len)?;
-            let index = blob(
-                Table::MpmIndex,
-                h.mpm_index,
-                cells.and_then(|c| c.checked_mul(width)),
-            )?;
+            let index = blob(Table::MpmIndex, h.mpm_index, cells.and_then(|c| c.checked_mul(width)))?;
             let n_rows = h.mpm_palette_rows as usize;
             for (i, chunk) in index.chunks_exact(width).enumerate() {
                 let idx = if width == 1 {

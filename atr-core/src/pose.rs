@@ -23,9 +23,7 @@ impl Pose {
     pub const fn from_millidegrees(mdeg: i64) -> Self {
         // rem_euclid by a positive constant cannot overflow and lands in [0, 360_000).
         let wrapped = mdeg.rem_euclid(FULL_TURN_MDEG as i64);
-        Self {
-            mdeg: wrapped as u32,
-        }
+        Self { mdeg: wrapped as u32 }
     }
 
     /// The wrapped pose in millidegrees, `0..360_000`.

@@ -10,14 +10,7 @@
 use crate::shift::{Shift, for_each_shifted};
 
 /// The QMSE score of `levels` against one template (`u16` LE bytes).
-pub(crate) fn score(
-    template: &[u8],
-    levels: &[u8],
-    rows: usize,
-    cols: usize,
-    frac_bits: u8,
-    shift: Shift,
-) -> i64 {
+pub(crate) fn score(template: &[u8], levels: &[u8], rows: usize, cols: usize, frac_bits: u8, shift: Shift) -> i64 {
     let mut acc: i64 = 0;
     for_each_shifted(levels, rows, cols, shift, |p, l| {
         let o = p.wrapping_mul(2);

@@ -60,9 +60,7 @@ pub fn thresholds(max: u16, n_levels: u8, floor_q32: u64) -> QuantizeInfo {
         let den = steps << 32;
         for (q, slot) in t.iter_mut().take(n.wrapping_sub(1) as usize).enumerate() {
             // t_q = ceil((b1 * steps + q * span) / (2^32 * steps)); < 2^53, no overflow.
-            let num = b1
-                .wrapping_mul(steps)
-                .wrapping_add((q as u64).wrapping_mul(span));
+            let num = b1.wrapping_mul(steps).wrapping_add((q as u64).wrapping_mul(span));
             let ceil = num.div_ceil(den);
             *slot = ceil as u32;
         }
@@ -90,9 +88,7 @@ pub fn quantize(image: &[u16], n_levels: u8, floor_q32: u64, levels: &mut [u8]) 
     let t = info.thresholds.get(..n_t).unwrap_or(&[]);
     for (lv, &px) in levels.iter_mut().zip(image.iter()) {
         let px = u32::from(px);
-        let above = t
-            .iter()
-            .fold(0u8, |acc, &th| acc.wrapping_add(u8::from(px >= th)));
+        let above = t.iter().fold(0u8, |acc, &th| acc.wrapping_add(u8::from(px >= th)));
         *lv = above.wrapping_add(1);
     }
     info

@@ -68,13 +68,7 @@ pub struct RefDecision {
 }
 
 /// Classifies `image` with float templates, exactly as [`crate::classify()`] does.
-pub fn classify(
-    t: &Templates,
-    image: &[f64],
-    pose_deg: f64,
-    algorithm: Algorithm,
-    max_shift: u8,
-) -> RefDecision {
+pub fn classify(t: &Templates, image: &[f64], pose_deg: f64, algorithm: Algorithm, max_shift: u8) -> RefDecision {
     let (rows, cols) = (t.cfg.rows, t.cfg.cols);
     let aligned = align(image, rows, cols, pose_deg);
     let levels = quantize(&aligned, t.cfg.n_levels, t.cfg.tau_db);

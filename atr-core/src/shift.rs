@@ -15,13 +15,7 @@ pub struct Shift {
 /// Calls `f(p, level)` for every template pixel `p` (row-major) with the test
 /// level at `p` shifted by `shift`; outside the image the level is 1.
 #[inline(always)]
-pub(crate) fn for_each_shifted(
-    levels: &[u8],
-    rows: usize,
-    cols: usize,
-    shift: Shift,
-    mut f: impl FnMut(usize, u8),
-) {
+pub(crate) fn for_each_shifted(levels: &[u8], rows: usize, cols: usize, shift: Shift, mut f: impl FnMut(usize, u8)) {
     if shift == Shift::default() {
         for (p, &l) in levels.iter().take(rows.wrapping_mul(cols)).enumerate() {
             f(p, l);

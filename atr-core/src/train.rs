@@ -121,10 +121,7 @@ impl Trainer {
     /// A trainer for `cfg`.
     pub fn new(cfg: TrainConfig, front: FrontEnd) -> Result<Self, TrainError> {
         if !(MIN_LEVELS..=MAX_LEVELS).contains(&cfg.n_levels) {
-            return Err(TrainError::Config(format!(
-                "nQ = {} is outside 2..=16",
-                cfg.n_levels
-            )));
+            return Err(TrainError::Config(format!("nQ = {} is outside 2..=16", cfg.n_levels)));
         }
         if cfg.rows == 0
             || cfg.cols == 0
@@ -157,10 +154,7 @@ impl Trainer {
             )));
         }
         if !(cfg.hedge.is_finite() && cfg.hedge > 0.0) {
-            return Err(TrainError::Config(format!(
-                "MPM hedge v = {} must be > 0",
-                cfg.hedge
-            )));
+            return Err(TrainError::Config(format!("MPM hedge v = {} must be > 0", cfg.hedge)));
         }
         let n_bins = cfg.n_bins();
         let nc = cfg.class_names.len();
@@ -198,12 +192,7 @@ impl Trainer {
             FrontEnd::Fixed => {
                 crate::align::align(image, self.cfg.rows, self.cfg.cols, pose, &mut self.aligned);
                 let floor = crate::quantize::floor_ratio_q32(self.cfg.tau_db);
-                crate::quantize::quantize(
-                    &self.aligned,
-                    self.cfg.n_levels,
-                    floor,
-                    &mut self.levels,
-                );
+                crate::quantize::quantize(&self.aligned, self.cfg.n_levels, floor, &mut self.levels);
                 pose.bin(self.cfg.bin_mdeg()) as usize
             }
             FrontEnd::Float => {
@@ -246,18 +235,9 @@ impl Trainer {
             let n = self.n_images[t];
             for p in 0..px {
                 let c = &self.counts[(t * px + p) * nq..(t * px + p + 1) * nq];
-                let sum: u64 = c
-                    .iter()
-                    .enumerate()
-                    .map(|(q, &k)| (q as u64 + 1) * u64::from(k))
-                    .sum();
+                let sum: u64 = c.iter().enumerate().map(|(q, &k)| (q as u64 + 1) * u64::from(k)).sum();
                 qmse[t * px + p] = sum as f64 / f64::from(n);
-                mpm_penalties(
-                    c,
-                    n,
-                    self.cfg.hedge,
-                    &mut mpm[(t * px + p) * nq..(t * px + p + 1) * nq],
-                );
+                mpm_penalties(c, n, self.cfg.hedge, &mut mpm[(t * px + p) * nq..(t * px + p + 1) * nq]);
             }
         }
         Ok(Templates {
@@ -277,10 +257,7 @@ impl Trainer {
 pub fn mpm_penalties(counts: &[u32], n: u32, hedge: f64, out: &mut [f64]) {
     let nq = counts.len() as f64;
     let den = f64::from(n) + nq * hedge;
-    let p: Vec<f64> = counts
-        .iter()
-        .map(|&c| (f64::from(c) + hedge) / den)
-        .collect();
+    let p: Vec<f64> = counts.iter().map(|&c| (f64::from(c) + hedge) / den).collect();
     let x: Vec<f64> = p.iter().map(|&pq| (1.0 - pq) * (1.0 - pq)).collect();
     let mu: f64 = p.iter().zip(&x).map(|(pq, xq)| pq * xq).sum();
     let var: f64 = p.iter().zip(&x).map(|(pq, xq)| pq * xq * xq).sum::<f64>() - mu * mu;
@@ -334,10 +311,7 @@ mod tests {
         let p = [3.01 / den, 1.01 / den, 1.01 / den, 0.01 / den];
         let mean: f64 = p.iter().zip(&out).map(|(a, b)| a * b).sum();
         let var: f64 = p.iter().zip(&out).map(|(a, b)| a * b * b).sum();
-        assert!(
-            mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-12,
-            "{mean} {var}"
-        );
+        assert!(mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-12, "{mean} {var}");
         // The most frequent level is the cheapest.
         assert!(out[0] < out[1] && out[1] < out[3]);
     }
@@ -363,17 +337,8 @@ mod tests {
         };
         let mut t = Trainer::new(cfg, FrontEnd::Fixed).unwrap();
         t.add(0, 10.0, &[1; 9]).unwrap();
-        assert!(matches!(
-            t.finish(),
-            Err(TrainError::EmptyBin { bin: 1, .. })
-        ));
-        assert!(matches!(
-            t.add(0, 10.0, &[1; 8]),
-            Err(TrainError::ImageSize { .. })
-        ));
-        assert!(matches!(
-            t.add(2, 10.0, &[1; 9]),
-            Err(TrainError::NoSuchClass(2))
-        ));
+        assert!(matches!(t.finish(), Err(TrainError::EmptyBin { bin: 1, .. })));
+        assert!(matches!(t.add(0, 10.0, &[1; 8]), Err(TrainError::ImageSize { .. })));
+        assert!(matches!(t.add(2, 10.0, &[1; 9]), Err(TrainError::NoSuchClass(2))));
     }
 }

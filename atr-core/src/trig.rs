@@ -65,10 +65,7 @@ mod tests {
     fn table_matches_f64() {
         for (k, &v) in SIN_Q30.iter().enumerate() {
             let exact = (k as f64 * 0.25).to_radians().sin() * f64::from(ONE_Q30);
-            assert!(
-                (f64::from(v) - exact).abs() <= 1.0,
-                "entry {k}: {v} vs {exact}"
-            );
+            assert!((f64::from(v) - exact).abs() <= 1.0, "entry {k}: {v} vs {exact}");
         }
     }
 

@@ -45,10 +45,7 @@ fn run(
         &p,
         img,
         Pose::from_millidegrees(pose_mdeg),
-        &Options {
-            algorithm,
-            max_shift,
-        },
+        &Options { algorithm, max_shift },
         &mut s,
     )
 }
@@ -141,22 +138,8 @@ fn mpm_pixels_with_sigma_zero_cost_nothing() {
         algorithm: Algorithm::Mpm,
         max_shift: 0,
     };
-    let x = classify(
-        &p,
-        &[100, 100, 0, 0, 0, 0, 0, 0, 0],
-        Pose::default(),
-        &o,
-        &mut s,
-    )
-    .unwrap();
-    let y = classify(
-        &p,
-        &[0, 100, 0, 0, 0, 0, 0, 0, 0],
-        Pose::default(),
-        &o,
-        &mut s,
-    )
-    .unwrap();
+    let x = classify(&p, &[100, 100, 0, 0, 0, 0, 0, 0, 0], Pose::default(), &o, &mut s).unwrap();
+    let y = classify(&p, &[0, 100, 0, 0, 0, 0, 0, 0, 0], Pose::default(), &o, &mut s).unwrap();
     assert_eq!(x.scores()[0].score, y.scores()[0].score);
 }
 
@@ -222,11 +205,7 @@ fn best_shift_recovers_a_displaced_image() {
     for algorithm in [Algorithm::Qmse, Algorithm::Mpm] {
         let d = run(pack4(), &moved, 0, algorithm, 3).unwrap();
         assert_eq!(d.class, 2);
-        assert_eq!(
-            d.scores()[2].shift,
-            atr_core::Shift { dr: 2, dc: 1 },
-            "{algorithm}"
-        );
+        assert_eq!(d.scores()[2].shift, atr_core::Shift { dr: 2, dc: 1 }, "{algorithm}");
     }
 }
 

@@ -21,9 +21,7 @@ fn small_pack() -> &'static [u8] {
         let mut t = atr_core::train::Trainer::new(cfg, FrontEnd::Fixed).unwrap();
         for class in 0..3usize {
             for az in (0..360).step_by(30) {
-                let img: Vec<u16> = (0..63)
-                    .map(|p| ((p * (class + 1) * 37 + az) % 500) as u16)
-                    .collect();
+                let img: Vec<u16> = (0..63).map(|p| ((p * (class + 1) * 37 + az) % 500) as u16).collect();
                 t.add(class, az as f64, &img).unwrap();
             }
         }
@@ -83,10 +81,7 @@ fn every_flipped_bit_is_rejected() {
     let mut m = b.clone();
     let at = b.len() / 2;
     m[at] ^= 0x10;
-    assert!(matches!(
-        Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadCrc { .. }
-    ));
+    assert!(matches!(Pack::from_bytes(&m).unwrap_err(), PackError::BadCrc { .. }));
 }
 
 #[test]
@@ -129,10 +124,7 @@ fn inconsistent_dimensions() {
     let m = rebuild(b, |h| h.rows = 10);
     assert!(matches!(
         Pack::from_bytes(&m).unwrap_err(),
-        PackError::BlobLength {
-            table: Table::Qmse,
-            ..
-        }
+        PackError::BlobLength { table: Table::Qmse, .. }
     ));
     let m = rebuild(b, |h| h.algorithms = ALGO_MPM);
     assert!(matches!(
@@ -154,10 +146,7 @@ fn inconsistent_dimensions() {
     let m = rebuild(b, |h| h.n_bins = 5);
     assert_eq!(
         Pack::from_bytes(&m).unwrap_err(),
-        PackError::BinCountMismatch {
-            expected: 4,
-            found: 5
-        }
+        PackError::BinCountMismatch { expected: 4, found: 5 }
     );
     let m = rebuild(b, |h| h.cols = 0);
     assert!(matches!(
@@ -177,33 +166,19 @@ fn class_count_zero_and_other_header_errors() {
         PackError::EmptyClassName { class: 1 }
     );
     let m = rebuild(b, |h| h.n_levels = 17);
-    assert_eq!(
-        Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadLevels { n_levels: 17 }
-    );
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), PackError::BadLevels { n_levels: 17 });
     let m = rebuild(b, |h| h.bin_mdeg = 0);
-    assert_eq!(
-        Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadBinSize { bin_mdeg: 0 }
-    );
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), PackError::BadBinSize { bin_mdeg: 0 });
     let m = rebuild(b, |h| h.algorithms = 0);
-    assert_eq!(
-        Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadAlgorithms { flags: 0 }
-    );
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), PackError::BadAlgorithms { flags: 0 });
     let m = rebuild(b, |h| h.algorithms = ALGO_QMSE | ALGO_MPM | 4);
-    assert_eq!(
-        Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadAlgorithms { flags: 7 }
-    );
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), PackError::BadAlgorithms { flags: 7 });
     let m = rebuild(b, |h| h.floor_q32 = (1 << 32) + 1);
     assert_eq!(Pack::from_bytes(&m).unwrap_err(), PackError::BadFloor);
     let m = rebuild(b, |h| h.mpm_index_width = 3);
     assert_eq!(
         Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadQFormat {
-            table: Table::MpmIndex
-        }
+        PackError::BadQFormat { table: Table::MpmIndex }
     );
     let m = rebuild(b, |h| h.qmse_frac_bits = 12);
     assert_eq!(
@@ -253,12 +228,7 @@ fn blob_out_of_bounds_and_bad_entries() {
     let mut m = b.to_vec();
     let n = m.len();
     m[n - CRC_LEN] ^= 1;
-    assert!(
-        Pack::from_bytes(&m)
-            .unwrap_err()
-            .to_string()
-            .contains("corrupted")
-    );
+    assert!(Pack::from_bytes(&m).unwrap_err().to_string().contains("corrupted"));
 }
 
 fn find_fixint(hay: &[u8], v: u32) -> Option<usize> {

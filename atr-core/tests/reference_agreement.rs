@@ -36,14 +36,10 @@ fn fixed_and_float_decisions_agree() {
                     let est = az + rng.random_range(-4.0..4.0);
                     let pose = Pose::from_degrees(est).unwrap();
                     let max_shift = (rng.random::<u32>() % 2) as u8;
-                    let opts = Options {
-                        algorithm,
-                        max_shift,
-                    };
+                    let opts = Options { algorithm, max_shift };
                     let d = classify(&pack, &img, pose, &opts, &mut scratch).unwrap();
                     let imgf: Vec<f64> = img.iter().map(|&v| f64::from(v)).collect();
-                    let r =
-                        reference::classify(&float, &imgf, pose.degrees(), algorithm, max_shift);
+                    let r = reference::classify(&float, &imgf, pose.degrees(), algorithm, max_shift);
                     assert_eq!(usize::from(d.bin), r.bin);
                     agree += usize::from(usize::from(d.class) == r.class);
                     fx.push((k, usize::from(d.class)));
@@ -52,9 +48,7 @@ fn fixed_and_float_decisions_agree() {
             }
             let n = cls.len() * n_images;
             let (f1x, f1f) = (macro_f1(&fx, cls.len()), macro_f1(&fl, cls.len()));
-            eprintln!(
-                "nQ {n_levels} {algorithm}: agreement {agree}/{n}, F1 fixed {f1x:.4} float {f1f:.4}"
-            );
+            eprintln!("nQ {n_levels} {algorithm}: agreement {agree}/{n}, F1 fixed {f1x:.4} float {f1f:.4}");
             assert!(
                 agree as f64 >= 0.99 * n as f64,
                 "nQ {n_levels} {algorithm}: {agree}/{n} agree"
@@ -70,8 +64,5 @@ fn fixed_and_float_decisions_agree() {
     }
     eprintln!("overall agreement {agree_total}/{total}");
     // The task must not be trivial, or agreement proves nothing.
-    assert!(
-        hard >= 4,
-        "only {hard} of 8 settings have float F1 below 0.98"
-    );
+    assert!(hard >= 4, "only {hard} of 8 settings have float F1 below 0.98");
 }

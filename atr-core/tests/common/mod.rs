@@ -49,9 +49,7 @@ impl Class {
     fn value(&self, di: f64, dj: f64) -> f64 {
         self.blobs
             .iter()
-            .map(|&(bi, bj, si, sj, a)| {
-                a * (-0.5 * (((di - bi) / si).powi(2) + ((dj - bj) / sj).powi(2))).exp()
-            })
+            .map(|&(bi, bj, si, sj, a)| a * (-0.5 * (((di - bi) / si).powi(2) + ((dj - bj) / sj).powi(2))).exp())
             .sum()
     }
 
