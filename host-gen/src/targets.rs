@@ -55,7 +55,8 @@ pub fn builtin_dims(name: &str) -> Option<DVec3> {
     spec(name).map(|s| DVec3::new(s.length, s.width, s.height))
 }
 
-/// Group names used by the built-in targets (for a material table).
+/// Group names the built-in targets draw from (for a material table); each target's
+/// `groups` lists the ones it uses.
 pub const GROUPS: [&str; 6] = ["body", "glass", "wheel", "mirror", "bed", "tailgate"];
 const BODY: u32 = 0;
 const GLASS: u32 = 1;
@@ -356,11 +357,7 @@ fn pchip(pts: &[(f64, f64)], length: f64, x: f64) -> f64 {
             slope(n - 2)
         } else {
             let (a, b) = (slope(i - 1), slope(i));
-            if a * b <= 0.0 {
-                0.0
-            } else {
-                2.0 * a * b / (a + b)
-            }
+            if a * b <= 0.0 { 0.0 } else { 2.0 * a * b / (a + b) }
         }
     };
     let h = xs(k + 1) - xs(k);
@@ -369,10 +366,7 @@ fn pchip(pts: &[(f64, f64)], length: f64, x: f64) -> f64 {
     let (m0, m1) = (tangent(k) * h, tangent(k + 1) * h);
     let t2 = t * t;
     let t3 = t2 * t;
-    (2.0 * t3 - 3.0 * t2 + 1.0) * y0
-        + (t3 - 2.0 * t2 + t) * m0
-        + (-2.0 * t3 + 3.0 * t2) * y1
-        + (t3 - t2) * m1
+    (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * m0 + (-2.0 * t3 + 3.0 * t2) * y1 + (t3 - t2) * m1
 }
 
 fn smoothstep(t: f64) -> f64 {
@@ -507,13 +501,7 @@ fn wheel(centre: DVec3, radius: f64, width: f64) -> Piece {
     for i in 0..rings.len() - 1 {
         for j in 0..SEGMENTS {
             let j1 = (j + 1) % SEGMENTS;
-            p.quad(
-                rings[i][j],
-                rings[i][j1],
-                rings[i + 1][j1],
-                rings[i + 1][j],
-                WHEEL,
-            );
+            p.quad(rings[i][j], rings[i][j1], rings[i + 1][j1], rings[i + 1][j], WHEEL);
         }
     }
     let (first, last) = (&rings[0], &rings[rings.len() - 1]);
@@ -633,10 +621,7 @@ fn body(s: &Spec, axles: &[f64]) -> Piece {
         let dz = (pchip(s.top, s.length, x + 0.01) - pchip(s.top, s.length, x - 0.01)) / 0.02;
         cabins.push(cabin);
         steep.push(dz.abs() > 0.9 && cabin > 0.3);
-        let mut ring: Vec<u32> = half
-            .iter()
-            .map(|&(y, z)| p.vertex(DVec3::new(x, y, z)))
-            .collect();
+        let mut ring: Vec<u32> = half.iter().map(|&(y, z)| p.vertex(DVec3::new(x, y, z))).collect();
         // The right side, mirrored, without repeating the centre points.
         for &(y, z) in half[1..HALF - 1].iter().rev() {
             ring.push(p.vertex(DVec3::new(x, -y, z)));
@@ -649,11 +634,7 @@ fn body(s: &Spec, axles: &[f64]) -> Piece {
         let side_k = if k < HALF - 1 { k } else { m - k - 1 };
         let glass_side = GLASS_SIDE.contains(&side_k) && cabins[i] > 0.5 && cabins[i + 1] > 0.5;
         let glass_roof = side_k >= 12 && steep[i] && steep[i + 1];
-        if glass_side || glass_roof {
-            GLASS
-        } else {
-            BODY
-        }
+        if glass_side || glass_roof { GLASS } else { BODY }
     });
     for (ring, flip) in [(&rings[0], true), (&rings[STATIONS - 1], false)] {
         let pts: Vec<DVec3> = ring.iter().map(|&v| p.vertices[v as usize]).collect();
@@ -684,10 +665,7 @@ fn bed(s: &Spec, b: &Bed, axles: &[f64]) -> Vec<Piece> {
     let mut rings = Vec::with_capacity(STATIONS);
     for i in 0..STATIONS {
         let x = b.length * i as f64 / (STATIONS - 1) as f64;
-        let zb = b
-            .bottom
-            .max(arch(x, axles, s.wheel_radius))
-            .min(b.floor - 0.03);
+        let zb = b.bottom.max(arch(x, axles, s.wheel_radius)).min(b.floor - 0.03);
         let zm = 0.5 * (zb + b.rim);
         let c = 0.03;
         let outer = [(w, b.rim), (w, zm), (w, zb + c), (w - c, zb), (0.0, zb)];
@@ -738,11 +716,7 @@ fn bed(s: &Spec, b: &Bed, axles: &[f64]) -> Vec<Piece> {
         DVec3::new(b.length, yi, b.rim),
         BED,
     );
-    let tailgate = cuboid(
-        DVec3::new(0.0, -yi, b.floor - 0.02),
-        DVec3::new(t, yi, b.rim),
-        TAILGATE,
-    );
+    let tailgate = cuboid(DVec3::new(0.0, -yi, b.floor - 0.02), DVec3::new(t, yi, b.rim), TAILGATE);
     vec![p, front, tailgate]
 }
 
@@ -805,6 +779,14 @@ fn build(name: &str, s: &Spec) -> Result<Mesh, MeshError> {
         *v = (*v - lo) * k;
     }
     mesh.name = name.to_string();
+    // Only the groups this vehicle uses (a sedan has no bed), in GROUPS order.
+    let used: Vec<u32> = (0..GROUPS.len() as u32)
+        .filter(|g| mesh.tri_group.contains(g))
+        .collect();
+    mesh.groups = used.iter().map(|&g| GROUPS[g as usize].to_string()).collect();
+    for g in &mut mesh.tri_group {
+        *g = used.iter().position(|u| u == g).unwrap_or(0) as u32;
+    }
     let (mesh, _report) = crate::mesh::normalize(mesh, &NormalizeOptions::default(), "built-in")?;
     Ok(mesh)
 }
