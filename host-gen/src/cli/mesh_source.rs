@@ -20,12 +20,7 @@ use crate::mesh::{Forward, Mesh, NormalizeOptions, Units, UpAxis};
 #[derive(clap::Args, Debug, Clone)]
 pub struct MeshSource {
     /// Built-in target (`host-gen targets` lists them).
-    #[arg(
-        long,
-        value_name = "NAME",
-        conflicts_with = "mesh",
-        required_unless_present = "mesh"
-    )]
+    #[arg(long, value_name = "NAME", conflicts_with = "mesh", required_unless_present = "mesh")]
     pub target: Option<String>,
     /// Mesh file: .obj, .stl (binary or ASCII) or .facet.
     #[arg(long, value_name = "FILE")]
@@ -118,5 +113,57 @@ impl MeshSource {
             }
         }
         Ok(mesh)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser, Debug)]
+    struct Cli {
+        #[command(flatten)]
+        src: MeshSource,
+    }
+
+    fn parse(args: &[&str]) -> Result<MeshSource, String> {
+        let mut all = vec!["x"];
+        all.extend_from_slice(args);
+        Cli::try_parse_from(all).map(|c| c.src).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn flags_parse_with_defaults_and_negative_axes() {
+        let s = parse(&["--target", "camry"]).unwrap();
+        assert_eq!(s.options(), NormalizeOptions::default());
+        assert_eq!(s.label(), "camry");
+        let s = parse(&["--mesh", "a/car.obj", "--units", "cm", "--up", "y", "--forward", "-x"]).unwrap();
+        assert_eq!((s.units, s.up, s.forward), (Units::Cm, UpAxis::Y, Forward::NegX));
+        assert_eq!(s.label(), "car");
+        let s = parse(&["--mesh", "car.obj", "--forward=-z"]).unwrap();
+        assert_eq!(s.forward, Forward::NegZ);
+    }
+
+    #[test]
+    fn exactly_one_source() {
+        assert!(parse(&[]).is_err());
+        assert!(parse(&["--target", "camry", "--mesh", "car.obj"]).is_err());
+        assert!(parse(&["--mesh", "car.obj", "--units", "furlong"]).is_err());
+    }
+
+    #[test]
+    fn load_reports_errors_in_one_line() {
+        let e = MeshSource::builtin("corolla").load().unwrap_err();
+        assert!(
+            e.contains("corolla") && e.contains("avalon") && !e.contains('\n'),
+            "{e}"
+        );
+        let e = MeshSource::file("/nonexistent/car.obj", NormalizeOptions::default())
+            .load()
+            .unwrap_err();
+        assert!(e.contains("/nonexistent/car.obj") && !e.contains('\n'), "{e}");
+        let m = MeshSource::builtin("sentra").load().unwrap();
+        assert_eq!(m.name, "sentra");
     }
 }

@@ -34,7 +34,6 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let mut reader = std::io::BufReader::new(clean.as_bytes());
     let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_mtl_path| {
