@@ -27,9 +27,7 @@ use std::fmt;
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::geometry::{
-    ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, Plane, check_extent,
-};
+use crate::geometry::{ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, Plane, check_extent};
 pub use crate::imageio::Image;
 use crate::mesh::Mesh;
 use crate::raycast::{GridSpec, Hit, Scene};
@@ -224,15 +222,15 @@ fn check_params(look: Look, p: &IgParams) -> Result<(), IgError> {
         )));
     }
     let s = &p.spec;
-    if s.refine == 0
-        || !(s.pitch.is_finite() && s.pitch > 0.0 && s.scale.is_finite() && s.scale > 0.0)
-    {
+    if s.refine == 0 || !(s.pitch.is_finite() && s.pitch > 0.0 && s.scale.is_finite() && s.scale > 0.0) {
         return Err(IgError::Params(format!(
             "ray grid pitch {} m, scale {}, refine {}: expected positive values",
             s.pitch, s.scale, s.refine
         )));
     }
-    if !look.az_deg.is_finite() || !(look.el_deg > 0.0 && look.el_deg <= 90.0) {
+    // Written so that NaN fails too.
+    let el_ok = look.el_deg > 0.0 && look.el_deg <= 90.0;
+    if !look.az_deg.is_finite() || !el_ok {
         return Err(IgError::Params(format!(
             "look az {} el {}: expected a finite azimuth and an elevation in (0, 90] degrees",
             look.az_deg, look.el_deg
@@ -247,12 +245,7 @@ pub fn ig_image(scene: &Scene, mesh: &Mesh, look: Look, p: &IgParams) -> Result<
 }
 
 /// As [`ig_image`], with the extent report and ray counts.
-pub fn ig_image_report(
-    scene: &Scene,
-    mesh: &Mesh,
-    look: Look,
-    p: &IgParams,
-) -> Result<IgOutput, IgError> {
+pub fn ig_image_report(scene: &Scene, mesh: &Mesh, look: Look, p: &IgParams) -> Result<IgOutput, IgError> {
     check_params(look, p)?;
     let rg = scene.cast_grid(look, &p.spec);
     image_from_hits(&rg.hits, rg.a_ray, mesh, look, p).map(|(image, extent)| IgOutput {
@@ -276,11 +269,7 @@ pub fn image_from_hits(
     check_params(look, p)?;
     let g = &p.grid;
     // Per group: its material factor (groups are few; looked up once per image).
-    let group_mat: Vec<Material> = mesh
-        .groups
-        .iter()
-        .map(|name| p.materials.get(name))
-        .collect();
+    let group_mat: Vec<Material> = mesh.groups.iter().map(|name| p.materials.get(name)).collect();
     let mut pts: Vec<(f64, f64, f64)> = Vec::with_capacity(hits.len());
     for h in hits {
         let t = h.tri as usize;
@@ -365,9 +354,8 @@ pub fn ig_sweep(
             Some(azimuths.len() as u64),
             indicatif::ProgressDrawTarget::stderr(),
         );
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "IG {msg} [{bar:30}] {pos}/{len} looks ({elapsed})",
-        ) {
+        if let Ok(style) = indicatif::ProgressStyle::with_template("IG {msg} [{bar:30}] {pos}/{len} looks ({elapsed})")
+        {
             b.set_style(style.progress_chars("=> "));
         }
         b.set_message(mesh.name.clone());

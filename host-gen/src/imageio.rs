@@ -75,10 +75,12 @@ impl Default for PngScale {
 /// NaN pixels are black.
 pub fn to_gray8(img: &Image, scale: PngScale) -> Vec<u8> {
     let max = img.max();
+    // Written so that a NaN maximum draws black too.
+    let any = max > 0.0;
     img.data
         .iter()
         .map(|&a| {
-            if !(max > 0.0) || !a.is_finite() || a <= 0.0 {
+            if !any || !a.is_finite() || a <= 0.0 {
                 return 0;
             }
             let level = match scale {
@@ -138,10 +140,7 @@ mod tests {
         };
         assert_eq!(to_gray8(&img, PngScale::default()), vec![255, 128, 0, 0, 0]);
         assert_eq!(to_gray8(&img, PngScale::Linear), vec![255, 26, 3, 0, 0]);
-        assert_eq!(
-            to_gray8(&Image::zeros(2, 2), PngScale::default()),
-            vec![0; 4]
-        );
+        assert_eq!(to_gray8(&Image::zeros(2, 2), PngScale::default()), vec![0; 4]);
     }
 
     #[test]

@@ -103,10 +103,7 @@ impl fmt::Display for NpyError {
         let p = self.path.display();
         match &self.kind {
             NpyErrorKind::Io(e) => write!(f, "{p}: cannot read: {e}"),
-            NpyErrorKind::BadMagic => write!(
-                f,
-                "{p}: not a NumPy .npy file (bad magic; expected \\x93NUMPY)"
-            ),
+            NpyErrorKind::BadMagic => write!(f, "{p}: not a NumPy .npy file (bad magic; expected \\x93NUMPY)"),
             NpyErrorKind::UnsupportedVersion(a, b) => {
                 write!(
                     f,
@@ -134,21 +131,14 @@ impl fmt::Display for NpyError {
                 )
             }
             NpyErrorKind::TrailingData { expected, found } => {
-                write!(
-                    f,
-                    "{p}: {found} data bytes, the header's shape needs only {expected}"
-                )
+                write!(f, "{p}: {found} data bytes, the header's shape needs only {expected}")
             }
             NpyErrorKind::NonFinite { count, first } => write!(
                 f,
                 "{p}: {count} NaN or infinite pixel(s), first at (row {}, col {}) (expected finite amplitudes)",
                 first.0, first.1
             ),
-            NpyErrorKind::Negative {
-                count,
-                first,
-                value,
-            } => write!(
+            NpyErrorKind::Negative { count, first, value } => write!(
                 f,
                 "{p}: {count} negative pixel(s), first {value} at (row {}, col {}) (expected linear amplitude >= 0)",
                 first.0, first.1
@@ -183,10 +173,7 @@ pub fn to_bytes(img: &Image, dtype: Dtype) -> Vec<u8> {
             .data
             .iter()
             .for_each(|&x| out.extend_from_slice(&(x as f32).to_le_bytes())),
-        Dtype::F64 => img
-            .data
-            .iter()
-            .for_each(|&x| out.extend_from_slice(&x.to_le_bytes())),
+        Dtype::F64 => img.data.iter().for_each(|&x| out.extend_from_slice(&x.to_le_bytes())),
     }
     out
 }
@@ -219,32 +206,25 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
     let (major, minor) = (bytes[6], bytes[7]);
     let (hlen, start) = match (major, minor) {
         (1, 0) => {
-            let b = bytes.get(8..10).ok_or_else(|| {
-                err(NpyErrorKind::BadHeader(
-                    "file ends in the header length".into(),
-                ))
-            })?;
+            let b = bytes
+                .get(8..10)
+                .ok_or_else(|| err(NpyErrorKind::BadHeader("file ends in the header length".into())))?;
             (u16::from_le_bytes([b[0], b[1]]) as usize, 10usize)
         }
         (2, 0) | (3, 0) => {
-            let b = bytes.get(8..12).ok_or_else(|| {
-                err(NpyErrorKind::BadHeader(
-                    "file ends in the header length".into(),
-                ))
-            })?;
+            let b = bytes
+                .get(8..12)
+                .ok_or_else(|| err(NpyErrorKind::BadHeader("file ends in the header length".into())))?;
             (u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize, 12usize)
         }
         _ => return Err(err(NpyErrorKind::UnsupportedVersion(major, minor))),
     };
-    let header = bytes
-        .get(start..start.saturating_add(hlen))
-        .ok_or_else(|| {
-            err(NpyErrorKind::BadHeader(format!(
-                "file ends inside the {hlen}-byte header"
-            )))
-        })?;
-    let header = std::str::from_utf8(header)
-        .map_err(|_| err(NpyErrorKind::BadHeader("header is not text".into())))?;
+    let header = bytes.get(start..start.saturating_add(hlen)).ok_or_else(|| {
+        err(NpyErrorKind::BadHeader(format!(
+            "file ends inside the {hlen}-byte header"
+        )))
+    })?;
+    let header = std::str::from_utf8(header).map_err(|_| err(NpyErrorKind::BadHeader("header is not text".into())))?;
     let h = parse_header(header).map_err(|e| err(NpyErrorKind::BadHeader(e)))?;
     let dtype = match h.descr.as_str() {
         "<f4" => Dtype::F32,
@@ -261,11 +241,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
     let expected = rows
         .checked_mul(cols)
         .and_then(|n| n.checked_mul(dtype.size()))
-        .ok_or_else(|| {
-            err(NpyErrorKind::BadHeader(format!(
-                "shape ({rows}, {cols}) is too large"
-            )))
-        })?;
+        .ok_or_else(|| err(NpyErrorKind::BadHeader(format!("shape ({rows}, {cols}) is too large"))))?;
     if data.len() < expected {
         return Err(err(NpyErrorKind::Truncated {
             expected,
@@ -317,16 +293,8 @@ pub fn read_amplitude_image(path: &Path) -> Result<Image, NpyError> {
 
 /// Checks that every pixel is finite and non-negative.
 pub fn validate_amplitude(img: &Image) -> Result<(), NpyErrorKind> {
-    let at = |k: usize| {
-        if img.cols == 0 {
-            (0, 0)
-        } else {
-            (k / img.cols, k % img.cols)
-        }
-    };
-    let bad: Vec<usize> = (0..img.data.len())
-        .filter(|&k| !img.data[k].is_finite())
-        .collect();
+    let at = |k: usize| k.checked_div(img.cols).map_or((0, 0), |i| (i, k % img.cols));
+    let bad: Vec<usize> = (0..img.data.len()).filter(|&k| !img.data[k].is_finite()).collect();
     if let Some(&k) = bad.first() {
         return Err(NpyErrorKind::NonFinite {
             count: bad.len(),
@@ -413,23 +381,13 @@ impl Cursor<'_> {
             self.i += 1;
             Ok(())
         } else {
-            Err(format!(
-                "expected '{}' at byte {} of the dict",
-                c as char,
-                self.i + 1
-            ))
+            Err(format!("expected '{}' at byte {} of the dict", c as char, self.i + 1))
         }
     }
     fn string(&mut self) -> Result<String, String> {
-        let q = *self
-            .s
-            .get(self.i)
-            .ok_or("dict ends where a string was expected")?;
+        let q = *self.s.get(self.i).ok_or("dict ends where a string was expected")?;
         if q != b'\'' && q != b'"' {
-            return Err(format!(
-                "expected a quoted string at byte {} of the dict",
-                self.i + 1
-            ));
+            return Err(format!("expected a quoted string at byte {} of the dict", self.i + 1));
         }
         let start = self.i + 1;
         let len = self.s[start..]
@@ -516,8 +474,7 @@ mod tests {
     #[test]
     fn reads_numpy_written_headers() {
         // Exactly what np.save writes for a (2, 3) float32 array, and a v2.0 file.
-        let mut b =
-            header_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }          \n");
+        let mut b = header_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }          \n");
         b.extend(img().data.iter().flat_map(|&x| (x as f32).to_le_bytes()));
         assert_eq!(from_bytes(&b, Path::new("x.npy")).unwrap(), img());
         let dict = "{\"shape\": (2,3), \"fortran_order\": False, \"descr\": \"<f8\"}\n";
@@ -549,14 +506,8 @@ mod tests {
             kind(&d(">f4", "False", "(2, 3)")),
             NpyErrorKind::UnsupportedDtype(">f4".into())
         );
-        assert_eq!(
-            kind(&d("<f4", "True", "(2, 3)")),
-            NpyErrorKind::FortranOrder
-        );
-        assert_eq!(
-            kind(&d("<f4", "False", "(6,)")),
-            NpyErrorKind::NotTwoD(vec![6])
-        );
+        assert_eq!(kind(&d("<f4", "True", "(2, 3)")), NpyErrorKind::FortranOrder);
+        assert_eq!(kind(&d("<f4", "False", "(6,)")), NpyErrorKind::NotTwoD(vec![6]));
         assert_eq!(
             kind(&d("<f4", "False", "(1, 2, 3)")),
             NpyErrorKind::NotTwoD(vec![1, 2, 3])
@@ -612,9 +563,7 @@ mod tests {
                 first: (1, 1)
             }
         );
-        assert!(
-            e.to_string().starts_with(&p.display().to_string()) && !e.to_string().contains('\n')
-        );
+        assert!(e.to_string().starts_with(&p.display().to_string()) && !e.to_string().contains('\n'));
         let mut bad = img();
         bad.data[2] = -0.5;
         write(&p, &bad, Dtype::F32).unwrap();

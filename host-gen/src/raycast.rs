@@ -183,16 +183,8 @@ impl Scene {
             &mut std::time::Duration::default(),
         );
         // Reorder the primitives into BVH order so traversal indexes them directly.
-        let ordered: Vec<Triangle> = bvh
-            .primitive_indices
-            .iter()
-            .map(|&k| tris[k as usize])
-            .collect();
-        let tri_id: Vec<u32> = bvh
-            .primitive_indices
-            .iter()
-            .map(|&k| ids[k as usize])
-            .collect();
+        let ordered: Vec<Triangle> = bvh.primitive_indices.iter().map(|&k| tris[k as usize]).collect();
+        let tri_id: Vec<u32> = bvh.primitive_indices.iter().map(|&k| ids[k as usize]).collect();
         let corners = std::array::from_fn(|k| {
             DVec3::new(
                 if k & 1 == 0 { lo.x } else { hi.x },
@@ -266,13 +258,7 @@ impl Scene {
             rays: 0,
         };
         let el_ok = look.el_deg > 0.0 && look.el_deg <= 90.0;
-        if self.bvh.is_none()
-            || !el_ok
-            || !g_v.is_finite()
-            || !g_n.is_finite()
-            || g_v <= 0.0
-            || g_n <= 0.0
-        {
+        if self.bvh.is_none() || !el_ok || !g_v.is_finite() || !g_n.is_finite() || g_v <= 0.0 || g_n <= 0.0 {
             return out;
         }
         let (s, v, n) = (look.s(), look.v(), look.n());
@@ -343,18 +329,12 @@ mod tests {
         let h = sc
             .first_hit(DVec3::new(0.3, -0.2, 5.0), DVec3::new(0.0, 0.0, -2.0))
             .unwrap();
-        assert!(
-            (h.point - DVec3::new(0.3, -0.2, 0.5)).length() < 1e-5,
-            "{h:?}"
-        );
+        assert!((h.point - DVec3::new(0.3, -0.2, 0.5)).length() < 1e-5, "{h:?}");
         assert!((h.normal - DVec3::Z).length() < 1e-12 && (h.cos_gamma - 1.0).abs() < 1e-12);
         let h = sc.first_hit(DVec3::new(0.3, -0.2, -5.0), DVec3::Z).unwrap();
         assert!((h.cos_gamma + 1.0).abs() < 1e-12, "back face is negative");
         assert!(sc.first_hit(DVec3::new(3.0, 0.0, 5.0), -DVec3::Z).is_none());
-        assert!(
-            sc.first_hit(DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO)
-                .is_none()
-        );
+        assert!(sc.first_hit(DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO).is_none());
     }
 
     #[test]
@@ -395,11 +375,7 @@ mod tests {
     fn empty_mesh_and_bad_elevation_give_empty_grids() {
         let sc = Scene::new(&Mesh::default());
         assert_eq!(sc.triangles(), 0);
-        assert!(
-            sc.cast_grid(Look::new(0.0, 17.0), &GridSpec::ig())
-                .hits
-                .is_empty()
-        );
+        assert!(sc.cast_grid(Look::new(0.0, 17.0), &GridSpec::ig()).hits.is_empty());
         let sc = Scene::new(&plate(0.0));
         assert_eq!(sc.cast_grid(Look::new(0.0, 0.0), &GridSpec::ig()).rays, 0);
     }

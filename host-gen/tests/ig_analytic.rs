@@ -126,16 +126,7 @@ fn box_at_az0_lights_its_footprint_and_totals_match_face_areas() {
         ..GridSpec::ig()
     };
     let (a_top, a_front) = ((hi.x - lo.x) * (hi.y - lo.y), (hi.y - lo.y) * (hi.z - lo.z));
-    let out = ig_image_report(
-        &sc,
-        &m,
-        look,
-        &IgParams {
-            spec,
-            ..sum_params()
-        },
-    )
-    .unwrap();
+    let out = ig_image_report(&sc, &m, look, &IgParams { spec, ..sum_params() }).unwrap();
     let want_sum = (a_top * st * st + a_front * ct * ct) / out.a_ray;
     assert!(
         rel(out.image.sum(), want_sum) < 0.02,
@@ -155,11 +146,7 @@ fn box_at_az0_lights_its_footprint_and_totals_match_face_areas() {
     )
     .unwrap();
     let want_pow = a_top * st.powi(3) + a_front * ct.powi(3);
-    assert!(
-        rel(amp.power(), want_pow) < 0.02,
-        "power {} vs {want_pow}",
-        amp.power()
-    );
+    assert!(rel(amp.power(), want_pow) < 0.02, "power {} vs {want_pow}", amp.power());
     // Power and sum come from the same hits: power = A_ray sum fc^2 exactly; for the
     // default grid too.
     let amp1 = ig_image_report(&sc, &m, look, &IgParams::default()).unwrap();
@@ -169,25 +156,13 @@ fn box_at_az0_lights_its_footprint_and_totals_match_face_areas() {
 #[test]
 fn amplitude_power_equals_sum_of_hit_powers() {
     let mut m = mesh();
-    add_box(
-        &mut m,
-        DVec3::new(-1.0, -0.7, 0.0),
-        DVec3::new(0.8, 0.9, 1.1),
-    );
-    add_box(
-        &mut m,
-        DVec3::new(-0.3, -0.2, 1.1),
-        DVec3::new(0.4, 0.3, 1.6),
-    );
+    add_box(&mut m, DVec3::new(-1.0, -0.7, 0.0), DVec3::new(0.8, 0.9, 1.1));
+    add_box(&mut m, DVec3::new(-0.3, -0.2, 1.1), DVec3::new(0.4, 0.3, 1.6));
     let sc = Scene::new(&m);
     let look = Look::new(33.0, EL);
     let grid = sc.cast_grid(look, &GridSpec::ig());
     let s = look.s();
-    let want: f64 = grid
-        .hits
-        .iter()
-        .map(|h| h.normal.dot(s).powi(2) * grid.a_ray)
-        .sum();
+    let want: f64 = grid.hits.iter().map(|h| h.normal.dot(s).powi(2) * grid.a_ray).sum();
     let img = ig_image(&sc, &m, look, &IgParams::default()).unwrap();
     assert!(rel(img.power(), want) < 1e-10, "{} vs {want}", img.power());
 }
@@ -214,11 +189,7 @@ fn occluder_removes_what_it_shadows() {
     let x_shadow = wx - wh / EL.to_radians().tan();
     let lit_area = (x_shadow + 2.0) * 2.0;
     let want = (lit_area * st * st + 3.0 * wh * ct * ct) / shut.a_ray;
-    assert!(
-        rel(shut.image.sum(), want) < 0.02,
-        "{} vs {want}",
-        shut.image.sum()
-    );
+    assert!(rel(shut.image.sum(), want) < 0.02, "{} vs {want}", shut.image.sum());
     assert!(rel(open.image.sum(), 8.0 * st * st / open.a_ray) < 0.02);
     // A shadowed plate point (x = 1.5, y = 0) is lit without the wall, dark with it.
     let g = ImageGrid::default();
@@ -266,13 +237,7 @@ fn raised_plate_moves_nearer_by_h_sin_theta() {
             },
         )
         .unwrap();
-        let k = amp
-            .data
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .unwrap()
-            .0;
+        let k = amp.data.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
         assert_eq!((k / 51, k % 51), want);
         // The ground plane has no layover.
         let gp = IgParams {
@@ -293,11 +258,7 @@ fn raised_plate_moves_nearer_by_h_sin_theta() {
 fn az90_rotates_the_footprint_as_design_section_2_says() {
     // A box entirely at positive x (towards the nose).
     let mut m = mesh();
-    add_box(
-        &mut m,
-        DVec3::new(0.5, -0.25, 0.0),
-        DVec3::new(2.5, 0.25, 0.3),
-    );
+    add_box(&mut m, DVec3::new(0.5, -0.25, 0.0), DVec3::new(2.5, 0.25, 0.3));
     let sc = Scene::new(&m);
     let span = |az: f64| {
         let img = ig_image(&sc, &m, Look::new(az, EL), &sum_params()).unwrap();
@@ -422,24 +383,13 @@ fn facet_centres_in_the_ground_plane_reproduce_the_first_ig() {
 #[test]
 fn sweeps_are_identical_with_one_and_two_threads() {
     let mut m = mesh();
-    add_box(
-        &mut m,
-        DVec3::new(-2.0, -0.9, 0.0),
-        DVec3::new(2.0, 0.9, 0.8),
-    );
-    add_box(
-        &mut m,
-        DVec3::new(-0.8, -0.7, 0.8),
-        DVec3::new(0.9, 0.7, 1.4),
-    );
+    add_box(&mut m, DVec3::new(-2.0, -0.9, 0.0), DVec3::new(2.0, 0.9, 0.8));
+    add_box(&mut m, DVec3::new(-0.8, -0.7, 0.8), DVec3::new(0.9, 0.7, 1.4));
     add_plate(&mut m, [1.5, 2.3], [-1.2, 1.2], 1.0, false);
     let sc = Scene::new(&m);
     let az: Vec<f64> = (0..12).map(|k| k as f64 * 31.0).collect();
     let run = |threads: usize, value: Value| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             ig_sweep(
                 &sc,
@@ -459,12 +409,7 @@ fn sweeps_are_identical_with_one_and_two_threads() {
         let (a, b) = (run(1, value), run(2, value));
         assert_eq!(a.len(), 12);
         for (x, y) in a.iter().zip(&b) {
-            assert!(
-                x.data
-                    .iter()
-                    .zip(&y.data)
-                    .all(|(p, q)| p.to_bits() == q.to_bits())
-            );
+            assert!(x.data.iter().zip(&y.data).all(|(p, q)| p.to_bits() == q.to_bits()));
             assert!(x.sum() > 0.0);
         }
         // And a sweep gives what the single images give.

@@ -22,10 +22,7 @@ fn host_gen(args: &[&str]) -> (bool, String) {
         .args(args)
         .output()
         .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
 /// A flat rectangle `len` x 1 m as OBJ.
@@ -106,10 +103,7 @@ fn a_too_large_mesh_fails_in_one_line_unless_allowed() {
     assert!(!ok);
     let e = errors(&err);
     assert_eq!(e.len(), 1, "{err}");
-    assert!(
-        e[0].contains("does not fit") && e[0].contains("long.obj"),
-        "{err}"
-    );
+    assert!(e[0].contains("does not fit") && e[0].contains("long.obj"), "{err}");
     assert!(!out.exists(), "no output on failure");
     let mut a = base.to_vec();
     a.push("--allow-outside");
@@ -129,29 +123,11 @@ fn bad_arguments_are_one_line_errors() {
             "elevation",
         ),
         (
-            vec![
-                "--target",
-                "avalon",
-                "--az",
-                "0",
-                "--el",
-                "17",
-                "--out",
-                "/tmp/x.txt",
-            ],
+            vec!["--target", "avalon", "--az", "0", "--el", "17", "--out", "/tmp/x.txt"],
             ".npy",
         ),
         (
-            vec![
-                "--mesh",
-                "/nonexistent/car.obj",
-                "--az",
-                "0",
-                "--el",
-                "17",
-                "--out",
-                o,
-            ],
+            vec!["--mesh", "/nonexistent/car.obj", "--az", "0", "--el", "17", "--out", o],
             "/nonexistent/car.obj",
         ),
         (

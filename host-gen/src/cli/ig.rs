@@ -112,10 +112,7 @@ impl Args {
 pub fn run(args: &Args) -> Result<(), String> {
     let out_ext = args.out.extension().and_then(|e| e.to_str());
     if out_ext != Some("npy") {
-        return Err(format!(
-            "{}: --out must name a .npy file",
-            args.out.display()
-        ));
+        return Err(format!("{}: --out must name a .npy file", args.out.display()));
     }
     let mesh = args.source.load()?;
     // Errors name the file for a mesh file, the target otherwise.
