@@ -43,7 +43,7 @@ use crate::ig::MaterialTable;
 use crate::mesh::Mesh;
 use crate::raycast::{GridSpec, Scene};
 use pfa::Pfa;
-use phase_history::{PhaseHistory, Separable, Waveform};
+use phase_history::{Columns, PhaseHistory, Separable, Waveform};
 
 /// SAL (diffuse, speckled) or SAR (specular physical optics).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -216,7 +216,7 @@ const LOOKS_PER_CHUNK: usize = 4;
 /// cheap.
 #[derive(Debug, Clone)]
 pub struct PreparedLook {
-    sep: Separable,
+    sep: Synth,
     pfa: Arc<Pfa>,
     grid: ImageGrid,
     wf: Waveform,
@@ -234,12 +234,21 @@ impl PreparedLook {
         let wf = p.waveform(look);
         let pos: Vec<DVec3> = scatterers.iter().map(|s| s.pos).collect();
         let amp: Vec<f64> = scatterers.iter().map(|s| s.amp).collect();
-        Self { sep: Separable::new(&pos, &amp, &wf), pfa, grid: p.grid, wf }
+        // Ray-grid scatterers share cross-range columns (tens of hits each): the grouped
+        // form is both cheaper and free of the separable cross term. Scattered point
+        // sets (every point its own column) use the full separable product instead.
+        let cols = Columns::new(&pos, &amp, &wf);
+        let sep = if 2 * cols.n_cols() <= cols.n_scat() {
+            Synth::Columns(cols)
+        } else {
+            Synth::Separable(Separable::new(&pos, &amp, &wf))
+        };
+        Self { sep, pfa, grid: p.grid, wf }
     }
 
     /// Scatterers in the look.
     pub fn scatterers(&self) -> usize {
-        self.sep.n_scat
+        self.sep.n_scat()
     }
 
     /// The waveform of the look.
@@ -250,7 +259,7 @@ impl PreparedLook {
     /// The complex image of speckle look `look` of seed `seed` (unit weights when
     /// `speckle` is false), row-major.
     pub fn complex_look(&self, seed: u64, look: u64, speckle: bool) -> Vec<Complex64> {
-        let mut w = vec![Complex::new(1.0f32, 0.0); self.sep.n_scat];
+        let mut w = vec![Complex::new(1.0f32, 0.0); self.sep.n_scat()];
         if speckle {
             speckle::fill_cn01(&mut speckle::look_rng(seed, look), &mut w);
         }
@@ -270,7 +279,7 @@ impl PreparedLook {
             .into_par_iter()
             .map(|ch| {
                 let mut acc = vec![0.0f64; npix];
-                let mut w = vec![Complex::new(0.0f32, 0.0); self.sep.n_scat];
+                let mut w = vec![Complex::new(0.0f32, 0.0); self.sep.n_scat()];
                 let mut s = vec![Complex::new(0.0f32, 0.0); npix];
                 let mut scratch = Vec::new();
                 for k in ch * LOOKS_PER_CHUNK..((ch + 1) * LOOKS_PER_CHUNK).min(sa) {
@@ -292,6 +301,29 @@ impl PreparedLook {
         }
         let inv = 1.0 / sa as f64;
         Image { rows: self.grid.rows, cols: self.grid.cols, data: total.iter().map(|&x| (x * inv).sqrt()).collect() }
+    }
+}
+
+/// The synthesis used by a [`PreparedLook`].
+#[derive(Debug, Clone)]
+enum Synth {
+    Separable(Separable),
+    Columns(Columns),
+}
+
+impl Synth {
+    fn n_scat(&self) -> usize {
+        match self {
+            Synth::Separable(s) => s.n_scat,
+            Synth::Columns(c) => c.n_scat(),
+        }
+    }
+
+    fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
+        match self {
+            Synth::Separable(s) => s.synth_into(w, scratch, out),
+            Synth::Columns(c) => c.synth_into(w, scratch, out),
+        }
     }
 }
 

@@ -359,6 +359,187 @@ fn block2x2(a: [&[f32]; 4], z: [&[f32]; 4]) -> [Complex32; 4] {
     ]
 }
 
+/// Grouped SAL synthesis for scatterers that share cross-range values, as the hits of
+/// one ray-grid column do (a hit's `H.v` is its ray's lattice coordinate).
+///
+/// With `x_i = H_i.s_c`, `c_i = H_i.v_c`, `b_i = H_i.(cos ph, sin ph, 0)` and the
+/// azimuth offset `mu_m`, exactly `H_i.s_m = x_i + cos(th) (c_i sin(mu_m) + b_i
+/// (cos(mu_m) - 1))`. The last term is below 1e-4 rad for SAL (`mu < 2e-6`), so its
+/// exponential is `1 + j k_n cos(th) b_i (cos(mu_m) - 1)` to 1e-8 rad, and
+///
+/// `S(n, m) = sum_col E_col(n, m) (U_col(n) + j G(n, m) V_col(n))`,
+///
+/// with `E_col = exp(j k_n cos(th) c_col sin(mu_m) + j qpe_m)`, `G = k_n cos(th)
+/// (cos(mu_m) - 1)`, `U_col(n) = sum_{i in col} w_i a_i exp(j k_n x_i)` and `V_col` the
+/// same sum weighted by `b_i`. Unlike [`Separable`] no range/azimuth cross term is
+/// dropped. A look costs `N_f` multiply-adds per scatterer plus `N_f N_m` per column:
+/// for a ray grid (~90 columns, ~5000 hits) about 25 x less than the full product.
+#[derive(Clone, Debug)]
+pub struct Columns {
+    n_freq: usize,
+    n_slow: usize,
+    /// Original scatterer index, in column order.
+    order: Vec<u32>,
+    /// Column of each scatterer in column order.
+    col: Vec<u32>,
+    n_cols: usize,
+    /// `a_i exp(j k_n x_i)`, `[k * n_freq + n]` in column order.
+    r_re: Vec<f32>,
+    r_im: Vec<f32>,
+    /// `b_i` in column order.
+    b: Vec<f32>,
+    /// `E_col(n, m)`, `[(col * n_freq + n) * n_slow + m]`.
+    e_re: Vec<f32>,
+    e_im: Vec<f32>,
+    /// `G(n, m)`, `[n * n_slow + m]`.
+    g: Vec<f32>,
+}
+
+/// Cross-range values closer than this (metres) share a column: it moves a phase by
+/// at most `2 pi 25 / (51 res) 1e-9` = 2e-8 rad.
+const COLUMN_TOL: f64 = 1e-9;
+
+impl Columns {
+    /// Groups scatterers at `pos` with real amplitudes `amp` by cross-range.
+    pub fn new(pos: &[DVec3], amp: &[f64], wf: &Waveform) -> Self {
+        let n_scat = pos.len().min(amp.len());
+        let (nf, nm) = (wf.n_freq, wf.n_slow);
+        let (s_az, c_az) = wf.az0.sin_cos();
+        let s_c = DVec3::new(wf.el.cos() * c_az, wf.el.cos() * s_az, wf.el.sin());
+        let cross = |h: DVec3| -h.x * s_az + h.y * c_az;
+        let mut keyed: Vec<(i64, u32)> =
+            (0..n_scat).map(|i| ((cross(pos[i]) / COLUMN_TOL).round() as i64, i as u32)).collect();
+        keyed.sort_unstable();
+        let mut order = Vec::with_capacity(n_scat);
+        let mut col = Vec::with_capacity(n_scat);
+        let mut col_c = Vec::new();
+        let mut last = None;
+        for &(key, i) in &keyed {
+            if last != Some(key) {
+                last = Some(key);
+                col_c.push(cross(pos[i as usize]));
+            }
+            order.push(i);
+            col.push((col_c.len() - 1) as u32);
+        }
+        let n_cols = col_c.len();
+        let (k_first, dk) = (wf.k(0), wf.dk());
+        let mut r_re = vec![0f32; n_scat * nf];
+        let mut r_im = vec![0f32; n_scat * nf];
+        let mut b = vec![0f32; n_scat];
+        for (k, &i) in order.iter().enumerate() {
+            let h = pos[i as usize];
+            let x = h.dot(s_c);
+            let mut e = cis(k_first * x) * amp[i as usize];
+            let step = cis(dk * x);
+            for n in 0..nf {
+                r_re[k * nf + n] = e.re as f32;
+                r_im[k * nf + n] = e.im as f32;
+                e *= step;
+            }
+            b[k] = (h.x * c_az + h.y * s_az) as f32;
+        }
+        let ct = wf.el.cos();
+        let sin_mu: Vec<f64> = (0..nm).map(|m| wf.mu(m).sin()).collect();
+        // cos(mu) - 1 = -2 sin^2(mu / 2), without cancellation.
+        let cos_mu1: Vec<f64> = (0..nm).map(|m| -2.0 * (0.5 * wf.mu(m)).sin().powi(2)).collect();
+        let q: Vec<Complex64> = (0..nm).map(|m| cis(wf.qpe_phase(m))).collect();
+        let mut e_re = vec![0f32; n_cols * nf * nm];
+        let mut e_im = vec![0f32; n_cols * nf * nm];
+        for (ci, &c) in col_c.iter().enumerate() {
+            for m in 0..nm {
+                let y = ct * c * sin_mu[m];
+                let mut e = cis(k_first * y) * q[m];
+                let step = cis(dk * y);
+                for n in 0..nf {
+                    let o = (ci * nf + n) * nm + m;
+                    e_re[o] = e.re as f32;
+                    e_im[o] = e.im as f32;
+                    e *= step;
+                }
+            }
+        }
+        let g = (0..nf * nm).map(|o| (wf.k(o / nm) * ct * cos_mu1[o % nm]) as f32).collect();
+        Self { n_freq: nf, n_slow: nm, order, col, n_cols, r_re, r_im, b, e_re, e_im, g }
+    }
+
+    /// Scatterers.
+    pub fn n_scat(&self) -> usize {
+        self.order.len()
+    }
+
+    /// Distinct cross-range columns.
+    pub fn n_cols(&self) -> usize {
+        self.n_cols
+    }
+
+    /// The phase history for per-scatterer complex weights `w` (indexed like the
+    /// scatterers given to [`Columns::new`]; missing weights count as 0), written into
+    /// `out` (`n_freq * n_slow`, row-major). `scratch` is reused between calls.
+    pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
+        let (nf, nm) = (self.n_freq, self.n_slow);
+        scratch.clear();
+        scratch.resize(4 * self.n_cols * nf, 0.0);
+        let (u, v) = scratch.split_at_mut(2 * self.n_cols * nf);
+        let (u_re, u_im) = u.split_at_mut(self.n_cols * nf);
+        let (v_re, v_im) = v.split_at_mut(self.n_cols * nf);
+        for (k, &i) in self.order.iter().enumerate() {
+            let Some(&wi) = w.get(i as usize) else { continue };
+            let c = self.col[k] as usize;
+            let bk = self.b[k];
+            let rr = &self.r_re[k * nf..(k + 1) * nf];
+            let ri = &self.r_im[k * nf..(k + 1) * nf];
+            let ur = &mut u_re[c * nf..(c + 1) * nf];
+            let ui = &mut u_im[c * nf..(c + 1) * nf];
+            let vr = &mut v_re[c * nf..(c + 1) * nf];
+            let vi = &mut v_im[c * nf..(c + 1) * nf];
+            for n in 0..nf {
+                let tr = wi.re * rr[n] - wi.im * ri[n];
+                let ti = wi.re * ri[n] + wi.im * rr[n];
+                ur[n] += tr;
+                ui[n] += ti;
+                vr[n] += bk * tr;
+                vi[n] += bk * ti;
+            }
+        }
+        let (mut s_re, mut s_im) = (vec![0f32; nf * nm], vec![0f32; nf * nm]);
+        for c in 0..self.n_cols {
+            for n in 0..nf {
+                let (ur, ui) = (u_re[c * nf + n], u_im[c * nf + n]);
+                let (vr, vi) = (v_re[c * nf + n], v_im[c * nf + n]);
+                let o = (c * nf + n) * nm;
+                let er = &self.e_re[o..o + nm];
+                let ei = &self.e_im[o..o + nm];
+                let g = &self.g[n * nm..(n + 1) * nm];
+                let sr = &mut s_re[n * nm..(n + 1) * nm];
+                let si = &mut s_im[n * nm..(n + 1) * nm];
+                for m in 0..nm {
+                    // X = U + j G V
+                    let xr = ur - g[m] * vi;
+                    let xi = ui + g[m] * vr;
+                    sr[m] += er[m] * xr - ei[m] * xi;
+                    si[m] += er[m] * xi + ei[m] * xr;
+                }
+            }
+        }
+        for ((o, &r), &i) in out.iter_mut().zip(&s_re).zip(&s_im) {
+            *o = Complex::new(r, i);
+        }
+    }
+
+    /// The phase history with unit weights (no speckle).
+    pub fn synth_unit(&self) -> PhaseHistory {
+        let w = vec![Complex::new(1.0f32, 0.0); self.n_scat()];
+        let mut out = vec![Complex::new(0.0f32, 0.0); self.n_freq * self.n_slow];
+        self.synth_into(&w, &mut Vec::new(), &mut out);
+        PhaseHistory {
+            n_freq: self.n_freq,
+            n_slow: self.n_slow,
+            data: out.iter().map(|c| Complex::new(c.re as f64, c.im as f64)).collect(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -390,5 +571,22 @@ mod tests {
         let scale: f64 = amps.iter().sum();
         let err = exact.data.iter().zip(&sep.data).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
         assert!(err / scale < 3e-4, "separable error {err} (scale {scale})");
+        // Grouped by cross-range: no cross term dropped, so much closer to exact.
+        let mut pos = pts.clone();
+        let look = Look::new(33.0, 17.0);
+        // Put several scatterers on each of a few cross-range columns, as a ray grid does.
+        for (i, p) in pos.iter_mut().enumerate() {
+            let c = (i % 4) as f64 * 1.3 - 2.0;
+            *p += (c - p.dot(look.v())) * look.v();
+        }
+        let exact = synth_exact(
+            &pos.iter().zip(&amps).map(|(&p, &a)| (p, Complex::new(a, 0.0))).collect::<Vec<_>>(),
+            &wf,
+        );
+        let cols = Columns::new(&pos, &amps, &wf);
+        assert_eq!(cols.n_cols(), 4);
+        let grouped = cols.synth_unit();
+        let err = exact.data.iter().zip(&grouped.data).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        assert!(err / scale < 2e-5, "grouped error {err} (scale {scale})");
     }
 }

@@ -1,0 +1,128 @@
+//! SAL simulator figures: ms per image at SA = 1 and SA = 80 (single thread), the
+//! 180-look sweep at SA = 1 on one thread and on all threads, the IG sweep beside it,
+//! and the IG / SAL agreement per built-in target (`--corr`).
+//!
+//! `cargo run --release -p host-gen --example sal_bench [-- --corr] [--runs N] [--sar]`
+
+use std::time::Instant;
+
+use host_gen::geometry::Look;
+use host_gen::ig::{IgParams, Value, ig_image, ig_sweep};
+use host_gen::sim::{SalParams, Simulator};
+use host_gen::targets::{builtin, builtin_names};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let runs = args
+        .iter()
+        .position(|a| a == "--runs")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3usize);
+    let azimuths: Vec<f64> = (0..180).map(|k| 2.0 * k as f64).collect();
+    if args.iter().any(|a| a == "--corr") {
+        correlations(&azimuths);
+        return;
+    }
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+    let all = rayon::ThreadPoolBuilder::new().build().expect("pool");
+    println!("threads: 1 and {}", all.current_num_threads());
+    let sar = args.iter().any(|a| a == "--sar");
+    for name in builtin_names() {
+        let mesh = builtin(name).expect("built-in target");
+        let sim = Simulator::new(&mesh);
+        let look = Look::new(30.0, 17.0);
+        let p1 = SalParams::sal();
+        let p80 = SalParams { sa: 80, ..SalParams::sal() };
+        let n_scat = sim.scatterers(look, &p1).map(|s| s.0.len()).unwrap_or(0);
+        let time = |f: &dyn Fn()| {
+            median(
+                (0..runs)
+                    .map(|_| {
+                        let t = Instant::now();
+                        f();
+                        t.elapsed().as_secs_f64()
+                    })
+                    .collect(),
+            )
+        };
+        let t1 = one.install(|| time(&|| drop(sim.image(look, &p1).expect("image"))));
+        let t80 = one.install(|| time(&|| drop(sim.image(look, &p80).expect("image"))));
+        let sweep1 = one.install(|| time(&|| drop(sim.sweep(17.0, &azimuths, &p1).expect("sweep"))));
+        let sweep_all = all.install(|| time(&|| drop(sim.sweep(17.0, &azimuths, &p1).expect("sweep"))));
+        let scene = sim.scene();
+        let igp = IgParams::default();
+        let ig1 = one.install(|| time(&|| drop(ig_sweep(scene, &mesh, 17.0, &azimuths, &igp, false).expect("ig"))));
+        let ig_all = all.install(|| time(&|| drop(ig_sweep(scene, &mesh, 17.0, &azimuths, &igp, false).expect("ig"))));
+        println!(
+            "{name:>10}: {n_scat:>6} scatterers | SA=1 {:7.2} ms | SA=80 {:8.1} ms | sweep SA=1 1 thread {:6.2} s, all {:6.2} s | IG sweep 1 thread {:6.3} s, all {:6.3} s | IG/SAL sweep time {:.3} (1 thread), {:.3} (all)",
+            t1 * 1e3,
+            t80 * 1e3,
+            sweep1,
+            sweep_all,
+            ig1,
+            ig_all,
+            ig1 / sweep1,
+            ig_all / sweep_all
+        );
+        if sar {
+            let ps = SalParams::sar();
+            let ts = one.install(|| time(&|| drop(sim.image(look, &ps).expect("sar"))));
+            let tsa = all.install(|| time(&|| drop(sim.image(look, &ps).expect("sar"))));
+            println!("{name:>10}: SAR image {:.1} ms (1 thread), {:.1} ms (all)", ts * 1e3, tsa * 1e3);
+        }
+    }
+}
+
+/// Pearson correlation of the default IG amplitude (and of the study's `--value sum`
+/// IG) with SA = 80 SAL images, every look at el 17.
+fn correlations(azimuths: &[f64]) {
+    for name in builtin_names() {
+        let mesh = builtin(name).expect("built-in target");
+        let sim = Simulator::new(&mesh);
+        let p = SalParams { sa: 80, ..SalParams::sal() };
+        let amp = IgParams::default();
+        let sum = IgParams { value: Value::Sum, ..IgParams::default() };
+        let rows: Vec<(f64, f64)> = {
+            use rayon::prelude::*;
+            azimuths
+                .par_iter()
+                .enumerate()
+                .map(|(k, &az)| {
+                    let look = Look::new(az, 17.0);
+                    let pk = SalParams { seed: host_gen::sim::speckle::derive_seed(7, k as u64), ..p.clone() };
+                    let sal = sim.image(look, &pk).expect("sal");
+                    let ia = ig_image(sim.scene(), &mesh, look, &amp).expect("ig");
+                    let is = ig_image(sim.scene(), &mesh, look, &sum).expect("ig sum");
+                    (pearson(&ia.data, &sal.data), pearson(&is.data, &sal.data))
+                })
+                .collect()
+        };
+        let mean = |f: fn(&(f64, f64)) -> f64| rows.iter().map(f).sum::<f64>() / rows.len() as f64;
+        let min = |f: fn(&(f64, f64)) -> f64| rows.iter().map(f).fold(1.0, f64::min);
+        println!(
+            "{name:>10}: IG amplitude vs SAL SA=80: mean {:.4} min {:.4} | IG sum vs SAL: mean {:.4} min {:.4}",
+            mean(|r| r.0),
+            min(|r| r.0),
+            mean(|r| r.1),
+            min(|r| r.1)
+        );
+    }
+}
