@@ -1,10 +1,136 @@
-//! `host-gen sal` (in progress).
+//! `host-gen sal`: one simulated SAL (or SAR) image of a built-in target or a mesh
+//! file, as an f32 `.npy` of linear amplitude, with an optional PNG preview.
+//!
+//! ```text
+//! host-gen sal (--target NAME | --mesh F [--units U] [--up A] [--forward A]) --az D --el D
+//!              --out F.npy [--sa N] [--qpe RAD] [--seed S] [--mode sal|sar] [--png F.png]
+//!              [--refine 2] [--one-sided] [--allow-outside]
+//! ```
+//!
+//! The image is a function of the mesh, the look, the parameters and `--seed`: the
+//! same command writes the same bytes.
+
+use std::path::PathBuf;
+
+use crate::cli::mesh_source::MeshSource;
+use crate::geometry::{ExtentPolicy, Look};
+use crate::imageio::{PngScale, write_png};
+use crate::npy::{self, Dtype};
+use crate::sim::{Mode, SalParams, SimError, Simulator};
 
 /// Arguments of `host-gen sal`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Where the mesh comes from.
+    #[command(flatten)]
+    pub source: MeshSource,
+    /// Azimuth, degrees from +x counter-clockwise (0 looks at the nose).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub az: f64,
+    /// Elevation, degrees above the ground, in (0, 90).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub el: f64,
+    /// Output image, NumPy .npy (f32 linear amplitude, shape (51, 51), row 0 nearest range).
+    #[arg(long, value_name = "F.npy")]
+    pub out: PathBuf,
+    /// Speckle looks averaged in intensity (SAL).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub sa: usize,
+    /// Peak quadratic phase error at the aperture edges, radians.
+    #[arg(long, value_name = "RAD", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub qpe: f64,
+    /// Speckle seed (the image is reproducible from it).
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub seed: u64,
+    /// SAL (1.5 um, diffuse, speckled) or SAR (3 cm, specular physical optics, no speckle).
+    #[arg(long, value_enum, default_value_t)]
+    pub mode: Mode,
+    /// Scatterer grid refinement over the IG ray grid, per direction.
+    #[arg(long, value_name = "K", default_value_t = 2)]
+    pub refine: usize,
+    /// Back faces contribute nothing (they still occlude).
+    #[arg(long)]
+    pub one_sided: bool,
+    /// Also write a greyscale PNG preview (40 dB below the maximum is black).
+    #[arg(long, value_name = "F.png")]
+    pub png: Option<PathBuf>,
+    /// Drop and count points outside the 10.2 m scene instead of failing.
+    #[arg(long)]
+    pub allow_outside: bool,
+}
+
+impl Args {
+    /// The simulation parameters these arguments select.
+    pub fn params(&self) -> SalParams {
+        SalParams {
+            sa: self.sa,
+            qpe: self.qpe,
+            seed: self.seed,
+            refine: self.refine,
+            one_sided: self.one_sided,
+            extent: if self.allow_outside { ExtentPolicy::Warn } else { ExtentPolicy::Error },
+            ..SalParams::for_mode(self.mode)
+        }
+    }
+}
 
 /// Runs the command.
-pub fn run(_args: &Args) -> Result<(), String> {
-    Err("host-gen sal: not built yet".into())
+pub fn run(args: &Args) -> Result<(), String> {
+    if args.out.extension().and_then(|e| e.to_str()) != Some("npy") {
+        return Err(format!("{}: --out must name a .npy file", args.out.display()));
+    }
+    if let Some(png) = &args.png
+        && png.extension().and_then(|e| e.to_str()) != Some("png")
+    {
+        return Err(format!("{}: --png must name a .png file", png.display()));
+    }
+    let look = Look::new(args.az, args.el);
+    let p = args.params();
+    p.validate(look).map_err(|e| format!("host-gen sal: {e}"))?;
+    let mesh = args.source.load()?;
+    let label = match &args.source.mesh {
+        Some(path) => path.display().to_string(),
+        None => args.source.label(),
+    };
+    let t0 = std::time::Instant::now();
+    let sim = Simulator::new(&mesh);
+    let err = |e: SimError| match e {
+        SimError::Extent(e) => format!("{label}: {e} (--allow-outside drops and counts such points)"),
+        SimError::Params(e) => format!("{label}: {e}"),
+    };
+    let scat = if p.mode == Mode::Sal {
+        let (s, rep) = sim.scatterers(look, &p).map_err(err)?;
+        if rep.outside > 0 {
+            eprintln!(
+                "warning: {label}: {} of {} hits fall outside the scene (|r|, |c| < {:.2} m) and were dropped",
+                rep.outside,
+                rep.checked,
+                p.grid.half_extent_r()
+            );
+        }
+        Some(s.len())
+    } else {
+        None
+    };
+    let img = sim.image(look, &p).map_err(err)?;
+    if img.max() == 0.0 {
+        eprintln!("warning: {label}: nothing of the target is lit; the image is all zero");
+    }
+    npy::write(&args.out, &img, Dtype::F32)?;
+    if let Some(png) = &args.png {
+        write_png(png, &img, PngScale::default())?;
+    }
+    let what = match (p.mode, scat) {
+        (Mode::Sal, Some(n)) => format!("SAL, {n} scatterers, SA {}, QPE {} rad, seed {}", p.sa, p.qpe, p.seed),
+        _ => "SAR (physical optics, no speckle)".to_string(),
+    };
+    eprintln!(
+        "{label}: az {} el {}: {what}, max {:.4e}, {:.1} ms -> {}",
+        args.az,
+        args.el,
+        img.max(),
+        t0.elapsed().as_secs_f64() * 1e3,
+        args.out.display()
+    );
+    Ok(())
 }
