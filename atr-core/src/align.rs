@@ -16,7 +16,9 @@ use crate::trig::{cos_q30, sin_q30};
 /// Half of one in Q30, for rounding.
 const HALF_Q30: i64 = 1 << 29;
 
-/// Rounds a Q30 value half away from zero to an integer.
+/// Rounds a Q30 value half away from zero to an integer (the rule `align`
+/// implements with its biased coordinates; kept for tests).
+#[cfg(test)]
 fn round_q30(x: i64) -> i64 {
     if x >= 0 {
         x.saturating_add(HALF_Q30) >> 30
@@ -46,33 +48,35 @@ pub fn align(image: &[u16], rows: usize, cols: usize, pose: Pose, out: &mut [u16
     let c = i64::from(cos_q30(pose));
     let ic = (rows.saturating_sub(1) / 2) as i64;
     let jc = (cols.saturating_sub(1) / 2) as i64;
-    let rows_i = rows as i64;
+    // Track u = coordinate + 1/2. For every coordinate that can land inside the
+    // image, half-away-from-zero rounding is then floor(u) = u >> 30, and the
+    // coordinate is inside exactly when 0 < u < size << 30 (u = 0 is -1/2, which
+    // rounds away to -1): one unsigned compare per axis, no sign branch.
+    let lim_r = ((rows as i64) << 30).wrapping_sub(1) as u64;
+    let lim_c = ((cols as i64) << 30).wrapping_sub(1) as u64;
     let cols_i = cols as i64;
-    let mut out_rows = out.chunks_mut(cols.max(1));
-    for i in 0..rows_i {
-        let Some(out_row) = out_rows.next() else {
-            return;
-        };
-        let di = i.wrapping_sub(ic);
-        let dj0 = jc.wrapping_neg();
+    let dj0 = jc.wrapping_neg();
+    for (i, out_row) in out.chunks_mut(cols.max(1)).take(rows).enumerate() {
+        let di = (i as i64).wrapping_sub(ic);
         // Source coordinates at j = 0; each step in j adds (-sin, +cos).
-        let mut si = (ic << 30)
+        let mut ur = (ic << 30)
             .wrapping_add(di.wrapping_mul(c))
-            .wrapping_sub(dj0.wrapping_mul(s));
-        let mut sj = (jc << 30)
+            .wrapping_sub(dj0.wrapping_mul(s))
+            .wrapping_add(HALF_Q30);
+        let mut uc = (jc << 30)
             .wrapping_add(di.wrapping_mul(s))
-            .wrapping_add(dj0.wrapping_mul(c));
+            .wrapping_add(dj0.wrapping_mul(c))
+            .wrapping_add(HALF_Q30);
         for px in out_row.iter_mut() {
-            let r = round_q30(si);
-            let q = round_q30(sj);
-            *px = if (0..rows_i).contains(&r) && (0..cols_i).contains(&q) {
-                let idx = r.wrapping_mul(cols_i).wrapping_add(q) as usize;
+            let inside = (ur.wrapping_sub(1) as u64) < lim_r && (uc.wrapping_sub(1) as u64) < lim_c;
+            *px = if inside {
+                let idx = (ur >> 30).wrapping_mul(cols_i).wrapping_add(uc >> 30) as usize;
                 image.get(idx).copied().unwrap_or(0)
             } else {
                 0
             };
-            si = si.wrapping_sub(s);
-            sj = sj.wrapping_add(c);
+            ur = ur.wrapping_sub(s);
+            uc = uc.wrapping_add(c);
         }
     }
 }
@@ -87,6 +91,33 @@ mod tests {
         assert_eq!(round_q30(-HALF_Q30), -1);
         assert_eq!(round_q30(HALF_Q30 - 1), 0);
         assert_eq!(round_q30((5 << 30) + HALF_Q30), 6);
+    }
+
+    /// The biased-coordinate loop against the plain formula with `round_q30`.
+    #[test]
+    fn matches_the_plain_formula() {
+        let (rows, cols) = (13usize, 9usize);
+        let img: Vec<u16> = (0..rows * cols).map(|v| v as u16 + 1).collect();
+        let mut out = vec![0u16; rows * cols];
+        for mdeg in (0..360_000).step_by(977).chain([45_000, 90_000, 135_000, 270_000]) {
+            let pose = Pose::from_millidegrees(mdeg);
+            align(&img, rows, cols, pose, &mut out);
+            let (s, c) = (i64::from(sin_q30(pose)), i64::from(cos_q30(pose)));
+            let (ic, jc) = (6i64, 4i64);
+            for i in 0..rows as i64 {
+                for j in 0..cols as i64 {
+                    let (di, dj) = (i - ic, j - jc);
+                    let r = round_q30((ic << 30) + di * c - dj * s);
+                    let q = round_q30((jc << 30) + di * s + dj * c);
+                    let want = if (0..rows as i64).contains(&r) && (0..cols as i64).contains(&q) {
+                        img[(r * cols as i64 + q) as usize]
+                    } else {
+                        0
+                    };
+                    assert_eq!(out[(i * cols as i64 + j) as usize], want, "pose {mdeg} pixel {i},{j}");
+                }
+            }
+        }
     }
 
     #[test]

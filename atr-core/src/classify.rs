@@ -10,7 +10,7 @@ use crate::align::align;
 use crate::pack::{MAX_CLASSES, PackView};
 use crate::pose::Pose;
 use crate::quantize::quantize;
-use crate::shift::{Shift, shifts};
+use crate::shift::{Shift, shift_levels, shifts};
 use crate::{mpm, qmse};
 
 /// The largest registration search radius, pixels.
@@ -47,8 +47,11 @@ pub struct Options {
 
 /// Caller-owned working memory for images of up to `N` pixels.
 pub struct Scratch<const N: usize> {
+    /// The aligned image; after quantization, reused for the list of pixels
+    /// above level 1.
     aligned: [u16; N],
     levels: [u8; N],
+    shifted: [u8; N],
 }
 
 impl<const N: usize> Scratch<N> {
@@ -57,15 +60,12 @@ impl<const N: usize> Scratch<N> {
         Self {
             aligned: [0; N],
             levels: [0; N],
+            shifted: [0; N],
         }
     }
     /// Bytes this scratch occupies.
     pub const fn bytes() -> usize {
         core::mem::size_of::<Self>()
-    }
-    /// The aligned image of the last classification.
-    pub fn aligned(&self) -> &[u16] {
-        &self.aligned
     }
     /// The quantized levels of the last classification.
     pub fn levels(&self) -> &[u8] {
@@ -220,40 +220,66 @@ pub fn classify<const N: usize>(
     align(image, rows, cols, pose, aligned);
     let levels = scratch.levels.get_mut(..pixels).unwrap_or(&mut []);
     let info = quantize(aligned, h.n_levels, h.floor_q32, levels);
-    let levels = &*levels;
     // A validated pack has ceil(360/b) bins, so the wrapped pose's bin exists.
     let bin = (pose.bin(h.bin_mdeg) as usize).min(pack.n_bins().saturating_sub(1));
 
     let n_classes = pack.n_classes().min(MAX_CLASSES);
-    let mut scores = [ClassScore::default(); MAX_CLASSES];
-    for (class, slot) in scores.iter_mut().enumerate().take(n_classes) {
-        let mut best: Option<ClassScore> = None;
-        for shift in shifts(opts.max_shift) {
-            let score = match opts.algorithm {
-                Algorithm::Qmse => qmse::score(
+    let mut scores = [ClassScore {
+        score: i64::MAX,
+        shift: Shift::default(),
+    }; MAX_CLASSES];
+    let shifted = scratch.shifted.get_mut(..pixels).unwrap_or(&mut []);
+    // The aligned values are dead after quantization: reuse the buffer for the
+    // positions of the pixels above level 1.
+    let positions = aligned;
+    // Shifts outer, classes inner: each shifted image is built once.
+    for shift in shifts(opts.max_shift) {
+        let test: &[u8] = if shift == Shift::default() {
+            levels
+        } else {
+            shift_levels(levels, rows, cols, shift, shifted);
+            shifted
+        };
+        // Most of a target image is background: score from the all-background
+        // base plus the few pixels above level 1, unless they are the majority.
+        let mut n_fg = 0usize;
+        for (p, &l) in test.iter().enumerate() {
+            if let Some(slot) = positions.get_mut(n_fg) {
+                *slot = p as u16;
+            }
+            n_fg = n_fg.wrapping_add(usize::from(l > 1));
+        }
+        let sparse = positions.get(..n_fg).filter(|_| n_fg <= pixels / 2);
+        for (class, slot) in scores.iter_mut().enumerate().take(n_classes) {
+            let score = match (opts.algorithm, sparse) {
+                (Algorithm::Qmse, Some(fg)) => qmse::score_sparse(
                     pack.qmse_template(bin, class),
-                    levels,
-                    rows,
-                    cols,
+                    pack.qmse_base(bin, class),
+                    test,
+                    fg,
                     h.qmse_frac_bits,
-                    shift,
                 ),
-                Algorithm::Mpm => mpm::score(
+                (Algorithm::Qmse, None) => qmse::score(pack.qmse_template(bin, class), test, h.qmse_frac_bits),
+                (Algorithm::Mpm, Some(fg)) => i64::from(mpm::score_sparse(
                     pack.mpm_indices(bin, class),
                     h.mpm_index_width,
                     pack.mpm_palette(),
-                    h.n_levels,
-                    levels,
-                    rows,
-                    cols,
-                    shift,
-                ),
+                    pack.mpm_base(bin, class),
+                    test,
+                    fg,
+                )),
+                (Algorithm::Mpm, None) => i64::from(mpm::score(
+                    pack.mpm_indices(bin, class),
+                    h.mpm_index_width,
+                    pack.mpm_palette(),
+                    test,
+                )),
             };
-            if best.is_none_or(|b| score < b.score) {
-                best = Some(ClassScore { score, shift });
+            // Strictly lower: ties keep the earlier shift in search order.
+            if score < slot.score {
+                *slot = ClassScore { score, shift };
             }
         }
-        *slot = best.unwrap_or_default();
     }
     // Lowest score wins; ties go to the lowest class index.
     let mut declared = 0usize;

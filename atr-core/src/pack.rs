@@ -37,6 +37,8 @@ pub const MAX_PIXELS: usize = 1 << 16;
 pub const MAX_QMSE_FRAC_BITS: u8 = 11;
 /// Largest MPM fraction bits.
 pub const MAX_MPM_FRAC_BITS: u8 = 15;
+/// Penalties per MPM palette row, whatever nQ (levels above nQ hold 0).
+pub const PALETTE_STRIDE: usize = 16;
 /// Header flag: the pack holds QMSE templates.
 pub const ALGO_QMSE: u8 = 1;
 /// Header flag: the pack holds MPM penalty tables.
@@ -104,8 +106,14 @@ pub struct Header<'a> {
     pub qmse: Blob,
     /// MPM palette indices: `n_bins x classes x pixels`, 1 or 2 bytes LE each.
     pub mpm_index: Blob,
-    /// MPM palette: `mpm_palette_rows x n_levels` `i16` LE.
+    /// MPM palette: rows of [`PALETTE_STRIDE`] `i16` LE penalties (levels 1..=nQ,
+    /// then zeros); 256 rows when the index width is 1, `mpm_palette_rows` when 2.
     pub mpm_palette: Blob,
+    /// Per template (`n_bins x classes`), the QMSE score of an all-level-1 image,
+    /// `i64` LE: `sum_p (2^f - T_p)^2`.
+    pub qmse_base: Blob,
+    /// Per template, the MPM score of an all-level-1 image, `i32` LE.
+    pub mpm_base: Blob,
 }
 
 /// A table of the pack, for error messages.
@@ -118,6 +126,10 @@ pub enum Table {
     MpmIndex,
     /// The MPM penalty palette.
     MpmPalette,
+    /// The QMSE all-background scores.
+    QmseBase,
+    /// The MPM all-background scores.
+    MpmBase,
 }
 
 impl core::fmt::Display for Table {
@@ -126,6 +138,8 @@ impl core::fmt::Display for Table {
             Table::Qmse => "QMSE table",
             Table::MpmIndex => "MPM index table",
             Table::MpmPalette => "MPM palette",
+            Table::QmseBase => "QMSE base scores",
+            Table::MpmBase => "MPM base scores",
         })
     }
 }
@@ -388,6 +402,8 @@ pub struct PackView<'a> {
     qmse: &'a [u8],
     mpm_index: &'a [u8],
     mpm_palette: &'a [u8],
+    qmse_base: &'a [u8],
+    mpm_base: &'a [u8],
     pixels: usize,
 }
 
@@ -427,11 +443,10 @@ impl<'a> PackView<'a> {
         if h.algorithms == 0 || h.algorithms & !(ALGO_QMSE | ALGO_MPM) != 0 {
             return Err(PackError::BadAlgorithms { flags: h.algorithms });
         }
-        let n_levels = usize::from(h.n_levels);
         // templates * pixels <= 65535 * 32 * 65536 < 2^37: checked for 32-bit targets.
-        let cells = usize::from(h.n_bins)
-            .checked_mul(h.class_names.len())
-            .and_then(|t| t.checked_mul(pixels));
+        // bins * classes <= 65535 * 32 fits every usize >= 32 bits.
+        let templates = usize::from(h.n_bins).wrapping_mul(h.class_names.len());
+        let cells = templates.checked_mul(pixels);
         let blob = |table: Table, b: Blob, expected: Option<usize>| -> Result<&'a [u8], PackError> {
             let expected = expected.ok_or(PackError::BlobLength {
                 table,
@@ -458,28 +473,48 @@ impl<'a> PackView<'a> {
             pack.get(start..end).ok_or(PackError::BlobOutOfBounds { table })
         };
 
-        let qmse = if h.algorithms & ALGO_QMSE != 0 {
+        let (qmse, qmse_base) = if h.algorithms & ALGO_QMSE != 0 {
             if h.qmse_frac_bits > MAX_QMSE_FRAC_BITS {
                 return Err(PackError::BadQFormat { table: Table::Qmse });
             }
             let t = blob(Table::Qmse, h.qmse, cells.and_then(|c| c.checked_mul(2)))?;
+            let bases = blob(Table::QmseBase, h.qmse_base, templates.checked_mul(8))?;
             let lo = 1u16 << h.qmse_frac_bits;
             let hi = u16::from(h.n_levels) << h.qmse_frac_bits;
-            for (index, v) in t.chunks_exact(2).enumerate() {
-                let v = u16::from_le_bytes([byte(v, 0), byte(v, 1)]);
-                if v < lo || v > hi {
+            for (k, (tmpl, base)) in t
+                .chunks_exact(pixels.wrapping_mul(2))
+                .zip(bases.chunks_exact(8))
+                .enumerate()
+            {
+                let mut sum: i64 = 0;
+                for (i, v) in tmpl.chunks_exact(2).enumerate() {
+                    let v = u16::from_le_bytes([byte(v, 0), byte(v, 1)]);
+                    if v < lo || v > hi {
+                        let index = k.wrapping_mul(pixels).wrapping_add(i);
+                        return Err(PackError::BadTableEntry {
+                            table: Table::Qmse,
+                            index,
+                        });
+                    }
+                    let d = i64::from(lo).wrapping_sub(i64::from(v));
+                    sum = sum.wrapping_add(d.wrapping_mul(d));
+                }
+                if i64::from_le_bytes(*base.first_chunk::<8>().unwrap_or(&[0; 8])) != sum {
                     return Err(PackError::BadTableEntry {
-                        table: Table::Qmse,
-                        index,
+                        table: Table::QmseBase,
+                        index: k,
                     });
                 }
             }
-            t
+            (t, bases)
         } else {
-            blob(Table::Qmse, h.qmse, Some(0))?
+            (
+                blob(Table::Qmse, h.qmse, Some(0))?,
+                blob(Table::QmseBase, h.qmse_base, Some(0))?,
+            )
         };
 
-        let (mpm_index, mpm_palette) = if h.algorithms & ALGO_MPM != 0 {
+        let (mpm_index, mpm_palette, mpm_base) = if h.algorithms & ALGO_MPM != 0 {
             let width = usize::from(h.mpm_index_width);
             let rows_ok = match width {
                 1 => (1..=256).contains(&h.mpm_palette_rows),
@@ -494,30 +529,48 @@ impl<'a> PackView<'a> {
                     table: Table::MpmPalette,
                 });
             }
-            let pal_len = (h.mpm_palette_rows as usize)
-                .checked_mul(n_levels)
-                .and_then(|v| v.checked_mul(2));
+            // Rows have a fixed stride of 16 levels; a 1-byte index addresses a full
+            // 256-row palette, so no index or level can fall outside it.
+            let stored_rows = if width == 1 { 256 } else { h.mpm_palette_rows as usize };
+            let pal_len = stored_rows.checked_mul(PALETTE_STRIDE).and_then(|v| v.checked_mul(2));
             let palette = blob(Table::MpmPalette, h.mpm_palette, pal_len)?;
             let index = blob(Table::MpmIndex, h.mpm_index, cells.and_then(|c| c.checked_mul(width)))?;
+            let bases = blob(Table::MpmBase, h.mpm_base, templates.checked_mul(4))?;
             let n_rows = h.mpm_palette_rows as usize;
-            for (i, chunk) in index.chunks_exact(width).enumerate() {
-                let idx = if width == 1 {
-                    usize::from(byte(chunk, 0))
-                } else {
-                    usize::from(u16::from_le_bytes([byte(chunk, 0), byte(chunk, 1)]))
-                };
-                if idx >= n_rows {
+            let (words, _) = palette.as_chunks::<2>();
+            let per_template = pixels.wrapping_mul(width);
+            for (k, (tmpl, base)) in index.chunks_exact(per_template).zip(bases.chunks_exact(4)).enumerate() {
+                let mut sum: i32 = 0;
+                for (i, chunk) in tmpl.chunks_exact(width).enumerate() {
+                    let idx = if width == 1 {
+                        usize::from(byte(chunk, 0))
+                    } else {
+                        usize::from(u16::from_le_bytes([byte(chunk, 0), byte(chunk, 1)]))
+                    };
+                    if idx >= n_rows {
+                        let index = k.wrapping_mul(pixels).wrapping_add(i);
+                        return Err(PackError::BadTableEntry {
+                            table: Table::MpmIndex,
+                            index,
+                        });
+                    }
+                    let level1 = words.get(idx.wrapping_mul(PALETTE_STRIDE)).copied().unwrap_or([0; 2]);
+                    // At most 2^16 terms of an i16: the i32 sum cannot overflow.
+                    sum = sum.wrapping_add(i32::from(i16::from_le_bytes(level1)));
+                }
+                if i32::from_le_bytes(*base.first_chunk::<4>().unwrap_or(&[0; 4])) != sum {
                     return Err(PackError::BadTableEntry {
-                        table: Table::MpmIndex,
-                        index: i,
+                        table: Table::MpmBase,
+                        index: k,
                     });
                 }
             }
-            (index, palette)
+            (index, palette, bases)
         } else {
             (
                 blob(Table::MpmIndex, h.mpm_index, Some(0))?,
                 blob(Table::MpmPalette, h.mpm_palette, Some(0))?,
+                blob(Table::MpmBase, h.mpm_base, Some(0))?,
             )
         };
 
@@ -527,6 +580,8 @@ impl<'a> PackView<'a> {
             qmse,
             mpm_index,
             mpm_palette,
+            qmse_base,
+            mpm_base,
             pixels,
         })
     }
@@ -599,6 +654,24 @@ impl<'a> PackView<'a> {
     /// The MPM palette bytes.
     pub(crate) fn mpm_palette(&self) -> &'a [u8] {
         self.mpm_palette
+    }
+    /// The QMSE score of an all-level-1 image against `(bin, class)`.
+    pub(crate) fn qmse_base(&self, bin: usize, class: usize) -> i64 {
+        let at = self.template_index(bin, class).wrapping_mul(8);
+        let b = self
+            .qmse_base
+            .get(at..at.wrapping_add(8))
+            .and_then(|b| b.first_chunk::<8>());
+        i64::from_le_bytes(*b.unwrap_or(&[0; 8]))
+    }
+    /// The MPM score of an all-level-1 image against `(bin, class)`.
+    pub(crate) fn mpm_base(&self, bin: usize, class: usize) -> i32 {
+        let at = self.template_index(bin, class).wrapping_mul(4);
+        let b = self
+            .mpm_base
+            .get(at..at.wrapping_add(4))
+            .and_then(|b| b.first_chunk::<4>());
+        i32::from_le_bytes(*b.unwrap_or(&[0; 4]))
     }
     fn template_index(&self, bin: usize, class: usize) -> usize {
         bin.wrapping_mul(self.n_classes()).wrapping_add(class)

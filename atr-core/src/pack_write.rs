@@ -152,9 +152,12 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
                 index_blob.extend_from_slice(&(id as u16).to_le_bytes());
             }
         }
-        for row in &order {
-            for v in row {
-                palette_blob.extend_from_slice(&v.to_le_bytes());
+        let stored_rows = if width == 1 { 256 } else { order.len() };
+        palette_blob.resize(stored_rows * crate::pack::PALETTE_STRIDE * 2, 0);
+        for (r, row) in order.iter().enumerate() {
+            for (q, v) in row.iter().enumerate() {
+                let at = (r * crate::pack::PALETTE_STRIDE + q) * 2;
+                palette_blob[at..at + 2].copy_from_slice(&v.to_le_bytes());
             }
         }
         report.mpm_frac_bits = frac;
@@ -194,21 +197,58 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
         qmse: Blob::default(),
         mpm_index: Blob::default(),
         mpm_palette: Blob::default(),
+        qmse_base: Blob::default(),
+        mpm_base: Blob::default(),
     };
-    let bytes = assemble(header, &[&qmse_blob, &index_blob, &palette_blob])?;
+    let templates = t.n_bins * t.cfg.class_names.len();
+    let px = t.cfg.pixels();
+    let mut qmse_base = Vec::new();
+    if meta.qmse {
+        let lo = 1i64 << QMSE_FRAC;
+        for tmpl in qmse_blob.chunks_exact(px * 2) {
+            let sum: i64 = tmpl
+                .chunks_exact(2)
+                .map(|v| (lo - i64::from(u16::from_le_bytes([v[0], v[1]]))).pow(2))
+                .sum();
+            qmse_base.extend_from_slice(&sum.to_le_bytes());
+        }
+        debug_assert_eq!(qmse_base.len(), templates * 8);
+    }
+    let mut mpm_base = Vec::new();
+    if meta.mpm {
+        let w = usize::from(report.index_width);
+        let level1 = |idx: usize| {
+            let at = idx * crate::pack::PALETTE_STRIDE * 2;
+            i32::from(i16::from_le_bytes([palette_blob[at], palette_blob[at + 1]]))
+        };
+        for tmpl in index_blob.chunks_exact(px * w) {
+            let sum: i32 = tmpl
+                .chunks_exact(w)
+                .map(|c| {
+                    level1(if w == 1 {
+                        usize::from(c[0])
+                    } else {
+                        usize::from(u16::from_le_bytes([c[0], c[1]]))
+                    })
+                })
+                .sum();
+            mpm_base.extend_from_slice(&sum.to_le_bytes());
+        }
+    }
+    let bytes = assemble(header, &[&qmse_blob, &index_blob, &palette_blob, &qmse_base, &mpm_base])?;
     report.bytes = bytes.len();
     Ok((bytes, report))
 }
 
-/// Assembles a pack from a header and the three blobs (QMSE, MPM index, MPM
-/// palette), filling in the blob offsets, the lengths and the CRC. The header's
+/// Assembles a pack from a header and the five blobs (QMSE means, MPM index,
+/// MPM palette, QMSE base scores, MPM base scores), filling in the blob offsets, the lengths and the CRC. The header's
 /// other fields are written as given, unchecked: tests and fuzz seeds use this to
 /// build deliberately inconsistent packs.
-pub fn assemble(mut header: Header<'_>, blobs: &[&[u8]; 3]) -> Result<Vec<u8>, WriteError> {
+pub fn assemble(mut header: Header<'_>, blobs: &[&[u8]; 5]) -> Result<Vec<u8>, WriteError> {
     // Blob refs are fixed-width, so the header's size does not depend on the offsets.
     let probe = postcard::to_stdvec(&header).map_err(|_| WriteError::Field("header"))?;
     let mut at = align4(PREAMBLE_LEN + probe.len());
-    let mut refs = [Blob::default(); 3];
+    let mut refs = [Blob::default(); 5];
     for (r, b) in refs.iter_mut().zip(blobs) {
         if !b.is_empty() {
             *r = Blob {
@@ -221,6 +261,8 @@ pub fn assemble(mut header: Header<'_>, blobs: &[&[u8]; 3]) -> Result<Vec<u8>, W
     header.qmse = refs[0];
     header.mpm_index = refs[1];
     header.mpm_palette = refs[2];
+    header.qmse_base = refs[3];
+    header.mpm_base = refs[4];
     let hbytes = postcard::to_stdvec(&header).map_err(|_| WriteError::Field("header"))?;
     debug_assert_eq!(hbytes.len(), probe.len());
     let total = at + crate::pack::CRC_LEN;

@@ -2,24 +2,74 @@
 //!
 //! A template is the mean quantized image of its pose bin, stored as unsigned
 //! `u16` with `f` fraction bits (U(16-f).f, `f = qmse_frac_bits`, 11 by default:
-//! U5.11). The score of a test image is
-//! `sum_p ((L_p << f) - T_p)^2`, an unsigned integer in units of `2^-2f`; dividing
-//! by `2^2f` times the pixel count gives the study's mean squared error. Lowest wins.
-//! Every term is below `2^30`, the sum of at most `2^16` terms fits an `i64`.
+//! U5.11). The score of a test image is `sum_p ((L_p << f) - T_p)^2`, an integer
+//! in units of `2^-2f`; dividing by `2^2f` times the pixel count gives the study's
+//! mean squared error. Lowest wins. Each term is below `2^30` and at most `2^16`
+//! terms are summed, so the `i64` accumulator cannot overflow.
 
-use crate::shift::{Shift, for_each_shifted};
-
-/// The QMSE score of `levels` against one template (`u16` LE bytes).
-pub(crate) fn score(template: &[u8], levels: &[u8], rows: usize, cols: usize, frac_bits: u8, shift: Shift) -> i64 {
+/// The QMSE score of `levels` against one template (`levels.len()` `u16` LE).
+pub(crate) fn score(template: &[u8], levels: &[u8], frac_bits: u8) -> i64 {
+    let (words, _) = template.as_chunks::<2>();
+    let f = u32::from(frac_bits & 15);
     let mut acc: i64 = 0;
-    for_each_shifted(levels, rows, cols, shift, |p, l| {
-        let o = p.wrapping_mul(2);
-        let t = match template.get(o..o.wrapping_add(2)) {
-            Some(&[a, b]) => i32::from(u16::from_le_bytes([a, b])),
-            _ => 0,
-        };
-        let d = (i32::from(l) << frac_bits).wrapping_sub(t);
+    for (t, &l) in words.iter().zip(levels) {
+        let d = (i32::from(l) << f).wrapping_sub(i32::from(u16::from_le_bytes(*t)));
         acc = acc.wrapping_add(i64::from(d.wrapping_mul(d)));
-    });
+    }
     acc
+}
+
+/// The same score from the pixels whose level is above 1 (`positions`, into
+/// `levels`) and the template's all-level-1 score `base`:
+/// `base + sum_k [((L_k << f) - T)^2 - ((1 << f) - T)^2]`. Bit-identical to
+/// [`score`].
+pub(crate) fn score_sparse(template: &[u8], base: i64, levels: &[u8], positions: &[u16], frac_bits: u8) -> i64 {
+    let (words, _) = template.as_chunks::<2>();
+    let f = u32::from(frac_bits & 15);
+    let one = 1i32 << f;
+    let mut acc = base;
+    for &p in positions {
+        let p = usize::from(p);
+        let t = words.get(p).map_or(0, |w| i32::from(u16::from_le_bytes(*w)));
+        let l = i32::from(levels.get(p).copied().unwrap_or(1));
+        let d = (l << f).wrapping_sub(t);
+        let d1 = one.wrapping_sub(t);
+        acc = acc.wrapping_add(i64::from(d.wrapping_mul(d)).wrapping_sub(i64::from(d1.wrapping_mul(d1))));
+    }
+    acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sparse_equals_dense() {
+        let px = 300;
+        let mut x = 12345u32;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x
+        };
+        let tmpl: Vec<u8> = (0..px)
+            .flat_map(|_| ((next() % (15 << 11)) as u16 + (1 << 11)).to_le_bytes())
+            .collect();
+        let all_one = vec![1u8; px];
+        let base = score(&tmpl, &all_one, 11);
+        for density in [0u32, 5, 50, 100] {
+            let levels: Vec<u8> = (0..px)
+                .map(|_| {
+                    if next() % 100 < density {
+                        (next() % 16 + 1) as u8
+                    } else {
+                        1
+                    }
+                })
+                .collect();
+            let pos: Vec<u16> = (0..px as u16).filter(|&p| levels[p as usize] > 1).collect();
+            assert_eq!(score_sparse(&tmpl, base, &levels, &pos, 11), score(&tmpl, &levels, 11));
+        }
+    }
 }

@@ -84,14 +84,39 @@ pub fn thresholds(max: u16, n_levels: u8, floor_q32: u64) -> QuantizeInfo {
 pub fn quantize(image: &[u16], n_levels: u8, floor_q32: u64, levels: &mut [u8]) -> QuantizeInfo {
     let max = image.iter().copied().max().unwrap_or(0);
     let info = thresholds(max, n_levels, floor_q32);
+    // Thresholds never exceed the maximum, so they fit the pixels' u16.
+    let mut t = [u16::MAX; MAX_LEVELS as usize - 1];
+    for (d, &s) in t.iter_mut().zip(info.thresholds.iter()) {
+        *d = u16::try_from(s).unwrap_or(u16::MAX);
+    }
     let n_t = n_levels.clamp(MIN_LEVELS, MAX_LEVELS).wrapping_sub(1) as usize;
-    let t = info.thresholds.get(..n_t).unwrap_or(&[]);
-    for (lv, &px) in levels.iter_mut().zip(image.iter()) {
-        let px = u32::from(px);
-        let above = t.iter().fold(0u8, |acc, &th| acc.wrapping_add(u8::from(px >= th)));
-        *lv = above.wrapping_add(1);
+    // Fixed threshold counts unroll and vectorise; nQ = 2, 4, 8, 16 are the study's.
+    match n_t {
+        1 => levels_k::<1>(image, &t, levels),
+        3 => levels_k::<3>(image, &t, levels),
+        7 => levels_k::<7>(image, &t, levels),
+        15 => levels_k::<15>(image, &t, levels),
+        _ => {
+            let t = t.get(..n_t).unwrap_or(&[]);
+            for (lv, &px) in levels.iter_mut().zip(image.iter()) {
+                let above = t.iter().fold(0u8, |acc, &th| acc.wrapping_add(u8::from(px >= th)));
+                *lv = above.wrapping_add(1);
+            }
+        }
     }
     info
+}
+
+/// Levels with the first `K` thresholds of `t`.
+fn levels_k<const K: usize>(image: &[u16], t: &[u16; MAX_LEVELS as usize - 1], levels: &mut [u8]) {
+    let Some(t) = t.first_chunk::<K>() else { return };
+    for (lv, &px) in levels.iter_mut().zip(image.iter()) {
+        let mut l = 1u8;
+        for &th in t {
+            l = l.wrapping_add(u8::from(px >= th));
+        }
+        *lv = l;
+    }
 }
 
 #[cfg(test)]

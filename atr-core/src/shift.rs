@@ -12,9 +12,41 @@ pub struct Shift {
     pub dc: i8,
 }
 
+/// Writes the test levels shifted by `shift` into `out` (same size): `out(i, j) =
+/// levels(i + dr, j + dc)`, 1 outside the image. Row copies, so a shift costs about
+/// one memcpy of the image; the scorers then run their unshifted loops.
+pub(crate) fn shift_levels(levels: &[u8], rows: usize, cols: usize, shift: Shift, out: &mut [u8]) {
+    let dr = isize::from(shift.dr);
+    let dc = isize::from(shift.dc);
+    let cols_i = cols as isize;
+    for (i, out_row) in out.chunks_mut(cols.max(1)).take(rows).enumerate() {
+        out_row.fill(1);
+        let si = (i as isize).wrapping_add(dr);
+        if si < 0 || si as usize >= rows {
+            continue;
+        }
+        let start = (si as usize).wrapping_mul(cols);
+        let Some(src) = levels.get(start..start.wrapping_add(cols)) else {
+            continue;
+        };
+        // Destination columns j with 0 <= j + dc < cols.
+        let j0 = dc.wrapping_neg().clamp(0, cols_i) as usize;
+        let j1 = cols_i.wrapping_sub(dc).clamp(0, cols_i) as usize;
+        if j0 >= j1 {
+            continue;
+        }
+        let s0 = (j0 as isize).wrapping_add(dc) as usize;
+        let len = j1.wrapping_sub(j0);
+        if let (Some(d), Some(s)) = (out_row.get_mut(j0..j1), src.get(s0..s0.wrapping_add(len))) {
+            d.copy_from_slice(s);
+        }
+    }
+}
+
 /// Calls `f(p, level)` for every template pixel `p` (row-major) with the test
-/// level at `p` shifted by `shift`; outside the image the level is 1.
-#[inline(always)]
+/// level at `p` shifted by `shift`; outside the image the level is 1 (the float
+/// reference's form of [`shift_levels`]).
+#[cfg(any(test, feature = "std"))]
 pub(crate) fn for_each_shifted(levels: &[u8], rows: usize, cols: usize, shift: Shift, mut f: impl FnMut(usize, u8)) {
     if shift == Shift::default() {
         for (p, &l) in levels.iter().take(rows.wrapping_mul(cols)).enumerate() {
@@ -68,6 +100,21 @@ mod tests {
         assert_eq!(got, [1, 4, 5, 1, 1, 1]);
         for_each_shifted(&lv, 2, 3, Shift::default(), |p, l| got[p] = l);
         assert_eq!(got, lv);
+    }
+
+    #[test]
+    fn shift_levels_matches_for_each_shifted() {
+        let lv: Vec<u8> = (0..35u8).map(|v| v % 7 + 1).collect(); // 5 x 7
+        for dr in -3i8..=3 {
+            for dc in -3i8..=3 {
+                let sh = Shift { dr, dc };
+                let mut a = vec![0u8; 35];
+                shift_levels(&lv, 5, 7, sh, &mut a);
+                let mut b = vec![0u8; 35];
+                for_each_shifted(&lv, 5, 7, sh, |p, l| b[p] = l);
+                assert_eq!(a, b, "shift {dr},{dc}");
+            }
+        }
     }
 
     #[test]

@@ -38,7 +38,13 @@ fn rebuild(bytes: &[u8], f: impl FnOnce(&mut Header<'_>)) -> Vec<u8> {
     let v = Pack::from_bytes(bytes).unwrap();
     let h = v.header().clone();
     let blob = |b: atr_core::pack::Blob| &bytes[b.offset as usize..(b.offset + b.len) as usize];
-    let blobs = [blob(h.qmse), blob(h.mpm_index), blob(h.mpm_palette)];
+    let blobs = [
+        blob(h.qmse),
+        blob(h.mpm_index),
+        blob(h.mpm_palette),
+        blob(h.qmse_base),
+        blob(h.mpm_base),
+    ];
     let mut h2 = h.clone();
     f(&mut h2);
     assemble(h2, &blobs).unwrap()
@@ -135,7 +141,7 @@ fn inconsistent_dimensions() {
             ..
         }
     ));
-    let m = rebuild(b, |h| h.mpm_palette_rows += 1);
+    let m = rebuild(b, |h| h.mpm_index_width = 2);
     assert!(matches!(
         Pack::from_bytes(&m).unwrap_err(),
         PackError::BlobLength {

@@ -1,0 +1,160 @@
+//! atr-core throughput, instruction and memory figures (README "Measured figures").
+//!
+//! ```text
+//! cargo run --release -p atr-core --example bench              # timing table, medians of 5
+//! cargo run --release -p atr-core --example bench -- prepare DIR
+//! valgrind --tool=callgrind target/release/examples/bench count DIR mpm 0 K
+//! ```
+//!
+//! The data: 5 structured classes (a shared body plus distinct blobs), 51 x 51
+//! images, nQ = 4, 10-degree bins, training azimuths 0:2:358, both algorithms; test
+//! images at random poses with noise. `count` classifies the first K prepared
+//! images and nothing else, so the instruction count of K minus that of 0, over K,
+//! is the cost of one classification.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use atr_core::train::FrontEnd;
+use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use common::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
+use std::time::Instant;
+
+const N: usize = ROWS * COLS;
+
+fn data() -> (Vec<u8>, Vec<(Vec<u16>, i64)>) {
+    let cls = classes(5, 7, 2);
+    let t = train(&cls, &config(5, 4, 10.0), FrontEnd::Fixed, 2.0, 1, 0.4, 11);
+    let pack = pack_bytes(&t);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let images = (0..200)
+        .map(|k| {
+            let az: f64 = rng.random_range(0.0..360.0);
+            let img = cls[k % 5].image(az, 0.6, &mut rng);
+            (img, ((az + rng.random_range(-4.0..4.0)) * 1000.0) as i64)
+        })
+        .collect();
+    (pack, images)
+}
+
+fn algo(s: &str) -> Algorithm {
+    match s {
+        "qmse" => Algorithm::Qmse,
+        "mpm" => Algorithm::Mpm,
+        _ => {
+            eprintln!("algorithm must be qmse or mpm");
+            std::process::exit(2)
+        }
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("prepare") => {
+            let dir = std::path::PathBuf::from(&args[1]);
+            std::fs::create_dir_all(&dir).unwrap();
+            let (pack, images) = data();
+            std::fs::write(dir.join("bench.atrpack"), &pack).unwrap();
+            let mut raw = Vec::new();
+            for (img, pose) in &images {
+                raw.extend_from_slice(&pose.to_le_bytes());
+                raw.extend(img.iter().flat_map(|v| v.to_le_bytes()));
+            }
+            std::fs::write(dir.join("bench.images"), raw).unwrap();
+        }
+        Some("count") => {
+            let dir = std::path::PathBuf::from(&args[1]);
+            let (algorithm, max_shift, k): (Algorithm, u8, usize) =
+                (algo(&args[2]), args[3].parse().unwrap(), args[4].parse().unwrap());
+            let pack = std::fs::read(dir.join("bench.atrpack")).unwrap();
+            let raw = std::fs::read(dir.join("bench.images")).unwrap();
+            let view = Pack::from_bytes(&pack).unwrap();
+            let mut scratch = Box::new(Scratch::<N>::new());
+            let rec = 8 + 2 * N;
+            let mut img = vec![0u16; N];
+            let mut sum = 0i64;
+            for r in raw.chunks_exact(rec).cycle().take(k) {
+                let pose = i64::from_le_bytes(r[..8].try_into().unwrap());
+                for (p, b) in img.iter_mut().zip(r[8..].chunks_exact(2)) {
+                    *p = u16::from_le_bytes([b[0], b[1]]);
+                }
+                let d = classify(
+                    &view,
+                    &img,
+                    Pose::from_millidegrees(pose),
+                    &Options { algorithm, max_shift },
+                    &mut scratch,
+                )
+                .unwrap();
+                sum += i64::from(d.class);
+            }
+            println!("{sum}");
+        }
+        _ => timing(),
+    }
+}
+
+fn timing() {
+    let (pack, images) = data();
+    let view = Pack::from_bytes(&pack).unwrap();
+    let mut scratch = Box::new(Scratch::<N>::new());
+    println!(
+        "pack: 5 classes x 36 bins x nQ 4, QMSE + MPM: {} bytes ({:.3} MiB)",
+        pack.len(),
+        pack.len() as f64 / 1048576.0
+    );
+    let h = view.header();
+    println!(
+        "MPM palette: {} rows, {}-byte indices, Q{}.{}",
+        h.mpm_palette_rows,
+        h.mpm_index_width,
+        15 - h.mpm_frac_bits,
+        h.mpm_frac_bits
+    );
+    println!("scratch: {} bytes (Scratch<{N}>)", Scratch::<N>::bytes());
+    println!(
+        "{:<6} {:>3} {:>14} {:>10} {:>10}",
+        "algo", "s", "classif./s", "min", "max"
+    );
+    for (algorithm, max_shift) in [
+        (Algorithm::Mpm, 0u8),
+        (Algorithm::Qmse, 0),
+        (Algorithm::Mpm, 2),
+        (Algorithm::Qmse, 2),
+    ] {
+        let opts = Options { algorithm, max_shift };
+        let mut rates = Vec::new();
+        for _ in 0..5 {
+            let start = Instant::now();
+            let mut n = 0usize;
+            while start.elapsed().as_secs_f64() < 0.4 {
+                for (img, pose) in &images {
+                    let d = classify(
+                        &view,
+                        black_box(img),
+                        Pose::from_millidegrees(*pose),
+                        &opts,
+                        &mut scratch,
+                    )
+                    .unwrap();
+                    black_box(d);
+                    n += 1;
+                }
+            }
+            rates.push(n as f64 / start.elapsed().as_secs_f64());
+        }
+        rates.sort_by(f64::total_cmp);
+        println!(
+            "{:<6} {:>3} {:>14.0} {:>10.0} {:>10.0}",
+            algorithm.to_string(),
+            max_shift,
+            rates[2],
+            rates[0],
+            rates[4]
+        );
+    }
+}
