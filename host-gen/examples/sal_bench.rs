@@ -50,7 +50,10 @@ fn main() {
         let sim = Simulator::new(&mesh);
         let look = Look::new(30.0, 17.0);
         let p1 = SalParams::sal();
-        let p80 = SalParams { sa: 80, ..SalParams::sal() };
+        let p80 = SalParams {
+            sa: 80,
+            ..SalParams::sal()
+        };
         let n_scat = sim.scatterers(look, &p1).map(|s| s.0.len()).unwrap_or(0);
         let time = |f: &dyn Fn()| {
             median(
@@ -86,7 +89,11 @@ fn main() {
             let ps = SalParams::sar();
             let ts = one.install(|| time(&|| drop(sim.image(look, &ps).expect("sar"))));
             let tsa = all.install(|| time(&|| drop(sim.image(look, &ps).expect("sar"))));
-            println!("{name:>10}: SAR image {:.1} ms (1 thread), {:.1} ms (all)", ts * 1e3, tsa * 1e3);
+            println!(
+                "{name:>10}: SAR image {:.1} ms (1 thread), {:.1} ms (all)",
+                ts * 1e3,
+                tsa * 1e3
+            );
         }
     }
 }
@@ -97,9 +104,15 @@ fn correlations(azimuths: &[f64]) {
     for name in builtin_names() {
         let mesh = builtin(name).expect("built-in target");
         let sim = Simulator::new(&mesh);
-        let p = SalParams { sa: 80, ..SalParams::sal() };
+        let p = SalParams {
+            sa: 80,
+            ..SalParams::sal()
+        };
         let amp = IgParams::default();
-        let sum = IgParams { value: Value::Sum, ..IgParams::default() };
+        let sum = IgParams {
+            value: Value::Sum,
+            ..IgParams::default()
+        };
         let rows: Vec<(f64, f64)> = {
             use rayon::prelude::*;
             azimuths
@@ -107,7 +120,10 @@ fn correlations(azimuths: &[f64]) {
                 .enumerate()
                 .map(|(k, &az)| {
                     let look = Look::new(az, 17.0);
-                    let pk = SalParams { seed: host_gen::sim::speckle::derive_seed(7, k as u64), ..p.clone() };
+                    let pk = SalParams {
+                        seed: host_gen::sim::speckle::derive_seed(7, k as u64),
+                        ..p.clone()
+                    };
                     let sal = sim.image(look, &pk).expect("sal");
                     let ia = ig_image(sim.scene(), &mesh, look, &amp).expect("ig");
                     let is = ig_image(sim.scene(), &mesh, look, &sum).expect("ig sum");

@@ -22,8 +22,14 @@ fn unit(p: DVec3) -> Vec<(DVec3, Complex64)> {
 
 fn check_ipr(label: &str, profile: &[f64], dx: f64) {
     let (w, sl) = ipr(profile, dx);
-    assert!((w / WIDTH - 1.0).abs() < 0.05, "{label}: -3 dB width {w:.4} m, expected {WIDTH:.4} m within 5%");
-    assert!((sl + 13.26).abs() < 1.0, "{label}: first sidelobe {sl:.2} dB, expected -13.26 dB within 1 dB");
+    assert!(
+        (w / WIDTH - 1.0).abs() < 0.05,
+        "{label}: -3 dB width {w:.4} m, expected {WIDTH:.4} m within 5%"
+    );
+    assert!(
+        (sl + 13.26).abs() < 1.0,
+        "{label}: first sidelobe {sl:.2} dB, expected -13.26 dB within 1 dB"
+    );
 }
 
 #[test]
@@ -37,7 +43,11 @@ fn sal_centre_point_ipr_on_zero_padded_dft() {
     let c = (pad - 1) / 2;
     let dx = RES * 51.0 / pad as f64;
     let amp: Vec<f64> = img.iter().map(|z| z.norm()).collect();
-    assert!((amp[c * pad + c] - 1.0).abs() < 1e-4, "peak {} (expected 1: unit scatterer, /N_f N_m)", amp[c * pad + c]);
+    assert!(
+        (amp[c * pad + c] - 1.0).abs() < 1e-4,
+        "peak {} (expected 1: unit scatterer, /N_f N_m)",
+        amp[c * pad + c]
+    );
     let range: Vec<f64> = (0..pad).map(|p| amp[p * pad + c]).collect();
     let cross: Vec<f64> = (0..pad).map(|q| amp[c * pad + q]).collect();
     check_ipr("SAL range", &range, dx);
@@ -53,8 +63,14 @@ fn sar_centre_point_ipr_by_backprojection_on_fine_cuts() {
     let xs: Vec<f64> = (-250..=250).map(|k| k as f64 * dx).collect();
     let range_pts: Vec<(f64, f64)> = xs.iter().map(|&x| (x, 0.0)).collect();
     let cross_pts: Vec<(f64, f64)> = xs.iter().map(|&x| (0.0, x)).collect();
-    let range: Vec<f64> = backproject_points(&ph, &wf, &range_pts).iter().map(|z| z.norm()).collect();
-    let cross: Vec<f64> = backproject_points(&ph, &wf, &cross_pts).iter().map(|z| z.norm()).collect();
+    let range: Vec<f64> = backproject_points(&ph, &wf, &range_pts)
+        .iter()
+        .map(|z| z.norm())
+        .collect();
+    let cross: Vec<f64> = backproject_points(&ph, &wf, &cross_pts)
+        .iter()
+        .map(|z| z.norm())
+        .collect();
     assert!((range[250] - 1.0).abs() < 1e-9);
     check_ipr("SAR range", &range, dx);
     check_ipr("SAR cross-range", &cross, dx);
@@ -64,13 +80,25 @@ fn sar_centre_point_ipr_by_backprojection_on_fine_cuts() {
 fn points_land_on_the_pixels_design_predicts_sal_and_sar() {
     let g = ImageGrid::default();
     for mode in [Mode::Sal, Mode::Sar] {
-        let p = SalParams { seed: 3, ..SalParams::for_mode(mode) };
-        for (az, r, c) in [(0.0, 2.0, 1.0), (63.0, 2.0, 1.0), (200.0, -3.0, 1.6), (300.0, 0.8, -4.2)] {
+        let p = SalParams {
+            seed: 3,
+            ..SalParams::for_mode(mode)
+        };
+        for (az, r, c) in [
+            (0.0, 2.0, 1.0),
+            (63.0, 2.0, 1.0),
+            (200.0, -3.0, 1.6),
+            (300.0, 0.8, -4.2),
+        ] {
             let look = Look::new(az, 17.0);
             let pos = slant_point(look, r, c);
             let img = image_from_scatterers(&[Scatterer { pos, amp: 1.0 }], look, &p).unwrap();
             let want = g.pixel_of(r, c).unwrap();
-            assert_eq!(argmax(&img.data, img.cols), want, "{mode:?} az {az}: point at (r, c) = ({r}, {c})");
+            assert_eq!(
+                argmax(&img.data, img.cols),
+                want,
+                "{mode:?} az {az}: point at (r, c) = ({r}, {c})"
+            );
         }
         // DESIGN section 2: (+2, +1) m is pixel (35, 30).
         assert_eq!(g.pixel_of(2.0, 1.0), Some((35, 30)));
@@ -79,7 +107,11 @@ fn points_land_on_the_pixels_design_predicts_sal_and_sar() {
         let pos = slant_point(look, 2.0, 1.0) + DVec3::new(0.0, 0.0, 1.0);
         let img = image_from_scatterers(&[Scatterer { pos, amp: 1.0 }], look, &p).unwrap();
         let (r, c) = look.slant(pos);
-        assert_eq!(argmax(&img.data, img.cols), g.pixel_of(r, c).unwrap(), "{mode:?} layover");
+        assert_eq!(
+            argmax(&img.data, img.cols),
+            g.pixel_of(r, c).unwrap(),
+            "{mode:?} layover"
+        );
     }
 }
 
@@ -88,8 +120,20 @@ fn unit_scatterer_on_a_pixel_centre_has_unit_amplitude_without_speckle() {
     // SAR has no speckle: the amplitude is exactly a_i (the IG amplitude convention).
     let look = Look::new(10.0, 17.0);
     let p = SalParams::sar();
-    let img = image_from_scatterers(&[Scatterer { pos: slant_point(look, 2.0, 1.0), amp: 0.7 }], look, &p).unwrap();
-    assert!((img.data[35 * 51 + 30] - 0.7).abs() < 1e-9, "{}", img.data[35 * 51 + 30]);
+    let img = image_from_scatterers(
+        &[Scatterer {
+            pos: slant_point(look, 2.0, 1.0),
+            amp: 0.7,
+        }],
+        look,
+        &p,
+    )
+    .unwrap();
+    assert!(
+        (img.data[35 * 51 + 30] - 0.7).abs() < 1e-9,
+        "{}",
+        img.data[35 * 51 + 30]
+    );
 }
 
 #[test]
@@ -117,7 +161,11 @@ fn scene(look: Look, n: usize) -> Vec<(DVec3, Complex64)> {
             let (r, c, z) = (9.4 * next() - 4.7, 9.4 * next() - 4.7, 1.5 * next());
             let p = slant_point(look, r, c) + DVec3::new(0.0, 0.0, z);
             // Keep the layover inside the scene.
-            let p = if look.slant(p).0.abs() < 4.9 { p } else { slant_point(look, r, c) };
+            let p = if look.slant(p).0.abs() < 4.9 {
+                p
+            } else {
+                slant_point(look, r, c)
+            };
             (p, Complex::from_polar(0.2 + next(), std::f64::consts::TAU * next()))
         })
         .collect()
@@ -130,14 +178,23 @@ fn sal_pfa_and_backprojection_agree() {
     let pts = scene(look, 300);
     let ph = synth_exact(&pts, &wf);
     let pfa: Vec<f64> = Pfa::new(51, 51).form(&ph).iter().map(|z| z.norm()).collect();
-    let bp: Vec<f64> = backproject_grid(&ph, &wf, &ImageGrid::default()).iter().map(|z| z.norm()).collect();
+    let bp: Vec<f64> = backproject_grid(&ph, &wf, &ImageGrid::default())
+        .iter()
+        .map(|z| z.norm())
+        .collect();
     let r = pearson(&pfa, &bp);
     assert!(r >= 0.99, "PFA/BP correlation {r}");
     // And the separable fast path against the exact history.
     let pos: Vec<DVec3> = pts.iter().map(|p| p.0).collect();
     let amps: Vec<f64> = pts.iter().map(|p| p.1.norm()).collect();
     let sep = Separable::new(&pos, &amps, &wf).synth_unit();
-    let exact_mag = synth_exact(&pos.iter().zip(&amps).map(|(&p, &a)| (p, Complex::new(a, 0.0))).collect::<Vec<_>>(), &wf);
+    let exact_mag = synth_exact(
+        &pos.iter()
+            .zip(&amps)
+            .map(|(&p, &a)| (p, Complex::new(a, 0.0)))
+            .collect::<Vec<_>>(),
+        &wf,
+    );
     let a: Vec<f64> = Pfa::new(51, 51).form(&sep).iter().map(|z| z.norm()).collect();
     let b: Vec<f64> = Pfa::new(51, 51).form(&exact_mag).iter().map(|z| z.norm()).collect();
     assert!(pearson(&a, &b) > 0.9999);
@@ -188,6 +245,9 @@ fn sar_backprojection_keeps_the_scene_edge_and_plain_fft_does_not() {
         }
         let loss = 20.0 * (peak / exact).log10();
         eprintln!("SAR ({r}, {c}): BP {d:+.3} dB vs exact BP, plain FFT {loss:+.2} dB");
-        assert!(loss < -2.0, "plain FFT lost only {loss:.2} dB at ({r}, {c}): expected several dB");
+        assert!(
+            loss < -2.0,
+            "plain FFT lost only {loss:.2} dB at ({r}, {c}): expected several dB"
+        );
     }
 }

@@ -41,8 +41,15 @@ fn qpe_widens_cross_range_as_tabulated_and_not_range() {
     for (qpe, lo, hi) in [(PI / 2.0, 1.04, 1.10), (PI, 2.8, 3.4), (2.0 * PI, 6.2, 7.2)] {
         let (r, c) = widths(qpe);
         eprintln!("QPE {qpe:.3}: range x{:.4}, cross-range x{:.3}", r / r0, c / c0);
-        assert!((r / r0 - 1.0).abs() < 1e-3, "QPE {qpe}: range width changed {r} vs {r0}");
-        assert!(c / c0 > lo && c / c0 < hi, "QPE {qpe}: cross-range x{} outside [{lo}, {hi}]", c / c0);
+        assert!(
+            (r / r0 - 1.0).abs() < 1e-3,
+            "QPE {qpe}: range width changed {r} vs {r0}"
+        );
+        assert!(
+            c / c0 > lo && c / c0 < hi,
+            "QPE {qpe}: cross-range x{} outside [{lo}, {hi}]",
+            c / c0
+        );
         assert!(c > last, "not monotonic");
         last = c;
     }
@@ -56,11 +63,18 @@ fn multi_look_images_widen_in_cross_range_only() {
     let look = Look::new(100.0, 17.0);
     let pos = slant_point(look, 0.0, 0.0);
     let stats = |qpe: f64| {
-        let p = SalParams { sa: 20, qpe, seed: 9, ..SalParams::sal() };
+        let p = SalParams {
+            sa: 20,
+            qpe,
+            seed: 9,
+            ..SalParams::sal()
+        };
         let img = image_from_scatterers(&[Scatterer { pos, amp: 1.0 }], look, &p).unwrap();
         let int: Vec<f64> = img.data.iter().map(|a| a * a).collect();
         let total: f64 = int.iter().sum();
-        let range: Vec<f64> = (0..51).map(|i| int[i * 51..(i + 1) * 51].iter().sum::<f64>() / total).collect();
+        let range: Vec<f64> = (0..51)
+            .map(|i| int[i * 51..(i + 1) * 51].iter().sum::<f64>() / total)
+            .collect();
         let cross_m2 = (0..51)
             .map(|j| (0..51).map(|i| int[i * 51 + j]).sum::<f64>() * ((j as f64) - 25.0).powi(2))
             .sum::<f64>()

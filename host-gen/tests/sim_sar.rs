@@ -34,13 +34,19 @@ fn a_plate_flashes_at_normal_incidence_and_is_dim_off_specular() {
     // Tilted 20 degrees about v: far outside the 1.7 degree specular lobe of a 1 m plate.
     let tilted = power((s * 20f64.to_radians().cos() + look.n() * 20f64.to_radians().sin()).normalize());
     let db = 10.0 * (facing / tilted).log10();
-    eprintln!("facing {facing:.3e} tilted {tilted:.3e} ({db:.1} dB), peak RCS {:.3e}", 4.0 * std::f64::consts::PI / 9e-4);
+    eprintln!(
+        "facing {facing:.3e} tilted {tilted:.3e} ({db:.1} dB), peak RCS {:.3e}",
+        4.0 * std::f64::consts::PI / 9e-4
+    );
     assert!(db > 25.0, "specular flash only {db:.1} dB above the tilted plate");
     // Energy: the image power of the facing plate is the PO RCS 4 pi A^2 / lambda^2
     // averaged over the aperture (within a factor of two: the lobe is narrower than
     // the 4.3 degree aperture, so most slow-time samples see less).
     let rcs = 4.0 * std::f64::consts::PI / (0.03f64 * 0.03);
-    assert!(facing < rcs && facing > 1e-3 * rcs, "image power {facing} vs peak RCS {rcs}");
+    assert!(
+        facing < rcs && facing > 1e-3 * rcs,
+        "image power {facing} vs peak RCS {rcs}"
+    );
 }
 
 #[test]
@@ -48,8 +54,25 @@ fn sar_images_have_no_speckle_and_are_reproducible() {
     let mesh = host_gen::targets::builtin("sentra").unwrap();
     let sim = Simulator::new(&mesh);
     let look = Look::new(40.0, 17.0);
-    let a = sim.image(look, &SalParams { seed: 1, ..SalParams::sar() }).unwrap();
-    let b = sim.image(look, &SalParams { seed: 2, sa: 5, ..SalParams::sar() }).unwrap();
+    let a = sim
+        .image(
+            look,
+            &SalParams {
+                seed: 1,
+                ..SalParams::sar()
+            },
+        )
+        .unwrap();
+    let b = sim
+        .image(
+            look,
+            &SalParams {
+                seed: 2,
+                sa: 5,
+                ..SalParams::sar()
+            },
+        )
+        .unwrap();
     assert_eq!(a, b, "seed and SA must not change a SAR image");
     assert!(a.max() > 0.0);
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();

@@ -41,12 +41,18 @@ fn single_and_multi_look_contrast_of_a_flat_plate() {
     let look = Look::new(0.0, 17.0);
     let c1 = plate_contrast(&sim, look, 1, 40);
     eprintln!("SA 1: contrast {c1:.3}");
-    assert!((c1 - 1.0).abs() < 0.10, "single-look intensity contrast {c1}, expected 1 within 10%");
+    assert!(
+        (c1 - 1.0).abs() < 0.10,
+        "single-look intensity contrast {c1}, expected 1 within 10%"
+    );
     for (sa, seeds) in [(2, 20), (5, 12), (20, 8), (80, 6)] {
         let c = plate_contrast(&sim, look, sa, seeds);
         let want = 1.0 / (sa as f64).sqrt();
         eprintln!("SA {sa}: contrast {c:.4}, 1/sqrt(n) = {want:.4}");
-        assert!((c / want - 1.0).abs() < 0.15, "SA {sa}: contrast {c}, expected {want} within 15%");
+        assert!(
+            (c / want - 1.0).abs() < 0.15,
+            "SA {sa}: contrast {c}, expected {want} within 15%"
+        );
     }
 }
 
@@ -56,9 +62,16 @@ fn mean_intensity_matches_the_ig_amplitude_squared() {
     let mesh = plate(2.0, 0.0);
     let sim = Simulator::new(&mesh);
     let look = Look::new(20.0, 17.0);
-    let p = SalParams { sa: 400, seed: 5, ..SalParams::sal() };
+    let p = SalParams {
+        sa: 400,
+        seed: 5,
+        ..SalParams::sal()
+    };
     let sal = sim.image(look, &p).unwrap();
-    let igp = host_gen::ig::IgParams { spec: p.grid_spec(), ..Default::default() };
+    let igp = host_gen::ig::IgParams {
+        spec: p.grid_spec(),
+        ..Default::default()
+    };
     let ig = host_gen::ig::ig_image(sim.scene(), &mesh, look, &igp).unwrap();
     let peak = ig.max();
     let mut worst: f64 = 0.0;
@@ -77,7 +90,12 @@ fn mean_intensity_matches_the_ig_amplitude_squared() {
 fn same_seed_same_bits_and_thread_count_does_not_matter() {
     let sim = Simulator::new(&plate(2.0, 0.3));
     let look = Look::new(37.0, 17.0);
-    let p = SalParams { sa: 9, seed: 42, qpe: 1.0, ..SalParams::sal() };
+    let p = SalParams {
+        sa: 9,
+        seed: 42,
+        qpe: 1.0,
+        ..SalParams::sal()
+    };
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| sim.image(look, &p).unwrap())
@@ -85,7 +103,10 @@ fn same_seed_same_bits_and_thread_count_does_not_matter() {
     let a = run(1);
     let b = run(2);
     let c = run(3);
-    assert_eq!(a.data.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), b.data.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+    assert_eq!(
+        a.data.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        b.data.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+    );
     assert_eq!(a, c);
     assert_eq!(a, sim.image(look, &p).unwrap());
     let other = sim.image(look, &SalParams { seed: 43, ..p.clone() }).unwrap();
@@ -108,11 +129,30 @@ fn a_target_outside_the_scene_is_an_error_not_a_wrap() {
     assert!(e.to_string().contains("does not fit"), "{e}");
     // Bad parameters are errors too, never panics.
     for bad in [
-        SalParams { sa: 0, ..SalParams::sal() },
-        SalParams { qpe: f64::NAN, ..SalParams::sal() },
-        SalParams { refine: 0, ..SalParams::sal() },
-        SalParams { lambda: -1.0, ..SalParams::sal() },
-        SalParams { grid: ImageGrid { rows: 0, cols: 51, pitch: 0.2 }, ..SalParams::sal() },
+        SalParams {
+            sa: 0,
+            ..SalParams::sal()
+        },
+        SalParams {
+            qpe: f64::NAN,
+            ..SalParams::sal()
+        },
+        SalParams {
+            refine: 0,
+            ..SalParams::sal()
+        },
+        SalParams {
+            lambda: -1.0,
+            ..SalParams::sal()
+        },
+        SalParams {
+            grid: ImageGrid {
+                rows: 0,
+                cols: 51,
+                pitch: 0.2,
+            },
+            ..SalParams::sal()
+        },
     ] {
         assert!(sim.image(Look::new(0.0, 17.0), &bad).is_err(), "{bad:?}");
     }

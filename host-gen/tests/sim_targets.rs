@@ -22,14 +22,23 @@ fn check(step: usize) {
     for name in builtin_names() {
         let mesh = builtin(name).unwrap();
         let sim = Simulator::new(&mesh);
-        let p = SalParams { sa: 80, ..SalParams::sal() };
-        let sum = IgParams { value: Value::Sum, ..IgParams::default() };
+        let p = SalParams {
+            sa: 80,
+            ..SalParams::sal()
+        };
+        let sum = IgParams {
+            value: Value::Sum,
+            ..IgParams::default()
+        };
         let r: Vec<(f64, f64, f64)> = azimuths
             .par_iter()
             .enumerate()
             .map(|(k, &az)| {
                 let look = Look::new(az, 17.0);
-                let pk = SalParams { seed: derive_seed(2024, k as u64), ..p.clone() };
+                let pk = SalParams {
+                    seed: derive_seed(2024, k as u64),
+                    ..p.clone()
+                };
                 let sal = sim.image(look, &pk).unwrap();
                 let amp = ig_image(sim.scene(), &mesh, look, &IgParams::default()).unwrap();
                 let s = ig_image(sim.scene(), &mesh, look, &sum).unwrap();
@@ -39,14 +48,20 @@ fn check(step: usize) {
         let n = r.len() as f64;
         let mean = r.iter().map(|x| x.1).sum::<f64>() / n;
         let mean_sum = r.iter().map(|x| x.2).sum::<f64>() / n;
-        let (worst_az, worst, _) = r.iter().copied().fold((0.0, 1.0, 0.0), |a, b| if b.1 < a.1 { b } else { a });
+        let (worst_az, worst, _) = r
+            .iter()
+            .copied()
+            .fold((0.0, 1.0, 0.0), |a, b| if b.1 < a.1 { b } else { a });
         eprintln!(
             "{name}: {} looks: IG amplitude vs SAL SA=80 mean {mean:.4}, min {worst:.4} (az {worst_az}); IG sum vs SAL mean {mean_sum:.4}",
             r.len()
         );
         assert!(mean >= 0.97, "{name}: mean Pearson {mean:.4} < 0.97");
         assert!(worst >= 0.95, "{name}: Pearson {worst:.4} < 0.95 at az {worst_az}");
-        assert!(mean > mean_sum, "{name}: the amplitude IG should predict SAL better than the sum IG");
+        assert!(
+            mean > mean_sum,
+            "{name}: the amplitude IG should predict SAL better than the sum IG"
+        );
     }
 }
 

@@ -68,7 +68,11 @@ impl Args {
             seed: self.seed,
             refine: self.refine,
             one_sided: self.one_sided,
-            extent: if self.allow_outside { ExtentPolicy::Warn } else { ExtentPolicy::Error },
+            extent: if self.allow_outside {
+                ExtentPolicy::Warn
+            } else {
+                ExtentPolicy::Error
+            },
             ..SalParams::for_mode(self.mode)
         }
     }

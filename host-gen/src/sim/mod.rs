@@ -38,8 +38,8 @@ use rayon::prelude::*;
 use rustfft::num_complex::{Complex, Complex32, Complex64};
 
 use crate::geometry::{ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, check_extent};
-pub use crate::imageio::Image;
 use crate::ig::MaterialTable;
+pub use crate::imageio::Image;
 use crate::mesh::Mesh;
 use crate::raycast::{GridSpec, Scene};
 use pfa::Pfa;
@@ -111,7 +111,11 @@ impl SalParams {
 
     /// SAR defaults: 3 cm (X band), otherwise as [`SalParams::sal`].
     pub fn sar() -> Self {
-        Self { mode: Mode::Sar, lambda: 0.03, ..Self::sal() }
+        Self {
+            mode: Mode::Sar,
+            lambda: 0.03,
+            ..Self::sal()
+        }
     }
 
     /// The defaults of `mode`.
@@ -124,12 +128,23 @@ impl SalParams {
 
     /// The waveform of `look`.
     pub fn waveform(&self, look: Look) -> Waveform {
-        Waveform::new(look, self.lambda, self.grid.pitch, self.grid.rows, self.grid.cols, self.qpe)
+        Waveform::new(
+            look,
+            self.lambda,
+            self.grid.pitch,
+            self.grid.rows,
+            self.grid.cols,
+            self.qpe,
+        )
     }
 
     /// The scatterer ray grid: the IG grid refined `refine` x.
     pub fn grid_spec(&self) -> GridSpec {
-        GridSpec { pitch: self.grid.pitch, scale: self.grid_scale, refine: self.refine }
+        GridSpec {
+            pitch: self.grid.pitch,
+            scale: self.grid_scale,
+            refine: self.refine,
+        }
     }
 
     /// Checks every parameter and the look.
@@ -160,7 +175,9 @@ impl SalParams {
                 self.lambda, g.pitch
             ));
         }
-        if !look.az_deg.is_finite() || !(look.el_deg > 0.0 && look.el_deg < 90.0) {
+        // Written positively so that a NaN elevation fails too.
+        let el_ok = look.el_deg > 0.0 && look.el_deg < 90.0;
+        if !look.az_deg.is_finite() || !el_ok {
             return bad(format!(
                 "look az {} el {}: expected a finite azimuth and an elevation in (0, 90) degrees",
                 look.az_deg, look.el_deg
@@ -243,7 +260,12 @@ impl PreparedLook {
         } else {
             Synth::Separable(Separable::new(&pos, &amp, &wf))
         };
-        Self { sep, pfa, grid: p.grid, wf }
+        Self {
+            sep,
+            pfa,
+            grid: p.grid,
+            wf,
+        }
     }
 
     /// Scatterers in the look.
@@ -300,7 +322,11 @@ impl PreparedLook {
             }
         }
         let inv = 1.0 / sa as f64;
-        Image { rows: self.grid.rows, cols: self.grid.cols, data: total.iter().map(|&x| (x * inv).sqrt()).collect() }
+        Image {
+            rows: self.grid.rows,
+            cols: self.grid.cols,
+            data: total.iter().map(|&x| (x * inv).sqrt()).collect(),
+        }
     }
 }
 
@@ -376,7 +402,11 @@ pub fn image_from_scatterers(scatterers: &[Scatterer], look: Look, p: &SalParams
 }
 
 fn amplitude(z: &[Complex64], grid: &ImageGrid) -> Image {
-    Image { rows: grid.rows, cols: grid.cols, data: z.iter().map(|c| c.norm()).collect() }
+    Image {
+        rows: grid.rows,
+        cols: grid.cols,
+        data: z.iter().map(|c| c.norm()).collect(),
+    }
 }
 
 /// One simulated image of `mesh` (whose [`Scene`] is `scene`) from `look`.
@@ -401,14 +431,21 @@ pub struct Simulator {
 
 impl fmt::Debug for Simulator {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("Simulator").field("mesh", &self.mesh.name).field("scene", &self.scene).finish()
+        f.debug_struct("Simulator")
+            .field("mesh", &self.mesh.name)
+            .field("scene", &self.scene)
+            .finish()
     }
 }
 
 impl Simulator {
     /// Builds the BVH of `mesh`.
     pub fn new(mesh: &Mesh) -> Self {
-        Self { mesh: mesh.clone(), scene: Scene::new(mesh), plans: Mutex::new(Vec::new()) }
+        Self {
+            mesh: mesh.clone(),
+            scene: Scene::new(mesh),
+            plans: Mutex::new(Vec::new()),
+        }
     }
 
     /// The mesh.
@@ -463,7 +500,10 @@ impl Simulator {
             .par_iter()
             .enumerate()
             .map(|(k, &az)| {
-                let pk = SalParams { seed: speckle::derive_seed(p.seed, k as u64), ..p.clone() };
+                let pk = SalParams {
+                    seed: speckle::derive_seed(p.seed, k as u64),
+                    ..p.clone()
+                };
                 self.image(Look::new(az, el), &pk)
             })
             .collect::<Vec<_>>()

@@ -83,7 +83,12 @@ impl Pfa {
         // Slow time first: row n of S -> buf[(m - mc) mod P_m] -> FFT -> out[(q - qc) mod P_m].
         let mut tmp = vec![zero; nf * pm];
         let mut buf = vec![zero; pm];
-        let mut scratch = vec![zero; self.fwd_m.get_inplace_scratch_len().max(self.inv_f.get_inplace_scratch_len())];
+        let mut scratch = vec![
+            zero;
+            self.fwd_m
+                .get_inplace_scratch_len()
+                .max(self.inv_f.get_inplace_scratch_len())
+        ];
         for n in 0..nf {
             buf.iter_mut().for_each(|x| *x = zero);
             for m in 0..nm {

@@ -139,7 +139,11 @@ pub struct PhaseHistory {
 impl PhaseHistory {
     /// An all-zero history.
     pub fn zeros(n_freq: usize, n_slow: usize) -> Self {
-        Self { n_freq, n_slow, data: vec![Complex::new(0.0, 0.0); n_freq * n_slow] }
+        Self {
+            n_freq,
+            n_slow,
+            data: vec![Complex::new(0.0, 0.0); n_freq * n_slow],
+        }
     }
 
     /// Multiplies slow-time sample `m` by `exp(j QPE ((m - mc)/mc)^2)`.
@@ -251,7 +255,16 @@ impl Separable {
                 d *= dd;
             }
         }
-        Self { n_pad, n_scat, r_re, r_im, z_re, z_im, n_freq: nf, n_slow: nm }
+        Self {
+            n_pad,
+            n_scat,
+            r_re,
+            r_im,
+            z_re,
+            z_im,
+            n_freq: nf,
+            n_slow: nm,
+        }
     }
 
     /// The phase history for per-scatterer complex weights `w` (speckle; missing
@@ -407,8 +420,9 @@ impl Columns {
         let (s_az, c_az) = wf.az0.sin_cos();
         let s_c = DVec3::new(wf.el.cos() * c_az, wf.el.cos() * s_az, wf.el.sin());
         let cross = |h: DVec3| -h.x * s_az + h.y * c_az;
-        let mut keyed: Vec<(i64, u32)> =
-            (0..n_scat).map(|i| ((cross(pos[i]) / COLUMN_TOL).round() as i64, i as u32)).collect();
+        let mut keyed: Vec<(i64, u32)> = (0..n_scat)
+            .map(|i| ((cross(pos[i]) / COLUMN_TOL).round() as i64, i as u32))
+            .collect();
         keyed.sort_unstable();
         let mut order = Vec::with_capacity(n_scat);
         let mut col = Vec::with_capacity(n_scat);
@@ -459,8 +473,22 @@ impl Columns {
                 }
             }
         }
-        let g = (0..nf * nm).map(|o| (wf.k(o / nm) * ct * cos_mu1[o % nm]) as f32).collect();
-        Self { n_freq: nf, n_slow: nm, order, col, n_cols, r_re, r_im, b, e_re, e_im, g }
+        let g = (0..nf * nm)
+            .map(|o| (wf.k(o / nm) * ct * cos_mu1[o % nm]) as f32)
+            .collect();
+        Self {
+            n_freq: nf,
+            n_slow: nm,
+            order,
+            col,
+            n_cols,
+            r_re,
+            r_im,
+            b,
+            e_re,
+            e_im,
+            g,
+        }
     }
 
     /// Scatterers.
@@ -559,17 +587,29 @@ mod tests {
         let pts: Vec<DVec3> = (0..37)
             .map(|i| {
                 let t = i as f64;
-                DVec3::new(3.0 * (t * 0.37).sin(), 3.0 * (t * 0.71).cos(), 2.0 * (t * 0.13).sin().abs())
+                DVec3::new(
+                    3.0 * (t * 0.37).sin(),
+                    3.0 * (t * 0.71).cos(),
+                    2.0 * (t * 0.13).sin().abs(),
+                )
             })
             .collect();
         let amps: Vec<f64> = (0..37).map(|i| 0.5 + (i % 5) as f64 * 0.1).collect();
         let exact = synth_exact(
-            &pts.iter().zip(&amps).map(|(&p, &a)| (p, Complex::new(a, 0.0))).collect::<Vec<_>>(),
+            &pts.iter()
+                .zip(&amps)
+                .map(|(&p, &a)| (p, Complex::new(a, 0.0)))
+                .collect::<Vec<_>>(),
             &wf,
         );
         let sep = Separable::new(&pts, &amps, &wf).synth_unit();
         let scale: f64 = amps.iter().sum();
-        let err = exact.data.iter().zip(&sep.data).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        let err = exact
+            .data
+            .iter()
+            .zip(&sep.data)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
         assert!(err / scale < 3e-4, "separable error {err} (scale {scale})");
         // Grouped by cross-range: no cross term dropped, so much closer to exact.
         let mut pos = pts.clone();
@@ -580,13 +620,21 @@ mod tests {
             *p += (c - p.dot(look.v())) * look.v();
         }
         let exact = synth_exact(
-            &pos.iter().zip(&amps).map(|(&p, &a)| (p, Complex::new(a, 0.0))).collect::<Vec<_>>(),
+            &pos.iter()
+                .zip(&amps)
+                .map(|(&p, &a)| (p, Complex::new(a, 0.0)))
+                .collect::<Vec<_>>(),
             &wf,
         );
         let cols = Columns::new(&pos, &amps, &wf);
         assert_eq!(cols.n_cols(), 4);
         let grouped = cols.synth_unit();
-        let err = exact.data.iter().zip(&grouped.data).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        let err = exact
+            .data
+            .iter()
+            .zip(&grouped.data)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
         assert!(err / scale < 2e-5, "grouped error {err} (scale {scale})");
     }
 }

@@ -52,7 +52,11 @@ impl Facet {
     pub fn new(v: [DVec3; 3]) -> Option<Self> {
         let n = (v[1] - v[0]).cross(v[2] - v[0]);
         let len = n.length();
-        (len > 0.0 && len.is_finite()).then(|| Self { v, normal: n / len, lit: 1.0 })
+        (len > 0.0 && len.is_finite()).then(|| Self {
+            v,
+            normal: n / len,
+            lit: 1.0,
+        })
     }
 
     /// Area, square metres.
@@ -172,10 +176,19 @@ pub fn lit_facets(scene: &Scene, mesh: &Mesh, look: Look, p: &SalParams) -> Resu
             continue;
         };
         let proj = f.area() * f.normal.dot(s).abs();
-        f.lit = if proj > 0.0 { (c as f64 * rg.a_ray / proj).min(1.0) } else { 0.0 };
+        f.lit = if proj > 0.0 {
+            (c as f64 * rg.a_ray / proj).min(1.0)
+        } else {
+            0.0
+        };
         facets.push(f);
     }
-    check_extent(look, &p.grid, facets.iter().flat_map(|f| f.v.map(|x| look.slant(x))), p.extent)?;
+    check_extent(
+        look,
+        &p.grid,
+        facets.iter().flat_map(|f| f.v.map(|x| look.slant(x))),
+        p.extent,
+    )?;
     Ok(facets)
 }
 
@@ -186,7 +199,11 @@ pub fn sar_image(scene: &Scene, mesh: &Mesh, look: Look, p: &SalParams) -> Resul
     let wf = p.waveform(look);
     let ph = synth_facets(&facets, &wf);
     let z = backproject_grid(&ph, &wf, &p.grid);
-    Ok(Image { rows: p.grid.rows, cols: p.grid.cols, data: z.iter().map(|c| c.norm()).collect() })
+    Ok(Image {
+        rows: p.grid.rows,
+        cols: p.grid.cols,
+        data: z.iter().map(|c| c.norm()).collect(),
+    })
 }
 
 #[cfg(test)]
@@ -215,7 +232,12 @@ mod tests {
 
     #[test]
     fn edge_formula_matches_the_surface_integral() {
-        let f = Facet::new([DVec3::new(0.1, -0.2, 0.3), DVec3::new(0.5, 0.1, 0.2), DVec3::new(0.0, 0.3, 0.6)]).unwrap();
+        let f = Facet::new([
+            DVec3::new(0.1, -0.2, 0.3),
+            DVec3::new(0.5, 0.1, 0.2),
+            DVec3::new(0.0, 0.3, 0.6),
+        ])
+        .unwrap();
         let look = Look::new(30.0, 17.0);
         let wf = Waveform::new(look, 0.03, 0.2, 51, 51, 0.0);
         for m in [0, 25, 50] {
@@ -243,6 +265,10 @@ mod tests {
         f.add_return(&wf, s, &mut out, 1);
         let lambda = 0.03;
         let want = (4.0 * std::f64::consts::PI).sqrt() * f.area() / lambda;
-        assert!((out[25].norm() / want - 1.0).abs() < 1e-3, "{} vs {want}", out[25].norm());
+        assert!(
+            (out[25].norm() / want - 1.0).abs() < 1e-3,
+            "{} vs {want}",
+            out[25].norm()
+        );
     }
 }

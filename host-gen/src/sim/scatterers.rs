@@ -59,7 +59,10 @@ pub fn from_hits(
             .unwrap_or(p.materials.default);
         let f = fc(h.cos_gamma, p.one_sided, &mat);
         if f > 0.0 {
-            out.push(Scatterer { pos: h.point, amp: f * sqrt_a });
+            out.push(Scatterer {
+                pos: h.point,
+                amp: f * sqrt_a,
+            });
         }
     }
     Ok((out, rep))

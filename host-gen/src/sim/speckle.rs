@@ -53,11 +53,20 @@ mod tests {
         let mut v = vec![Complex::new(0.0f32, 0.0); 200_000];
         fill_cn01(&mut rng, &mut v);
         let n = v.len() as f64;
-        let m1 = v.iter().map(|a| Complex::new(a.re as f64, a.im as f64)).sum::<Complex<f64>>() / n;
+        let m1 = v
+            .iter()
+            .map(|a| Complex::new(a.re as f64, a.im as f64))
+            .sum::<Complex<f64>>()
+            / n;
         let p: Vec<f64> = v.iter().map(|a| a.norm_sqr() as f64).collect();
         let mean = p.iter().sum::<f64>() / n;
         let var = p.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
-        let pseudo = v.iter().map(|a| (a * a)).map(|a| Complex::new(a.re as f64, a.im as f64)).sum::<Complex<f64>>() / n;
+        let pseudo = v
+            .iter()
+            .map(|a| a * a)
+            .map(|a| Complex::new(a.re as f64, a.im as f64))
+            .sum::<Complex<f64>>()
+            / n;
         assert!(m1.norm() < 0.01, "mean {m1}");
         assert!((mean - 1.0).abs() < 0.01, "E|A|^2 {mean}");
         assert!((var.sqrt() / mean - 1.0).abs() < 0.02, "intensity contrast");
