@@ -1,0 +1,8 @@
+/* mps2-an386 (Cortex-M4F) as QEMU 7.2 models it (hw/arm/mps2.c): SSRAM1, 4 MiB
+ * at 0x0000_0000, holds the vector table, code and .rodata (the ~100 KB pack);
+ * SSRAM2/3, 4 MiB at 0x2000_0000, holds .data, .bss and the stack. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}

@@ -1,0 +1,161 @@
+//! atr-core on a Cortex-M4F (QEMU `mps2-an386`): the no_std probe's data, classified
+//! on the target.
+//!
+//! The image embeds `probe/data/probe.atrpack` (in flash, `.rodata`) and
+//! `probe/data/probe_image.u16le`, runs the probe's four classifications (QMSE and
+//! MPM, shift radius 0 and 2, pose 127.5 deg) and writes the decisions to the
+//! host's stdout over semihosting in the probe's format, so `.ci/run` can diff
+//! them with `probe/data/expected.txt` (written by atr-core's `probe_data` test on
+//! the host). It then exits through semihosting: 0 when every classification ran,
+//! 1 otherwise.
+//!
+//! On stderr it prints, per classification, the SysTick ticks it took and the
+//! instructions they stand for: run under `-icount shift=0` (the runner in
+//! `.cargo/config.toml`), QEMU advances its virtual clock one nanosecond per
+//! instruction, and the board's 25 MHz SysTick then ticks once per 40
+//! instructions. Without `-icount` the figure is host wall time and means nothing.
+
+#![no_std]
+#![no_main]
+
+use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use core::fmt::Write;
+use cortex_m::peripheral::SYST;
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hio};
+
+/// The probe's template pack (in flash: a `static` of borrowed bytes).
+static PACK: &[u8] = include_bytes!("../../probe/data/probe.atrpack");
+/// The probe's test image, `u16` little-endian, 51 x 51.
+static IMAGE: &[u8] = include_bytes!("../../probe/data/probe_image.u16le");
+const PIXELS: usize = 51 * 51;
+/// Estimated pose of the embedded image, millidegrees.
+const POSE_MDEG: i64 = 127_500;
+/// mps2-an386 system clock, which clocks SysTick with `CLKSOURCE = 1`.
+const SYSCLK_HZ: u64 = 25_000_000;
+/// Instructions per SysTick tick under `-icount shift=0` (1 ns each).
+const INSNS_PER_TICK: u64 = 1_000_000_000 / SYSCLK_HZ;
+
+/// A fixed-capacity text buffer (no allocator).
+struct Buf {
+    bytes: [u8; 2048],
+    len: usize,
+}
+
+impl Buf {
+    const fn new() -> Self {
+        Self {
+            bytes: [0; 2048],
+            len: 0,
+        }
+    }
+    fn as_bytes(&self) -> &[u8] {
+        self.bytes.get(..self.len).unwrap_or(&[])
+    }
+}
+
+impl Write for Buf {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let end = self.len.checked_add(s.len()).ok_or(core::fmt::Error)?;
+        let dst = self.bytes.get_mut(self.len..end).ok_or(core::fmt::Error)?;
+        dst.copy_from_slice(s.as_bytes());
+        self.len = end;
+        Ok(())
+    }
+}
+
+/// A free-running 24-bit down-counter on the core clock.
+fn start_systick(syst: &mut SYST) {
+    syst.set_clock_source(SystClkSource::Core);
+    syst.set_reload(0x00FF_FFFF);
+    syst.clear_current();
+    syst.enable_counter();
+}
+
+/// Ticks elapsed from `start` to `end` of the down-counter (one wrap at most).
+fn ticks(start: u32, end: u32) -> u64 {
+    u64::from(start.wrapping_sub(end) & 0x00FF_FFFF)
+}
+
+/// Runs the four classifications, decisions to `out`, timings to `timing`.
+fn run(out: &mut Buf, timing: &mut Buf) -> Result<(), ()> {
+    let pack = match Pack::from_bytes(PACK) {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = writeln!(out, "pack error: {e}");
+            return Err(());
+        }
+    };
+    let mut image = [0u16; PIXELS];
+    for (px, b) in image.iter_mut().zip(IMAGE.chunks_exact(2)) {
+        *px = u16::from_le_bytes([b[0], b[1]]);
+    }
+    let mut scratch = Scratch::<PIXELS>::new();
+    for (algorithm, max_shift) in [
+        (Algorithm::Qmse, 0u8),
+        (Algorithm::Mpm, 0),
+        (Algorithm::Qmse, 2),
+        (Algorithm::Mpm, 2),
+    ] {
+        let opts = Options { algorithm, max_shift };
+        let t0 = SYST::get_current();
+        let result = classify(&pack, &image, Pose::from_millidegrees(POSE_MDEG), &opts, &mut scratch);
+        let dt = ticks(t0, SYST::get_current());
+        match result {
+            Ok(d) => {
+                let _ = write!(
+                    out,
+                    "{algorithm} s={max_shift}: class={} bin={} scores=",
+                    d.class, d.bin
+                );
+                for s in d.scores() {
+                    let _ = write!(out, " {}@{},{}", s.score, s.shift.dr, s.shift.dc);
+                }
+                let _ = writeln!(out);
+                let _ = writeln!(
+                    timing,
+                    "{algorithm} s={max_shift}: {dt} SysTick ticks = ~{} instructions (under -icount shift=0)",
+                    dt * INSNS_PER_TICK
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(out, "classify error: {e}");
+                return Err(());
+            }
+        }
+    }
+    Ok(())
+}
+
+#[entry]
+fn main() -> ! {
+    if let Some(mut p) = cortex_m::Peripherals::take() {
+        start_systick(&mut p.SYST);
+    }
+    let mut out = Buf::new();
+    let mut timing = Buf::new();
+    let ok = run(&mut out, &mut timing).is_ok();
+    if let Ok(mut stdout) = hio::hstdout() {
+        let _ = stdout.write_all(out.as_bytes());
+    }
+    if let Ok(mut stderr) = hio::hstderr() {
+        let _ = stderr.write_all(timing.as_bytes());
+    }
+    debug::exit(if ok { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
+    // Only reached if the host ignores the exit request.
+    loop {
+        cortex_m::asm::bkpt();
+    }
+}
+
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
+    if let Ok(mut stderr) = hio::hstderr() {
+        let _ = writeln!(stderr, "panic: {info}");
+    }
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::bkpt();
+    }
+}
