@@ -1,1 +1,256 @@
-//! train (in progress)
+//! Training sets and template packs from meshes (`DESIGN.md` sections 6 and 8).
+//!
+//! For every class and every training azimuth (0:step:360 at the training
+//! elevation) `n_dups` images are formed from the chosen source (IG, or simulated
+//! SAL/SAR with a fresh speckle draw per copy), handed over as `u16` with the
+//! sensor's peak gain ([`crate::sensor`]), aligned by their true pose and quantized
+//! by atr-core's own fixed-point code ([`atr_core::train::Trainer`] with
+//! [`FrontEnd::Fixed`]), so that training and test quantize bit for bit alike.
+//! Means and penalties are computed in f64 and rounded into the pack's Q formats by
+//! [`atr_core::pack_write`]. Images are formed in parallel and added to the trainer
+//! in a fixed order: the pack's bytes do not depend on the thread count.
+
+use atr_core::pack_write::{PackMeta, WriteReport, write_pack};
+use atr_core::train::{DEFAULT_HEDGE, FrontEnd, Templates, TrainConfig, Trainer};
+use rayon::prelude::*;
+
+use crate::geometry::Look;
+use crate::ig::{IgParams, ig_image};
+use crate::imageio::Image;
+use crate::mesh::Mesh;
+use crate::raycast::Scene;
+use crate::sensor::{Gain, to_u16};
+use crate::sim::{SalParams, Simulator, speckle::derive_seed};
+
+/// Where training (or test) images come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ImageSource {
+    /// IG images (deterministic; `n_dups` copies are identical).
+    Ig(IgParams),
+    /// Simulated SAL or SAR images; copy `d` of look `k` of class `c` uses the
+    /// speckle seed `derive_seed(derive_seed(derive_seed(seed, c), k), d)`.
+    Sal(SalParams),
+}
+
+impl ImageSource {
+    /// "ig", "sal" or "sar", for the pack header.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ImageSource::Ig(_) => "ig",
+            ImageSource::Sal(p) => match p.mode {
+                crate::sim::Mode::Sal => "sal",
+                crate::sim::Mode::Sar => "sar",
+            },
+        }
+    }
+}
+
+/// One class: a name and its mesh, with what the sources need prepared once.
+pub struct TargetModel {
+    /// Class name.
+    pub name: String,
+    sim: Simulator,
+}
+
+impl TargetModel {
+    /// Prepares `mesh` (builds its BVH once) as class `name`.
+    pub fn new(name: &str, mesh: &Mesh) -> Self {
+        Self {
+            name: name.to_string(),
+            sim: Simulator::new(mesh),
+        }
+    }
+    /// The mesh.
+    pub fn mesh(&self) -> &Mesh {
+        self.sim.mesh()
+    }
+    /// The ray-casting scene.
+    pub fn scene(&self) -> &Scene {
+        self.sim.scene()
+    }
+    /// The simulator.
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// One image of `look` from `source`, with speckle seed `seed` for SAL/SAR.
+    pub fn image(&self, source: &ImageSource, look: Look, seed: u64) -> Result<Image, String> {
+        match source {
+            ImageSource::Ig(p) => {
+                ig_image(self.scene(), self.mesh(), look, p).map_err(|e| format!("{}: {e}", self.name))
+            }
+            ImageSource::Sal(p) => {
+                let p = SalParams { seed, ..p.clone() };
+                self.sim.image(look, &p).map_err(|e| format!("{}: {e}", self.name))
+            }
+        }
+    }
+}
+
+/// How to train.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainSpec {
+    /// Quantization levels nQ.
+    pub n_levels: u8,
+    /// Pose-bin size, degrees.
+    pub bin_deg: f64,
+    /// Copies per training aspect.
+    pub n_dups: usize,
+    /// Training elevation, degrees.
+    pub el_deg: f64,
+    /// Training azimuth step, degrees (azimuths 0, step, ... below 360).
+    pub az_step_deg: f64,
+    /// Quantization floor, dB.
+    pub tau_db: f64,
+    /// Base seed for noisy sources.
+    pub seed: u64,
+    /// MPM hedge v.
+    pub hedge: f64,
+}
+
+impl Default for TrainSpec {
+    fn default() -> Self {
+        Self {
+            n_levels: 4,
+            bin_deg: 10.0,
+            n_dups: 1,
+            el_deg: 17.0,
+            az_step_deg: 2.0,
+            tau_db: 20.0,
+            seed: 0,
+            hedge: DEFAULT_HEDGE,
+        }
+    }
+}
+
+impl TrainSpec {
+    /// The training azimuths, degrees.
+    pub fn azimuths(&self) -> Vec<f64> {
+        azimuths(self.az_step_deg)
+    }
+}
+
+/// Azimuths `0, step, 2 step, ...` below 360 degrees.
+pub fn azimuths(step: f64) -> Vec<f64> {
+    let n = (360.0 / step - 1e-9).ceil().max(1.0) as usize;
+    (0..n).map(|k| k as f64 * step).collect()
+}
+
+/// The seed of copy `dup` of look `look` of class `class`.
+pub fn image_seed(seed: u64, class: usize, look: usize, dup: usize) -> u64 {
+    derive_seed(derive_seed(derive_seed(seed, class as u64), look as u64), dup as u64)
+}
+
+/// Trains templates for `targets` (class order = slice order).
+pub fn train_templates(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    spec: &TrainSpec,
+    progress: bool,
+) -> Result<Templates, String> {
+    let cfg = TrainConfig {
+        rows: 51,
+        cols: 51,
+        n_levels: spec.n_levels,
+        tau_db: spec.tau_db,
+        bin_deg: spec.bin_deg,
+        hedge: spec.hedge,
+        class_names: targets.iter().map(|t| t.name.clone()).collect(),
+    };
+    let grid = match source {
+        ImageSource::Ig(p) => p.grid,
+        ImageSource::Sal(p) => p.grid,
+    };
+    let cfg = TrainConfig {
+        rows: grid.rows,
+        cols: grid.cols,
+        ..cfg
+    };
+    let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|e| e.to_string())?;
+    let az = spec.azimuths();
+    let dups = if matches!(source, ImageSource::Ig(_)) {
+        1
+    } else {
+        spec.n_dups.max(1)
+    };
+    let bar = crate::progress::bar(progress, (targets.len() * az.len()) as u64, "training images");
+    for (c, t) in targets.iter().enumerate() {
+        // One class at a time: parallel over looks, added in look order.
+        let images: Vec<Result<Vec<Vec<u16>>, String>> = az
+            .par_iter()
+            .enumerate()
+            .map(|(k, &a)| {
+                let look = Look::new(a, spec.el_deg);
+                let r = (0..dups)
+                    .map(|d| {
+                        t.image(source, look, image_seed(spec.seed, c, k, d))
+                            .map(|img| to_u16(&img, Gain::Peak).pixels)
+                    })
+                    .collect();
+                bar.inc(1);
+                r
+            })
+            .collect();
+        for (k, r) in images.into_iter().enumerate() {
+            for img in r? {
+                // IG copies are identical: add the one image n_dups times.
+                let copies = if matches!(source, ImageSource::Ig(_)) {
+                    spec.n_dups.max(1)
+                } else {
+                    1
+                };
+                for _ in 0..copies {
+                    trainer.add(c, az[k], &img).map_err(|e| format!("{}: {e}", t.name))?;
+                }
+            }
+        }
+    }
+    bar.finish_and_clear();
+    trainer.finish().map_err(|e| e.to_string())
+}
+
+/// Rounds `templates` into a pack.
+pub fn pack_templates(
+    templates: &Templates,
+    source: &ImageSource,
+    spec: &TrainSpec,
+    qmse: bool,
+    mpm: bool,
+) -> Result<(Vec<u8>, WriteReport), String> {
+    let pitch = match source {
+        ImageSource::Ig(p) => p.grid.pitch,
+        ImageSource::Sal(p) => p.grid.pitch,
+    };
+    let meta = PackMeta {
+        pitch_m: pitch,
+        train_el_deg: spec.el_deg,
+        az_step_deg: spec.az_step_deg,
+        n_dups: u16::try_from(spec.n_dups).unwrap_or(u16::MAX),
+        source: source.name().to_string(),
+        qmse,
+        mpm,
+    };
+    write_pack(templates, &meta).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn azimuth_grid() {
+        assert_eq!(azimuths(2.0).len(), 180);
+        assert_eq!(azimuths(2.0)[179], 358.0);
+        assert_eq!(azimuths(7.0).len(), 52);
+        assert_eq!(azimuths(360.0), vec![0.0]);
+    }
+
+    #[test]
+    fn seeds_differ_per_copy_and_class() {
+        let a = image_seed(1, 0, 0, 0);
+        assert_ne!(a, image_seed(1, 0, 0, 1));
+        assert_ne!(a, image_seed(1, 1, 0, 0));
+        assert_ne!(a, image_seed(1, 0, 1, 0));
+        assert_eq!(a, image_seed(1, 0, 0, 0));
+    }
+}

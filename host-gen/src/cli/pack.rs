@@ -1,10 +1,202 @@
-//! `host-gen pack` (in progress).
+//! `host-gen pack`: train templates from built-in targets or meshes and write a
+//! template pack (`DESIGN.md` section 8).
+//!
+//! ```text
+//! host-gen pack --targets A,B,.. | --mesh NAME=F ..  --source ig|sal|sar --nq N --bin D
+//!               [--ndups N] [--el 17] [--az-step 2] [--seed S] [--tau 20]
+//!               [--algorithms qmse,mpm] [--sa N] [--qpe RAD] [--json] --out F.atrpack
+//! ```
+
+use std::path::PathBuf;
+
+use crate::cli::mesh_source::MeshSource;
+use crate::ig::IgParams;
+use crate::mesh::{Forward, NormalizeOptions, Units, UpAxis};
+use crate::sim::{Mode, SalParams};
+use crate::train::{ImageSource, TargetModel, TrainSpec, pack_templates, train_templates};
+
+/// `--source`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SourceArg {
+    /// IG images from the mesh (one ray per cell, cos gamma per hit).
+    Ig,
+    /// Simulated SAL images (speckle, SA looks, QPE).
+    Sal,
+    /// Simulated SAR images (specular physical optics).
+    Sar,
+}
 
 /// Arguments of `host-gen pack`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Built-in targets, comma-separated, in class order.
+    #[arg(long, value_delimiter = ',', value_name = "A,B,..", required_unless_present = "mesh")]
+    pub targets: Vec<String>,
+    /// A class from a mesh file, `NAME=FILE`; repeat for more classes (after --targets).
+    #[arg(long, value_name = "NAME=FILE")]
+    pub mesh: Vec<String>,
+    /// Units of the mesh files.
+    #[arg(long, value_enum, default_value_t = Units::M)]
+    pub units: Units,
+    /// Which file axis points up.
+    #[arg(long, value_enum, default_value_t = UpAxis::Z)]
+    pub up: UpAxis,
+    /// Which file axis points to the nose.
+    #[arg(long, value_enum, default_value_t = Forward::X, allow_hyphen_values = true)]
+    pub forward: Forward,
+    /// Training image source.
+    #[arg(long, value_enum)]
+    pub source: SourceArg,
+    /// Quantization levels nQ (2..=16).
+    #[arg(long, value_name = "N")]
+    pub nq: u8,
+    /// Pose-bin size, degrees.
+    #[arg(long, value_name = "DEG")]
+    pub bin: f64,
+    /// Copies per training aspect (a new speckle draw per copy for sal/sar).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub ndups: usize,
+    /// Training elevation, degrees.
+    #[arg(long, default_value_t = 17.0, value_name = "DEG")]
+    pub el: f64,
+    /// Training azimuth step, degrees.
+    #[arg(long = "az-step", default_value_t = 2.0, value_name = "DEG")]
+    pub az_step: f64,
+    /// Base seed for noisy sources.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Quantization floor, dB below the image maximum.
+    #[arg(long, default_value_t = 20.0, value_name = "DB")]
+    pub tau: f64,
+    /// Algorithms to include.
+    #[arg(long, value_delimiter = ',', default_value = "qmse,mpm", value_name = "qmse,mpm")]
+    pub algorithms: Vec<String>,
+    /// Speckle looks averaged per SAL training image.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub sa: usize,
+    /// Quadratic phase error of SAL training images, radians.
+    #[arg(long, default_value_t = 0.0, value_name = "RAD")]
+    pub qpe: f64,
+    /// Print the pack summary as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Output pack.
+    #[arg(long, value_name = "F.atrpack")]
+    pub out: PathBuf,
+}
+
+/// Loads the classes named by `--targets` and `--mesh NAME=FILE`.
+pub fn load_targets(args: &Args) -> Result<Vec<TargetModel>, String> {
+    let mut out = Vec::new();
+    for name in &args.targets {
+        let mesh = MeshSource::builtin(name).load_quiet()?.0;
+        out.push(TargetModel::new(name, &mesh));
+    }
+    let opts = NormalizeOptions {
+        units: args.units,
+        up: args.up,
+        forward: args.forward,
+    };
+    for spec in &args.mesh {
+        let (name, file) = spec
+            .split_once('=')
+            .filter(|(n, f)| !n.is_empty() && !f.is_empty())
+            .ok_or_else(|| format!("--mesh {spec}: expected NAME=FILE"))?;
+        let mesh = MeshSource::file(file, opts).load()?;
+        out.push(TargetModel::new(name, &mesh));
+    }
+    if out.is_empty() {
+        return Err("no classes: give --targets or --mesh NAME=FILE".into());
+    }
+    let mut names: Vec<&str> = out.iter().map(|t| t.name.as_str()).collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!("class {} is given twice", w[0]));
+    }
+    Ok(out)
+}
 
 /// Runs the command.
-pub fn run(_args: &Args) -> Result<(), String> {
-    Err("host-gen pack: not built yet".into())
+pub fn run(args: &Args) -> Result<(), String> {
+    let (mut qmse, mut mpm) = (false, false);
+    for a in &args.algorithms {
+        match a.as_str() {
+            "qmse" => qmse = true,
+            "mpm" => mpm = true,
+            other => return Err(format!("--algorithms: unknown algorithm {other:?} (qmse, mpm)")),
+        }
+    }
+    if !(2..=16).contains(&args.nq) {
+        return Err(format!("--nq {}: expected 2..=16", args.nq));
+    }
+    if !(args.bin > 0.0 && args.bin <= 360.0) {
+        return Err(format!("--bin {}: expected a bin size in (0, 360] degrees", args.bin));
+    }
+    if !(args.az_step > 0.0 && args.az_step <= 360.0) {
+        return Err(format!("--az-step {}: expected (0, 360] degrees", args.az_step));
+    }
+    if args.out.extension().and_then(|e| e.to_str()) != Some("atrpack") {
+        return Err(format!("{}: the output must end in .atrpack", args.out.display()));
+    }
+    let targets = load_targets(args)?;
+    let source = match args.source {
+        SourceArg::Ig => ImageSource::Ig(IgParams::default()),
+        SourceArg::Sal | SourceArg::Sar => {
+            let mode = if args.source == SourceArg::Sal {
+                Mode::Sal
+            } else {
+                Mode::Sar
+            };
+            ImageSource::Sal(SalParams {
+                sa: args.sa.max(1),
+                qpe: args.qpe,
+                ..SalParams::for_mode(mode)
+            })
+        }
+    };
+    let spec = TrainSpec {
+        n_levels: args.nq,
+        bin_deg: args.bin,
+        n_dups: args.ndups.max(1),
+        el_deg: args.el,
+        az_step_deg: args.az_step,
+        tau_db: args.tau,
+        seed: args.seed,
+        ..TrainSpec::default()
+    };
+    let t0 = std::time::Instant::now();
+    let templates = train_templates(&targets, &source, &spec, true)?;
+    let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm)?;
+    crate::fsutil::write_atomic(&args.out, &bytes)?;
+    if report.saturated > 0 {
+        eprintln!("warning: {} MPM penalties saturated at the i16 range", report.saturated);
+    }
+    eprintln!(
+        "{}: {} classes x {} bins, nQ {}, {} source, {} bytes, MPM palette {} rows (Q{}.{}), {:.1} s",
+        args.out.display(),
+        targets.len(),
+        templates.n_bins,
+        args.nq,
+        source.name(),
+        bytes.len(),
+        report.palette_rows,
+        15 - report.mpm_frac_bits,
+        report.mpm_frac_bits,
+        t0.elapsed().as_secs_f64()
+    );
+    if args.json {
+        let v = serde_json::json!({
+            "out": args.out.display().to_string(),
+            "bytes": bytes.len(),
+            "classes": targets.iter().map(|t| t.name.clone()).collect::<Vec<_>>(),
+            "bins": templates.n_bins,
+            "nq": args.nq,
+            "source": source.name(),
+            "mpm_palette_rows": report.palette_rows,
+            "mpm_frac_bits": report.mpm_frac_bits,
+            "saturated": report.saturated,
+        });
+        println!("{v}");
+    }
+    Ok(())
 }
