@@ -12,7 +12,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
         _ => std::path::PathBuf::from("."),
     };
     if !dir.is_dir() {
-        return Err(format!("{}: directory {} does not exist", path.display(), dir.display()));
+        return Err(format!(
+            "{}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        ));
     }
     let file_name = path
         .file_name()
@@ -46,7 +50,10 @@ mod tests {
         write_atomic(&p, b"one").unwrap();
         write_atomic(&p, b"two").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"two");
-        let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names.len(), 1, "temporary file left behind: {names:?}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -54,6 +61,9 @@ mod tests {
     #[test]
     fn missing_directory_is_a_clear_error() {
         let e = write_atomic(Path::new("/nonexistent-salatr-dir/x.bin"), b"x").unwrap_err();
-        assert!(e.contains("/nonexistent-salatr-dir/x.bin") && e.contains("does not exist"), "{e}");
+        assert!(
+            e.contains("/nonexistent-salatr-dir/x.bin") && e.contains("does not exist"),
+            "{e}"
+        );
     }
 }

@@ -89,7 +89,11 @@ pub struct ImageGrid {
 
 impl Default for ImageGrid {
     fn default() -> Self {
-        Self { rows: 51, cols: 51, pitch: 0.2 }
+        Self {
+            rows: 51,
+            cols: 51,
+            pitch: 0.2,
+        }
     }
 }
 
@@ -194,7 +198,12 @@ pub fn check_extent(
     points: impl IntoIterator<Item = (f64, f64)>,
     policy: ExtentPolicy,
 ) -> Result<ExtentReport, ExtentError> {
-    let mut rep = ExtentReport { checked: 0, outside: 0, max_abs_r: 0.0, max_abs_c: 0.0 };
+    let mut rep = ExtentReport {
+        checked: 0,
+        outside: 0,
+        max_abs_r: 0.0,
+        max_abs_c: 0.0,
+    };
     for (r, c) in points {
         rep.checked += 1;
         rep.max_abs_r = rep.max_abs_r.max(r.abs());

@@ -4,7 +4,11 @@ use clap::{Parser, Subcommand};
 use host_gen::cli;
 
 #[derive(Parser, Debug)]
-#[command(name = "host-gen", version, about = "CAD meshes to IG images, SAL/SAR images and ATR template packs")]
+#[command(
+    name = "host-gen",
+    version,
+    about = "CAD meshes to IG images, SAL/SAR images and ATR template packs"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,

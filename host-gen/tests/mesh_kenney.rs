@@ -42,11 +42,7 @@ fn kenney_meshes_load_cleanly_in_the_target_frame() {
             e.x > 2.4 && e.x < 3.0 && (e.y - 1.5).abs() < 0.01 && e.z > 1.2 && e.z < 1.4,
             "{file}: {e}"
         );
-        assert!(
-            m.groups.iter().any(|g| g.starts_with("body")),
-            "{file}: {:?}",
-            m.groups
-        );
+        assert!(m.groups.iter().any(|g| g.starts_with("body")), "{file}: {:?}", m.groups);
         // The front wheels are at +x and the left wheels at +y: the axes are right.
         for t in 0..m.triangles.len() {
             let g = m.group_of(t);

@@ -7,9 +7,7 @@ use glam::DVec3;
 use host_gen::mesh::{self, Forward, MeshError, NormalizeOptions, Units, UpAxis};
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
 }
 
 /// A fresh scratch directory per test (tests run in parallel).
@@ -61,15 +59,8 @@ fn obj_groups_materials_missing_mtl_colours_and_degenerates() {
     assert_eq!(m.vertices.len(), 6);
     // Footprint centred, floor at z = 0.
     let (lo, hi) = m.bounds().unwrap();
-    assert!(
-        (lo + hi).truncate().length() < 1e-9 && lo.z.abs() < 1e-12,
-        "{lo} {hi}"
-    );
-    assert!(
-        (r.extents - DVec3::new(2.0, 1.0, 1.0)).length() < 1e-6,
-        "{}",
-        r.extents
-    );
+    assert!((lo + hi).truncate().length() < 1e-9 && lo.z.abs() < 1e-12, "{lo} {hi}");
+    assert!((r.extents - DVec3::new(2.0, 1.0, 1.0)).length() < 1e-6, "{}", r.extents);
 }
 
 #[test]
@@ -80,11 +71,7 @@ fn obj_bad_inputs_name_file_and_line() {
     assert!(e.contains("line 3") && e.contains("NaN"), "{e}");
     let p = write(&d, "inf.obj", b"v 0 0 0\nv 1e39 0 0\nv 0 1 0\nf 1 2 3\n");
     assert!(err_of(&p).contains("line 2"));
-    let p = write(
-        &d,
-        "range.obj",
-        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n\nf 1 2 9\n",
-    );
+    let p = write(&d, "range.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n\nf 1 2 9\n");
     let e = err_of(&p);
     assert!(
         e.contains("line 6") && e.contains("index 9") && e.contains("3 vertices"),
@@ -96,23 +83,12 @@ fn obj_bad_inputs_name_file_and_line() {
     assert!(err_of(&p).contains("line 4"));
     let p = write(&d, "short.obj", b"v 0 0\n");
     assert!(err_of(&p).contains("line 1"));
-    let p = write(
-        &d,
-        "flat.obj",
-        b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n",
-    );
+    let p = write(&d, "flat.obj", b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n");
     let e = err_of(&p);
-    assert!(
-        e.contains("no triangles") && e.contains("2 degenerate"),
-        "{e}"
-    );
+    assert!(e.contains("no triangles") && e.contains("2 degenerate"), "{e}");
     let p = write(&d, "empty.obj", b"# nothing\n");
     assert!(err_of(&p).contains("no triangles"));
-    let p = write(
-        &d,
-        "garbage.obj",
-        &[0x7f, b'E', b'L', b'F', 0, 1, 2, 0xff, 0xfe],
-    );
+    let p = write(&d, "garbage.obj", &[0x7f, b'E', b'L', b'F', 0, 1, 2, 0xff, 0xfe]);
     assert!(err_of(&p).contains("binary"));
     let p = d.join("missing.obj");
     assert!(err_of(&p).contains("cannot read"));
@@ -123,10 +99,7 @@ fn obj_huge_coordinates_are_a_units_error() {
     let d = scratch("huge");
     let p = write(&d, "huge.obj", b"v 0 0 0\nv 2000 0 0\nv 0 1 0\nf 1 2 3\n");
     let e = err_of(&p);
-    assert!(
-        e.contains("larger than 1000 m") && e.contains("--units"),
-        "{e}"
-    );
+    assert!(e.contains("larger than 1000 m") && e.contains("--units"), "{e}");
     // The same file in millimetres is 2 m long and fine.
     let opts = NormalizeOptions {
         units: Units::Mm,
@@ -138,12 +111,7 @@ fn obj_huge_coordinates_are_a_units_error() {
 
 fn tetra() -> Vec<stl_io::Triangle> {
     let v = |x: f32, y: f32, z: f32| stl_io::Vector::new([x, y, z]);
-    let p = [
-        v(0.0, 0.0, 0.0),
-        v(1.0, 0.0, 0.0),
-        v(0.0, 1.0, 0.0),
-        v(0.0, 0.0, 1.0),
-    ];
+    let p = [v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 1.0, 0.0), v(0.0, 0.0, 1.0)];
     [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
         .iter()
         .map(|&[a, b, c]| stl_io::Triangle {
@@ -189,20 +157,14 @@ fn stl_binary_and_ascii_load_and_weld() {
         ("t_bin_noext", bin.clone()),
         (
             "t_ascii_bare_solid.stl",
-            ascii_stl(&tetra())
-                .replacen("solid tetra", "solid", 1)
-                .into_bytes(),
+            ascii_stl(&tetra()).replacen("solid tetra", "solid", 1).into_bytes(),
         ),
     ] {
         let p = write(&d, name, &bytes);
         let (m, r) = load(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(m.triangles.len(), 4, "{name}");
         assert_eq!(m.vertices.len(), 4, "{name}: corners not welded");
-        assert!(
-            (r.extents - DVec3::ONE).length() < 1e-6,
-            "{name}: {}",
-            r.extents
-        );
+        assert!((r.extents - DVec3::ONE).length() < 1e-6, "{name}: {}", r.extents);
     }
 }
 
@@ -231,9 +193,7 @@ fn stl_bad_inputs() {
     let p = write(
         &d,
         "garbage.stl",
-        &(0..500u32)
-            .map(|i| (i * 7919 % 251) as u8)
-            .collect::<Vec<_>>(),
+        &(0..500u32).map(|i| (i * 7919 % 251) as u8).collect::<Vec<_>>(),
     );
     assert!(err_of(&p).contains("not an STL file"));
     let p = write(&d, "tiny.stl", b"\x01\x02");
@@ -255,22 +215,14 @@ fn facet_both_count_variants_trailing_ints_parts_and_title_units() {
     assert_eq!(r.degenerate_dropped, 1, "the facet 2 2 3 repeats an index");
     assert_eq!(m.groups, ["box_top", "fin"]);
     assert_eq!(m.tri_group, [0, 0, 1]);
-    assert!(
-        (r.extents - DVec3::new(1.0, 0.5, 0.4)).length() < 1e-9,
-        "{}",
-        r.extents
-    );
+    assert!((r.extents - DVec3::new(1.0, 0.5, 0.4)).length() < 1e-9, "{}", r.extents);
 }
 
 #[test]
 fn facet_units_fall_back_to_the_option_and_errors_name_lines() {
     let d = scratch("facet");
     let text = std::fs::read_to_string(data("two_parts.facet")).unwrap();
-    let p = write(
-        &d,
-        "nounits.facet",
-        text.replacen("(Units mm)", "", 1).as_bytes(),
-    );
+    let p = write(&d, "nounits.facet", text.replacen("(Units mm)", "", 1).as_bytes());
     let opts = NormalizeOptions {
         units: Units::In,
         ..Default::default()
@@ -278,15 +230,9 @@ fn facet_units_fall_back_to_the_option_and_errors_name_lines() {
     let (_, r) = mesh::load_file(&p, &opts).unwrap();
     assert_eq!((r.units, r.units_source), (Units::In, "--units"));
     assert!((r.extents.x - 25.4).abs() < 1e-9);
-    assert_eq!(
-        mesh::facet::units_from_title("FACET FILE Units in"),
-        Some(Units::In)
-    );
+    assert_eq!(mesh::facet::units_from_title("FACET FILE Units in"), Some(Units::In));
     assert_eq!(mesh::facet::units_from_title("made in BRL-CAD"), None);
-    assert_eq!(
-        mesh::facet::units_from_title("FACET FILE (inches)"),
-        Some(Units::In)
-    );
+    assert_eq!(mesh::facet::units_from_title("FACET FILE (inches)"), Some(Units::In));
 
     // Facet line 26 refers to vertex 4 of a 3-vertex part.
     let p = write(
@@ -302,25 +248,16 @@ fn facet_units_fall_back_to_the_option_and_errors_name_lines() {
     let p = write(
         &d,
         "nan.facet",
-        text.replacen("1000.0 0.0 400.0", "1000.0 NaN 400.0", 1)
-            .as_bytes(),
+        text.replacen("1000.0 0.0 400.0", "1000.0 NaN 400.0", 1).as_bytes(),
     );
     assert!(err_of(&p).contains("line 21"));
     let p = write(
         &d,
         "trunc.facet",
-        text.lines()
-            .take(12)
-            .collect::<Vec<_>>()
-            .join("\n")
-            .as_bytes(),
+        text.lines().take(12).collect::<Vec<_>>().join("\n").as_bytes(),
     );
     assert!(err_of(&p).contains("file ends"));
-    let p = write(
-        &d,
-        "word.facet",
-        text.replacen("\n4\n", "\nfour\n", 1).as_bytes(),
-    );
+    let p = write(&d, "word.facet", text.replacen("\n4\n", "\nfour\n", 1).as_bytes());
     assert!(err_of(&p).contains("line 5"));
 }
 
@@ -338,9 +275,7 @@ fn units_up_forward_conversion() {
         }
     }
     // 1-based: index = 1 + 4*(x hi) + 2*(y hi) + (z hi).
-    for f in [
-        "1 2 4 3", "5 7 8 6", "1 5 6 2", "3 4 8 7", "1 3 7 5", "2 6 8 4",
-    ] {
+    for f in ["1 2 4 3", "5 7 8 6", "1 5 6 2", "3 4 8 7", "1 3 7 5", "2 6 8 4"] {
         s.push_str(&format!("f {f}\n"));
     }
     s.push_str("v -200 155 180\nv -190 155 180\nv -200 145 180\nf 9 10 11\n");
@@ -351,11 +286,7 @@ fn units_up_forward_conversion() {
         forward: Forward::NegX,
     };
     let (m, r) = mesh::load_file(&p, &opts).unwrap();
-    assert!(
-        (r.extents - DVec3::new(3.0, 1.8, 1.5)).length() < 1e-9,
-        "{}",
-        r.extents
-    );
+    assert!((r.extents - DVec3::new(3.0, 1.8, 1.5)).length() < 1e-9, "{}", r.extents);
     assert!((r.scale - 0.01).abs() < 1e-15);
     let marker = m.triangle(m.triangles.len() - 1);
     assert!(

@@ -8,10 +8,7 @@ use host_gen::mesh::{self, Mesh, NormalizeOptions};
 use host_gen::targets::{builtin, builtin_dims, builtin_names};
 
 fn all() -> Vec<Mesh> {
-    builtin_names()
-        .iter()
-        .map(|n| builtin(n).unwrap())
-        .collect()
+    builtin_names().iter().map(|n| builtin(n).unwrap()).collect()
 }
 
 #[test]
@@ -28,21 +25,14 @@ fn dimensions_within_1cm_and_enough_triangles() {
         let m = builtin(name).unwrap();
         let (lo, hi) = m.bounds().unwrap();
         let e = hi - lo;
-        assert!(
-            (e - DVec3::new(l, w, h)).abs().max_element() < 0.01,
-            "{name}: {e}"
-        );
+        assert!((e - DVec3::new(l, w, h)).abs().max_element() < 0.01, "{name}: {e}");
         assert!((builtin_dims(name).unwrap() - DVec3::new(l, w, h)).length() < 1e-12);
         // Target frame: footprint centred, floor at 0.
         assert!(
             lo.z.abs() < 1e-9 && (lo.x + hi.x).abs() < 1e-9 && (lo.y + hi.y).abs() < 1e-9,
             "{name}: {lo} {hi}"
         );
-        assert!(
-            m.triangles.len() >= 5000,
-            "{name}: {} triangles",
-            m.triangles.len()
-        );
+        assert!(m.triangles.len() >= 5000, "{name}: {} triangles", m.triangles.len());
         assert_eq!(m.tri_group.len(), m.triangles.len());
         assert_eq!(m.name, name);
         // The nose is at +x: the hood there is lower than the roof, and the roof is
@@ -105,11 +95,7 @@ fn closed_and_outward() {
         let e = m.extents();
         // Outward normals, and a volume that is a sensible fraction of the box.
         let frac = vol6 / 6.0 / (e.x * e.y * e.z);
-        assert!(
-            frac > 0.35 && frac < 0.95,
-            "{}: volume fraction {frac}",
-            m.name
-        );
+        assert!(frac > 0.35 && frac < 0.95, "{}: volume fraction {frac}", m.name);
     }
 }
 
@@ -182,8 +168,7 @@ fn pickup_bed_is_open_with_floor_walls_and_tailgate() {
                     floor_up += area;
                 }
                 // Inner side walls face the bed's centre line.
-                if n.y * centre.y < -0.9 * centre.y.abs() && centre.y.abs() > 0.5 && centre.z > 0.9
-                {
+                if n.y * centre.y < -0.9 * centre.y.abs() && centre.y.abs() > 0.5 && centre.z > 0.9 {
                     inner_wall += area;
                 }
             }
@@ -212,8 +197,7 @@ fn obj_export_round_trips_through_the_loader() {
         let m = builtin(name).unwrap();
         let text = mesh::obj::to_obj_string(&m);
         let back = mesh::obj::parse(text.as_bytes(), "export.obj").unwrap();
-        let (back, report) =
-            mesh::normalize(back, &NormalizeOptions::default(), "--units").unwrap();
+        let (back, report) = mesh::normalize(back, &NormalizeOptions::default(), "--units").unwrap();
         assert_eq!(report.degenerate_dropped, 0);
         assert_eq!(back.triangles.len(), m.triangles.len());
         // The writer emits each group's faces in their original order; tobj keeps
@@ -273,18 +257,8 @@ fn export_mesh_command_writes_loadable_obj_and_fails_in_one_line() {
     let dir = std::env::temp_dir().join(format!("salatr-export-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out_path = dir.join("mpv.obj");
-    let out = host_gen(&[
-        "export-mesh",
-        "--target",
-        "mpv",
-        "--out",
-        out_path.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = host_gen(&["export-mesh", "--target", "mpv", "--out", out_path.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (m, r) = mesh::load_file(&out_path, &NormalizeOptions::default()).unwrap();
     let orig = builtin("mpv").unwrap();
     assert_eq!(m.triangles.len(), orig.triangles.len());
@@ -315,18 +289,11 @@ fn export_mesh_command_writes_loadable_obj_and_fails_in_one_line() {
         out_path.to_str().unwrap(),
     ]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && err.trim().lines().count() == 1,
-        "{err}"
-    );
+    assert!(!out.status.success() && err.trim().lines().count() == 1, "{err}");
     assert!(err.contains("bad.obj") && err.contains("line 3"), "{err}");
     // A file in cm, y up, nose toward -x, converted through the shared flags.
     let obj = dir.join("cm.obj");
-    std::fs::write(
-        &obj,
-        "v 0 0 0\nv -400 0 0\nv 0 150 0\nv 0 0 170\nf 1 2 3\nf 1 3 4\n",
-    )
-    .unwrap();
+    std::fs::write(&obj, "v 0 0 0\nv -400 0 0\nv 0 150 0\nv 0 0 170\nf 1 2 3\nf 1 3 4\n").unwrap();
     let conv = dir.join("conv.obj");
     let args = [
         "export-mesh",
@@ -340,11 +307,7 @@ fn export_mesh_command_writes_loadable_obj_and_fails_in_one_line() {
         "-x",
     ];
     let out = host_gen(&[&args[..], &["--out", conv.to_str().unwrap()]].concat());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (m, _) = mesh::load_file(&conv, &NormalizeOptions::default()).unwrap();
     assert!(
         (m.extents() - DVec3::new(4.0, 1.7, 1.5)).length() < 1e-5,

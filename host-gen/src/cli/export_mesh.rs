@@ -18,15 +18,9 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<(), String> {
-    let is_obj = args
-        .out
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    let is_obj = args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
     if !is_obj {
-        return Err(format!(
-            "{}: --out must name an .obj file",
-            args.out.display()
-        ));
+        return Err(format!("{}: --out must name an .obj file", args.out.display()));
     }
     let mesh = args.source.load()?;
     let text = crate::mesh::obj::to_obj_string(&mesh);

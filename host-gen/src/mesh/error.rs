@@ -123,11 +123,7 @@ impl fmt::Display for MeshError {
                 "{file}: unknown mesh format (expected .obj, .stl or .facet, or content that looks like one)"
             ),
             MeshError::Binary { file, detail } => write!(f, "{file}: {detail}"),
-            MeshError::Syntax {
-                file,
-                line,
-                message,
-            } => write!(f, "{file}: line {line}: {message}"),
+            MeshError::Syntax { file, line, message } => write!(f, "{file}: line {line}: {message}"),
             MeshError::NonFinite { file, at } => {
                 write!(f, "{file}: {at}: vertex coordinate is NaN or infinite")
             }
@@ -140,28 +136,16 @@ impl fmt::Display for MeshError {
                 f,
                 "{file}: {at}: vertex index {index} out of range (the file has {vertices} vertices there)"
             ),
-            MeshError::NoTriangles {
-                file,
-                read,
-                degenerate,
-            } => write!(
+            MeshError::NoTriangles { file, read, degenerate } => write!(
                 f,
                 "{file}: no triangles left ({read} read, {degenerate} degenerate dropped)"
             ),
-            MeshError::TooLarge {
-                file,
-                extents,
-                limit_m,
-            } => write!(
+            MeshError::TooLarge { file, extents, limit_m } => write!(
                 f,
                 "{file}: mesh is {:.1} x {:.1} x {:.1} m, larger than {limit_m} m: wrong --units?",
                 extents.x, extents.y, extents.z
             ),
-            MeshError::LargerThanScene {
-                file,
-                extents,
-                scene_m,
-            } => write!(
+            MeshError::LargerThanScene { file, extents, scene_m } => write!(
                 f,
                 "{file}: target {:.2} x {:.2} x {:.2} m (footprint diagonal {:.2} m) is larger than the {scene_m} m scene",
                 extents.x,
@@ -173,11 +157,7 @@ impl fmt::Display for MeshError {
             MeshError::Stl { file, message } => write!(f, "{file}: STL: {message}"),
             MeshError::Axes { file, message } => write!(f, "{file}: {message}"),
             MeshError::UnknownTarget { name, valid } => {
-                write!(
-                    f,
-                    "unknown target {name:?} (built-in targets: {})",
-                    valid.join(", ")
-                )
+                write!(f, "unknown target {name:?} (built-in targets: {})", valid.join(", "))
             }
         }
     }

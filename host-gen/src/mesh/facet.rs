@@ -142,10 +142,7 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<FacetFile, MeshError> {
         if mirror[0] != 0 {
             return Err(lines.err(
                 n,
-                format!(
-                    "part {name:?}: mirror flag {} is not supported (only 0)",
-                    mirror[0]
-                ),
+                format!("part {name:?}: mirror flag {} is not supported (only 0)", mirror[0]),
             ));
         }
         let (_, npoints) = lines.count("the vertex count")?;
@@ -156,10 +153,7 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<FacetFile, MeshError> {
             let nums = match nums {
                 Ok(v) if v.len() == 3 => v,
                 _ => {
-                    return Err(lines.err(
-                        n,
-                        format!("part {name:?}: expected a vertex \"x y z\", found {l:?}"),
-                    ));
+                    return Err(lines.err(n, format!("part {name:?}: expected a vertex \"x y z\", found {l:?}")));
                 }
             };
             if nums.iter().any(|x| !x.is_finite()) {
@@ -181,15 +175,11 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<FacetFile, MeshError> {
         for _ in 0..nsub {
             let _ = lines.next("a sub-part name")?;
             let (n, counts) = lines.ints("\"nfacets nvertices-per-facet\"", 2)?;
-            let (Ok(nfacets), Ok(nvpf)) = (usize::try_from(counts[0]), usize::try_from(counts[1]))
-            else {
+            let (Ok(nfacets), Ok(nvpf)) = (usize::try_from(counts[0]), usize::try_from(counts[1])) else {
                 return Err(lines.err(n, "negative facet count".into()));
             };
             if nvpf < 3 {
-                return Err(lines.err(
-                    n,
-                    format!("part {name:?}: {nvpf} vertices per facet (need 3 or more)"),
-                ));
+                return Err(lines.err(n, format!("part {name:?}: {nvpf} vertices per facet (need 3 or more)")));
             }
             for f in 0..nfacets {
                 let (n, ids) = lines.ints("a facet line", nvpf)?;

@@ -19,8 +19,7 @@ pub mod stl;
 
 pub use error::MeshError;
 pub use normalize::{
-    Forward, MAX_EXTENT_M, NormalizeOptions, NormalizeReport, Units, UpAxis, check_fits_scene,
-    normalize,
+    Forward, MAX_EXTENT_M, NormalizeOptions, NormalizeReport, Units, UpAxis, check_fits_scene, normalize,
 };
 
 /// A triangle mesh in the target frame.
@@ -87,9 +86,7 @@ pub enum Format {
 
 /// Picks the format by extension (.obj, .stl, .facet/.fac), else by content.
 pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
     match ext.as_deref() {
         Some("obj") => return Some(Format::Obj),
         Some("stl") => return Some(Format::Stl),
@@ -134,9 +131,7 @@ pub fn load_raw_bytes(bytes: &[u8], path: &Path) -> Result<(Mesh, Option<Units>)
         }
         None if is_binary(bytes) => Err(MeshError::Binary {
             file,
-            detail:
-                "binary data that is no mesh format salatr reads (expected .obj, .stl or .facet)"
-                    .into(),
+            detail: "binary data that is no mesh format salatr reads (expected .obj, .stl or .facet)".into(),
         }),
         None => Err(MeshError::UnknownFormat { file }),
     }
@@ -144,10 +139,7 @@ pub fn load_raw_bytes(bytes: &[u8], path: &Path) -> Result<(Mesh, Option<Units>)
 
 /// Loads `path` and normalises it into the target frame. A facet file whose title
 /// names its units overrides `opts.units`.
-pub fn load_file(
-    path: &Path,
-    opts: &NormalizeOptions,
-) -> Result<(Mesh, NormalizeReport), MeshError> {
+pub fn load_file(path: &Path, opts: &NormalizeOptions) -> Result<(Mesh, NormalizeReport), MeshError> {
     let (mesh, file_units) = load_raw(path)?;
     let (opts, source) = match file_units {
         Some(units) => (NormalizeOptions { units, ..*opts }, "file title"),
@@ -166,9 +158,7 @@ pub(crate) fn text_of<'a>(bytes: &'a [u8], file: &str, format: &str) -> Result<&
         let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
         MeshError::Binary {
             file: file.to_string(),
-            detail: format!(
-                "line {line}: binary data (byte {at}) in what should be a text {format} file"
-            ),
+            detail: format!("line {line}: binary data (byte {at}) in what should be a text {format} file"),
         }
     };
     if let Some(at) = bytes.iter().position(|&b| b == 0) {

@@ -225,10 +225,7 @@ pub fn is_degenerate(mesh: &Mesh, t: [u32; 3]) -> bool {
     let e1 = *pb - *pa;
     let e2 = *pc - *pa;
     let e3 = *pc - *pb;
-    let longest2 = e1
-        .length_squared()
-        .max(e2.length_squared())
-        .max(e3.length_squared());
+    let longest2 = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
     let cross = e1.cross(e2).length();
     cross == 0.0 || cross <= 1e-9 * longest2
 }

@@ -45,11 +45,7 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
                 ..Default::default()
             })
             .collect::<Vec<_>>();
-        let map = materials
-            .iter()
-            .enumerate()
-            .map(|(i, n)| (n.clone(), i))
-            .collect();
+        let map = materials.iter().enumerate().map(|(i, n)| (n.clone(), i)).collect();
         Ok((mats, map))
     })
     .map_err(|e| MeshError::Obj {
@@ -84,19 +80,15 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
                 let key = [p[0].to_bits(), p[1].to_bits(), p[2].to_bits()];
                 let next = mesh.vertices.len() as u32;
                 *weld.entry(key).or_insert_with(|| {
-                    mesh.vertices.push(DVec3::new(
-                        f64::from(p[0]),
-                        f64::from(p[1]),
-                        f64::from(p[2]),
-                    ));
+                    mesh.vertices
+                        .push(DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])));
                     next
                 })
             })
             .collect();
         for (t, tri) in m.indices.chunks_exact(3).enumerate() {
             let corner = |i: u32| ids.get(i as usize).copied();
-            let (Some(a), Some(b), Some(c)) = (corner(tri[0]), corner(tri[1]), corner(tri[2]))
-            else {
+            let (Some(a), Some(b), Some(c)) = (corner(tri[0]), corner(tri[1]), corner(tri[2])) else {
                 // The prescan makes this unreachable for well-formed text; keep the
                 // check so that a tobj surprise is an error, not a panic.
                 return Err(MeshError::IndexOutOfRange {
@@ -143,9 +135,9 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
                     ));
                 }
                 for w in &nums[..3] {
-                    let x: f64 = w.parse().map_err(|_| {
-                        syntax(line_no, format!("vertex coordinate {w:?} is not a number"))
-                    })?;
+                    let x: f64 = w
+                        .parse()
+                        .map_err(|_| syntax(line_no, format!("vertex coordinate {w:?} is not a number")))?;
                     if !x.is_finite() || x.abs() > f64::from(f32::MAX) {
                         return Err(MeshError::NonFinite {
                             file: file.to_string(),
@@ -169,9 +161,9 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
                 }
                 for r in refs {
                     let v = r.split('/').next().unwrap_or("");
-                    let idx: i64 = v.parse().map_err(|_| {
-                        syntax(line_no, format!("face vertex {r:?} is not an index"))
-                    })?;
+                    let idx: i64 = v
+                        .parse()
+                        .map_err(|_| syntax(line_no, format!("face vertex {r:?} is not an index")))?;
                     if idx == 0 || (idx < 0 && nv + idx < 0) {
                         return Err(MeshError::IndexOutOfRange {
                             file: file.to_string(),
@@ -219,11 +211,7 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
 pub fn to_obj_string(mesh: &Mesh) -> String {
     use std::fmt::Write;
     let mut s = String::with_capacity(mesh.vertices.len() * 40 + mesh.triangles.len() * 24);
-    let _ = writeln!(
-        s,
-        "# {} (salatr host-gen; metres, x forward, y left, z up)",
-        mesh.name
-    );
+    let _ = writeln!(s, "# {} (salatr host-gen; metres, x forward, y left, z up)", mesh.name);
     for v in &mesh.vertices {
         let _ = writeln!(s, "v {} {} {}", v.x, v.y, v.z);
     }
@@ -242,10 +230,7 @@ pub fn to_obj_string(mesh: &Mesh) -> String {
         if current != Some(g as u32) {
             let name = mesh.groups.get(g).map(String::as_str).unwrap_or("default");
             // OBJ group names are single words.
-            let name: String = name
-                .chars()
-                .map(|c| if c.is_whitespace() { '_' } else { c })
-                .collect();
+            let name: String = name.chars().map(|c| if c.is_whitespace() { '_' } else { c }).collect();
             let _ = writeln!(s, "g {name}");
             current = Some(g as u32);
         }

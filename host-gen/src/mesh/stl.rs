@@ -120,11 +120,8 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
             let key = [p[0].to_bits(), p[1].to_bits(), p[2].to_bits()];
             let next = mesh.vertices.len() as u32;
             ids[k] = *index.entry(key).or_insert_with(|| {
-                mesh.vertices.push(DVec3::new(
-                    f64::from(p[0]),
-                    f64::from(p[1]),
-                    f64::from(p[2]),
-                ));
+                mesh.vertices
+                    .push(DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])));
                 next
             });
         }
