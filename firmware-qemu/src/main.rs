@@ -6,8 +6,11 @@
 //! MPM, shift radius 0 and 2, pose 127.5 deg) and writes the decisions to the
 //! host's stdout over semihosting in the probe's format, so `.ci/run` can diff
 //! them with `probe/data/expected.txt` (written by atr-core's `probe_data` test on
-//! the host). It then exits through semihosting: 0 when every classification ran,
-//! 1 otherwise.
+//! the host). Then it replays one golden case (`tests/golden/nq8_15x15`: nQ = 8,
+//! 2-byte MPM indices, wrapped poses, zero and saturated images): it reads the
+//! queries from the left of each `=>` of the case's `expected.txt` and prints
+//! whole lines, which `.ci/run` diffs with that file's non-comment lines. It exits
+//! through semihosting: 0 when every classification ran, 1 otherwise.
 //!
 //! On stderr it prints, per classification, the SysTick ticks it took and the
 //! instructions they stand for: run under `-icount shift=0` (the runner in
@@ -30,6 +33,11 @@ static PACK: &[u8] = include_bytes!("../../probe/data/probe.atrpack");
 /// The probe's test image, `u16` little-endian, 51 x 51.
 static IMAGE: &[u8] = include_bytes!("../../probe/data/probe_image.u16le");
 const PIXELS: usize = 51 * 51;
+/// The golden case `nq8_15x15` (see `tests/tests/golden_core.rs`).
+static GOLDEN_PACK: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.atrpack");
+static GOLDEN_IMAGES: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.images.u16le");
+static GOLDEN_EXPECTED: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.expected.txt");
+const GOLDEN_PIXELS: usize = 15 * 15;
 /// Estimated pose of the embedded image, millidegrees.
 const POSE_MDEG: i64 = 127_500;
 /// mps2-an386 system clock, which clocks SysTick with `CLKSOURCE = 1`.
@@ -39,14 +47,14 @@ const INSNS_PER_TICK: u64 = 1_000_000_000 / SYSCLK_HZ;
 
 /// A fixed-capacity text buffer (no allocator).
 struct Buf {
-    bytes: [u8; 2048],
+    bytes: [u8; 8192],
     len: usize,
 }
 
 impl Buf {
     const fn new() -> Self {
         Self {
-            bytes: [0; 2048],
+            bytes: [0; 8192],
             len: 0,
         }
     }
@@ -128,6 +136,60 @@ fn run(out: &mut Buf, timing: &mut Buf) -> Result<(), ()> {
     Ok(())
 }
 
+/// One golden query: image index, pose (millidegrees), options.
+fn parse_query(left: &str) -> Option<(usize, i64, Options)> {
+    let mut it = left.split_ascii_whitespace();
+    let image = it.next()?.strip_prefix("image=")?.parse().ok()?;
+    let pose = it.next()?.strip_prefix("pose_mdeg=")?.parse().ok()?;
+    let algorithm = match it.next()? {
+        "qmse" => Algorithm::Qmse,
+        "mpm" => Algorithm::Mpm,
+        _ => return None,
+    };
+    let max_shift = it.next()?.strip_prefix("s=")?.parse().ok()?;
+    Some((image, pose, Options { algorithm, max_shift }))
+}
+
+/// Replays the golden case's queries, whole lines to `out`.
+fn run_golden(out: &mut Buf) -> Result<(), ()> {
+    let pack = Pack::from_bytes(GOLDEN_PACK).map_err(|e| {
+        let _ = writeln!(out, "golden pack error: {e}");
+    })?;
+    let text = core::str::from_utf8(GOLDEN_EXPECTED).map_err(|_| ())?;
+    let mut image = [0u16; GOLDEN_PIXELS];
+    let mut scratch = Scratch::<GOLDEN_PIXELS>::new();
+    for line in text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+        let left = line.split(" => ").next().unwrap_or("");
+        let Some((k, pose, opts)) = parse_query(left) else {
+            let _ = writeln!(out, "unparsable golden line: {line}");
+            return Err(());
+        };
+        let start = k.checked_mul(2 * GOLDEN_PIXELS).ok_or(())?;
+        let bytes = GOLDEN_IMAGES.get(start..start + 2 * GOLDEN_PIXELS).ok_or(())?;
+        for (px, b) in image.iter_mut().zip(bytes.chunks_exact(2)) {
+            *px = u16::from_le_bytes([b[0], b[1]]);
+        }
+        match classify(&pack, &image, Pose::from_millidegrees(pose), &opts, &mut scratch) {
+            Ok(d) => {
+                let _ = write!(
+                    out,
+                    "{left} => class={} bin={} aligned_max={} scores=",
+                    d.class, d.bin, d.aligned_max
+                );
+                for s in d.scores() {
+                    let _ = write!(out, " {}@{},{}", s.score, s.shift.dr, s.shift.dc);
+                }
+                let _ = writeln!(out);
+            }
+            Err(e) => {
+                let _ = writeln!(out, "golden classify error: {e}");
+                return Err(());
+            }
+        }
+    }
+    Ok(())
+}
+
 #[entry]
 fn main() -> ! {
     if let Some(mut p) = cortex_m::Peripherals::take() {
@@ -135,7 +197,7 @@ fn main() -> ! {
     }
     let mut out = Buf::new();
     let mut timing = Buf::new();
-    let ok = run(&mut out, &mut timing).is_ok();
+    let ok = run(&mut out, &mut timing).is_ok() && run_golden(&mut out).is_ok();
     if let Ok(mut stdout) = hio::hstdout() {
         let _ = stdout.write_all(out.as_bytes());
     }
