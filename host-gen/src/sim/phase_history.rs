@@ -119,9 +119,11 @@ impl Waveform {
     }
 }
 
-/// `exp(j x)` with `x` reduced modulo 2 pi in `f64` first.
+/// `exp(j x)` with `x` reduced to [-pi, pi] in `f64` first.
 pub fn cis(x: f64) -> Complex64 {
-    let (s, c) = x.rem_euclid(TAU).sin_cos();
+    // x - 2 pi round(x / 2 pi) is as exact as x itself (its error is one ulp of x,
+    // 7.5e-9 rad at the largest SAL phases) and much cheaper than fmod.
+    let (s, c) = (x - TAU * (x / TAU).round()).sin_cos();
     Complex::new(c, s)
 }
 
@@ -393,17 +395,16 @@ pub struct Columns {
     n_slow: usize,
     /// Original scatterer index, in column order.
     order: Vec<u32>,
-    /// Column of each scatterer in column order.
-    col: Vec<u32>,
-    n_cols: usize,
-    /// `a_i exp(j k_n x_i)`, `[k * n_freq + n]` in column order.
-    r_re: Vec<f32>,
-    r_im: Vec<f32>,
+    /// Scatterers `col_start[c]..col_start[c + 1]` (column order) form column `c`.
+    col_start: Vec<usize>,
+    /// `a_i exp(j k_0 x_i)` and the frequency step `exp(j dk x_i)`, column order.
+    r0: Vec<Complex32>,
+    r_step: Vec<Complex32>,
     /// `b_i` in column order.
     b: Vec<f32>,
-    /// `E_col(n, m)`, `[(col * n_freq + n) * n_slow + m]`.
-    e_re: Vec<f32>,
-    e_im: Vec<f32>,
+    /// `E_col(0, m)` and its frequency step, `[col * n_slow + m]`.
+    e0: Vec<Complex32>,
+    e_step: Vec<Complex32>,
     /// `G(n, m)`, `[n * n_slow + m]`.
     g: Vec<f32>,
 }
@@ -412,8 +413,16 @@ pub struct Columns {
 /// at most `2 pi 25 / (51 res) 1e-9` = 2e-8 rad.
 const COLUMN_TOL: f64 = 1e-9;
 
+/// Scatterers advanced together (one lane each) in [`Columns::synth_into`].
+const COL_LANES: usize = 8;
+
 impl Columns {
     /// Groups scatterers at `pos` with real amplitudes `amp` by cross-range.
+    ///
+    /// Only starting values and frequency steps are stored (phases formed in `f64`,
+    /// reduced, then rounded): the 51 frequency samples are regenerated per look by an
+    /// `f32` recursion (error < 51 x 6e-8 rad), which is cheaper than reading a
+    /// precomputed table and keeps the preparation to two sincos per scatterer.
     pub fn new(pos: &[DVec3], amp: &[f64], wf: &Waveform) -> Self {
         let n_scat = pos.len().min(amp.len());
         let (nf, nm) = (wf.n_freq, wf.n_slow);
@@ -425,52 +434,42 @@ impl Columns {
             .collect();
         keyed.sort_unstable();
         let mut order = Vec::with_capacity(n_scat);
-        let mut col = Vec::with_capacity(n_scat);
+        let mut col_start = Vec::new();
         let mut col_c = Vec::new();
         let mut last = None;
-        for &(key, i) in &keyed {
+        for (k, &(key, i)) in keyed.iter().enumerate() {
             if last != Some(key) {
                 last = Some(key);
                 col_c.push(cross(pos[i as usize]));
+                col_start.push(k);
             }
             order.push(i);
-            col.push((col_c.len() - 1) as u32);
         }
-        let n_cols = col_c.len();
+        col_start.push(n_scat);
         let (k_first, dk) = (wf.k(0), wf.dk());
-        let mut r_re = vec![0f32; n_scat * nf];
-        let mut r_im = vec![0f32; n_scat * nf];
-        let mut b = vec![0f32; n_scat];
-        for (k, &i) in order.iter().enumerate() {
+        let c32 = |z: Complex64| Complex::new(z.re as f32, z.im as f32);
+        let mut r0 = Vec::with_capacity(n_scat);
+        let mut r_step = Vec::with_capacity(n_scat);
+        let mut b = Vec::with_capacity(n_scat);
+        for &i in &order {
             let h = pos[i as usize];
             let x = h.dot(s_c);
-            let mut e = cis(k_first * x) * amp[i as usize];
-            let step = cis(dk * x);
-            for n in 0..nf {
-                r_re[k * nf + n] = e.re as f32;
-                r_im[k * nf + n] = e.im as f32;
-                e *= step;
-            }
-            b[k] = (h.x * c_az + h.y * s_az) as f32;
+            r0.push(c32(cis(k_first * x) * amp[i as usize]));
+            r_step.push(c32(cis(dk * x)));
+            b.push((h.x * c_az + h.y * s_az) as f32);
         }
         let ct = wf.el.cos();
         let sin_mu: Vec<f64> = (0..nm).map(|m| wf.mu(m).sin()).collect();
         // cos(mu) - 1 = -2 sin^2(mu / 2), without cancellation.
         let cos_mu1: Vec<f64> = (0..nm).map(|m| -2.0 * (0.5 * wf.mu(m)).sin().powi(2)).collect();
         let q: Vec<Complex64> = (0..nm).map(|m| cis(wf.qpe_phase(m))).collect();
-        let mut e_re = vec![0f32; n_cols * nf * nm];
-        let mut e_im = vec![0f32; n_cols * nf * nm];
-        for (ci, &c) in col_c.iter().enumerate() {
+        let mut e0 = Vec::with_capacity(col_c.len() * nm);
+        let mut e_step = Vec::with_capacity(col_c.len() * nm);
+        for &c in &col_c {
             for m in 0..nm {
                 let y = ct * c * sin_mu[m];
-                let mut e = cis(k_first * y) * q[m];
-                let step = cis(dk * y);
-                for n in 0..nf {
-                    let o = (ci * nf + n) * nm + m;
-                    e_re[o] = e.re as f32;
-                    e_im[o] = e.im as f32;
-                    e *= step;
-                }
+                e0.push(c32(cis(k_first * y) * q[m]));
+                e_step.push(c32(cis(dk * y)));
             }
         }
         let g = (0..nf * nm)
@@ -480,13 +479,12 @@ impl Columns {
             n_freq: nf,
             n_slow: nm,
             order,
-            col,
-            n_cols,
-            r_re,
-            r_im,
+            col_start,
+            r0,
+            r_step,
             b,
-            e_re,
-            e_im,
+            e0,
+            e_step,
             g,
         }
     }
@@ -498,7 +496,7 @@ impl Columns {
 
     /// Distinct cross-range columns.
     pub fn n_cols(&self) -> usize {
-        self.n_cols
+        self.col_start.len().saturating_sub(1)
     }
 
     /// The phase history for per-scatterer complex weights `w` (indexed like the
@@ -506,51 +504,83 @@ impl Columns {
     /// `out` (`n_freq * n_slow`, row-major). `scratch` is reused between calls.
     pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
         let (nf, nm) = (self.n_freq, self.n_slow);
+        let n_cols = self.n_cols();
+        const L: usize = COL_LANES;
         scratch.clear();
-        scratch.resize(4 * self.n_cols * nf, 0.0);
-        let (u, v) = scratch.split_at_mut(2 * self.n_cols * nf);
-        let (u_re, u_im) = u.split_at_mut(self.n_cols * nf);
-        let (v_re, v_im) = v.split_at_mut(self.n_cols * nf);
-        for (k, &i) in self.order.iter().enumerate() {
-            let Some(&wi) = w.get(i as usize) else { continue };
-            let c = self.col[k] as usize;
-            let bk = self.b[k];
-            let rr = &self.r_re[k * nf..(k + 1) * nf];
-            let ri = &self.r_im[k * nf..(k + 1) * nf];
-            let ur = &mut u_re[c * nf..(c + 1) * nf];
-            let ui = &mut u_im[c * nf..(c + 1) * nf];
-            let vr = &mut v_re[c * nf..(c + 1) * nf];
-            let vi = &mut v_im[c * nf..(c + 1) * nf];
-            for n in 0..nf {
-                let tr = wi.re * rr[n] - wi.im * ri[n];
-                let ti = wi.re * ri[n] + wi.im * rr[n];
-                ur[n] += tr;
-                ui[n] += ti;
-                vr[n] += bk * tr;
-                vi[n] += bk * ti;
+        scratch.resize(4 * nf * (L + 1) + 4 * nm + 2 * nf * nm, 0.0);
+        let (lanes, rest) = scratch.split_at_mut(4 * nf * L);
+        let (u, rest) = rest.split_at_mut(4 * nf);
+        let (u_re, rest_u) = u.split_at_mut(nf);
+        let (u_im, rest_u) = rest_u.split_at_mut(nf);
+        let (v_re, v_im) = rest_u.split_at_mut(nf);
+        let (e, s) = rest.split_at_mut(4 * nm);
+        let (e_re, rest_e) = e.split_at_mut(nm);
+        let (e_im, rest_e) = rest_e.split_at_mut(nm);
+        let (es_re, es_im) = rest_e.split_at_mut(nm);
+        let (s_re, s_im) = s.split_at_mut(nf * nm);
+        let zero = Complex::new(0.0f32, 0.0);
+        for c in 0..n_cols {
+            // U_col(n), V_col(n): lanes of scatterers advance along frequency together,
+            // each lane accumulating on its own (vectorisable); lanes are summed in a
+            // fixed order at the end of the column.
+            lanes.fill(0.0);
+            let (lo, hi) = (self.col_start[c], self.col_start[c + 1]);
+            for k0 in (lo..hi).step_by(L) {
+                let mut tr = [0f32; L];
+                let mut ti = [0f32; L];
+                let mut sr = [0f32; L];
+                let mut si = [0f32; L];
+                let mut bl = [0f32; L];
+                for (l, k) in (k0..(k0 + L).min(hi)).enumerate() {
+                    let wi = w.get(self.order[k] as usize).copied().unwrap_or(zero);
+                    let t = wi * self.r0[k];
+                    (tr[l], ti[l]) = (t.re, t.im);
+                    (sr[l], si[l]) = (self.r_step[k].re, self.r_step[k].im);
+                    bl[l] = self.b[k];
+                }
+                for lane in lanes.chunks_exact_mut(4 * L) {
+                    let (ar, rest) = lane.split_at_mut(L);
+                    let (ai, rest) = rest.split_at_mut(L);
+                    let (br, bi) = rest.split_at_mut(L);
+                    for l in 0..L {
+                        ar[l] += tr[l];
+                        ai[l] += ti[l];
+                        br[l] += bl[l] * tr[l];
+                        bi[l] += bl[l] * ti[l];
+                        let nr = tr[l] * sr[l] - ti[l] * si[l];
+                        ti[l] = tr[l] * si[l] + ti[l] * sr[l];
+                        tr[l] = nr;
+                    }
+                }
             }
-        }
-        let (mut s_re, mut s_im) = (vec![0f32; nf * nm], vec![0f32; nf * nm]);
-        for c in 0..self.n_cols {
+            for (n, lane) in lanes.chunks_exact(4 * L).enumerate() {
+                u_re[n] = lane[..L].iter().sum();
+                u_im[n] = lane[L..2 * L].iter().sum();
+                v_re[n] = lane[2 * L..3 * L].iter().sum();
+                v_im[n] = lane[3 * L..].iter().sum();
+            }
+            // S(n, m) += E_col(n, m) (U_col(n) + j G(n, m) V_col(n)).
+            for m in 0..nm {
+                let (z, d) = (self.e0[c * nm + m], self.e_step[c * nm + m]);
+                (e_re[m], e_im[m], es_re[m], es_im[m]) = (z.re, z.im, d.re, d.im);
+            }
             for n in 0..nf {
-                let (ur, ui) = (u_re[c * nf + n], u_im[c * nf + n]);
-                let (vr, vi) = (v_re[c * nf + n], v_im[c * nf + n]);
-                let o = (c * nf + n) * nm;
-                let er = &self.e_re[o..o + nm];
-                let ei = &self.e_im[o..o + nm];
+                let (ur, ui, vr, vi) = (u_re[n], u_im[n], v_re[n], v_im[n]);
                 let g = &self.g[n * nm..(n + 1) * nm];
                 let sr = &mut s_re[n * nm..(n + 1) * nm];
                 let si = &mut s_im[n * nm..(n + 1) * nm];
                 for m in 0..nm {
-                    // X = U + j G V
                     let xr = ur - g[m] * vi;
                     let xi = ui + g[m] * vr;
-                    sr[m] += er[m] * xr - ei[m] * xi;
-                    si[m] += er[m] * xi + ei[m] * xr;
+                    let (er, ei) = (e_re[m], e_im[m]);
+                    sr[m] += er * xr - ei * xi;
+                    si[m] += er * xi + ei * xr;
+                    e_re[m] = er * es_re[m] - ei * es_im[m];
+                    e_im[m] = er * es_im[m] + ei * es_re[m];
                 }
             }
         }
-        for ((o, &r), &i) in out.iter_mut().zip(&s_re).zip(&s_im) {
+        for ((o, &r), &i) in out.iter_mut().zip(s_re.iter()).zip(s_im.iter()) {
             *o = Complex::new(r, i);
         }
     }
