@@ -5,14 +5,17 @@
 //!    `refine` x in each direction, amplitude `a_i = fc sqrt(A_ray)` with the IG's own
 //!    `fc` ([`crate::ig::fc`]), so `E[SAL^2]` equals the IG amplitude squared;
 //! 2. per speckle look `k`: weights `a_i A_i`, `A_i ~ CN(0, 1)` from stream `k` of the
-//!    image seed ([`speckle`]), and the phase history `S = R^T diag(w) Z` from the
-//!    separable SAL factors ([`phase_history::Separable`], QPE folded in);
+//!    image seed ([`speckle`]), and the phase history: for ray-grid scatterers, which
+//!    share cross-range columns, the grouped form [`phase_history::Columns`] (no
+//!    approximation beyond 1e-8 rad); for scattered point sets the separable product
+//!    `S = R^T diag(w) Z` ([`phase_history::Separable`], cross term below 1.5e-4 rad);
+//!    QPE folded into the slow-time factor;
 //! 3. image formation by 2-D DFT ([`pfa`]), intensity accumulated over the `sa`
 //!    looks in look order; the stored image is `sqrt(mean intensity)`.
 //!
-//! The factors depend on the look geometry only, so they are built once and reused
-//! by every speckle look ([`PreparedLook`]); a 51 x 51 look costs one
-//! `51 x N x 51` complex product and a 51 x 51 FFT.
+//! The geometry factors depend on the look only, so they are built once and reused by
+//! every speckle look ([`PreparedLook`]); a 51 x 51 look of a ~5000-scatterer car
+//! costs about half a millisecond.
 //!
 //! SAR ([`Mode::Sar`]): specular physical optics per visible facet (the study's
 //! Appendix B, Eq B.3; [`sar`]), single bounce, no speckle (a coherent PO return has no
