@@ -1,0 +1,1095 @@
+//! PNG figures for the study's reports: line charts (F1 vs pose error), grouped bar
+//! charts, heatmaps (confusion and similarity matrices), image grids and scatter plots.
+//!
+//! # Rendering
+//! Every figure is drawn by plotters into an in-memory RGB buffer
+//! (`BitMapBackend::with_buffer`), encoded by the `png` crate and written atomically
+//! (temporary file + rename, [`host_gen::fsutil::write_atomic`]). Nothing depends on
+//! the clock, the environment or hash-map order, so the same inputs give byte-identical
+//! PNGs.
+//!
+//! # Fonts
+//! plotters' `ab_glyph` text backend only draws fonts registered with
+//! `plotters::style::register_font`; it never looks at the system. The text face is
+//! DejaVu Sans (Bitstream Vera / DejaVu licence, free to embed), taken from the
+//! `dejavu` crate, which ships the TTF files inside the crate and `include_bytes!`s
+//! them. So a fresh machine with nothing but cargo and crates.io renders text exactly
+//! as here, with no system fonts needed, and the same glyphs everywhere (part of why the
+//! output is reproducible). It is registered once, on first use, as `"sans-serif"`.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// Size in pixels of line, bar and scatter charts.
+pub const CHART_SIZE: (u32, u32) = (1100, 700);
+/// Width of the legend panel at the right of a chart that has labelled series.
+const LEGEND_WIDTH: u32 = 260;
+const FONT: &str = "sans-serif";
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+fn err<E: std::fmt::Display>(e: E) -> String {
+    format!("plot: {e}")
+}
+
+/// Registers the embedded DejaVu Sans as `"sans-serif"` (once per process).
+fn ensure_font() -> Result<(), String> {
+    static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
+                .map_err(|_| "plot: the embedded DejaVu Sans font did not load".to_string())
+        })
+        .clone()
+}
+
+/// Draws with `draw` on a white `size` canvas and returns the PNG bytes.
+fn render_png<F>(size: (u32, u32), draw: F) -> Result<Vec<u8>, String>
+where
+    F: FnOnce(&Area) -> Result<(), String>,
+{
+    ensure_font()?;
+    let (w, h) = size;
+    if w == 0 || h == 0 || w > 20_000 || h > 20_000 {
+        return Err(format!("plot: image size {w}x{h} out of range"));
+    }
+    let mut buf = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    encode_png(w, h, &buf)
+}
+
+/// Encodes an 8-bit RGB buffer as PNG.
+fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut writer = enc.write_header().map_err(err)?;
+        writer.write_image_data(rgb).map_err(err)?;
+        writer.finish().map_err(err)?;
+    }
+    Ok(out)
+}
+
+fn write_png(path: &Path, png: &[u8]) -> Result<(), String> {
+    host_gen::fsutil::write_atomic(path, png)
+}
+
+/// Colour of series `i` (a fixed, distinguishable palette).
+fn series_color(i: usize) -> RGBColor {
+    const COLORS: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    COLORS[i % COLORS.len()]
+}
+
+fn text_style(size: u32, color: &RGBColor) -> TextStyle<'static> {
+    (FONT, size).into_font().color(color)
+}
+
+/// One line of a [`line_chart_styled`] chart.
+#[derive(Debug, Clone, Copy)]
+pub struct StyledSeries<'a> {
+    /// Legend label (an empty label leaves the series out of the legend).
+    pub label: &'a str,
+    /// Points in drawing order; non-finite points are skipped.
+    pub points: &'a [(f64, f64)],
+    /// Palette index of the colour (series with the same index share a colour).
+    pub color: usize,
+    /// Dashed instead of solid (e.g. CAD domain vs image domain, Figure 4.28).
+    pub dashed: bool,
+}
+
+struct LegendEntry {
+    label: String,
+    color: RGBColor,
+    dashed: bool,
+    line: bool,
+}
+
+/// Draws a legend panel of `entries` into `area`.
+fn draw_legend(area: &Area, entries: &[LegendEntry]) -> Result<(), String> {
+    let mut y = 60;
+    for e in entries {
+        if e.label.is_empty() {
+            continue;
+        }
+        let style = ShapeStyle {
+            color: e.color.to_rgba(),
+            filled: true,
+            stroke_width: 2,
+        };
+        if e.line {
+            if e.dashed {
+                for k in 0..3 {
+                    let x0 = 10 + k * 11;
+                    area.draw(&PathElement::new(vec![(x0, y), (x0 + 6, y)], style))
+                        .map_err(err)?;
+                }
+            } else {
+                area.draw(&PathElement::new(vec![(10, y), (40, y)], style))
+                    .map_err(err)?;
+            }
+        }
+        area.draw(&Circle::new((25, y), 4, style)).map_err(err)?;
+        area.draw(&Text::new(
+            e.label.clone(),
+            (48, y),
+            text_style(15, &BLACK).pos(Pos::new(HPos::Left, VPos::Center)),
+        ))
+        .map_err(err)?;
+        y += 24;
+    }
+    Ok(())
+}
+
+/// The finite range of `values`, widened by 5% (or by 0.5 if it is a single value).
+fn padded_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if lo > hi {
+        return None;
+    }
+    if hi - lo <= f64::EPSILON * hi.abs().max(1.0) {
+        let pad = 0.5f64.max(hi.abs() * 0.05);
+        return Some((lo - pad, hi + pad));
+    }
+    let pad = (hi - lo) * 0.05;
+    Some((lo - pad, hi + pad))
+}
+
+fn check_range(r: Option<(f64, f64)>) -> Result<Option<(f64, f64)>, String> {
+    match r {
+        Some((lo, hi)) if !(lo.is_finite() && hi.is_finite() && lo < hi) => Err(format!(
+            "plot: axis range ({lo}, {hi}) is not an increasing finite range"
+        )),
+        r => Ok(r),
+    }
+}
+
+/// Splits off a legend panel at the right if any entry has a label.
+fn split_legend<'a>(root: &Area<'a>, entries: &[LegendEntry]) -> (Area<'a>, Option<Area<'a>>) {
+    if entries.iter().any(|e| !e.label.is_empty()) {
+        let (w, _) = root.dim_in_pixel();
+        let (l, r) = root.split_horizontally(w.saturating_sub(LEGEND_WIDTH));
+        (l, Some(r))
+    } else {
+        (root.clone(), None)
+    }
+}
+
+/// A line chart with markers, one line per series, and a legend at the right (e.g. F1
+/// vs pose error, one series per nQ / bin-size combination).
+///
+/// `y_range` fixes the y axis (e.g. `Some((0.0, 1.0))` for F1); `None` fits the data.
+/// Errors if there is no finite point, a range is invalid, or the file cannot be written.
+pub fn line_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    y_range: Option<(f64, f64)>,
+) -> Result<(), String> {
+    let styled: Vec<StyledSeries> = series
+        .iter()
+        .enumerate()
+        .map(|(i, (label, points))| StyledSeries {
+            label,
+            points,
+            color: i,
+            dashed: false,
+        })
+        .collect();
+    line_chart_styled(path, title, x_label, y_label, &styled, y_range)
+}
+
+/// [`line_chart`] with a chosen colour and solid/dashed line per series.
+pub fn line_chart_styled(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[StyledSeries],
+    y_range: Option<(f64, f64)>,
+) -> Result<(), String> {
+    let png = render_line_chart(title, x_label, y_label, series, y_range)?;
+    write_png(path, &png)
+}
+
+fn render_line_chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[StyledSeries],
+    y_range: Option<(f64, f64)>,
+) -> Result<Vec<u8>, String> {
+    let all = || {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+    };
+    let (x0, x1) = padded_range(all().map(|p| p.0)).ok_or("plot: line chart has no finite point")?;
+    let (y0, y1) = match check_range(y_range)? {
+        Some(r) => r,
+        None => padded_range(all().map(|p| p.1)).ok_or("plot: line chart has no finite point")?,
+    };
+    let entries: Vec<LegendEntry> = series
+        .iter()
+        .map(|s| LegendEntry {
+            label: s.label.to_string(),
+            color: series_color(s.color),
+            dashed: s.dashed,
+            line: true,
+        })
+        .collect();
+    render_png(CHART_SIZE, |root| {
+        let (plot_area, legend) = split_legend(root, &entries);
+        let mut chart = ChartBuilder::on(&plot_area)
+            .caption(title, (FONT, 26))
+            .margin(15)
+            .x_label_area_size(55)
+            .y_label_area_size(75)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(err)?;
+        for s in series {
+            let color = series_color(s.color);
+            let style = ShapeStyle {
+                color: color.to_rgba(),
+                filled: false,
+                stroke_width: 2,
+            };
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
+            if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(pts.clone(), 10, 6, style))
+                    .map_err(err)?;
+            } else {
+                chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(err)?;
+            }
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                .map_err(err)?;
+        }
+        if let Some(legend) = legend {
+            draw_legend(&legend, &entries)?;
+        }
+        Ok(())
+    })
+}
+
+/// A grouped bar chart: one group per category, one bar per series in each group, with
+/// a legend at the right. `series[i].1[j]` is series i's value in category j.
+///
+/// `y_range` fixes the y axis; `None` spans 0 and the data. Errors if a series does not
+/// have one value per category, there are no categories, or the file cannot be written.
+/// Non-finite values draw no bar.
+pub fn bar_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+    y_range: Option<(f64, f64)>,
+) -> Result<(), String> {
+    let png = render_bar_chart(title, x_label, y_label, categories, series, y_range)?;
+    write_png(path, &png)
+}
+
+fn render_bar_chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+    y_range: Option<(f64, f64)>,
+) -> Result<Vec<u8>, String> {
+    if categories.is_empty() || series.is_empty() {
+        return Err("plot: bar chart needs at least one category and one series".into());
+    }
+    if let Some((name, v)) = series.iter().find(|s| s.1.len() != categories.len()) {
+        return Err(format!(
+            "plot: bar series {name:?} has {} values for {} categories",
+            v.len(),
+            categories.len()
+        ));
+    }
+    let (y0, y1) = match check_range(y_range)? {
+        Some(r) => r,
+        None => {
+            let vals = series.iter().flat_map(|s| s.1.iter().copied()).chain([0.0]);
+            let (lo, hi) = padded_range(vals).unwrap_or((0.0, 1.0));
+            // Bars start at zero: do not pad below zero if all values are positive.
+            (
+                if lo < 0.0 && series.iter().flat_map(|s| &s.1).all(|v| !v.is_finite() || *v >= 0.0) {
+                    0.0
+                } else {
+                    lo
+                },
+                hi,
+            )
+        }
+    };
+    let entries: Vec<LegendEntry> = series
+        .iter()
+        .enumerate()
+        .map(|(i, s)| LegendEntry {
+            label: s.0.clone(),
+            color: series_color(i),
+            dashed: false,
+            line: false,
+        })
+        .collect();
+    let n_cat = categories.len();
+    let n_ser = series.len();
+    render_png(CHART_SIZE, |root| {
+        let (plot_area, legend) = split_legend(root, &entries);
+        let mut chart = ChartBuilder::on(&plot_area)
+            .caption(title, (FONT, 26))
+            .margin(15)
+            .x_label_area_size(55)
+            .y_label_area_size(75)
+            .build_cartesian_2d(-0.5..n_cat as f64 - 0.5, y0..y1)
+            .map_err(err)?;
+        // Category names are drawn below each group by hand; the axis gets no numbers.
+        let no_label = |_: &f64| String::new();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .x_label_formatter(&no_label)
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(err)?;
+        let (px0, _) = chart.backend_coord(&(-0.5, y0));
+        let (px1, py) = chart.backend_coord(&(n_cat as f64 - 0.5, y0));
+        let group_px = ((px1 - px0) / n_cat as i32).max(1) as u32;
+        for (i, name) in categories.iter().enumerate() {
+            let (x, _) = chart.backend_coord(&(i as f64, y0));
+            let size = fit_font(root, name, group_px.saturating_sub(4), 15);
+            root.draw(&Text::new(
+                name.clone(),
+                (x, py + 14),
+                text_style(size, &BLACK).pos(Pos::new(HPos::Center, VPos::Center)),
+            ))
+            .map_err(err)?;
+        }
+        let width = 0.8 / n_ser as f64;
+        let base = 0.0f64.clamp(y0, y1);
+        for (j, (_, values)) in series.iter().enumerate() {
+            let color = series_color(j);
+            let bars = values.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(i, &v)| {
+                let left = i as f64 - 0.4 + j as f64 * width;
+                Rectangle::new([(left, base), (left + width * 0.92, v.clamp(y0, y1))], color.filled())
+            });
+            chart.draw_series(bars).map_err(err)?;
+        }
+        if let Some(legend) = legend {
+            draw_legend(&legend, &entries)?;
+        }
+        Ok(())
+    })
+}
+
+/// A scatter plot, one colour per series, with a legend at the right. With `fit_line`
+/// each series also gets its least-squares line, and its legend label gains Pearson's
+/// r (e.g. IG similarity vs SAL similarity, one series per look).
+///
+/// Errors if there is no finite point or the file cannot be written.
+pub fn scatter(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    fit_line: bool,
+) -> Result<(), String> {
+    let png = render_scatter(title, x_label, y_label, series, fit_line)?;
+    write_png(path, &png)
+}
+
+/// Least-squares line (slope, intercept) of finite points; `None` if x has no spread.
+fn fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let pts: Vec<&(f64, f64)> = points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+    if pts.len() < 2 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let slope = sxy / sxx;
+    Some((slope, my - slope * mx))
+}
+
+fn render_scatter(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    fit_line: bool,
+) -> Result<Vec<u8>, String> {
+    let all = || {
+        series
+            .iter()
+            .flat_map(|s| s.1.iter())
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+    };
+    let (x0, x1) = padded_range(all().map(|p| p.0)).ok_or("plot: scatter has no finite point")?;
+    let (y0, y1) = padded_range(all().map(|p| p.1)).ok_or("plot: scatter has no finite point")?;
+    let entries: Vec<LegendEntry> = series
+        .iter()
+        .enumerate()
+        .map(|(i, (label, pts))| {
+            let mut label = label.clone();
+            if fit_line && !label.is_empty() {
+                let finite: Vec<&(f64, f64)> = pts.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+                let xs: Vec<f64> = finite.iter().map(|p| p.0).collect();
+                let ys: Vec<f64> = finite.iter().map(|p| p.1).collect();
+                if let Some(r) = crate::stats::pearson(&xs, &ys) {
+                    label = format!("{label} (r = {r:.3})");
+                }
+            }
+            LegendEntry {
+                label,
+                color: series_color(i),
+                dashed: false,
+                line: fit_line,
+            }
+        })
+        .collect();
+    render_png(CHART_SIZE, |root| {
+        let (plot_area, legend) = split_legend(root, &entries);
+        let mut chart = ChartBuilder::on(&plot_area)
+            .caption(title, (FONT, 26))
+            .margin(15)
+            .x_label_area_size(55)
+            .y_label_area_size(75)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(err)?;
+        for (i, (_, pts)) in series.iter().enumerate() {
+            let color = series_color(i);
+            let finite = pts.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite());
+            chart
+                .draw_series(finite.map(|p| Circle::new(p, 4, color.mix(0.75).filled())))
+                .map_err(err)?;
+            if fit_line && let Some((slope, icpt)) = fit(pts) {
+                let line = vec![(x0, slope * x0 + icpt), (x1, slope * x1 + icpt)];
+                chart
+                    .draw_series(LineSeries::new(line, color.stroke_width(2)))
+                    .map_err(err)?;
+            }
+        }
+        if let Some(legend) = legend {
+            draw_legend(&legend, &entries)?;
+        }
+        Ok(())
+    })
+}
+
+/// Viridis colour map at t in [0, 1] (piecewise-linear through 9 anchors).
+fn viridis(t: f64) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (71, 44, 122),
+        (59, 81, 139),
+        (44, 113, 142),
+        (33, 144, 141),
+        (39, 173, 129),
+        (92, 200, 99),
+        (170, 220, 50),
+        (253, 231, 37),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let x = t * (STOPS.len() - 1) as f64;
+    let i = (x.floor() as usize).min(STOPS.len() - 2);
+    let f = x - i as f64;
+    let lerp = |a: u8, b: u8| (a as f64 + (b as f64 - a as f64) * f).round() as u8;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    RGBColor(lerp(a.0, b.0), lerp(a.1, b.1), lerp(a.2, b.2))
+}
+
+/// Largest font size (at most `max`, at least 9) at which `text` fits in `width` pixels.
+fn fit_font(area: &Area, text: &str, width: u32, max: u32) -> u32 {
+    let mut size = max;
+    while size > 9 {
+        match area.estimate_text_size(text, &text_style(size, &BLACK)) {
+            Ok((w, _)) if w <= width => break,
+            _ => size -= 1,
+        }
+    }
+    size
+}
+
+/// A heatmap of a `row_labels.len()` x `col_labels.len()` matrix (row-major `values`),
+/// each cell showing its value with `decimals` decimals, coloured by viridis over the
+/// finite values' range, with a colour bar (e.g. a row-normalised confusion matrix:
+/// rows true class, columns declared; or a similarity matrix). Non-finite cells are grey.
+///
+/// Errors if `values.len()` is not rows x cols, the matrix is empty, or the file cannot
+/// be written.
+pub fn heatmap(
+    path: &Path,
+    title: &str,
+    row_labels: &[String],
+    col_labels: &[String],
+    values: &[f64],
+    decimals: usize,
+) -> Result<(), String> {
+    let png = render_heatmap(title, row_labels, col_labels, values, decimals)?;
+    write_png(path, &png)
+}
+
+fn render_heatmap(
+    title: &str,
+    row_labels: &[String],
+    col_labels: &[String],
+    values: &[f64],
+    decimals: usize,
+) -> Result<Vec<u8>, String> {
+    let (nr, nc) = (row_labels.len(), col_labels.len());
+    if nr == 0 || nc == 0 {
+        return Err("plot: heatmap needs at least one row and one column".into());
+    }
+    if values.len() != nr * nc {
+        return Err(format!("plot: heatmap has {} values for {nr}x{nc} cells", values.len()));
+    }
+    let decimals = decimals.min(8);
+    let (lo, hi) = {
+        let f = values.iter().copied().filter(|v| v.is_finite());
+        let lo = f.clone().fold(f64::INFINITY, f64::min);
+        let hi = f.fold(f64::NEG_INFINITY, f64::max);
+        if lo > hi { (0.0, 1.0) } else { (lo, hi) }
+    };
+    let cell = (640 / nr.max(nc) as u32).clamp(24, 110);
+    let max_label = row_labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as u32;
+    let left = (max_label * 9 + 24).clamp(60, 260);
+    let top = 70 + 34;
+    let bar_w = 110;
+    let w = left + cell * nc as u32 + 30 + bar_w;
+    let h = top + cell * nr as u32 + 30;
+    render_png((w.max(420), h.max(220)), |root| {
+        let (rw, _) = root.dim_in_pixel();
+        root.draw(&Text::new(
+            title.to_string(),
+            (rw as i32 / 2, 24),
+            text_style(24, &BLACK).pos(Pos::new(HPos::Center, VPos::Center)),
+        ))
+        .map_err(err)?;
+        let cell_i = cell as i32;
+        let (left, top) = (left as i32, top as i32);
+        let value_font = fit_font(root, &format!("{:.*}", decimals, -hi.abs().max(lo.abs())), cell - 4, 18);
+        for r in 0..nr {
+            for c in 0..nc {
+                let v = values[r * nc + c];
+                let color = if v.is_finite() {
+                    viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 })
+                } else {
+                    RGBColor(190, 190, 190)
+                };
+                let x = left + c as i32 * cell_i;
+                let y = top + r as i32 * cell_i;
+                root.draw(&Rectangle::new([(x, y), (x + cell_i, y + cell_i)], color.filled()))
+                    .map_err(err)?;
+                let luminance = 0.299 * color.0 as f64 + 0.587 * color.1 as f64 + 0.114 * color.2 as f64;
+                let ink = if luminance > 140.0 { BLACK } else { WHITE };
+                let text = if v.is_finite() {
+                    format!("{v:.decimals$}")
+                } else {
+                    "-".into()
+                };
+                root.draw(&Text::new(
+                    text,
+                    (x + cell_i / 2, y + cell_i / 2),
+                    text_style(value_font, &ink).pos(Pos::new(HPos::Center, VPos::Center)),
+                ))
+                .map_err(err)?;
+            }
+        }
+        root.draw(&Rectangle::new(
+            [(left, top), (left + nc as i32 * cell_i, top + nr as i32 * cell_i)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(err)?;
+        for (r, label) in row_labels.iter().enumerate() {
+            let size = fit_font(root, label, left as u32 - 12, 16);
+            root.draw(&Text::new(
+                label.clone(),
+                (left - 8, top + r as i32 * cell_i + cell_i / 2),
+                text_style(size, &BLACK).pos(Pos::new(HPos::Right, VPos::Center)),
+            ))
+            .map_err(err)?;
+        }
+        for (c, label) in col_labels.iter().enumerate() {
+            let size = fit_font(root, label, cell - 2, 16);
+            root.draw(&Text::new(
+                label.clone(),
+                (left + c as i32 * cell_i + cell_i / 2, top - 14),
+                text_style(size, &BLACK).pos(Pos::new(HPos::Center, VPos::Center)),
+            ))
+            .map_err(err)?;
+        }
+        // Colour bar.
+        let bx = left + nc as i32 * cell_i + 30;
+        let bh = nr as i32 * cell_i;
+        for k in 0..bh.max(1) {
+            let t = 1.0 - k as f64 / (bh.max(2) - 1) as f64;
+            let y = top + k;
+            root.draw(&Rectangle::new([(bx, y), (bx + 22, y + 1)], viridis(t).filled()))
+                .map_err(err)?;
+        }
+        root.draw(&Rectangle::new([(bx, top), (bx + 22, top + bh)], BLACK.stroke_width(1)))
+            .map_err(err)?;
+        for (v, y) in [(hi, top), (lo, top + bh)] {
+            root.draw(&Text::new(
+                format!("{v:.decimals$}"),
+                (bx + 28, y),
+                text_style(14, &BLACK).pos(Pos::new(HPos::Left, VPos::Center)),
+            ))
+            .map_err(err)?;
+        }
+        Ok(())
+    })
+}
+
+/// How [`image_grid`] maps an image's magnitudes to grey levels. Each image is
+/// normalised to its own maximum |value|.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ImageScale {
+    /// grey = |v| / max, black = 0, white = the maximum.
+    Linear,
+    /// grey from 20 log10(|v| / max) over [-`dynamic_range_db`, 0] dB.
+    Db {
+        /// dB below the maximum that maps to black (e.g. 40).
+        dynamic_range_db: f64,
+    },
+}
+
+/// A grid of grayscale images with captions, `cols_per_row` to a row: each entry is
+/// `(caption, rows, cols, row-major pixels)`. Each image is normalised to its own
+/// maximum magnitude and scaled by `scale`; small images are enlarged by an integer
+/// factor (nearest neighbour) to about 160 px.
+///
+/// Errors if there are no images, `cols_per_row` is 0, an image's size does not match
+/// its pixels, or the file cannot be written. An all-zero image is drawn black.
+pub fn image_grid(
+    path: &Path,
+    title: &str,
+    images: &[(String, usize, usize, &[f64])],
+    cols_per_row: usize,
+    scale: ImageScale,
+) -> Result<(), String> {
+    let png = render_image_grid(title, images, cols_per_row, scale)?;
+    write_png(path, &png)
+}
+
+/// Grey level (0-255) of every pixel of one image.
+fn grey_levels(data: &[f64], scale: ImageScale) -> Vec<u8> {
+    let max = data
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    data.iter()
+        .map(|v| {
+            if max <= 0.0 || !v.is_finite() {
+                return 0;
+            }
+            let r = v.abs() / max;
+            let g = match scale {
+                ImageScale::Linear => r,
+                ImageScale::Db { dynamic_range_db } => {
+                    let dr = if dynamic_range_db.is_finite() && dynamic_range_db > 0.0 {
+                        dynamic_range_db
+                    } else {
+                        40.0
+                    };
+                    if r > 0.0 {
+                        (1.0 + 20.0 * r.log10() / dr).max(0.0)
+                    } else {
+                        0.0
+                    }
+                }
+            };
+            (g.clamp(0.0, 1.0) * 255.0).round() as u8
+        })
+        .collect()
+}
+
+fn render_image_grid(
+    title: &str,
+    images: &[(String, usize, usize, &[f64])],
+    cols_per_row: usize,
+    scale: ImageScale,
+) -> Result<Vec<u8>, String> {
+    if images.is_empty() {
+        return Err("plot: image grid has no images".into());
+    }
+    if cols_per_row == 0 {
+        return Err("plot: image grid needs cols_per_row >= 1".into());
+    }
+    for (cap, r, c, data) in images {
+        if *r == 0 || *c == 0 || r.checked_mul(*c) != Some(data.len()) || *r > 4096 || *c > 4096 {
+            return Err(format!("plot: image {cap:?} is {r}x{c} but has {} pixels", data.len()));
+        }
+    }
+    let max_side = images.iter().map(|i| i.1.max(i.2)).max().unwrap_or(1);
+    let factor = (160 / max_side).max(1) as u32;
+    let tile_w = images.iter().map(|i| i.2).max().unwrap_or(1) as u32 * factor;
+    let tile_h = images.iter().map(|i| i.1).max().unwrap_or(1) as u32 * factor;
+    let grid_cols = cols_per_row.min(images.len()) as u32;
+    let grid_rows = images.len().div_ceil(cols_per_row) as u32;
+    let (pad, caption_h, title_h) = (14u32, 26u32, 50u32);
+    let cell_w = tile_w.max(120) + pad;
+    let cell_h = tile_h + caption_h + pad;
+    let w = (pad + grid_cols * cell_w).max(300);
+    let h = title_h + grid_rows * cell_h + pad;
+    render_png((w, h), |root| {
+        root.draw(&Text::new(
+            title.to_string(),
+            (w as i32 / 2, 24),
+            text_style(22, &BLACK).pos(Pos::new(HPos::Center, VPos::Center)),
+        ))
+        .map_err(err)?;
+        for (k, (caption, rows, cols, data)) in images.iter().enumerate() {
+            let gx = (k % cols_per_row) as u32;
+            let gy = (k / cols_per_row) as u32;
+            let x0 = (pad + gx * cell_w + (cell_w - pad - *cols as u32 * factor) / 2) as i32;
+            let y0 = (title_h + gy * cell_h) as i32;
+            let greys = grey_levels(data, scale);
+            let f = factor as i32;
+            for i in 0..*rows {
+                for j in 0..*cols {
+                    let g = greys[i * cols + j];
+                    let (x, y) = (x0 + j as i32 * f, y0 + i as i32 * f);
+                    root.draw(&Rectangle::new([(x, y), (x + f, y + f)], RGBColor(g, g, g).filled()))
+                        .map_err(err)?;
+                }
+            }
+            let size = fit_font(root, caption, cell_w - 6, 15);
+            root.draw(&Text::new(
+                caption.clone(),
+                (
+                    (pad + gx * cell_w + (cell_w - pad) / 2) as i32,
+                    y0 + tile_h as i32 + caption_h as i32 / 2 + 2,
+                ),
+                text_style(size, &BLACK).pos(Pos::new(HPos::Center, VPos::Center)),
+            ))
+            .map_err(err)?;
+        }
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    fn out_dir() -> PathBuf {
+        let d = std::env::temp_dir().join(format!("firmware-sim-plot-tests-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// Decodes a PNG file; returns (width, height, rgb bytes).
+    fn decode(path: &Path) -> (u32, u32, Vec<u8>) {
+        let file = std::fs::File::open(path).unwrap();
+        let decoder = png::Decoder::new(std::io::BufReader::new(file));
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        assert_eq!(info.bit_depth, png::BitDepth::Eight);
+        buf.truncate(info.buffer_size());
+        (info.width, info.height, buf)
+    }
+
+    /// Pixels that are not white, and the number of distinct colours.
+    fn ink(rgb: &[u8]) -> (usize, usize) {
+        let px: Vec<[u8; 3]> = rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let non_white = px.iter().filter(|p| **p != [255, 255, 255]).count();
+        let mut distinct = px.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        (non_white, distinct.len())
+    }
+
+    /// Renders twice to two files; asserts identical bytes, a valid PNG of `size` (if
+    /// given), and real content. Returns the decoded pixels.
+    fn check<F: Fn(&Path) -> Result<(), String>>(name: &str, size: Option<(u32, u32)>, f: F) -> Vec<u8> {
+        let dir = out_dir();
+        let a = dir.join(format!("{name}-a.png"));
+        let b = dir.join(format!("{name}-b.png"));
+        f(&a).unwrap();
+        f(&b).unwrap();
+        let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        assert_eq!(ba, bb, "{name}: output is not deterministic");
+        let (w, h, rgb) = decode(&a);
+        if let Some(s) = size {
+            assert_eq!((w, h), s, "{name}");
+        }
+        assert_eq!(rgb.len(), (w * h * 3) as usize);
+        let (non_white, distinct) = ink(&rgb);
+        assert!(
+            non_white > (w * h / 200) as usize,
+            "{name}: nearly blank ({non_white} px)"
+        );
+        assert!(distinct > 5, "{name}: only {distinct} colours");
+        // No temporary file left behind.
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty());
+        let _ = std::fs::remove_file(&a);
+        let _ = std::fs::remove_file(&b);
+        rgb
+    }
+
+    fn curves() -> Vec<(String, Vec<(f64, f64)>)> {
+        (0..6)
+            .map(|s| {
+                let pts = (0..6)
+                    .map(|i| (2.0 * i as f64, 1.0 - 0.05 * (s + 1) as f64 * i as f64 / 2.0))
+                    .collect();
+                (format!("nQ={} bin={}", [2, 4, 8][s % 3], [10, 20][s / 3]), pts)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn line_chart_renders_deterministically() {
+        let series = curves();
+        check("line", Some(CHART_SIZE), |p| {
+            line_chart(
+                p,
+                "F1 vs pose error",
+                "pose error (deg)",
+                "F1",
+                &series,
+                Some((0.0, 1.0)),
+            )
+        });
+        let styled: Vec<StyledSeries> = series
+            .iter()
+            .enumerate()
+            .map(|(i, (l, pts))| StyledSeries {
+                label: l,
+                points: pts,
+                color: i / 2,
+                dashed: i % 2 == 1,
+            })
+            .collect();
+        check("line-styled", Some(CHART_SIZE), |p| {
+            line_chart_styled(p, "CAD vs SAL", "x", "y", &styled, None)
+        });
+    }
+
+    #[test]
+    fn line_chart_data_changes_pixels() {
+        let series = curves();
+        let a = check("line-data-a", None, |p| {
+            line_chart(p, "t", "x", "y", &series, Some((0.0, 1.0)))
+        });
+        let mut other = series.clone();
+        other[0].1[3].1 = 0.1;
+        let b = check("line-data-b", None, |p| {
+            line_chart(p, "t", "x", "y", &other, Some((0.0, 1.0)))
+        });
+        assert_ne!(a, b);
+    }
+
+    #[test]
+    fn line_chart_rejects_bad_input() {
+        let p = out_dir().join("bad-line.png");
+        let empty: Vec<(String, Vec<(f64, f64)>)> = vec![("x".into(), vec![])];
+        assert!(line_chart(&p, "t", "x", "y", &empty, None).is_err());
+        let nan = vec![("x".to_string(), vec![(f64::NAN, 1.0)])];
+        assert!(line_chart(&p, "t", "x", "y", &nan, None).is_err());
+        assert!(line_chart(&p, "t", "x", "y", &curves(), Some((1.0, 0.0))).is_err());
+        assert!(line_chart(&p, "t", "x", "y", &curves(), Some((0.0, f64::NAN))).is_err());
+        assert!(!p.exists());
+        // A single point still gets a usable (padded) range.
+        let one = vec![("only".to_string(), vec![(3.0, 0.5)])];
+        check("line-one", None, |p| line_chart(p, "t", "x", "y", &one, None));
+        // Missing directory: an error, not a panic.
+        let missing = out_dir().join("no-such-dir").join("x.png");
+        assert!(line_chart(&missing, "t", "x", "y", &curves(), None).is_err());
+    }
+
+    #[test]
+    fn bar_chart_renders() {
+        let cats: Vec<String> = ["QMSE", "MPM"].iter().map(|s| s.to_string()).collect();
+        let series = vec![
+            ("nQ=2".to_string(), vec![0.8, 0.6]),
+            ("nQ=4".to_string(), vec![0.7, 0.9]),
+            ("nQ=8".to_string(), vec![0.65, f64::NAN]),
+        ];
+        check("bar", Some(CHART_SIZE), |p| {
+            bar_chart(p, "Mean F1", "algorithm", "F1", &cats, &series, None)
+        });
+        let neg = vec![("delta".to_string(), vec![-0.2, 0.3])];
+        check("bar-neg", None, |p| {
+            bar_chart(p, "Delta", "", "", &cats, &neg, Some((-1.0, 1.0)))
+        });
+        let p = out_dir().join("bad-bar.png");
+        assert!(bar_chart(&p, "t", "x", "y", &cats, &[("a".into(), vec![1.0])], None).is_err());
+        assert!(bar_chart(&p, "t", "x", "y", &[], &series, None).is_err());
+    }
+
+    #[test]
+    fn heatmap_renders_values_and_colours() {
+        let labels: Vec<String> = ["Avalon", "Sentra", "Tacoma", "Camry", "MPV"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let mut values = vec![0.0; 25];
+        for r in 0..5 {
+            for c in 0..5 {
+                values[r * 5 + c] = if r == c { 0.8 } else { 0.05 };
+            }
+        }
+        let rgb = check("heatmap", None, |p| {
+            heatmap(p, "Confusion (row-normalised)", &labels, &labels, &values, 2)
+        });
+        // Both ends of the colour map appear (the diagonal is the maximum: yellow).
+        let px: Vec<&[u8]> = rgb.chunks_exact(3).collect();
+        assert!(px.iter().any(|p| *p == [253, 231, 37]), "max colour missing");
+        assert!(px.iter().any(|p| *p == [68, 1, 84]), "min colour missing");
+        // Non-finite and constant matrices are fine.
+        let odd = vec![f64::NAN, 1.0, 1.0, 1.0];
+        let two: Vec<String> = vec!["a".into(), "b".into()];
+        check("heatmap-odd", None, |p| heatmap(p, "odd", &two, &two, &odd, 3));
+        let p = out_dir().join("bad-heat.png");
+        assert!(heatmap(&p, "t", &two, &two, &[1.0, 2.0, 3.0], 2).is_err());
+        assert!(heatmap(&p, "t", &[], &two, &[], 2).is_err());
+    }
+
+    #[test]
+    fn image_grid_renders_and_scales() {
+        let n = 51;
+        let blob: Vec<f64> = (0..n * n)
+            .map(|k| {
+                let (i, j) = ((k / n) as f64 - 25.0, (k % n) as f64 - 25.0);
+                (-(i * i + j * j) / 60.0).exp() * 7.0
+            })
+            .collect();
+        let ramp: Vec<f64> = (0..20 * 30).map(|k| (k % 30) as f64).collect();
+        let zeros = vec![0.0; 16];
+        let images: Vec<(String, usize, usize, &[f64])> = vec![
+            ("Avalon".into(), n, n, &blob),
+            ("ramp".into(), 20, 30, &ramp),
+            ("zeros".into(), 4, 4, &zeros),
+        ];
+        let lin = check("grid-lin", None, |p| {
+            image_grid(p, "SAL images", &images, 2, ImageScale::Linear)
+        });
+        let db = check("grid-db", None, |p| {
+            image_grid(p, "SAL images", &images, 2, ImageScale::Db { dynamic_range_db: 30.0 })
+        });
+        assert_ne!(lin, db);
+        let p = out_dir().join("bad-grid.png");
+        let wrong: Vec<(String, usize, usize, &[f64])> = vec![("x".into(), 3, 3, &zeros)];
+        assert!(image_grid(&p, "t", &wrong, 2, ImageScale::Linear).is_err());
+        assert!(image_grid(&p, "t", &images, 0, ImageScale::Linear).is_err());
+        assert!(image_grid(&p, "t", &[], 2, ImageScale::Linear).is_err());
+    }
+
+    #[test]
+    fn grey_levels_normalise_to_max() {
+        assert_eq!(
+            grey_levels(&[0.0, 1.0, 2.0, -4.0], ImageScale::Linear),
+            vec![0, 64, 128, 255]
+        );
+        // 20 dB range: 0.1 of max = -20 dB -> black; 10^(-0.5) = -10 dB -> half.
+        let g = grey_levels(
+            &[1.0, 0.1, 10f64.powf(-0.5), 0.0],
+            ImageScale::Db { dynamic_range_db: 20.0 },
+        );
+        assert_eq!(g, vec![255, 0, 128, 0]);
+        assert_eq!(grey_levels(&[0.0, 0.0], ImageScale::Linear), vec![0, 0]);
+        assert_eq!(grey_levels(&[f64::NAN, 2.0], ImageScale::Linear), vec![0, 255]);
+    }
+
+    #[test]
+    fn scatter_renders_with_fit() {
+        let look1: Vec<(f64, f64)> = (0..40)
+            .map(|i| (i as f64 / 40.0, 0.9 * i as f64 / 40.0 + 0.05))
+            .collect();
+        let look2: Vec<(f64, f64)> = (0..40)
+            .map(|i| (i as f64 / 40.0, ((i * 7) % 40) as f64 / 40.0))
+            .collect();
+        let series = vec![("look 1".to_string(), look1), ("look 2".to_string(), look2)];
+        let with = check("scatter-fit", Some(CHART_SIZE), |p| {
+            scatter(p, "IG vs SAL", "IG", "SAL", &series, true)
+        });
+        let without = check("scatter", Some(CHART_SIZE), |p| {
+            scatter(p, "IG vs SAL", "IG", "SAL", &series, false)
+        });
+        assert_ne!(with, without);
+        assert!(scatter(&out_dir().join("bad-sc.png"), "t", "x", "y", &[], false).is_err());
+    }
+
+    #[test]
+    fn viridis_ends() {
+        assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+        assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+        assert_eq!(viridis(f64::NAN), RGBColor(68, 1, 84));
+        assert_eq!(viridis(2.0), RGBColor(253, 231, 37));
+    }
+}
