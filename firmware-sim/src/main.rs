@@ -1,2 +1,45 @@
-//! firmware-sim
-fn main() {}
+//! `firmware-sim`: atr-core run on the host exactly as the sensor runs it, against
+//! simulated SAL images, and the study's experiments as reports.
+
+use clap::{Parser, Subcommand};
+use firmware_sim::cli;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "firmware-sim",
+    version,
+    about = "Run the fixed-point ATR core on simulated SAL images and reproduce the study"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Classify one image with a pack.
+    Classify(cli::classify::Args),
+    /// The study's evaluation protocol on one pack.
+    Eval(cli::eval::Args),
+    /// Run one of the study's experiments as a report.
+    Study(cli::study::Args),
+    /// Merge the shards of an eval or study.
+    Merge(cli::merge::Args),
+    /// The main job: IG templates of the built-in targets against simulated SAL images.
+    Demo(cli::demo::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match &cli.cmd {
+        Cmd::Classify(a) => cli::classify::run(a),
+        Cmd::Eval(a) => cli::eval::run(a),
+        Cmd::Study(a) => cli::study::run(a),
+        Cmd::Merge(a) => cli::merge::run(a),
+        Cmd::Demo(a) => cli::demo::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}

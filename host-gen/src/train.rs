@@ -141,6 +141,92 @@ pub fn image_seed(seed: u64, class: usize, look: usize, dup: usize) -> u64 {
     derive_seed(derive_seed(derive_seed(seed, class as u64), look as u64), dup as u64)
 }
 
+/// One training image: class index, true azimuth, `u16` pixels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainImage {
+    /// Class index.
+    pub class: usize,
+    /// True azimuth, degrees (the pose it is aligned by).
+    pub az_deg: f64,
+    /// Sensor-gain `u16` pixels, row-major.
+    pub pixels: Vec<u16>,
+}
+
+/// The training images of `targets` from `source`: every training azimuth of
+/// `spec`, `n_dups` copies each (a new speckle draw per copy for SAL/SAR; IG copies
+/// are identical), in class-major, azimuth, copy order. Formed in parallel; the
+/// result does not depend on the thread count. Independent of nQ and bin size, so
+/// one set can train many packs.
+pub fn training_set(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    spec: &TrainSpec,
+    progress: bool,
+) -> Result<Vec<TrainImage>, String> {
+    let az = spec.azimuths();
+    let noisy = !matches!(source, ImageSource::Ig(_));
+    let dups = spec.n_dups.max(1);
+    let bar = crate::progress::bar(progress, (targets.len() * az.len()) as u64, "training images");
+    let jobs: Vec<(usize, usize)> = (0..targets.len()).flat_map(|c| (0..az.len()).map(move |k| (c, k))).collect();
+    let images: Vec<Result<Vec<TrainImage>, String>> = jobs
+        .par_iter()
+        .map(|&(c, k)| {
+            let look = Look::new(az[k], spec.el_deg);
+            let r = if noisy {
+                (0..dups)
+                    .map(|d| {
+                        let img = targets[c].image(source, look, image_seed(spec.seed, c, k, d))?;
+                        Ok(TrainImage { class: c, az_deg: az[k], pixels: to_u16(&img, Gain::Peak).pixels })
+                    })
+                    .collect()
+            } else {
+                let img = targets[c].image(source, look, 0)?;
+                let one = TrainImage { class: c, az_deg: az[k], pixels: to_u16(&img, Gain::Peak).pixels };
+                Ok(vec![one; dups])
+            };
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut out = Vec::with_capacity(jobs.len() * dups);
+    for r in images {
+        out.extend(r?);
+    }
+    Ok(out)
+}
+
+/// Trains templates with nQ and bin size from `spec` on a prepared training set.
+pub fn train_from_set(
+    set: &[TrainImage],
+    class_names: &[String],
+    grid: &crate::geometry::ImageGrid,
+    spec: &TrainSpec,
+) -> Result<Templates, String> {
+    let cfg = TrainConfig {
+        rows: grid.rows,
+        cols: grid.cols,
+        n_levels: spec.n_levels,
+        tau_db: spec.tau_db,
+        bin_deg: spec.bin_deg,
+        hedge: spec.hedge,
+        class_names: class_names.to_vec(),
+    };
+    let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|e| e.to_string())?;
+    for t in set {
+        trainer.add(t.class, t.az_deg, &t.pixels).map_err(|e| format!("{}: {e}", class_names[t.class]))?;
+    }
+    trainer.finish().map_err(|e| e.to_string())
+}
+
+/// The image grid of a source.
+pub fn source_grid(source: &ImageSource) -> crate::geometry::ImageGrid {
+    match source {
+        ImageSource::Ig(p) => p.grid,
+        ImageSource::Sal(p) => p.grid,
+    }
+}
+
 /// Trains templates for `targets` (class order = slice order).
 pub fn train_templates(
     targets: &[TargetModel],
@@ -148,65 +234,9 @@ pub fn train_templates(
     spec: &TrainSpec,
     progress: bool,
 ) -> Result<Templates, String> {
-    let cfg = TrainConfig {
-        rows: 51,
-        cols: 51,
-        n_levels: spec.n_levels,
-        tau_db: spec.tau_db,
-        bin_deg: spec.bin_deg,
-        hedge: spec.hedge,
-        class_names: targets.iter().map(|t| t.name.clone()).collect(),
-    };
-    let grid = match source {
-        ImageSource::Ig(p) => p.grid,
-        ImageSource::Sal(p) => p.grid,
-    };
-    let cfg = TrainConfig {
-        rows: grid.rows,
-        cols: grid.cols,
-        ..cfg
-    };
-    let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|e| e.to_string())?;
-    let az = spec.azimuths();
-    let dups = if matches!(source, ImageSource::Ig(_)) {
-        1
-    } else {
-        spec.n_dups.max(1)
-    };
-    let bar = crate::progress::bar(progress, (targets.len() * az.len()) as u64, "training images");
-    for (c, t) in targets.iter().enumerate() {
-        // One class at a time: parallel over looks, added in look order.
-        let images: Vec<Result<Vec<Vec<u16>>, String>> = az
-            .par_iter()
-            .enumerate()
-            .map(|(k, &a)| {
-                let look = Look::new(a, spec.el_deg);
-                let r = (0..dups)
-                    .map(|d| {
-                        t.image(source, look, image_seed(spec.seed, c, k, d))
-                            .map(|img| to_u16(&img, Gain::Peak).pixels)
-                    })
-                    .collect();
-                bar.inc(1);
-                r
-            })
-            .collect();
-        for (k, r) in images.into_iter().enumerate() {
-            for img in r? {
-                // IG copies are identical: add the one image n_dups times.
-                let copies = if matches!(source, ImageSource::Ig(_)) {
-                    spec.n_dups.max(1)
-                } else {
-                    1
-                };
-                for _ in 0..copies {
-                    trainer.add(c, az[k], &img).map_err(|e| format!("{}: {e}", t.name))?;
-                }
-            }
-        }
-    }
-    bar.finish_and_clear();
-    trainer.finish().map_err(|e| e.to_string())
+    let set = training_set(targets, source, spec, progress)?;
+    let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
+    train_from_set(&set, &names, &source_grid(source), spec)
 }
 
 /// Rounds `templates` into a pack.
@@ -217,10 +247,7 @@ pub fn pack_templates(
     qmse: bool,
     mpm: bool,
 ) -> Result<(Vec<u8>, WriteReport), String> {
-    let pitch = match source {
-        ImageSource::Ig(p) => p.grid.pitch,
-        ImageSource::Sal(p) => p.grid.pitch,
-    };
+    let pitch = source_grid(source).pitch;
     let meta = PackMeta {
         pitch_m: pitch,
         train_el_deg: spec.el_deg,

@@ -1,0 +1,142 @@
+//! `firmware-sim classify`: one image through atr-core exactly as the sensor runs it.
+//!
+//! The float amplitude image is handed over as `u16` with the sensor's gain law
+//! (`host_gen::sensor`: peak gain by default, or `--gain G` counts per unit
+//! amplitude with saturation at 65535, counted), then classified through
+//! `atr_core::classify`, the API the no_std probe links.
+
+use std::path::PathBuf;
+
+use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use host_gen::npy::read_amplitude_image;
+use host_gen::sensor::{Gain, to_u16};
+
+use crate::eval::MAX_PIXELS;
+
+/// `--algo`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AlgoArg {
+    /// Multinomial pattern matching.
+    Mpm,
+    /// Quantized mean square error.
+    Qmse,
+}
+
+impl From<AlgoArg> for Algorithm {
+    fn from(a: AlgoArg) -> Self {
+        match a {
+            AlgoArg::Mpm => Algorithm::Mpm,
+            AlgoArg::Qmse => Algorithm::Qmse,
+        }
+    }
+}
+
+/// Arguments of `firmware-sim classify`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Template pack.
+    #[arg(long, value_name = "F.atrpack")]
+    pub pack: PathBuf,
+    /// Linear-amplitude image, .npy f32/f64, shape (rows, cols) of the pack.
+    #[arg(long, value_name = "F.npy")]
+    pub image: PathBuf,
+    /// Estimated pose (azimuth), degrees; any value, wrapped into [0, 360).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub pose: f64,
+    /// Algorithm.
+    #[arg(long, value_enum, default_value = "mpm")]
+    pub algo: AlgoArg,
+    /// Registration search radius, pixels (0..=3).
+    #[arg(long, default_value_t = 0)]
+    pub shift: u8,
+    /// Fixed sensor gain, counts per unit amplitude (default: peak gain, max -> 65535).
+    #[arg(long, value_name = "G")]
+    pub gain: Option<f64>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<(), String> {
+    let bytes = std::fs::read(&args.pack).map_err(|e| format!("{}: cannot read: {e}", args.pack.display()))?;
+    let pack = Pack::from_bytes(&bytes).map_err(|e| format!("{}: {e}", args.pack.display()))?;
+    let img = read_amplitude_image(&args.image).map_err(|e| e.to_string())?;
+    if (img.rows, img.cols) != (pack.rows(), pack.cols()) {
+        return Err(format!(
+            "{}: image is {} x {}, the pack {} expects {} x {}",
+            args.image.display(),
+            img.rows,
+            img.cols,
+            args.pack.display(),
+            pack.rows(),
+            pack.cols()
+        ));
+    }
+    if pack.pixels() > MAX_PIXELS {
+        return Err(format!(
+            "{}: images of {} pixels exceed this build's scratch ({MAX_PIXELS})",
+            args.pack.display(),
+            pack.pixels()
+        ));
+    }
+    let gain = match args.gain {
+        None => Gain::Peak,
+        Some(g) if g.is_finite() && g > 0.0 => Gain::Fixed(g),
+        Some(g) => return Err(format!("--gain {g}: expected a positive number")),
+    };
+    let frame = to_u16(&img, gain);
+    let pose = Pose::from_degrees(args.pose).ok_or_else(|| format!("--pose {}: not a finite angle", args.pose))?;
+    let mut scratch = Box::new(Scratch::<MAX_PIXELS>::new());
+    let opts = Options {
+        algorithm: args.algo.into(),
+        max_shift: args.shift,
+    };
+    let d = classify(&pack, &frame.pixels, pose, &opts, &mut scratch)
+        .map_err(|e| format!("{}: {e}", args.image.display()))?;
+    if frame.saturated > 0 {
+        eprintln!(
+            "warning: {}: {} pixels saturated at the sensor gain",
+            args.image.display(),
+            frame.saturated
+        );
+    }
+    if d.zero_image() {
+        eprintln!(
+            "warning: {}: the aligned image is all zero; every pixel is level 1 (the decision carries no evidence)",
+            args.image.display()
+        );
+    }
+    let name = |i: usize| pack.class_name(i).unwrap_or("?").to_string();
+    if args.json {
+        let scores: Vec<serde_json::Value> = d
+            .scores()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| serde_json::json!({"class": name(i), "score": s.score, "shift": [s.shift.dr, s.shift.dc]}))
+            .collect();
+        let v = serde_json::json!({
+            "class": name(usize::from(d.class)), "class_index": d.class, "bin": d.bin, "algorithm": d.algorithm.to_string(),
+            "pose_deg": pose.degrees(), "scores": scores, "saturated": frame.saturated, "zero_image": d.zero_image(),
+        });
+        println!("{v}");
+    } else {
+        eprintln!(
+            "declared {} (class {}), pose bin {}, {}",
+            name(usize::from(d.class)),
+            d.class,
+            d.bin,
+            d.algorithm
+        );
+        for (i, s) in d.scores().iter().enumerate() {
+            eprintln!(
+                "  {:<12} score {:>14}  shift ({:+}, {:+})",
+                name(i),
+                s.score,
+                s.shift.dr,
+                s.shift.dc
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,322 @@
+//! Study-specific figures and summaries built on [`crate::plot`] and
+//! [`crate::anova`]: F1 against pose error, confusion matrices, ANOVA tables, IG /
+//! SAL correlation per look and similarity matrices, and the timing table.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use host_gen::fsutil::write_atomic;
+
+use crate::eval::EvalSpec;
+use crate::job::{Finished, records};
+use crate::report::CellSummary;
+use crate::stats::mean_std;
+
+fn label(f: &BTreeMap<String, String>, keys: &[String]) -> String {
+    keys.iter()
+        .map(|k| format!("{k}={}", f.get(k).map_or("", String::as_str)))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// F1-against-pose-error plots (one per algorithm, a series per combination of the
+/// other varying factors) and confusion heatmaps; appends their links to `md`.
+pub fn eval_figures(
+    out: &Path,
+    spec: &EvalSpec,
+    sums: &[CellSummary],
+    varying: &[String],
+    md: &mut String,
+) -> Result<(), String> {
+    let algos: Vec<String> = {
+        let mut a: Vec<String> = sums
+            .iter()
+            .filter_map(|s| s.factors.get("algorithm").cloned())
+            .collect();
+        a.sort();
+        a.dedup();
+        a
+    };
+    let others: Vec<String> = varying
+        .iter()
+        .filter(|k| *k != "algorithm" && *k != "pose_error")
+        .cloned()
+        .collect();
+    if varying.iter().any(|k| k == "pose_error") {
+        md.push_str("\n## F1 against pose error\n\n");
+        for a in &algos {
+            let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+            for s in sums.iter().filter(|s| s.factors.get("algorithm") == Some(a)) {
+                let e: f64 = s.factors.get("pose_error").and_then(|v| v.parse().ok()).unwrap_or(0.0);
+                series
+                    .entry(label(&s.factors, &others))
+                    .or_default()
+                    .push((e, s.f1_mean));
+            }
+            let series: Vec<(String, Vec<(f64, f64)>)> = series
+                .into_iter()
+                .map(|(k, mut v)| {
+                    v.sort_by(|x, y| x.0.total_cmp(&y.0));
+                    (if k.is_empty() { a.clone() } else { k }, v)
+                })
+                .collect();
+            let file = format!("f1_vs_pose_error_{a}.png");
+            crate::plot::line_chart(
+                &out.join(&file),
+                &format!("{} macro F1 against pose error", a.to_uppercase()),
+                "pose error bound (deg)",
+                "macro F1",
+                &series,
+                Some((0.0, 1.0)),
+            )?;
+            let _ = writeln!(md, "![{a}]({file})\n");
+        }
+    }
+    md.push_str("\n## Confusion matrices (rows true, columns declared, summed over runs)\n\n");
+    for s in sums.iter().take(12) {
+        let file = format!("confusion_cell{:03}.png", s.cell);
+        let vals: Vec<f64> = s.confusion.iter().map(|&c| c as f64).collect();
+        crate::plot::heatmap(
+            &out.join(&file),
+            &format!("cell {}: {}", s.cell, label(&s.factors, varying)),
+            &spec.classes,
+            &spec.classes,
+            &vals,
+            0,
+        )?;
+        let _ = writeln!(
+            md,
+            "- cell {} ({}): ![confusion]({file})",
+            s.cell,
+            label(&s.factors, varying)
+        );
+    }
+    if sums.len() > 12 {
+        let _ = writeln!(
+            md,
+            "\n(confusion images for the first 12 cells; every cell is in confusion.csv)"
+        );
+    }
+    Ok(())
+}
+
+/// The ANOVA of per-run macro F1 over the varying factors, per algorithm (as the
+/// study's Tables A.1-A.4). `None` when fewer than two factors vary.
+pub fn anova_section(sums: &[CellSummary], varying: &[String]) -> Result<Option<String>, String> {
+    let factors: Vec<String> = varying
+        .iter()
+        .filter(|k| *k != "algorithm" && *k != "test" && *k != "train")
+        .cloned()
+        .collect();
+    if factors.is_empty() || sums.first().is_none_or(|s| s.f1_runs.len() < 2) {
+        return Ok(None);
+    }
+    let mut md = String::from("\n## ANOVA of per-run macro F1\n\n");
+    let mut algos: Vec<String> = sums
+        .iter()
+        .filter_map(|s| s.factors.get("algorithm").cloned())
+        .collect();
+    algos.sort();
+    algos.dedup();
+    for a in algos {
+        let mut rows = Vec::new();
+        for s in sums.iter().filter(|s| s.factors.get("algorithm") == Some(&a)) {
+            let levels: Vec<String> = factors
+                .iter()
+                .map(|k| s.factors.get(k).cloned().unwrap_or_default())
+                .collect();
+            for &f in &s.f1_runs {
+                rows.push((levels.clone(), f));
+            }
+        }
+        let model = if factors.len() >= 2 {
+            crate::anova::Model::TwoWay
+        } else {
+            crate::anova::Model::MainEffects
+        };
+        match crate::anova::anova(&factors, &rows, model) {
+            Ok(t) => {
+                let _ = writeln!(md, "### {}\n\n{}", a.to_uppercase(), crate::anova::to_markdown(&t));
+            }
+            Err(e) => {
+                let _ = writeln!(md, "### {}\n\nANOVA not computed: {e}\n", a.to_uppercase());
+            }
+        }
+    }
+    Ok(Some(md))
+}
+
+/// The correlation study's report.
+pub fn correlation_report(out: &Path, fin: &Finished, json: bool) -> Result<(), String> {
+    let spec = &fin.meta.spec;
+    let classes: Vec<String> = serde_json::from_value(spec["classes"].clone()).map_err(|e| format!("job.json: {e}"))?;
+    let variants: Vec<String> =
+        serde_json::from_value(spec["variants"].clone()).map_err(|e| format!("job.json: {e}"))?;
+    let az: Vec<f64> = serde_json::from_value(spec["az_deg"].clone()).map_err(|e| format!("job.json: {e}"))?;
+    let nv = variants.len();
+    // per class, per variant: pearson and spearman per look
+    let mut pear = vec![vec![Vec::new(); nv]; classes.len()];
+    let mut spear = vec![vec![Vec::new(); nv]; classes.len()];
+    let mut sim_sal: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    let mut sim_ig: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    for (u, r) in records(&fin.csv) {
+        let c: usize = r.get(1).and_then(|v| v.parse().ok()).ok_or("results.csv: bad class")?;
+        let vals: Vec<f64> = r
+            .get(3)
+            .map(|v| v.split(' ').filter_map(|x| x.parse().ok()).collect())
+            .unwrap_or_default();
+        let k = u % az.len().max(1);
+        match r.first().map(String::as_str) {
+            Some("look") if vals.len() == 2 * nv => {
+                for v in 0..nv {
+                    pear[c][v].push((az[k], vals[v]));
+                    spear[c][v].push((az[k], vals[nv + v]));
+                }
+            }
+            Some("simrow-sal") => {
+                sim_sal.insert((c, k), vals);
+            }
+            Some("simrow-ig") => {
+                sim_ig.insert((c, k), vals);
+            }
+            _ => {}
+        }
+    }
+    let mut md = format!(
+        "# IG / SAL similarity (study Sections 4.2.3-4.2.5)\n\nSize that ran: {}. SAL images at SA {}, elevation {} degrees, {} looks per target.\n\n",
+        spec["size"].as_str().unwrap_or(""),
+        spec["sa"],
+        spec["el_deg"],
+        az.len()
+    );
+    md.push_str("## Pearson between IG and SAL images of the same look (Figs 4.24, 4.27)\n\n| target |");
+    for v in &variants {
+        let _ = write!(md, " {v} mean (min) |");
+    }
+    md.push_str(&format!("\n|---|{}\n", "---|".repeat(nv)));
+    let mut csv = String::from("target,variant,pearson_mean,pearson_min,spearman_mean,spearman_min\n");
+    let mut overall = vec![Vec::new(); nv];
+    let mut overall_s = vec![Vec::new(); nv];
+    for (c, name) in classes.iter().enumerate() {
+        let _ = write!(md, "| {name} |");
+        for v in 0..nv {
+            let p: Vec<f64> = pear[c][v].iter().map(|x| x.1).collect();
+            let s: Vec<f64> = spear[c][v].iter().map(|x| x.1).collect();
+            overall[v].extend(&p);
+            overall_s[v].extend(&s);
+            let (pm, _) = mean_std(&p);
+            let (sm, _) = mean_std(&s);
+            let pmin = p.iter().copied().fold(f64::INFINITY, f64::min);
+            let smin = s.iter().copied().fold(f64::INFINITY, f64::min);
+            let _ = write!(md, " {pm:.4} ({pmin:.4}) |");
+            let _ = writeln!(csv, "{name},{},{pm:.6},{pmin:.6},{sm:.6},{smin:.6}", variants[v]);
+        }
+        md.push('\n');
+    }
+    md.push_str("\n## Spearman between SAL and IG rank vectors (Figs 4.23, 4.26)\n\n| variant | Pearson mean | Spearman mean | Spearman min |\n|---|---|---|---|\n");
+    let mut headline = serde_json::Map::new();
+    for v in 0..nv {
+        let (pm, _) = mean_std(&overall[v]);
+        let (sm, _) = mean_std(&overall_s[v]);
+        let smin = overall_s[v].iter().copied().fold(f64::INFINITY, f64::min);
+        let _ = writeln!(md, "| {} | {pm:.4} | {sm:.4} | {smin:.4} |", variants[v]);
+        headline.insert(
+            variants[v].clone(),
+            serde_json::json!({"pearson_mean": pm, "spearman_mean": sm, "spearman_min": smin}),
+        );
+        eprintln!(
+            "{:<18} IG/SAL Pearson mean {pm:.4}, rank-vector Spearman mean {sm:.4}",
+            variants[v]
+        );
+    }
+    write_atomic(&out.join("correlation.csv"), csv.as_bytes())?;
+    md.push_str("\n## Figures\n\n");
+    for (v, name) in variants.iter().enumerate().take(2) {
+        let series: Vec<(String, Vec<(f64, f64)>)> = classes
+            .iter()
+            .enumerate()
+            .map(|(c, n)| (n.clone(), pear[c][v].clone()))
+            .collect();
+        let file = format!("pearson_per_look_{name}.png");
+        crate::plot::line_chart(
+            &out.join(&file),
+            &format!("Pearson(IG {name}, SAL) per look"),
+            "azimuth (deg)",
+            "Pearson",
+            &series,
+            Some((0.0, 1.0)),
+        )?;
+        let _ = writeln!(md, "![{name}]({file})\n");
+    }
+    // Similarity matrices of the first target against three targets (Fig 4.22).
+    let n_az = az.len();
+    for (domain, rows) in [("sal", &sim_sal), ("ig", &sim_ig)] {
+        for other in [0usize, 2, 3].into_iter().filter(|&o| o < classes.len()) {
+            let mut vals = Vec::with_capacity(n_az * n_az);
+            for i in 0..n_az {
+                let row = rows.get(&(0, i)).cloned().unwrap_or_default();
+                for j in 0..n_az {
+                    vals.push(row.get(other * n_az + j).copied().unwrap_or(0.0));
+                }
+            }
+            let labels: Vec<String> = az.iter().map(|a| format!("{a:.0}")).collect();
+            let file = format!("similarity_{domain}_{}_{}.png", classes[0], classes[other]);
+            crate::plot::heatmap(
+                &out.join(&file),
+                &format!(
+                    "{} similarity {} vs {}",
+                    domain.to_uppercase(),
+                    classes[0],
+                    classes[other]
+                ),
+                &labels,
+                &labels,
+                &vals,
+                2,
+            )?;
+            let _ = writeln!(md, "![{file}]({file})");
+        }
+    }
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    eprintln!("report: {}", out.join("report.md").display());
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"kind": "correlation", "variants": headline, "out": out.display().to_string()})
+        );
+    }
+    Ok(())
+}
+
+/// The timing study's report, beside the study's Table 4.4.
+pub fn timing_report(out: &Path, fin: &Finished, json: bool) -> Result<(), String> {
+    let mut md = String::from(
+        "# IG against SAL collection time, 180-look sweep (study Table 4.4)\n\nWall-clock medians on this machine; not reproducible bit for bit.\n\n| target | IG 1 thread (s) | IG all (s) | SAL SA=1 1 thread (s) | SAL all (s) | SAL/IG (1 thread) | study IG (s) | study SAL (s) | study SAL/IG |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut rows = Vec::new();
+    for (_, r) in records(&fin.csv) {
+        let f = |i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+        let name = r.first().cloned().unwrap_or_default();
+        let (ig1, ign, sal1, saln) = (f(2), f(3), f(4), f(5));
+        let study = crate::timing::STUDY_TABLE_4_4.iter().find(|s| s.0 == name);
+        let (sig, ssal) = study.map_or((f64::NAN, f64::NAN), |s| (s.1, s.2));
+        let _ = writeln!(
+            md,
+            "| {name} | {ig1:.3} | {ign:.3} | {sal1:.3} | {saln:.3} | {:.2} | {sig:.0} | {ssal:.0} | {:.2} |",
+            sal1 / ig1,
+            ssal / sig
+        );
+        eprintln!(
+            "{name:<8} IG {ig1:.3} s / {ign:.3} s, SAL {sal1:.3} s / {saln:.3} s (1 thread / all); SAL/IG {:.2} (study {:.2})",
+            sal1 / ig1,
+            ssal / sig
+        );
+        rows.push(serde_json::json!({"target": name, "ig_1thread_s": ig1, "ig_all_s": ign, "sal_1thread_s": sal1, "sal_all_s": saln}));
+    }
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    if json {
+        println!("{}", serde_json::json!({"kind": "timing", "targets": rows}));
+    }
+    Ok(())
+}
