@@ -1,0 +1,165 @@
+//! `firmware-sim classify` on bad and edge-case input: every failure exits non-zero
+//! with one line naming the file and the problem; an all-zero image is valid input
+//! that gets a decision and a warning.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use host_gen::imageio::Image;
+use host_gen::npy::{self, Dtype};
+
+fn probe_pack() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../probe/data/probe.atrpack")
+}
+
+fn dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fs-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn classify(pack: &Path, image: &Path, extra: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+        .args(["classify", "--pack"])
+        .arg(pack)
+        .arg("--image")
+        .arg(image)
+        .args(["--pose", "127.5"])
+        .args(extra)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn one_error_line(stderr: &str, must: &[&str]) {
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "expected one line, got: {stderr}");
+    assert!(lines[0].starts_with("error: "), "{stderr}");
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("RUST_BACKTRACE"),
+        "{stderr}"
+    );
+    for m in must {
+        assert!(lines[0].contains(m), "{m:?} not in {stderr}");
+    }
+}
+
+fn image_from_probe() -> Image {
+    let raw = std::fs::read(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../probe/data/probe_image.u16le")).unwrap();
+    Image {
+        rows: 51,
+        cols: 51,
+        data: raw
+            .chunks_exact(2)
+            .map(|b| f64::from(u16::from_le_bytes([b[0], b[1]])) / 1000.0)
+            .collect(),
+    }
+}
+
+#[test]
+fn good_image_gets_the_probe_decision_in_json() {
+    let d = dir();
+    let p = d.join("good.npy");
+    npy::write(&p, &image_from_probe(), Dtype::F32).unwrap();
+    let (ok, stdout, stderr) = classify(&probe_pack(), &p, &["--json", "--algo", "mpm"]);
+    assert!(ok, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    // The probe's expected output: class 1, bin 1 (probe/data/expected.txt).
+    assert_eq!(v["class_index"], 1);
+    assert_eq!(v["bin"], 1);
+    assert_eq!(v["scores"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn all_zero_image_is_a_decision_and_a_warning() {
+    let d = dir();
+    let p = d.join("zero.npy");
+    npy::write(&p, &Image::zeros(51, 51), Dtype::F64).unwrap();
+    let (ok, stdout, stderr) = classify(&probe_pack(), &p, &["--json"]);
+    assert!(ok, "{stderr}");
+    assert!(stderr.contains("warning") && stderr.contains("all zero"), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(v["zero_image"], true);
+}
+
+#[test]
+fn bad_images_are_one_line_errors() {
+    let d = dir();
+    let shape = d.join("shape.npy");
+    npy::write(&shape, &Image::zeros(50, 51), Dtype::F32).unwrap();
+    let (ok, _, e) = classify(&probe_pack(), &shape, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["shape.npy", "50 x 51", "51 x 51"]);
+
+    let mut img = image_from_probe();
+    img.data[7] = f64::NAN;
+    let nan = d.join("nan.npy");
+    std::fs::write(&nan, npy::to_bytes(&img, Dtype::F32)).unwrap();
+    let (ok, _, e) = classify(&probe_pack(), &nan, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["nan.npy"]);
+
+    let mut img = image_from_probe();
+    img.data[9] = f64::INFINITY;
+    let inf = d.join("inf.npy");
+    std::fs::write(&inf, npy::to_bytes(&img, Dtype::F64)).unwrap();
+    let (ok, _, e) = classify(&probe_pack(), &inf, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["inf.npy"]);
+
+    let mut img = image_from_probe();
+    img.data[3] = -1.0;
+    let neg = d.join("neg.npy");
+    std::fs::write(&neg, npy::to_bytes(&img, Dtype::F32)).unwrap();
+    let (ok, _, e) = classify(&probe_pack(), &neg, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["neg.npy", "negative"]);
+
+    // An int16 array is the wrong dtype.
+    let mut bytes = npy::to_bytes(&Image::zeros(51, 51), Dtype::F32);
+    let at = bytes.windows(3).position(|w| w == b"<f4").unwrap();
+    bytes[at..at + 3].copy_from_slice(b"<i2");
+    let dtype = d.join("dtype.npy");
+    std::fs::write(&dtype, &bytes).unwrap();
+    let (ok, _, e) = classify(&probe_pack(), &dtype, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["dtype.npy", "<i2"]);
+}
+
+#[test]
+fn bad_packs_are_one_line_errors() {
+    let d = dir();
+    let img = d.join("img.npy");
+    npy::write(&img, &image_from_probe(), Dtype::F32).unwrap();
+    let good = std::fs::read(probe_pack()).unwrap();
+    let trunc = d.join("trunc.atrpack");
+    std::fs::write(&trunc, &good[..good.len() / 3]).unwrap();
+    let (ok, _, e) = classify(&trunc, &img, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["trunc.atrpack", "truncated"]);
+
+    let mut flipped = good.clone();
+    flipped[good.len() / 2] ^= 0x04;
+    let fl = d.join("flip.atrpack");
+    std::fs::write(&fl, &flipped).unwrap();
+    let (ok, _, e) = classify(&fl, &img, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["flip.atrpack", "corrupted"]);
+
+    let mut ver = good.clone();
+    ver[4] = 9;
+    atr_core::pack_write::reseal(&mut ver);
+    let v = d.join("version.atrpack");
+    std::fs::write(&v, &ver).unwrap();
+    let (ok, _, e) = classify(&v, &img, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["version.atrpack", "version 9"]);
+
+    let (ok, _, e) = classify(&d.join("missing.atrpack"), &img, &[]);
+    assert!(!ok);
+    one_error_line(&e, &["missing.atrpack"]);
+}
