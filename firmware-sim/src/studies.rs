@@ -87,7 +87,8 @@ pub fn ig_study_slant() -> ImageSource {
     })
 }
 
-/// Trains one pack per (nQ, bin) from a single training set of `source`.
+/// Trains one pack per (nQ, bin) from a single training set of `source`
+/// (azimuths 0:2:358).
 #[allow(clippy::too_many_arguments)]
 pub fn build_packs(
     targets: &[TargetModel],
@@ -99,9 +100,26 @@ pub fn build_packs(
     seed: u64,
     progress: bool,
 ) -> Result<Vec<PackEntry>, String> {
+    build_packs_step(targets, source, label, nqs, bins, ndups, seed, 2.0, progress)
+}
+
+/// [`build_packs`] with training azimuths `0:az_step:360`.
+#[allow(clippy::too_many_arguments)]
+pub fn build_packs_step(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    label: &str,
+    nqs: &[u8],
+    bins: &[f64],
+    ndups: usize,
+    seed: u64,
+    az_step: f64,
+    progress: bool,
+) -> Result<Vec<PackEntry>, String> {
     let base = TrainSpec {
         n_dups: ndups,
         seed,
+        az_step_deg: az_step,
         ..TrainSpec::default()
     };
     let set = training_set(targets, source, &base, progress)?;
@@ -209,19 +227,22 @@ pub fn baseline(t: &[TargetModel], o: &StudyOptions) -> Result<Plan, String> {
     for (mode, label) in [(Mode::Sal, "sal"), (Mode::Sar, "sar")] {
         let src = sal_source(mode, sa, 0.0);
         let first = packs.len();
-        packs.extend(build_packs(t, &src, label, nqs, bins, 1, o.seed, o.progress)?);
-        tests.push(test_set(
-            label,
-            src,
-            &[("modality", label.to_string()), ("sa", sa.to_string())],
-        ));
+        // SAR images cost ~0.3 s each (exact synthesis over a 4.3-degree aperture and
+        // backprojection): the default size trains and tests every 4 degrees.
+        let step = if o.full { 2.0 } else { 4.0 };
+        packs.extend(build_packs_step(
+            t, &src, label, nqs, bins, 1, o.seed, step, o.progress,
+        )?);
+        let mut ts = test_set(label, src, &[("modality", label.to_string()), ("sa", sa.to_string())]);
+        ts.az_step_deg = step;
+        tests.push(ts);
         let ti = tests.len() - 1;
         cells.extend(cross_cells(&packs, first..packs.len(), &tests, ti, &ALGOS, errs, 0));
     }
     let size = if o.full {
         "full factorial (nQ 2,4,8,16 x bin 10,20,40 x pose error 0:2:10, SA 80)"
     } else {
-        "default (nQ 2,4,8 x bin 10,40 x pose error 0,4,8, SA 20)"
+        "default (nQ 2,4,8 x bin 10,40 x pose error 0,4,8, SA 20, train and test azimuths every 4 degrees)"
     };
     Ok(Plan {
         packs,

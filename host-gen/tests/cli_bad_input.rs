@@ -1,0 +1,196 @@
+//! The bad-input suite of the host-gen command line: for each bad mesh and bad pack
+//! the command exits non-zero with one line that names the file and the problem,
+//! never a panic or a backtrace, and writes no output file.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hg-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_host-gen"))
+        .args(args)
+        .output()
+        .unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn assert_one_line(stderr: &str, must: &[&str]) {
+    let errs: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error: ")).collect();
+    assert_eq!(errs.len(), 1, "expected one error line: {stderr}");
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("backtrace"),
+        "{stderr}"
+    );
+    for m in must {
+        assert!(
+            errs[0].to_lowercase().contains(&m.to_lowercase()),
+            "{m:?} not in {stderr}"
+        );
+    }
+}
+
+const CUBE_FACES: &str = "f 1 2 3\nf 1 3 4\n";
+
+fn bad_mesh(d: &Path, name: &str, body: &[u8]) -> PathBuf {
+    let p = d.join(name);
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+#[test]
+fn bad_meshes_fail_in_one_line_for_ig_sal_and_export() {
+    let d = dir();
+    let cases: Vec<(PathBuf, Vec<&str>)> = vec![
+        (
+            bad_mesh(
+                &d,
+                "nan.obj",
+                format!("v 0 0 0\nv 1 0 nan\nv 1 1 0\nv 0 1 0\n{CUBE_FACES}").as_bytes(),
+            ),
+            vec!["nan.obj", "line 2"],
+        ),
+        (
+            bad_mesh(&d, "index.obj", b"v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 7\n"),
+            vec!["index.obj", "line 4"],
+        ),
+        (bad_mesh(&d, "empty.obj", b""), vec!["empty.obj"]),
+        (
+            bad_mesh(
+                &d,
+                "garbage.obj",
+                &(0..2048u32)
+                    .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+                    .collect::<Vec<u8>>(),
+            ),
+            vec!["garbage.obj"],
+        ),
+        (
+            bad_mesh(
+                &d,
+                "huge.obj",
+                format!("v 0 0 0\nv 1e9 0 0\nv 1e9 1 0\nv 0 1 1\n{CUBE_FACES}").as_bytes(),
+            ),
+            vec!["huge.obj"],
+        ),
+        (
+            bad_mesh(
+                &d,
+                "garbage.stl",
+                b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 zz\n",
+            ),
+            vec!["garbage.stl"],
+        ),
+        (bad_mesh(&d, "trunc.stl", &[0u8; 90]), vec!["trunc.stl"]),
+        (
+            bad_mesh(&d, "bad.facet", b"FACET FILE\n1\npart\n0\n3 0 0\n0 0 0\n1 0 0\n"),
+            vec!["bad.facet"],
+        ),
+    ];
+    for (mesh, must) in &cases {
+        let m = mesh.to_str().unwrap();
+        let out = d.join("out.npy");
+        for cmd in [
+            vec![
+                "ig",
+                "--mesh",
+                m,
+                "--az",
+                "0",
+                "--el",
+                "17",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            vec![
+                "sal",
+                "--mesh",
+                m,
+                "--az",
+                "0",
+                "--el",
+                "17",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            vec!["export-mesh", "--mesh", m, "--out", d.join("o.obj").to_str().unwrap()],
+        ] {
+            let (ok, e) = run(&cmd);
+            assert!(!ok, "{cmd:?} succeeded");
+            assert_one_line(&e, must);
+            assert!(!out.exists(), "{cmd:?} left an output file");
+        }
+    }
+}
+
+#[test]
+fn bad_packs_fail_in_one_line_for_inspect() {
+    let d = dir();
+    let good = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../probe/data/probe.atrpack")).unwrap();
+    let (ok, e) = run(&[
+        "inspect",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../probe/data/probe.atrpack"),
+        "--json",
+    ]);
+    assert!(ok, "{e}");
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("trunc.atrpack", good[..good.len() - 100].to_vec(), "truncated"),
+        (
+            "flip.atrpack",
+            {
+                let mut b = good.clone();
+                b[200] ^= 1;
+                b
+            },
+            "corrupted",
+        ),
+        (
+            "version.atrpack",
+            {
+                let mut b = good.clone();
+                b[4] = 2;
+                atr_core::pack_write::reseal(&mut b);
+                b
+            },
+            "version 2",
+        ),
+        (
+            "magic.atrpack",
+            b"PK\x03\x04 not a pack at all, a zip file perhaps".to_vec(),
+            "magic",
+        ),
+    ];
+    for (name, bytes, what) in cases {
+        let p = d.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let (ok, e) = run(&["inspect", p.to_str().unwrap()]);
+        assert!(!ok);
+        assert_one_line(&e, &[name, what]);
+    }
+    // Wrong geometry: a 3 x 3 pack rebuilt from the probe's header.
+    let v = atr_core::Pack::from_bytes(&good).unwrap();
+    let mut h = v.header().clone();
+    h.rows = 49;
+    let blob = |b: atr_core::pack::Blob| &good[b.offset as usize..(b.offset + b.len) as usize];
+    let hh = v.header();
+    let bytes = atr_core::pack_write::assemble(
+        h,
+        &[
+            blob(hh.qmse),
+            blob(hh.mpm_index),
+            blob(hh.mpm_palette),
+            blob(hh.qmse_base),
+            blob(hh.mpm_base),
+        ],
+    )
+    .unwrap();
+    let p = d.join("geometry.atrpack");
+    std::fs::write(&p, bytes).unwrap();
+    let (ok, e) = run(&["inspect", p.to_str().unwrap()]);
+    assert!(!ok);
+    assert_one_line(&e, &["geometry.atrpack", "dimensions imply"]);
+}
