@@ -29,48 +29,74 @@ pub fn eval_figures(
     varying: &[String],
     md: &mut String,
 ) -> Result<(), String> {
-    let algos: Vec<String> = {
-        let mut a: Vec<String> = sums
-            .iter()
-            .filter_map(|s| s.factors.get("algorithm").cloned())
-            .collect();
-        a.sort();
-        a.dedup();
-        a
+    // One panel per algorithm and domain (modality, or train -> test), one series
+    // per combination of the remaining varying factors, as the study's figures.
+    let domain: &[&str] = if varying.iter().any(|k| k == "modality") {
+        &["modality"]
+    } else {
+        &["train", "test"]
     };
+    let panel_keys: Vec<String> = std::iter::once("algorithm")
+        .chain(domain.iter().copied())
+        .map(str::to_string)
+        .filter(|k| k == "algorithm" || varying.contains(k))
+        .collect();
+    // Factors that only restate the domain (test = train = modality) are not series.
+    let restated = ["modality", "train", "test"];
     let others: Vec<String> = varying
         .iter()
-        .filter(|k| *k != "algorithm" && *k != "pose_error")
+        .filter(|k| !panel_keys.contains(k) && !restated.contains(&k.as_str()) && *k != "pose_error")
         .cloned()
         .collect();
     if varying.iter().any(|k| k == "pose_error") {
         md.push_str("\n## F1 against pose error\n\n");
-        for a in &algos {
-            let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-            for s in sums.iter().filter(|s| s.factors.get("algorithm") == Some(a)) {
-                let e: f64 = s.factors.get("pose_error").and_then(|v| v.parse().ok()).unwrap_or(0.0);
-                series
-                    .entry(label(&s.factors, &others))
-                    .or_default()
-                    .push((e, s.f1_mean));
-            }
+        let mut panels: BTreeMap<Vec<String>, BTreeMap<String, Vec<(f64, f64)>>> = BTreeMap::new();
+        for s in sums {
+            let panel: Vec<String> = panel_keys
+                .iter()
+                .map(|k| s.factors.get(k).cloned().unwrap_or_default())
+                .collect();
+            let e: f64 = s.factors.get("pose_error").and_then(|v| v.parse().ok()).unwrap_or(0.0);
+            panels
+                .entry(panel)
+                .or_default()
+                .entry(label(&s.factors, &others))
+                .or_default()
+                .push((e, s.f1_mean));
+        }
+        for (panel, series) in panels {
+            let name = panel.join(" ");
             let series: Vec<(String, Vec<(f64, f64)>)> = series
                 .into_iter()
                 .map(|(k, mut v)| {
                     v.sort_by(|x, y| x.0.total_cmp(&y.0));
-                    (if k.is_empty() { a.clone() } else { k }, v)
+                    (if k.is_empty() { name.clone() } else { k }, v)
                 })
                 .collect();
-            let file = format!("f1_vs_pose_error_{a}.png");
+            let file = format!(
+                "f1_vs_pose_error_{}.png",
+                panel
+                    .iter()
+                    .filter(|p| !p.is_empty())
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join("_")
+            );
+            let title = panel_keys
+                .iter()
+                .zip(&panel)
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ");
             crate::plot::line_chart(
                 &out.join(&file),
-                &format!("{} macro F1 against pose error", a.to_uppercase()),
+                &format!("macro F1 against pose error: {title}"),
                 "pose error bound (deg)",
                 "macro F1",
                 &series,
                 Some((0.0, 1.0)),
             )?;
-            let _ = writeln!(md, "![{a}]({file})\n");
+            let _ = writeln!(md, "![{title}]({file})\n");
         }
     }
     md.push_str("\n## Confusion matrices (rows true, columns declared, summed over runs)\n\n");

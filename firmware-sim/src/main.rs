@@ -25,6 +25,8 @@ enum Cmd {
     Study(cli::study::Args),
     /// Merge the shards of an eval or study.
     Merge(cli::merge::Args),
+    /// Rewrite a finished run's report from its results.csv and job.json.
+    Report(cli::merge::ReportArgs),
     /// The main job: IG templates of the built-in targets against simulated SAL images.
     Demo(cli::demo::Args),
 }
@@ -37,6 +39,7 @@ fn main() {
         Cmd::Study(a) => cli::study::run(a),
         Cmd::Merge(a) => cli::merge::run(a),
         Cmd::Demo(a) => cli::demo::run(a),
+        Cmd::Report(a) => cli::merge::report(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");
