@@ -20,6 +20,9 @@ fn label(f: &BTreeMap<String, String>, keys: &[String]) -> String {
         .join(" ")
 }
 
+/// Series of one plot panel: label -> (pose error, F1) points.
+type Panel = BTreeMap<String, Vec<(f64, f64)>>;
+
 /// F1-against-pose-error plots (one per algorithm, a series per combination of the
 /// other varying factors) and confusion heatmaps; appends their links to `md`.
 pub fn eval_figures(
@@ -50,7 +53,7 @@ pub fn eval_figures(
         .collect();
     if varying.iter().any(|k| k == "pose_error") {
         md.push_str("\n## F1 against pose error\n\n");
-        let mut panels: BTreeMap<Vec<String>, BTreeMap<String, Vec<(f64, f64)>>> = BTreeMap::new();
+        let mut panels: BTreeMap<Vec<String>, Panel> = BTreeMap::new();
         for s in sums {
             let panel: Vec<String> = panel_keys
                 .iter()
