@@ -167,7 +167,9 @@ pub fn training_set(
     let noisy = !matches!(source, ImageSource::Ig(_));
     let dups = spec.n_dups.max(1);
     let bar = crate::progress::bar(progress, (targets.len() * az.len()) as u64, "training images");
-    let jobs: Vec<(usize, usize)> = (0..targets.len()).flat_map(|c| (0..az.len()).map(move |k| (c, k))).collect();
+    let jobs: Vec<(usize, usize)> = (0..targets.len())
+        .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
+        .collect();
     let images: Vec<Result<Vec<TrainImage>, String>> = jobs
         .par_iter()
         .map(|&(c, k)| {
@@ -176,12 +178,20 @@ pub fn training_set(
                 (0..dups)
                     .map(|d| {
                         let img = targets[c].image(source, look, image_seed(spec.seed, c, k, d))?;
-                        Ok(TrainImage { class: c, az_deg: az[k], pixels: to_u16(&img, Gain::Peak).pixels })
+                        Ok(TrainImage {
+                            class: c,
+                            az_deg: az[k],
+                            pixels: to_u16(&img, Gain::Peak).pixels,
+                        })
                     })
                     .collect()
             } else {
                 let img = targets[c].image(source, look, 0)?;
-                let one = TrainImage { class: c, az_deg: az[k], pixels: to_u16(&img, Gain::Peak).pixels };
+                let one = TrainImage {
+                    class: c,
+                    az_deg: az[k],
+                    pixels: to_u16(&img, Gain::Peak).pixels,
+                };
                 Ok(vec![one; dups])
             };
             bar.inc(1);
@@ -214,7 +224,9 @@ pub fn train_from_set(
     };
     let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|e| e.to_string())?;
     for t in set {
-        trainer.add(t.class, t.az_deg, &t.pixels).map_err(|e| format!("{}: {e}", class_names[t.class]))?;
+        trainer
+            .add(t.class, t.az_deg, &t.pixels)
+            .map_err(|e| format!("{}: {e}", class_names[t.class]))?;
     }
     trainer.finish().map_err(|e| e.to_string())
 }

@@ -31,8 +31,8 @@ pub struct Args {
     /// Output directory.
     #[arg(long, default_value = "demo-out")]
     pub out: PathBuf,
-    /// Speckle looks averaged per SAL test image.
-    #[arg(long, default_value_t = 20)]
+    /// Speckle looks averaged per SAL test image (80: the study's benign case).
+    #[arg(long, default_value_t = 80)]
     pub sa: usize,
     /// Seeded runs.
     #[arg(long, default_value_t = 3)]
