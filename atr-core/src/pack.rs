@@ -61,6 +61,7 @@ pub struct Blob {
 
 /// The pack header (postcard encoding; `PACK_FORMAT.md` gives every field).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Header<'a> {
     /// Image rows (range).
     pub rows: u16,
@@ -396,6 +397,7 @@ fn le_u32(b: &[u8], at: usize) -> u32 {
 
 /// A validated pack: the header and its tables, borrowed from the pack bytes.
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct PackView<'a> {
     header: Header<'a>,
     bytes: &'a [u8],

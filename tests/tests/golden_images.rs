@@ -1,0 +1,75 @@
+//! Golden IG and SAL images of one built-in target at two looks, as `.npy` files
+//! with their SHA-256 (`tests/golden/images.sha256`): a change to the mesh
+//! generator, the ray caster, the IG formula, the speckle RNG or the image former
+//! shows up here as a failing test.
+//!
+//! Regenerate after a deliberate change with
+//! `SALATR_BLESS=1 cargo test -p salatr-tests --test golden_images`, then review
+//! before committing: `git diff --stat tests/golden/` names the images that moved,
+//! and `host-gen ig|sal ... --png` (or the `.npy` files in NumPy) shows how. A
+//! change that only moves the last bits of a few pixels is numerical noise in a
+//! refactor; a change in where the target lies or how bright it is means the physics
+//! changed and needs a reason in the commit message.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use host_gen::geometry::Look;
+use host_gen::ig::IgParams;
+use host_gen::npy::{self, Dtype};
+use host_gen::sim::{Mode, SalParams};
+use host_gen::train::{ImageSource, TargetModel};
+use sha2::{Digest, Sha256};
+
+fn golden() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("golden")
+}
+
+fn images() -> Vec<(String, Vec<u8>)> {
+    let t = TargetModel::new("avalon", &host_gen::targets::builtin("avalon").unwrap());
+    let sal = ImageSource::Sal(SalParams {
+        sa: 4,
+        ..SalParams::for_mode(Mode::Sal)
+    });
+    let mut out = Vec::new();
+    for az in [30.0, 212.0] {
+        let look = Look::new(az, 17.0);
+        let ig = t.image(&ImageSource::Ig(IgParams::default()), look, 0).unwrap();
+        out.push((format!("avalon_ig_az{az:.0}.npy"), npy::to_bytes(&ig, Dtype::F64)));
+        let s = t.image(&sal, look, 7).unwrap();
+        out.push((
+            format!("avalon_sal_sa4_seed7_az{az:.0}.npy"),
+            npy::to_bytes(&s, Dtype::F64),
+        ));
+    }
+    out
+}
+
+#[test]
+fn ig_and_sal_images_match_their_golden_sha256() {
+    let imgs = images();
+    let mut manifest = String::new();
+    for (name, bytes) in &imgs {
+        let digest = Sha256::digest(bytes);
+        let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+        let _ = writeln!(manifest, "{hex}  {name}");
+    }
+    let path = golden().join("images.sha256");
+    if std::env::var_os("SALATR_BLESS").is_some() {
+        for (name, bytes) in &imgs {
+            std::fs::write(golden().join(name), bytes).unwrap();
+        }
+        std::fs::write(&path, &manifest).unwrap();
+        return;
+    }
+    let want =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e} (SALATR_BLESS=1 writes it)", path.display()));
+    assert_eq!(
+        manifest, want,
+        "an IG or SAL image changed: see this file's doc comment before blessing"
+    );
+    // The committed .npy files are the images the digests describe.
+    for (name, bytes) in &imgs {
+        assert_eq!(&std::fs::read(golden().join(name)).unwrap(), bytes, "{name}");
+    }
+}
