@@ -29,7 +29,7 @@
 //!
 //! Host-only additions sit behind the `std` feature: the pack writer
 //! ([`pack_write`]), the template trainer ([`train`]) and the float64 reference
-//! pipeline ([`reference`]).
+//! pipeline ([`mod@reference`]).
 
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![cfg_attr(

@@ -1,4 +1,4 @@
-//! The study's evaluation protocol as a [`Job`](crate::job::Job): test images at the
+//! The study's evaluation protocol as a [`Job`]: test images at the
 //! test elevation and azimuths 0:step:358, the estimated pose = true pose +
 //! U(-e, e), SA and QPE applied to SAL test images, R seeded runs, every image
 //! handed to atr-core through the same API the no_std probe uses.

@@ -2,7 +2,7 @@
 //!
 //! [`load_file`] reads OBJ ([`obj`], via tobj), STL ([`stl`], binary and ASCII, via
 //! stl_io) and ACAD facet files ([`facet`]), picked by extension or, failing that, by
-//! content, and normalises the result ([`normalize`]) into the target frame of
+//! content, and normalises the result ([`mod@normalize`]) into the target frame of
 //! `DESIGN.md` section 2 (metres, x forward, y left, z up, footprint centred on the
 //! origin, lowest vertex at z = 0). Every failure is a [`MeshError`] whose `Display`
 //! is one line naming the file and, where there is one, the line or face.
