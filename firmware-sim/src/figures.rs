@@ -34,8 +34,28 @@ pub fn eval_figures(
 ) -> Result<(), String> {
     // One panel per algorithm and domain (modality, or train -> test), one series
     // per combination of the remaining varying factors, as the study's figures.
+    // train/test labels that only restate another varying factor (the speckle
+    // study's "sal-sa5" is its SA) are neither panels nor series.
+    let restates_other = {
+        let pair = |s: &CellSummary| (s.factors.get("train").cloned(), s.factors.get("test").cloned());
+        varying
+            .iter()
+            .filter(|k| !["algorithm", "pose_error", "train", "test", "modality"].contains(&k.as_str()))
+            .any(|k| {
+                let mut fwd: BTreeMap<(Option<String>, Option<String>), Option<&String>> = BTreeMap::new();
+                let mut back: BTreeMap<Option<&String>, (Option<String>, Option<String>)> = BTreeMap::new();
+                sums.iter().all(|s| {
+                    let (p, v) = (pair(s), s.factors.get(k));
+                    v.is_some()
+                        && *fwd.entry(p.clone()).or_insert(v) == v
+                        && *back.entry(v).or_insert_with(|| p.clone()) == p
+                })
+            })
+    };
     let domain: &[&str] = if varying.iter().any(|k| k == "modality") {
         &["modality"]
+    } else if restates_other {
+        &[]
     } else {
         &["train", "test"]
     };
@@ -348,4 +368,102 @@ pub fn timing_report(out: &Path, fin: &Finished, json: bool) -> Result<(), Strin
         println!("{}", serde_json::json!({"kind": "timing", "targets": rows}));
     }
     Ok(())
+}
+
+/// The speckle study's pixel statistics (the study's Fig 4.10): for each SA level and
+/// nQ, the mean over on-target pixels of the coefficient of variation (sd / mean) of
+/// a pixel's quantized level across 10 speckle realisations (aligned by the true
+/// pose, quantized by atr-core). On-target pixels are those the IG image of the same
+/// look puts above the quantization floor. The images are regenerated from the job's
+/// seed, so a merged run writes the same section. (The study writes c_v as mean / sd;
+/// this is its reciprocal, the usual definition, where lower means steadier.)
+pub fn pixel_cv_section(out: &Path, spec: &EvalSpec, sums: &[CellSummary]) -> Result<String, String> {
+    use host_gen::sensor::{Gain, to_u16};
+    let mut sas: Vec<usize> = sums
+        .iter()
+        .filter_map(|s| s.factors.get("sa").and_then(|v| v.parse().ok()))
+        .collect();
+    sas.sort_unstable();
+    sas.dedup();
+    let targets = crate::cli::load_targets(&spec.classes, &[])?;
+    let nqs = [2u8, 4, 8, 16];
+    let looks = [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0];
+    let trials = 10;
+    let floor = atr_core::quantize::floor_ratio_q32(20.0);
+    let mut csv = String::from("sa,nq,pixel_cv\n");
+    let mut series: Vec<(String, Vec<(f64, f64)>)> = nqs.iter().map(|q| (format!("nQ={q}"), Vec::new())).collect();
+    for &sa in &sas {
+        let src = crate::studies::sal_source(host_gen::sim::Mode::Sal, sa, 0.0);
+        let mut cv_sum = vec![0.0; nqs.len()];
+        let mut n_px = 0usize;
+        for (c, t) in targets.iter().enumerate() {
+            for (k, &az) in looks.iter().enumerate() {
+                let look = host_gen::geometry::Look::new(az, 15.0);
+                let pose = atr_core::Pose::from_degrees(az).ok_or("pose")?;
+                let align = |img: &host_gen::imageio::Image| {
+                    let f = to_u16(img, Gain::Peak);
+                    let mut a = vec![0u16; f.pixels.len()];
+                    atr_core::align::align(&f.pixels, img.rows, img.cols, pose, &mut a);
+                    a
+                };
+                let ig = align(&t.image(&crate::studies::ig_source(), look, 0)?);
+                let mut mask = vec![0u8; ig.len()];
+                atr_core::quantize::quantize(&ig, 2, floor, &mut mask);
+                let frames: Vec<Vec<u16>> = (0..trials)
+                    .map(|r| {
+                        t.image(&src, look, crate::eval::test_seed(spec.seed ^ 0xc0, c, k, r))
+                            .map(|im| align(&im))
+                    })
+                    .collect::<Result<_, _>>()?;
+                for (qi, &nq) in nqs.iter().enumerate() {
+                    let levels: Vec<Vec<u8>> = frames
+                        .iter()
+                        .map(|f| {
+                            let mut l = vec![0u8; f.len()];
+                            atr_core::quantize::quantize(f, nq, floor, &mut l);
+                            l
+                        })
+                        .collect();
+                    for p in (0..mask.len()).filter(|&p| mask[p] == 2) {
+                        let v: Vec<f64> = levels.iter().map(|l| f64::from(l[p])).collect();
+                        let (m, sd) = mean_std(&v);
+                        cv_sum[qi] += if m > 0.0 { sd / m } else { 0.0 };
+                        if qi == 0 {
+                            n_px += 1;
+                        }
+                    }
+                }
+            }
+        }
+        for (qi, &nq) in nqs.iter().enumerate() {
+            let cv = cv_sum[qi] / n_px.max(1) as f64;
+            let _ = writeln!(csv, "{sa},{nq},{cv:.6}");
+            series[qi].1.push((sa as f64, cv));
+        }
+    }
+    write_atomic(&out.join("pixel_cv.csv"), csv.as_bytes())?;
+    crate::plot::line_chart(
+        &out.join("pixel_cv.png"),
+        "Pixel coefficient of variation of quantized levels (Fig 4.10)",
+        "SA (looks averaged)",
+        "mean sd/mean over on-target pixels",
+        &series,
+        None,
+    )?;
+    let mut md = String::from(
+        "\n## Pixel variation against SA (Fig 4.10)\n\nMean coefficient of variation (sd / mean) of an on-target pixel's quantized level over 10 speckle realisations, 5 targets x 8 looks at el 15.\n\n| SA |",
+    );
+    for q in nqs {
+        let _ = write!(md, " nQ {q} |");
+    }
+    let _ = writeln!(md, "\n|---|{}", "---|".repeat(nqs.len()));
+    for (si, sa) in sas.iter().enumerate() {
+        let _ = write!(md, "| {sa} |");
+        for s in &series {
+            let _ = write!(md, " {:.4} |", s.1[si].1);
+        }
+        md.push('\n');
+    }
+    md.push_str("\n![pixel cv](pixel_cv.png)\n");
+    Ok(md)
 }

@@ -231,6 +231,13 @@ pub fn finish(out: &Path, fin: &Finished, json: bool) -> Result<(), String> {
         eprintln!("CAD vs image domain: mean F1 absolute error {mae:.4}, mean template-score Spearman {rho:.4}");
         extra = serde_json::json!({ "f1_mean_abs_error": mae, "template_score_spearman": rho, "pairs": pairs });
     }
+    if fin.meta.kind == "speckle" {
+        let md = crate::figures::pixel_cv_section(out, &spec, &sums)?;
+        let path = out.join("report.md");
+        let mut report = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        report.push_str(&md);
+        write_atomic(&path, report.as_bytes())?;
+    }
     let varying = varying_factors(&sums);
     for s in &sums {
         let vals: Vec<String> = varying
