@@ -871,7 +871,10 @@ mod tests {
     /// Renders twice to two files; asserts identical bytes, a valid PNG of `size` (if
     /// given), and real content. Returns the decoded pixels.
     fn check<F: Fn(&Path) -> Result<(), String>>(name: &str, size: Option<(u32, u32)>, f: F) -> Vec<u8> {
-        let dir = out_dir();
+        // A directory per check: tests run in parallel, and another test's in-flight
+        // temporary file must not count as a leftover of this one.
+        let dir = out_dir().join(name.replace(|c: char| !c.is_ascii_alphanumeric(), "_"));
+        std::fs::create_dir_all(&dir).unwrap();
         let a = dir.join(format!("{name}-a.png"));
         let b = dir.join(format!("{name}-b.png"));
         f(&a).unwrap();
