@@ -39,6 +39,35 @@ pub struct Plan {
     pub size: String,
 }
 
+impl Plan {
+    /// An empty plan of `runs` runs.
+    fn empty(runs: usize) -> Self {
+        Plan {
+            packs: Vec::new(),
+            tests: Vec::new(),
+            cells: Vec::new(),
+            runs,
+            size: String::new(),
+        }
+    }
+
+    /// Adds packs and returns their index range.
+    fn add_packs(&mut self, packs: Vec<PackEntry>) -> std::ops::Range<usize> {
+        let first = self.packs.len();
+        self.packs.extend(packs);
+        first..self.packs.len()
+    }
+
+    /// Adds a test set and the cells crossing it with `packs`, both algorithms and
+    /// the pose-error bounds `errs`.
+    fn add_test(&mut self, set: TestSet, packs: std::ops::Range<usize>, errs: &[f64]) {
+        self.tests.push(set);
+        let ti = self.tests.len() - 1;
+        self.cells
+            .extend(cross_cells(&self.packs, packs, &self.tests, ti, &ALGOS, errs, 0));
+    }
+}
+
 /// `k=v` factor maps.
 pub fn factors(kv: &[(&str, String)]) -> BTreeMap<String, String> {
     kv.iter().map(|(k, v)| (k.to_string(), v.clone())).collect()
@@ -221,36 +250,26 @@ pub fn baseline(t: &[TargetModel], o: &StudyOptions) -> Result<Plan, String> {
     } else {
         (&[2, 4, 8], &[10.0, 40.0], &[0.0, 4.0, 8.0], 20)
     };
-    let mut packs = Vec::new();
-    let mut tests = Vec::new();
-    let mut cells = Vec::new();
+    let mut plan = Plan::empty(runs(o, 2));
     for (mode, label) in [(Mode::Sal, "sal"), (Mode::Sar, "sar")] {
         let src = sal_source(mode, sa, 0.0);
-        let first = packs.len();
         // SAR images cost ~0.3 s each (exact synthesis over a 4.3-degree aperture and
         // backprojection): the default size trains and tests every 4 degrees.
         let step = if o.full { 2.0 } else { 4.0 };
-        packs.extend(build_packs_step(
+        let range = plan.add_packs(build_packs_step(
             t, &src, label, nqs, bins, 1, o.seed, step, o.progress,
         )?);
         let mut ts = test_set(label, src, &[("modality", label.to_string()), ("sa", sa.to_string())]);
         ts.az_step_deg = step;
-        tests.push(ts);
-        let ti = tests.len() - 1;
-        cells.extend(cross_cells(&packs, first..packs.len(), &tests, ti, &ALGOS, errs, 0));
+        plan.add_test(ts, range, errs);
     }
     let size = if o.full {
         "full factorial (nQ 2,4,8,16 x bin 10,20,40 x pose error 0:2:10, SA 80)"
     } else {
         "default (nQ 2,4,8 x bin 10,40 x pose error 0,4,8, SA 20, train and test azimuths every 4 degrees)"
     };
-    Ok(Plan {
-        packs,
-        tests,
-        cells,
-        runs: runs(o, 2),
-        size: size.into(),
-    })
+    plan.size = size.into();
+    Ok(plan)
 }
 
 /// Speckle (Figs 4.8-4.10): the SA sweep on SAL, templates from SAL at the same SA.
@@ -265,13 +284,10 @@ pub fn speckle(t: &[TargetModel], o: &StudyOptions) -> Result<Plan, String> {
     } else {
         (&[2, 4], &[10.0], &[0.0, 4.0], &[1, 5, 20])
     };
-    let mut packs = Vec::new();
-    let mut tests = Vec::new();
-    let mut cells = Vec::new();
+    let mut plan = Plan::empty(runs(o, 2));
     for &sa in sas {
         let src = sal_source(Mode::Sal, sa, 0.0);
-        let first = packs.len();
-        packs.extend(build_packs(
+        let range = plan.add_packs(build_packs(
             t,
             &src,
             &format!("sal-sa{sa}"),
@@ -281,22 +297,19 @@ pub fn speckle(t: &[TargetModel], o: &StudyOptions) -> Result<Plan, String> {
             o.seed,
             o.progress,
         )?);
-        tests.push(test_set(&format!("sal-sa{sa}"), src, &[("sa", sa.to_string())]));
-        let ti = tests.len() - 1;
-        cells.extend(cross_cells(&packs, first..packs.len(), &tests, ti, &ALGOS, errs, 0));
+        plan.add_test(
+            test_set(&format!("sal-sa{sa}"), src, &[("sa", sa.to_string())]),
+            range,
+            errs,
+        );
     }
     let size = if o.full {
         "full (SA 1,2,5,20,40,80 x nQ 2,4,8,16 x bin 10,20,40 x pose error 0:2:10)"
     } else {
         "default (SA 1,5,20 x nQ 2,4 x bin 10 x pose error 0,4)"
     };
-    Ok(Plan {
-        packs,
-        tests,
-        cells,
-        runs: runs(o, 2),
-        size: size.into(),
-    })
+    plan.size = size.into();
+    Ok(plan)
 }
 
 /// QPE (Figs 4.12-4.13): SAL test images with quadratic phase error, templates from
@@ -315,30 +328,23 @@ pub fn qpe(t: &[TargetModel], o: &StudyOptions) -> Result<Plan, String> {
         (&[2, 4, 8], &[10.0], &[0.0, 4.0], vec![0.0, pi / 2.0, pi, 2.0 * pi], 20)
     };
     let train = sal_source(Mode::Sal, sa, 0.0);
-    let packs = build_packs(t, &train, "sal", nqs, bins, 1, o.seed, o.progress)?;
-    let mut tests = Vec::new();
-    let mut cells = Vec::new();
+    let mut plan = Plan::empty(runs(o, 2));
+    let range = plan.add_packs(build_packs(t, &train, "sal", nqs, bins, 1, o.seed, o.progress)?);
     for q in qpes {
-        tests.push(test_set(
+        let set = test_set(
             &format!("sal-qpe{}", num(q)),
             sal_source(Mode::Sal, sa, q),
             &[("qpe", num(q)), ("sa", sa.to_string())],
-        ));
-        let ti = tests.len() - 1;
-        cells.extend(cross_cells(&packs, 0..packs.len(), &tests, ti, &ALGOS, errs, 0));
+        );
+        plan.add_test(set, range.clone(), errs);
     }
     let size = if o.full {
         "full (QPE 0, pi/2, pi, 2 pi x nQ 2,4,8,16 x bin 10,20,40 x pose error 0:2:10, SA 80)"
     } else {
         "default (QPE 0, pi/2, pi, 2 pi x nQ 2,4,8 x bin 10 x pose error 0,4, SA 20)"
     };
-    Ok(Plan {
-        packs,
-        tests,
-        cells,
-        runs: runs(o, 2),
-        size: size.into(),
-    })
+    plan.size = size.into();
+    Ok(plan)
 }
 
 /// Prediction (Section 4.3) and CAD templates (Section 4.4): train on IG or SAL,
@@ -394,14 +400,12 @@ pub fn anova(t: &[TargetModel], o: &StudyOptions) -> Result<Plan, String> {
     } else {
         (&[2, 4], &[10.0, 40.0], &[1], &[0.0, 6.0], &[5, 20], vec![0.0, pi])
     };
-    let mut packs = Vec::new();
-    let mut tests = Vec::new();
-    let mut cells = Vec::new();
+    let mut plan = Plan::empty(runs(o, 2));
     for &sa in sas {
         let src = sal_source(Mode::Sal, sa, 0.0);
-        let first = packs.len();
+        let first = plan.packs.len();
         for &d in dups {
-            packs.extend(build_packs(
+            plan.add_packs(build_packs(
                 t,
                 &src,
                 &format!("sal-sa{sa}"),
@@ -412,14 +416,14 @@ pub fn anova(t: &[TargetModel], o: &StudyOptions) -> Result<Plan, String> {
                 o.progress,
             )?);
         }
+        let range = first..plan.packs.len();
         for &q in &qpes {
-            tests.push(test_set(
+            let set = test_set(
                 &format!("sal-sa{sa}-qpe{}", num(q)),
                 sal_source(Mode::Sal, sa, q),
                 &[("sa", sa.to_string()), ("qpe", num(q))],
-            ));
-            let ti = tests.len() - 1;
-            cells.extend(cross_cells(&packs, first..packs.len(), &tests, ti, &ALGOS, errs, 0));
+            );
+            plan.add_test(set, range.clone(), errs);
         }
     }
     let size = if o.full {
@@ -427,11 +431,6 @@ pub fn anova(t: &[TargetModel], o: &StudyOptions) -> Result<Plan, String> {
     } else {
         "default (SA 5,20 x QPE 0,pi x nQ 2,4 x bin 10,40 x pose error 0,6)"
     };
-    Ok(Plan {
-        packs,
-        tests,
-        cells,
-        runs: runs(o, 2),
-        size: size.into(),
-    })
+    plan.size = size.into();
+    Ok(plan)
 }
