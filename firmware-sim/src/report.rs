@@ -100,6 +100,19 @@ pub fn varying_factors(summaries: &[CellSummary]) -> Vec<String> {
         .collect()
 }
 
+/// The values of `keys` in `factors` ("" where absent), in `keys` order.
+pub fn factor_values<'a>(factors: &'a std::collections::BTreeMap<String, String>, keys: &[String]) -> Vec<&'a str> {
+    keys.iter().map(|k| factors.get(k).map_or("", String::as_str)).collect()
+}
+
+/// Appends `md` to `out/report.md`.
+pub fn append_report(out: &Path, md: &str) -> Result<(), String> {
+    let path = out.join("report.md");
+    let mut report = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    report.push_str(md);
+    write_atomic(&path, report.as_bytes())
+}
+
 /// Writes `summary.csv`, `summary.json`, `confusion.csv`, plots and `report.md`
 /// for a finished eval-style job into `out`; returns the summaries.
 pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -> Result<Vec<CellSummary>, String> {
@@ -111,10 +124,7 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
     keys.dedup();
     let mut csv = format!("cell,{},f1_mean,f1_std,runs\n", keys.join(","));
     for s in &sums {
-        let vals: Vec<&str> = keys
-            .iter()
-            .map(|k| s.factors.get(k).map_or("", String::as_str))
-            .collect();
+        let vals = factor_values(&s.factors, &keys);
         let _ = writeln!(
             csv,
             "{},{},{:.6},{:.6},{}",
@@ -151,10 +161,7 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
     let _ = writeln!(md, "| cell | {} | macro F1 (mean ± sd) |", varying.join(" | "));
     let _ = writeln!(md, "|---|{}---|", "---|".repeat(varying.len()));
     for s in &sums {
-        let vals: Vec<&str> = varying
-            .iter()
-            .map(|k| s.factors.get(k).map_or("", String::as_str))
-            .collect();
+        let vals = factor_values(&s.factors, &varying);
         let _ = writeln!(
             md,
             "| {} | {} | {:.4} ± {:.4} |",
@@ -224,19 +231,13 @@ pub fn finish(out: &Path, fin: &Finished, json: bool) -> Result<(), String> {
         let pairs = crate::domains::pairs(&spec, &sums, &ds, cad_test)?;
         let (md, csv, mae, rho) = crate::domains::tables(&spec.classes, &pairs);
         write_atomic(&out.join("domains.csv"), csv.as_bytes())?;
-        let path = out.join("report.md");
-        let mut report = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        report.push_str(&md);
-        write_atomic(&path, report.as_bytes())?;
+        append_report(out, &md)?;
         eprintln!("CAD vs image domain: mean F1 absolute error {mae:.4}, mean template-score Spearman {rho:.4}");
         extra = serde_json::json!({ "f1_mean_abs_error": mae, "template_score_spearman": rho, "pairs": pairs });
     }
     if fin.meta.kind == "speckle" {
         let md = crate::figures::pixel_cv_section(out, &spec, &sums)?;
-        let path = out.join("report.md");
-        let mut report = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        report.push_str(&md);
-        write_atomic(&path, report.as_bytes())?;
+        append_report(out, &md)?;
     }
     let varying = varying_factors(&sums);
     for s in &sums {

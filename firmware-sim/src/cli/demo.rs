@@ -153,14 +153,11 @@ pub fn run(args: &Args) -> Result<(), String> {
         crate::plot::ImageScale::Db { dynamic_range_db: 30.0 },
     )?;
 
-    let path = args.out.join("report.md");
-    let mut md = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let _ = write!(
-        md,
-        "\n## IG / SAL correlation\n\nPearson between the IG amplitude image and the SAL test image of the same look (el 15, az 0:4:356, run 0): mean {pa:.4}, min {min_a:.4}; the study's sum-of-fc IG: {ps:.4} (the study reports 0.92-0.99 after its slant-plane correction, Fig 4.27).\n\n![pearson](ig_sal_pearson.png)\n\n![images](images_az30.png)\n\nTotal time {:.1} s.\n",
-        t0.elapsed().as_secs_f64()
+    let md = format!(
+        "\n## IG / SAL correlation\n\nPearson between the IG amplitude image and the SAL test image of the same look (el 15, az 0:4:356, run 0): mean {pa:.4}, min {min_a:.4}; the study's sum-of-fc IG: {ps:.4} (the study reports 0.92-0.99 after its slant-plane correction, Fig 4.27).\n\n![pearson](ig_sal_pearson.png)\n\n![images](images_az30.png)\n"
     );
-    write_atomic(&path, md.as_bytes())?;
+    crate::report::append_report(&args.out, &md)?;
+    let path = args.out.join("report.md");
     eprintln!(
         "demo finished in {:.1} s; report {}",
         t0.elapsed().as_secs_f64(),
