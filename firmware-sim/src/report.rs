@@ -213,6 +213,23 @@ fn title_of(kind: &str) -> (&'static str, &'static str) {
     }
 }
 
+/// Runs `shard` of `job` into `out`: a whole run writes its report (and prints its
+/// headline figures); a shard writes its partial and says how to merge.
+pub fn run_job(job: &dyn crate::job::Job, shard: crate::job::Shard, out: &Path, json: bool) -> Result<(), String> {
+    match crate::job::run(job, shard, out, true)? {
+        None => {
+            eprintln!(
+                "{}: wrote shard {}/{}; run `firmware-sim merge` when all shards are done",
+                out.display(),
+                shard.index,
+                shard.count
+            );
+            Ok(())
+        }
+        Some(fin) => finish(out, &fin, json),
+    }
+}
+
 /// Writes the report of any finished job into `out` and prints its headline
 /// figures (stderr, or one JSON object on stdout with `json`).
 pub fn finish(out: &Path, fin: &Finished, json: bool) -> Result<(), String> {

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use atr_core::Pack;
 
 use crate::eval::{EvalJob, PackEntry};
-use crate::job::{self, Shard};
+use crate::job::Shard;
 use crate::studies::{cross_cells, factors, ig_source, num, sal_source, test_set};
 
 /// `--test-source`.
@@ -136,14 +136,5 @@ pub fn run(args: &Args) -> Result<(), String> {
         args.runs
     );
     let job = EvalJob::new("eval", &targets, &packs, tests, cells, args.runs, args.seed, &size)?;
-    match job::run(&job, shard, &args.out, true)? {
-        None => eprintln!(
-            "{}: wrote shard {}/{}; run `firmware-sim merge` when all shards are done",
-            args.out.display(),
-            shard.index,
-            shard.count
-        ),
-        Some(fin) => crate::report::finish(&args.out, &fin, args.json)?,
-    }
-    Ok(())
+    crate::report::run_job(&job, shard, &args.out, args.json)
 }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use crate::correlation::CorrelationJob;
 use crate::eval::EvalJob;
-use crate::job::{self, Shard};
+use crate::job::Shard;
 use crate::studies::{self, StudyOptions};
 use crate::timing::TimingJob;
 
@@ -86,7 +86,7 @@ pub fn run(args: &Args) -> Result<(), String> {
         progress: true,
     };
     let k = kind(args.name);
-    let fin = match args.name {
+    match args.name {
         StudyName::Correlation => {
             let (sa, step, size) = if args.full {
                 (80, 4.0, "full (SA 80, az 0:4:356, 5 targets)")
@@ -94,11 +94,11 @@ pub fn run(args: &Args) -> Result<(), String> {
                 (20, 8.0, "default (SA 20, az 0:8:352, 5 targets)")
             };
             let job = CorrelationJob::new(&targets, 17.0, step, sa, args.seed, size, true)?;
-            job::run(&job, shard, &args.out, true)?
+            crate::report::run_job(&job, shard, &args.out, args.json)
         }
         StudyName::Timing => {
             let job = TimingJob::new(&targets, 17.0, 2.0, if args.full { 5 } else { 3 });
-            job::run(&job, shard, &args.out, true)?
+            crate::report::run_job(&job, shard, &args.out, args.json)
         }
         _ => {
             let plan = match args.name {
@@ -119,17 +119,7 @@ pub fn run(args: &Args) -> Result<(), String> {
                 args.seed,
                 &plan.size,
             )?;
-            job::run(&job, shard, &args.out, true)?
+            crate::report::run_job(&job, shard, &args.out, args.json)
         }
-    };
-    match fin {
-        None => eprintln!(
-            "{}: wrote shard {}/{}; run `firmware-sim merge` when all shards are done",
-            args.out.display(),
-            shard.index,
-            shard.count
-        ),
-        Some(fin) => crate::report::finish(&args.out, &fin, args.json)?,
     }
-    Ok(())
 }
