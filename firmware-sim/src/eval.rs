@@ -117,6 +117,14 @@ pub const HEADER: [&str; 12] = [
     "shifts",
 ];
 
+/// Where a unit's test frames come from.
+enum Frames {
+    /// A prepared SAL look and its SA: a new speckle draw per run.
+    Speckled(Box<host_gen::sim::PreparedLook>, usize),
+    /// A deterministic (IG or SAR) frame, the same for every run.
+    Fixed(host_gen::sensor::SensorFrame),
+}
+
 /// A classification job over cells.
 pub struct EvalJob<'a> {
     kind: String,
@@ -247,33 +255,32 @@ impl Job for EvalJob<'_> {
             .enumerate()
             .filter(|(_, cell)| cell.test == t)
             .collect();
-        // SAL geometry is prepared once per look; only the speckle differs per run.
-        let prepared = match &test.source {
-            ImageSource::Sal(p) if p.mode == Mode::Sal => Some(
-                target
+        // SAL geometry is prepared once per look and only the speckle differs per run;
+        // IG and SAR images have no speckle, so one frame serves every run.
+        let source = match &test.source {
+            ImageSource::Sal(p) if p.mode == Mode::Sal => {
+                let pl = target
                     .simulator()
                     .prepare(look, p)
-                    .map_err(|e| format!("{}: {e}", target.name))?,
-            ),
-            _ => None,
+                    .map_err(|e| format!("{}: {e}", target.name))?;
+                Frames::Speckled(Box::new(pl), p.sa)
+            }
+            other => Frames::Fixed(to_u16(
+                &target.image(other, look, test_seed(self.spec.seed, c, k, 0))?,
+                self.gain,
+            )),
         };
-        let mut fixed_image = None;
         let mut scratch = Box::new(Scratch::<MAX_PIXELS>::new());
         let mut out = Vec::new();
         for run in 0..self.spec.runs {
-            let seed = test_seed(self.spec.seed, c, k, run);
-            let img = match (&prepared, &test.source) {
-                (Some(pl), ImageSource::Sal(p)) => pl.image(p.sa, seed),
-                _ => {
-                    if fixed_image.is_none() {
-                        fixed_image = Some(target.image(&test.source, look, seed)?);
-                    }
-                    fixed_image
-                        .clone()
-                        .unwrap_or_else(|| host_gen::imageio::Image::zeros(51, 51))
+            let speckled;
+            let frame = match &source {
+                Frames::Speckled(pl, sa) => {
+                    speckled = to_u16(&pl.image(*sa, test_seed(self.spec.seed, c, k, run)), self.gain);
+                    &speckled
                 }
+                Frames::Fixed(f) => f,
             };
-            let frame = to_u16(&img, self.gain);
             let draw = pose_draw(self.spec.seed, c, k, run);
             for &(ci, cell) in &cells {
                 let est = az + cell.pose_error * draw;

@@ -14,10 +14,7 @@ use host_gen::train::TargetModel;
 pub fn load_targets(names: &[String], meshes: &[String]) -> Result<Vec<TargetModel>, String> {
     let mut files = std::collections::BTreeMap::new();
     for m in meshes {
-        let (n, f) = m
-            .split_once('=')
-            .filter(|(n, f)| !n.is_empty() && !f.is_empty())
-            .ok_or_else(|| format!("--mesh {m}: expected NAME=FILE"))?;
+        let (n, f) = host_gen::cli::mesh_source::parse_named_mesh(m)?;
         files.insert(n.to_string(), f.to_string());
     }
     names

@@ -115,11 +115,7 @@ pub fn run(args: &Args) -> Result<(), String> {
         return Err(format!("{}: --out must name a .npy file", args.out.display()));
     }
     let mesh = args.source.load()?;
-    // Errors name the file for a mesh file, the target otherwise.
-    let label = match &args.source.mesh {
-        Some(path) => path.display().to_string(),
-        None => args.source.label(),
-    };
+    let label = args.source.display_name();
     let t0 = std::time::Instant::now();
     let scene = Scene::new(&mesh);
     let look = Look::new(args.az, args.el);

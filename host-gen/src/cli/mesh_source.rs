@@ -80,6 +80,14 @@ impl MeshSource {
         }
     }
 
+    /// The name errors and reports use: the mesh file's path, or the target name.
+    pub fn display_name(&self) -> String {
+        match &self.mesh {
+            Some(path) => path.display().to_string(),
+            None => self.label(),
+        }
+    }
+
     /// Loads the mesh in the target frame without printing anything.
     pub fn load_quiet(&self) -> Result<(Mesh, Option<crate::mesh::NormalizeReport>), String> {
         match (&self.target, &self.mesh) {
@@ -114,6 +122,19 @@ impl MeshSource {
         }
         Ok(mesh)
     }
+}
+
+/// Splits a `--mesh NAME=FILE` argument; both parts must be non-empty.
+///
+/// ```
+/// use host_gen::cli::mesh_source::parse_named_mesh;
+/// assert_eq!(parse_named_mesh("van=meshes/van.obj").unwrap(), ("van", "meshes/van.obj"));
+/// assert!(parse_named_mesh("van.obj").is_err());
+/// ```
+pub fn parse_named_mesh(spec: &str) -> Result<(&str, &str), String> {
+    spec.split_once('=')
+        .filter(|(n, f)| !n.is_empty() && !f.is_empty())
+        .ok_or_else(|| format!("--mesh {spec}: expected NAME=FILE"))
 }
 
 #[cfg(test)]

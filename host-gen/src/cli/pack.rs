@@ -98,10 +98,7 @@ pub fn load_targets(args: &Args) -> Result<Vec<TargetModel>, String> {
         forward: args.forward,
     };
     for spec in &args.mesh {
-        let (name, file) = spec
-            .split_once('=')
-            .filter(|(n, f)| !n.is_empty() && !f.is_empty())
-            .ok_or_else(|| format!("--mesh {spec}: expected NAME=FILE"))?;
+        let (name, file) = crate::cli::mesh_source::parse_named_mesh(spec)?;
         let mesh = MeshSource::file(file, opts).load()?;
         out.push(TargetModel::new(name, &mesh));
     }

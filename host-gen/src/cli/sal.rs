@@ -16,7 +16,7 @@ use crate::cli::mesh_source::MeshSource;
 use crate::geometry::{ExtentPolicy, Look};
 use crate::imageio::{PngScale, write_png};
 use crate::npy::{self, Dtype};
-use crate::sim::{Mode, SalParams, SimError, Simulator};
+use crate::sim::{Mode, PreparedLook, SalParams, SimError, Simulator};
 
 /// Arguments of `host-gen sal`.
 #[derive(clap::Args, Debug)]
@@ -92,17 +92,15 @@ pub fn run(args: &Args) -> Result<(), String> {
     let p = args.params();
     p.validate(look).map_err(|e| format!("host-gen sal: {e}"))?;
     let mesh = args.source.load()?;
-    let label = match &args.source.mesh {
-        Some(path) => path.display().to_string(),
-        None => args.source.label(),
-    };
+    let label = args.source.display_name();
     let t0 = std::time::Instant::now();
     let sim = Simulator::new(&mesh);
     let err = |e: SimError| match e {
         SimError::Extent(e) => format!("{label}: {e} (--allow-outside drops and counts such points)"),
         SimError::Params(e) => format!("{label}: {e}"),
     };
-    let scat = if p.mode == Mode::Sal {
+    // SAL: cast the scatterers once, report their extent, image them; SAR images the facets.
+    let (img, scat) = if p.mode == Mode::Sal {
         let (s, rep) = sim.scatterers(look, &p).map_err(err)?;
         if rep.outside > 0 {
             eprintln!(
@@ -112,11 +110,11 @@ pub fn run(args: &Args) -> Result<(), String> {
                 p.grid.half_extent_r()
             );
         }
-        Some(s.len())
+        let img = PreparedLook::new(&s, look, &p).map_err(err)?.image(p.sa, p.seed);
+        (img, Some(s.len()))
     } else {
-        None
+        (sim.image(look, &p).map_err(err)?, None)
     };
-    let img = sim.image(look, &p).map_err(err)?;
     if img.max() == 0.0 {
         eprintln!("warning: {label}: nothing of the target is lit; the image is all zero");
     }
