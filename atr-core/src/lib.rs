@@ -27,11 +27,11 @@
 //! | MPM penalties | Q(15-f).f `i16`, `f` = header `mpm_frac_bits` | host rounds half away from zero, saturates (counted) |
 //! | MPM score | `i64`, units `2^-f` | exact |
 //!
-//! Host-only additions sit behind the `std` feature: the pack writer
-//! ([`pack_write`]), the template trainer ([`train`]) and the float64 reference
-//! pipeline ([`mod@reference`]).
+//! The host half (the template trainer, the pack writer and the float64 reference
+//! pipeline) is the separate `std` crate `atr-model`; this crate has no `std`
+//! feature and never links `std` outside its own unit tests.
 
-#![cfg_attr(not(any(test, feature = "std")), no_std)]
+#![cfg_attr(not(test), no_std)]
 #![cfg_attr(
     not(test),
     deny(
@@ -53,13 +53,6 @@ pub mod quantize;
 pub mod shift;
 pub mod trig;
 mod trig_table;
-
-#[cfg(feature = "std")]
-pub mod pack_write;
-#[cfg(feature = "std")]
-pub mod reference;
-#[cfg(feature = "std")]
-pub mod train;
 
 pub use classify::{Algorithm, ClassScore, ClassifyError, Decision, MAX_SHIFT, Options, Scratch, classify};
 pub use pack::{FORMAT_VERSION, Header, MAX_CLASSES, Pack, PackError, PackView};

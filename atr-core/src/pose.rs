@@ -31,22 +31,6 @@ impl Pose {
         self.mdeg
     }
 
-    /// Host convenience: a pose from degrees, rounded half away from zero to the
-    /// nearest millidegree, then wrapped. A non-finite value gives `None`.
-    #[cfg(any(test, feature = "std"))]
-    pub fn from_degrees(deg: f64) -> Option<Self> {
-        if !deg.is_finite() || deg.abs() > 1e12 {
-            return None;
-        }
-        Some(Self::from_millidegrees((deg * 1000.0).round() as i64))
-    }
-
-    /// The pose in degrees (host convenience).
-    #[cfg(any(test, feature = "std"))]
-    pub fn degrees(self) -> f64 {
-        f64::from(self.mdeg) / 1000.0
-    }
-
     /// The bin `floor(pose / bin)` for bins of `bin_mdeg` millidegrees; `bin_mdeg`
     /// is at least 1 in a validated pack (0 gives bin 0).
     pub const fn bin(self, bin_mdeg: u32) -> u32 {
@@ -82,9 +66,6 @@ mod tests {
         assert_eq!(Pose::from_millidegrees(360_000).millidegrees(), 0);
         assert_eq!(Pose::from_millidegrees(-100).millidegrees(), 359_900);
         assert!(Pose::from_millidegrees(i64::MIN).millidegrees() < 360_000);
-        assert_eq!(Pose::from_degrees(-0.0004).unwrap().millidegrees(), 0);
-        assert_eq!(Pose::from_degrees(359.9).unwrap().millidegrees(), 359_900);
-        assert_eq!(Pose::from_degrees(f64::NAN), None);
     }
 
     #[test]

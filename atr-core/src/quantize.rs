@@ -6,10 +6,10 @@
 //! maximum takes nQ. An all-zero image quantizes to all level 1.
 //!
 //! Fixed point: the pack stores the floor ratio `10^(-tau/20)` as U32.32 in a `u64`
-//! ([`floor_ratio_q32`]). The boundaries `b_q = b_1 + (q-1) (M - b_1) / (nQ - 1)`
-//! are exact rationals of the integer maximum `M`; since pixels are integers, a
-//! pixel reaches level `q + 1` exactly when `I >= ceil(b_q)`, so the core turns the
-//! boundaries into integer thresholds once per image (u64 arithmetic, no rounding
+//! (rounded down by the host, `atr_model::units::floor_ratio_q32`). The boundaries
+//! `b_q = b_1 + (q-1) (M - b_1) / (nQ - 1)` are exact rationals of the integer
+//! maximum `M`; since pixels are integers, a pixel reaches level `q + 1` exactly when
+//! `I >= ceil(b_q)`, so the core turns the boundaries into integer thresholds once per image (u64 arithmetic, no rounding
 //! error beyond the stored ratio) and each pixel's level is `1 + #{q : I >= t_q}`.
 
 /// The smallest number of levels.
@@ -32,16 +32,6 @@ impl QuantizeInfo {
     pub fn is_zero(&self) -> bool {
         self.max == 0
     }
-}
-
-/// The U32.32 floor ratio `10^(-tau/20)` for `tau` in dB (host side; the pack
-/// stores the result). Rounded down, so a floor that is exact in decimal (tau = 20
-/// dB gives max / 10) never moves above its exact value; `tau <= 0` gives 1.0
-/// (`1 << 32`).
-#[cfg(any(test, feature = "std"))]
-pub fn floor_ratio_q32(tau_db: f64) -> u64 {
-    let r = 10f64.powf(-tau_db.max(0.0) / 20.0);
-    (r * 4_294_967_296.0).floor() as u64
 }
 
 /// Integer thresholds for an image whose maximum is `max`: level `q + 1` needs
@@ -123,28 +113,32 @@ fn levels_k<const K: usize>(image: &[u16], t: &[u16; MAX_LEVELS as usize - 1], l
 mod tests {
     use super::*;
 
-    fn q(img: &[u16], n: u8, tau: f64) -> Vec<u8> {
+    /// `floor(10^(-20/20) * 2^32)`: the floor ratio of tau = 20 dB as the host
+    /// writes it (atr-model's `floor_ratio_q32(20.0)`, tested there).
+    const FLOOR_20DB: u64 = 429_496_729;
+
+    fn q(img: &[u16], n: u8) -> Vec<u8> {
         let mut lv = vec![0u8; img.len()];
-        quantize(img, n, floor_ratio_q32(tau), &mut lv);
+        quantize(img, n, FLOOR_20DB, &mut lv);
         lv
     }
 
     #[test]
     fn all_zero_is_level_one() {
-        assert_eq!(q(&[0; 10], 4, 20.0), vec![1; 10]);
+        assert_eq!(q(&[0; 10], 4), vec![1; 10]);
     }
 
     #[test]
     fn saturated_image_is_all_top_level() {
-        assert_eq!(q(&[u16::MAX; 10], 16, 20.0), vec![16; 10]);
-        let lv = q(&[u16::MAX, 0, 6553, 6554], 2, 20.0);
+        assert_eq!(q(&[u16::MAX; 10], 16), vec![16; 10]);
+        let lv = q(&[u16::MAX, 0, 6553, 6554], 2);
         assert_eq!(lv, vec![2, 1, 1, 2]); // floor = 6553.5
     }
 
     #[test]
     fn max_takes_top_level_for_every_nq() {
         for n in 2..=16u8 {
-            let lv = q(&[1, 2, 3, 1000], n, 20.0);
+            let lv = q(&[1, 2, 3, 1000], n);
             assert_eq!(lv[3], n);
             assert!(lv.iter().all(|&l| (1..=n).contains(&l)));
         }
@@ -154,7 +148,7 @@ mod tests {
     fn monotone_in_brightness() {
         let img: Vec<u16> = (0..2000).map(|v| (v * 31) as u16).collect();
         for n in [2u8, 4, 8, 16] {
-            let lv = q(&img, n, 20.0);
+            let lv = q(&img, n);
             for w in lv.windows(2) {
                 assert!(w[0] <= w[1]);
             }
@@ -165,10 +159,10 @@ mod tests {
     fn matches_float_boundaries() {
         let img: Vec<u16> = (0..=1000).collect();
         for n in [2u8, 3, 4, 8, 16] {
-            let lv = q(&img, n, 20.0);
+            let lv = q(&img, n);
             let max = 1000.0f64;
             // The same floor ratio the core uses (0.1 rounded to U32.32).
-            let b1 = max * floor_ratio_q32(20.0) as f64 / 4294967296.0;
+            let b1 = max * FLOOR_20DB as f64 / 4294967296.0;
             let step = (max - b1) / f64::from(n - 1);
             for (i, &l) in lv.iter().enumerate() {
                 let x = i as f64;

@@ -45,9 +45,9 @@ pub(crate) fn shift_levels(levels: &[u8], rows: usize, cols: usize, shift: Shift
 
 /// Calls `f(p, level)` for every template pixel `p` (row-major) with the test
 /// level at `p` shifted by `shift`; outside the image the level is 1 (the float
-/// reference's form of [`shift_levels`]).
-#[cfg(any(test, feature = "std"))]
-pub(crate) fn for_each_shifted(levels: &[u8], rows: usize, cols: usize, shift: Shift, mut f: impl FnMut(usize, u8)) {
+/// reference's form of [`shift_levels`], kept here as its test oracle).
+#[cfg(test)]
+fn for_each_shifted(levels: &[u8], rows: usize, cols: usize, shift: Shift, mut f: impl FnMut(usize, u8)) {
     if shift == Shift::default() {
         for (p, &l) in levels.iter().take(rows.wrapping_mul(cols)).enumerate() {
             f(p, l);

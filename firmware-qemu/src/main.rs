@@ -5,7 +5,7 @@
 //! `probe/data/probe_image.u16le`, runs the probe's four classifications (QMSE and
 //! MPM, shift radius 0 and 2, pose 127.5 deg) and writes the decisions to the
 //! host's stdout over semihosting in the probe's format, so `.ci/run` can diff
-//! them with `probe/data/expected.txt` (written by atr-core's `probe_data` test on
+//! them with `probe/data/expected.txt` (written by atr-model's `probe_data` test on
 //! the host). Then it replays one golden case (`tests/golden/nq8_15x15`: nQ = 8,
 //! 2-byte MPM indices, wrapped poses, zero and saturated images): it reads the
 //! queries from the left of each `=>` of the case's `expected.txt` and prints

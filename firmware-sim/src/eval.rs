@@ -12,6 +12,7 @@
 use std::collections::BTreeMap;
 
 use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
+use atr_model::units::PoseDegrees;
 use host_gen::geometry::Look;
 use host_gen::sensor::{Gain, to_u16};
 use host_gen::sim::{Mode, speckle::derive_seed};

@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+use atr_model::units::PoseDegrees;
 use host_gen::fsutil::write_atomic;
 
 use crate::eval::EvalSpec;
@@ -389,7 +390,7 @@ pub fn pixel_cv_section(out: &Path, spec: &EvalSpec, sums: &[CellSummary]) -> Re
     let nqs = [2u8, 4, 8, 16];
     let looks = [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0];
     let trials = 10;
-    let floor = atr_core::quantize::floor_ratio_q32(20.0);
+    let floor = atr_model::units::floor_ratio_q32(20.0);
     let mut csv = String::from("sa,nq,pixel_cv\n");
     let mut series: Vec<(String, Vec<(f64, f64)>)> = nqs.iter().map(|q| (format!("nQ={q}"), Vec::new())).collect();
     for &sa in &sas {

@@ -152,7 +152,7 @@ fn bad_packs_are_one_line_errors() {
 
     let mut ver = good.clone();
     ver[4] = 9;
-    atr_core::pack_write::reseal(&mut ver);
+    atr_model::pack_write::reseal(&mut ver);
     let v = d.join("version.atrpack");
     std::fs::write(&v, &ver).unwrap();
     let (ok, _, e) = classify(&v, &img, &[]);

@@ -11,7 +11,7 @@
 #![no_main]
 
 use atr_core::pack::MAX_PIXELS;
-use atr_core::pack_write::reseal;
+use atr_model::pack_write::reseal;
 use atr_core::{Algorithm, ClassifyError, Options, Pack, Pose, Scratch, classify};
 use libfuzzer_sys::fuzz_target;
 use std::sync::Mutex;

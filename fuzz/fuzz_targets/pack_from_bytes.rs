@@ -7,7 +7,7 @@
 #![no_main]
 
 use atr_core::pack::{MAX_PIXELS, PREAMBLE_LEN};
-use atr_core::pack_write::reseal;
+use atr_model::pack_write::reseal;
 use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
 use libfuzzer_sys::fuzz_target;
 use std::sync::Mutex;

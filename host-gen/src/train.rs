@@ -4,14 +4,15 @@
 //! elevation) `n_dups` images are formed from the chosen source (IG, or simulated
 //! SAL/SAR with a fresh speckle draw per copy), handed over as `u16` with the
 //! sensor's peak gain ([`crate::sensor`]), aligned by their true pose and quantized
-//! by atr-core's own fixed-point code ([`atr_core::train::Trainer`] with
+//! by atr-core's own fixed-point code ([`atr_model::train::Trainer`] with
 //! [`FrontEnd::Fixed`]), so that training and test quantize bit for bit alike.
 //! Means and penalties are computed in f64 and rounded into the pack's Q formats by
-//! [`atr_core::pack_write`]. Images are formed in parallel and added to the trainer
+//! [`atr_model::pack_write`]. Images are formed in parallel and added to the trainer
 //! in a fixed order: the pack's bytes do not depend on the thread count.
 
-use atr_core::pack_write::{PackMeta, WriteReport, write_pack};
-use atr_core::train::{DEFAULT_HEDGE, FrontEnd, Templates, TrainConfig, Trainer};
+use atr_model::pack_write::{PackMeta, WriteReport, write_pack};
+use atr_model::templates::{Templates, TrainConfig};
+use atr_model::train::{DEFAULT_HEDGE, FrontEnd, Trainer};
 use rayon::prelude::*;
 
 use crate::geometry::Look;

@@ -153,7 +153,7 @@ fn bad_packs_fail_in_one_line_for_inspect() {
             {
                 let mut b = good.clone();
                 b[4] = 2;
-                atr_core::pack_write::reseal(&mut b);
+                atr_model::pack_write::reseal(&mut b);
                 b
             },
             "version 2",
@@ -177,7 +177,7 @@ fn bad_packs_fail_in_one_line_for_inspect() {
     h.rows = 49;
     let blob = |b: atr_core::pack::Blob| &good[b.offset as usize..(b.offset + b.len) as usize];
     let hh = v.header();
-    let bytes = atr_core::pack_write::assemble(
+    let bytes = atr_model::pack_write::assemble(
         h,
         &[
             blob(hh.qmse),

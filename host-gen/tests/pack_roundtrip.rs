@@ -5,6 +5,7 @@
 //! rounding into Q formats, the pack bytes and the fixed-point scorer.
 
 use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use atr_model::units::PoseDegrees;
 use host_gen::geometry::Look;
 use host_gen::ig::IgParams;
 use host_gen::sensor::{Gain, to_u16};

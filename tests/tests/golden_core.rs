@@ -51,9 +51,10 @@
 //! 4. Re-run without `SALATR_BLESS` (debug and `--release`) and commit the
 //!    regenerated files with the code change that explains them.
 
-use atr_core::pack_write::{PackMeta, write_pack};
-use atr_core::train::{FrontEnd, TrainConfig, Trainer};
 use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
+use atr_model::pack_write::{PackMeta, write_pack};
+use atr_model::templates::TrainConfig;
+use atr_model::train::{FrontEnd, Trainer};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;

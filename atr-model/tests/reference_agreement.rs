@@ -4,9 +4,10 @@
 
 mod common;
 
-use atr_core::reference;
-use atr_core::train::FrontEnd;
 use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use atr_model::reference;
+use atr_model::train::FrontEnd;
+use atr_model::units::PoseDegrees;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

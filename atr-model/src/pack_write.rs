@@ -6,12 +6,10 @@
 //! fraction width (at most [`MAX_MPM_FRAC`]) at which the largest |penalty| still
 //! fits; values beyond `i16` saturate and are counted in the report.
 
-#![allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)]
-
 use std::collections::HashMap;
 
-use crate::pack::{ALGO_MPM, ALGO_QMSE, Blob, CRC32, FORMAT_VERSION, Header, MAGIC, PREAMBLE_LEN};
-use crate::train::Templates;
+use crate::templates::Templates;
+use atr_core::pack::{ALGO_MPM, ALGO_QMSE, Blob, CRC32, FORMAT_VERSION, Header, MAGIC, PREAMBLE_LEN};
 
 /// QMSE fraction bits written.
 pub const QMSE_FRAC: u8 = 11;
@@ -153,10 +151,10 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
             }
         }
         let stored_rows = if width == 1 { 256 } else { order.len() };
-        palette_blob.resize(stored_rows * crate::pack::PALETTE_STRIDE * 2, 0);
+        palette_blob.resize(stored_rows * atr_core::pack::PALETTE_STRIDE * 2, 0);
         for (r, row) in order.iter().enumerate() {
             for (q, v) in row.iter().enumerate() {
-                let at = (r * crate::pack::PALETTE_STRIDE + q) * 2;
+                let at = (r * atr_core::pack::PALETTE_STRIDE + q) * 2;
                 palette_blob[at..at + 2].copy_from_slice(&v.to_le_bytes());
             }
         }
@@ -165,7 +163,7 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
         report.index_width = width;
         report.max_abs_penalty = max_abs;
     }
-    let names: heapless::Vec<&str, { crate::pack::MAX_CLASSES }> = t
+    let names: heapless::Vec<&str, { atr_core::pack::MAX_CLASSES }> = t
         .cfg
         .class_names
         .iter()
@@ -183,7 +181,7 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
         n_dups: meta.n_dups,
         n_levels: t.cfg.n_levels,
         tau_cdb: (t.cfg.tau_db * 100.0).round() as u32,
-        floor_q32: crate::quantize::floor_ratio_q32(t.cfg.tau_db),
+        floor_q32: crate::units::floor_ratio_q32(t.cfg.tau_db),
         bin_mdeg: t.cfg.bin_mdeg(),
         n_bins: u16::try_from(t.n_bins).map_err(|_| WriteError::Field("bins"))?,
         class_names: names,
@@ -218,7 +216,7 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
     if meta.mpm {
         let w = usize::from(report.index_width);
         let level1 = |idx: usize| {
-            let at = idx * crate::pack::PALETTE_STRIDE * 2;
+            let at = idx * atr_core::pack::PALETTE_STRIDE * 2;
             i32::from(i16::from_le_bytes([palette_blob[at], palette_blob[at + 1]]))
         };
         for tmpl in index_blob.chunks_exact(px * w) {
@@ -265,7 +263,7 @@ pub fn assemble(mut header: Header<'_>, blobs: &[&[u8]; 5]) -> Result<Vec<u8>, W
     header.mpm_base = refs[4];
     let hbytes = postcard::to_stdvec(&header).map_err(|_| WriteError::Field("header"))?;
     debug_assert_eq!(hbytes.len(), probe.len());
-    let total = at + crate::pack::CRC_LEN;
+    let total = at + atr_core::pack::CRC_LEN;
     let mut out = Vec::with_capacity(total);
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -294,8 +292,8 @@ fn align4(n: usize) -> usize {
 
 /// Rewrites the CRC of a pack in place (tests: tamper with a field, then re-seal).
 pub fn reseal(bytes: &mut [u8]) {
-    if bytes.len() >= crate::pack::CRC_LEN {
-        let end = bytes.len() - crate::pack::CRC_LEN;
+    if bytes.len() >= atr_core::pack::CRC_LEN {
+        let end = bytes.len() - atr_core::pack::CRC_LEN;
         let crc = CRC32.checksum(&bytes[..end]);
         bytes[end..].copy_from_slice(&crc.to_le_bytes());
     }

@@ -4,13 +4,13 @@
 //! checks the committed files and the host's decisions against them byte for
 //! byte. `.ci/run` runs the freestanding probe binary and compares its output with
 //! `expected.txt`, so the host and the no_std build must print the same integers.
-//! To regenerate after a deliberate change: `SALATR_BLESS=1 cargo test -p atr-core
+//! To regenerate after a deliberate change: `SALATR_BLESS=1 cargo test -p atr-model
 //! --test probe_data`, then review `git diff probe/data/expected.txt`.
 
 mod common;
 
-use atr_core::train::FrontEnd;
 use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use atr_model::train::FrontEnd;
 use common::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

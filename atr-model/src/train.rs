@@ -2,53 +2,20 @@
 //! training images, in f64 (`DESIGN.md` section 6, the study's Eqs 4.1, 4.3-4.7).
 //!
 //! Training images are aligned by their true pose and quantized by the same code
-//! the classifier runs ([`FrontEnd::Fixed`]: this crate's [`crate::align`] and
-//! [`crate::quantize`]), so training and test quantize bit for bit alike. The
+//! the classifier runs ([`FrontEnd::Fixed`]: atr-core's [`atr_core::align`] and
+//! [`atr_core::quantize`]), so training and test quantize bit for bit alike. The
 //! float64 reference pipeline trains with [`FrontEnd::Float`] instead
 //! ([`crate::reference`]). Means and penalties are computed in f64 from the level
 //! counts; [`crate::pack_write`] rounds them into the pack's Q formats.
 
-#![allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)]
+use atr_core::pose::Pose;
+use atr_core::quantize::{MAX_LEVELS, MIN_LEVELS};
 
-use crate::pose::Pose;
-use crate::quantize::{MAX_LEVELS, MIN_LEVELS};
+use crate::templates::{Templates, TrainConfig};
+use crate::units::PoseDegrees;
 
 /// The study's MPM hedge v (Eq 4.4).
 pub const DEFAULT_HEDGE: f64 = 0.01;
-
-/// What the templates are for.
-#[derive(Clone, Debug, PartialEq)]
-pub struct TrainConfig {
-    /// Image rows.
-    pub rows: usize,
-    /// Image columns.
-    pub cols: usize,
-    /// Quantization levels nQ, 2..=16.
-    pub n_levels: u8,
-    /// Quantization floor tau, dB below the image maximum.
-    pub tau_db: f64,
-    /// Pose-bin size in degrees (integer millidegrees after rounding).
-    pub bin_deg: f64,
-    /// MPM hedge v.
-    pub hedge: f64,
-    /// Class names in class-index order.
-    pub class_names: Vec<String>,
-}
-
-impl TrainConfig {
-    /// Bin size in millidegrees.
-    pub fn bin_mdeg(&self) -> u32 {
-        (self.bin_deg * 1000.0).round().clamp(0.0, 360_000.0) as u32
-    }
-    /// Number of pose bins, `ceil(360 / bin)`.
-    pub fn n_bins(&self) -> usize {
-        crate::pose::bin_count(self.bin_mdeg()) as usize
-    }
-    /// Pixels per image.
-    pub fn pixels(&self) -> usize {
-        self.rows * self.cols
-    }
-}
 
 /// How training images are aligned and quantized.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -125,7 +92,7 @@ impl Trainer {
         }
         if cfg.rows == 0
             || cfg.cols == 0
-            || cfg.pixels() > crate::pack::MAX_PIXELS
+            || cfg.pixels() > atr_core::pack::MAX_PIXELS
             || cfg.rows > 65_535
             || cfg.cols > 65_535
         {
@@ -140,11 +107,11 @@ impl Trainer {
                 cfg.bin_deg
             )));
         }
-        if cfg.class_names.is_empty() || cfg.class_names.len() > crate::pack::MAX_CLASSES {
+        if cfg.class_names.is_empty() || cfg.class_names.len() > atr_core::pack::MAX_CLASSES {
             return Err(TrainError::Config(format!(
                 "{} classes given, 1..={} supported",
                 cfg.class_names.len(),
-                crate::pack::MAX_CLASSES
+                atr_core::pack::MAX_CLASSES
             )));
         }
         if !(cfg.tau_db.is_finite() && cfg.tau_db >= 0.0) {
@@ -190,9 +157,9 @@ impl Trainer {
         let pose = Pose::from_degrees(pose_deg).ok_or(TrainError::BadPose(pose_deg))?;
         let bin = match self.front {
             FrontEnd::Fixed => {
-                crate::align::align(image, self.cfg.rows, self.cfg.cols, pose, &mut self.aligned);
-                let floor = crate::quantize::floor_ratio_q32(self.cfg.tau_db);
-                crate::quantize::quantize(&self.aligned, self.cfg.n_levels, floor, &mut self.levels);
+                atr_core::align::align(image, self.cfg.rows, self.cfg.cols, pose, &mut self.aligned);
+                let floor = crate::units::floor_ratio_q32(self.cfg.tau_db);
+                atr_core::quantize::quantize(&self.aligned, self.cfg.n_levels, floor, &mut self.levels);
                 pose.bin(self.cfg.bin_mdeg()) as usize
             }
             FrontEnd::Float => {
@@ -265,37 +232,6 @@ pub fn mpm_penalties(counts: &[u32], n: u32, hedge: f64, out: &mut [f64]) {
     let sigma = if var > 1e-24 { var.sqrt() } else { 0.0 };
     for (o, xq) in out.iter_mut().zip(&x) {
         *o = if sigma > 0.0 { (xq - mu) / sigma } else { 0.0 };
-    }
-}
-
-/// Trained templates in f64: what a pack is rounded from, and what the float
-/// reference classifies with.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Templates {
-    /// The configuration they were trained with.
-    pub cfg: TrainConfig,
-    /// Number of pose bins.
-    pub n_bins: usize,
-    /// Training images per `[bin][class]`.
-    pub n_images: Vec<u32>,
-    /// QMSE means `[bin][class][pixel]`, levels in `[1, nQ]`.
-    pub qmse: Vec<f64>,
-    /// MPM penalties `[bin][class][pixel][level-1]`.
-    pub mpm: Vec<f64>,
-}
-
-impl Templates {
-    /// The QMSE means of `(bin, class)`.
-    pub fn qmse_template(&self, bin: usize, class: usize) -> &[f64] {
-        let px = self.cfg.pixels();
-        let t = bin * self.cfg.class_names.len() + class;
-        &self.qmse[t * px..(t + 1) * px]
-    }
-    /// The MPM penalties of `(bin, class)`, `[pixel][level-1]`.
-    pub fn mpm_template(&self, bin: usize, class: usize) -> &[f64] {
-        let px = self.cfg.pixels() * usize::from(self.cfg.n_levels);
-        let t = bin * self.cfg.class_names.len() + class;
-        &self.mpm[t * px..(t + 1) * px]
     }
 }
 

@@ -4,9 +4,9 @@
 mod common;
 
 use atr_core::pack::{ALGO_MPM, ALGO_QMSE, CRC_LEN, Header, Table};
-use atr_core::pack_write::{assemble, reseal};
-use atr_core::train::FrontEnd;
 use atr_core::{Algorithm, FORMAT_VERSION, Options, Pack, PackError, Pose, Scratch, classify};
+use atr_model::pack_write::{assemble, reseal};
+use atr_model::train::FrontEnd;
 use common::*;
 use proptest::prelude::*;
 use std::sync::OnceLock;
@@ -18,7 +18,7 @@ fn small_pack() -> &'static [u8] {
         let mut cfg = config(3, 4, 90.0);
         cfg.rows = 9;
         cfg.cols = 7;
-        let mut t = atr_core::train::Trainer::new(cfg, FrontEnd::Fixed).unwrap();
+        let mut t = atr_model::train::Trainer::new(cfg, FrontEnd::Fixed).unwrap();
         for class in 0..3usize {
             for az in (0..360).step_by(30) {
                 let img: Vec<u16> = (0..63).map(|p| ((p * (class + 1) * 37 + az) % 500) as u16).collect();

@@ -2,14 +2,12 @@
 //! the fixed-point core with no fixed point anywhere, used by tests to bound what
 //! the integer arithmetic costs.
 
-#![allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)]
-
-use crate::classify::Algorithm;
-use crate::shift::Shift;
-use crate::train::Templates;
+use crate::templates::Templates;
+use atr_core::Algorithm;
+use atr_core::Shift;
 
 /// Pose alignment in f64 with `f64::sin_cos` and `f64::round` (half away from
-/// zero), the formula of [`crate::align`].
+/// zero), the formula of [`atr_core::align`].
 pub fn align(image: &[f64], rows: usize, cols: usize, pose_deg: f64) -> Vec<f64> {
     let (s, c) = pose_deg.to_radians().sin_cos();
     let ic = ((rows - 1) / 2) as f64;
@@ -53,6 +51,43 @@ pub fn bin_of(pose_deg: f64, bin_deg: f64, n_bins: usize) -> usize {
     ((p / bin_deg).floor() as usize).min(n_bins - 1)
 }
 
+/// The shifts searched for `max_shift = s`, in the core's search order: (0, 0)
+/// first, then rows and columns from -s to s ([`atr_core::MAX_SHIFT`] is the
+/// largest `s`). Ties keep the earlier shift.
+pub fn shift_search_order(max_shift: u8) -> Vec<Shift> {
+    let s = max_shift as i8;
+    let mut out = vec![Shift::default()];
+    for dr in -s..=s {
+        for dc in -s..=s {
+            if (dr, dc) != (0, 0) {
+                out.push(Shift { dr, dc });
+            }
+        }
+    }
+    out
+}
+
+/// Calls `f(p, level)` for every template pixel `p` (row-major) with the test
+/// level at `p` shifted by `shift`: template pixel `(i, j)` meets test pixel
+/// `(i + dr, j + dc)`, and a test pixel outside the image is level 1.
+pub fn for_each_shifted(levels: &[u8], rows: usize, cols: usize, shift: Shift, mut f: impl FnMut(usize, u8)) {
+    for i in 0..rows {
+        for j in 0..cols {
+            let si = i as isize + isize::from(shift.dr);
+            let sj = j as isize + isize::from(shift.dc);
+            let inside = si >= 0 && sj >= 0 && (si as usize) < rows && (sj as usize) < cols;
+            f(
+                i * cols + j,
+                if inside {
+                    levels[si as usize * cols + sj as usize]
+                } else {
+                    1
+                },
+            );
+        }
+    }
+}
+
 /// A float reference decision.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RefDecision {
@@ -67,7 +102,7 @@ pub struct RefDecision {
     pub shifts: Vec<Shift>,
 }
 
-/// Classifies `image` with float templates, exactly as [`crate::classify()`] does.
+/// Classifies `image` with float templates, exactly as [`atr_core::classify()`] does.
 pub fn classify(t: &Templates, image: &[f64], pose_deg: f64, algorithm: Algorithm, max_shift: u8) -> RefDecision {
     let (rows, cols) = (t.cfg.rows, t.cfg.cols);
     let aligned = align(image, rows, cols, pose_deg);
@@ -78,9 +113,9 @@ pub fn classify(t: &Templates, image: &[f64], pose_deg: f64, algorithm: Algorith
     let mut shifts = Vec::new();
     for class in 0..t.cfg.class_names.len() {
         let mut best: Option<(f64, Shift)> = None;
-        for shift in crate::shift::shifts(max_shift) {
+        for shift in shift_search_order(max_shift) {
             let mut acc = 0.0;
-            crate::shift::for_each_shifted(&levels, rows, cols, shift, |p, l| {
+            for_each_shifted(&levels, rows, cols, shift, |p, l| {
                 acc += match algorithm {
                     Algorithm::Qmse => {
                         let d = f64::from(l) - t.qmse_template(bin, class)[p];

@@ -1,10 +1,11 @@
-//! Structured synthetic data for atr-core's tests: distinct blob-shaped classes,
+//! Structured synthetic data for atr-model's tests of atr-core: distinct blob-shaped classes,
 //! rotated to any pose, with seeded multiplicative and additive noise.
 
 #![allow(dead_code)]
 
-use atr_core::pack_write::{PackMeta, write_pack};
-use atr_core::train::{FrontEnd, Templates, TrainConfig, Trainer};
+use atr_model::pack_write::{PackMeta, write_pack};
+use atr_model::templates::{Templates, TrainConfig};
+use atr_model::train::{FrontEnd, Trainer};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

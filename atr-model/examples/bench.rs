@@ -1,8 +1,8 @@
 //! atr-core throughput, instruction and memory figures (README "Measured figures").
 //!
 //! ```text
-//! cargo run --release -p atr-core --example bench              # timing table, medians of 5
-//! cargo run --release -p atr-core --example bench -- prepare DIR
+//! cargo run --release -p atr-model --example bench              # timing table, medians of 5
+//! cargo run --release -p atr-model --example bench -- prepare DIR
 //! valgrind --tool=callgrind target/release/examples/bench count DIR mpm 0 K
 //! ```
 //!
@@ -15,8 +15,8 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use atr_core::train::FrontEnd;
 use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use atr_model::train::FrontEnd;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

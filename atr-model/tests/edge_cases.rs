@@ -4,8 +4,8 @@
 
 mod common;
 
-use atr_core::train::{FrontEnd, Trainer};
 use atr_core::{Algorithm, ClassifyError, Options, Pack, Pose, Scratch, classify};
+use atr_model::train::{FrontEnd, Trainer};
 use common::*;
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -179,7 +179,7 @@ fn typed_errors() {
     let t = train(&cls, &config(2, 4, 40.0), FrontEnd::Fixed, 4.0, 1, 0.3, 3);
     let mut m = meta();
     m.mpm = false;
-    let b = atr_core::pack_write::write_pack(&t, &m).unwrap().0;
+    let b = atr_model::pack_write::write_pack(&t, &m).unwrap().0;
     let q = Pack::from_bytes(&b).unwrap();
     assert_eq!(
         classify(&q, &[0; N], Pose::default(), &o, &mut s).unwrap_err(),

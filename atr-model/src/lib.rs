@@ -1,0 +1,30 @@
+//! # atr-model
+//!
+//! The host half of salatr's ATR: everything that builds or checks what
+//! [`atr_core`] flies with, in `std` and `f64`.
+//!
+//! - [`train`]: QMSE means and MPM penalty tables from training images, aligned
+//!   and quantized by atr-core's own fixed-point code (or by the float reference);
+//! - [`pack_write`]: rounds trained templates into the pack's Q formats and writes
+//!   the bytes `atr-core/PACK_FORMAT.md` specifies (the offsets of
+//!   [`atr_core::pack::field`]);
+//! - [`reference`]: the whole pipeline in float64, to bound what the integer
+//!   arithmetic costs;
+//! - [`templates`]: the trained templates and their configuration, shared by the
+//!   three above;
+//! - [`units`]: degrees and decibels into the core's integer formats.
+//!
+//! Module dependencies form a DAG: `templates` and `units` depend on no other
+//! module; `reference` on `templates`; `train` on `templates`, `units` and
+//! `reference`; `pack_write` on `templates` and `units`.
+
+pub mod pack_write;
+pub mod reference;
+pub mod templates;
+pub mod train;
+pub mod units;
+
+pub use pack_write::{PackMeta, WriteError, WriteReport, write_pack};
+pub use templates::{Templates, TrainConfig};
+pub use train::{FrontEnd, TrainError, Trainer};
+pub use units::{PoseDegrees, floor_ratio_q32};
