@@ -1,5 +1,6 @@
 //! The pack writer (host only): rounds trained f64 templates into the pack's Q
-//! formats and assembles the bytes `PACK_FORMAT.md` specifies.
+//! formats and assembles the bytes `PACK_FORMAT.md` specifies, at the offsets and
+//! widths of [`atr_core::pack::field`] (the reader uses the same table).
 //!
 //! Rounding: QMSE means to nearest in U5.11 (means are k/N, so this is exact to
 //! 2^-12); MPM penalties half away from zero in Q(15-f).f, with `f` the largest
@@ -9,7 +10,10 @@
 use std::collections::HashMap;
 
 use crate::templates::Templates;
-use atr_core::pack::{ALGO_MPM, ALGO_QMSE, Blob, CRC32, FORMAT_VERSION, Header, MAGIC, PREAMBLE_LEN};
+use atr_core::pack::field::{
+    self, BLOB_ALIGN, PALETTE_ROW_LEN, PALETTE_ROWS_WIDTH_1, PALETTE_STRIDE, PENALTY_WIDTH, PREAMBLE_LEN,
+};
+use atr_core::pack::{ALGO_MPM, ALGO_QMSE, Blob, CRC32, FORMAT_VERSION, Header, MAGIC};
 
 /// QMSE fraction bits written.
 pub const QMSE_FRAC: u8 = 11;
@@ -88,7 +92,7 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
     let nq = usize::from(t.cfg.n_levels);
     let mut qmse_blob = Vec::new();
     if meta.qmse {
-        qmse_blob.reserve(t.qmse.len() * 2);
+        qmse_blob.reserve(t.qmse.len() * field::QMSE_MEAN_WIDTH);
         for &m in &t.qmse {
             if !m.is_finite() {
                 return Err(WriteError::NonFinite);
@@ -150,12 +154,12 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
                 index_blob.extend_from_slice(&(id as u16).to_le_bytes());
             }
         }
-        let stored_rows = if width == 1 { 256 } else { order.len() };
-        palette_blob.resize(stored_rows * atr_core::pack::PALETTE_STRIDE * 2, 0);
+        let stored_rows = if width == 1 { PALETTE_ROWS_WIDTH_1 } else { order.len() };
+        palette_blob.resize(stored_rows * PALETTE_ROW_LEN, 0);
         for (r, row) in order.iter().enumerate() {
             for (q, v) in row.iter().enumerate() {
-                let at = (r * atr_core::pack::PALETTE_STRIDE + q) * 2;
-                palette_blob[at..at + 2].copy_from_slice(&v.to_le_bytes());
+                let at = (r * PALETTE_STRIDE + q) * PENALTY_WIDTH;
+                palette_blob[at..at + PENALTY_WIDTH].copy_from_slice(&v.to_le_bytes());
             }
         }
         report.mpm_frac_bits = frac;
@@ -203,20 +207,20 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
     let mut qmse_base = Vec::new();
     if meta.qmse {
         let lo = 1i64 << QMSE_FRAC;
-        for tmpl in qmse_blob.chunks_exact(px * 2) {
+        for tmpl in qmse_blob.chunks_exact(px * field::QMSE_MEAN_WIDTH) {
             let sum: i64 = tmpl
                 .chunks_exact(2)
                 .map(|v| (lo - i64::from(u16::from_le_bytes([v[0], v[1]]))).pow(2))
                 .sum();
             qmse_base.extend_from_slice(&sum.to_le_bytes());
         }
-        debug_assert_eq!(qmse_base.len(), templates * 8);
+        debug_assert_eq!(qmse_base.len(), templates * field::QMSE_BASE_WIDTH);
     }
     let mut mpm_base = Vec::new();
     if meta.mpm {
         let w = usize::from(report.index_width);
         let level1 = |idx: usize| {
-            let at = idx * atr_core::pack::PALETTE_STRIDE * 2;
+            let at = idx * PALETTE_ROW_LEN;
             i32::from(i16::from_le_bytes([palette_blob[at], palette_blob[at + 1]]))
         };
         for tmpl in index_blob.chunks_exact(px * w) {
@@ -245,7 +249,7 @@ pub fn write_pack(t: &Templates, meta: &PackMeta) -> Result<(Vec<u8>, WriteRepor
 pub fn assemble(mut header: Header<'_>, blobs: &[&[u8]; 5]) -> Result<Vec<u8>, WriteError> {
     // Blob refs are fixed-width, so the header's size does not depend on the offsets.
     let probe = postcard::to_stdvec(&header).map_err(|_| WriteError::Field("header"))?;
-    let mut at = align4(PREAMBLE_LEN + probe.len());
+    let mut at = align(PREAMBLE_LEN + probe.len());
     let mut refs = [Blob::default(); 5];
     for (r, b) in refs.iter_mut().zip(blobs) {
         if !b.is_empty() {
@@ -253,7 +257,7 @@ pub fn assemble(mut header: Header<'_>, blobs: &[&[u8]; 5]) -> Result<Vec<u8>, W
                 offset: at as u32,
                 len: b.len() as u32,
             };
-            at = align4(at + b.len());
+            at = align(at + b.len());
         }
     }
     header.qmse = refs[0];
@@ -263,17 +267,17 @@ pub fn assemble(mut header: Header<'_>, blobs: &[&[u8]; 5]) -> Result<Vec<u8>, W
     header.mpm_base = refs[4];
     let hbytes = postcard::to_stdvec(&header).map_err(|_| WriteError::Field("header"))?;
     debug_assert_eq!(hbytes.len(), probe.len());
-    let total = at + atr_core::pack::CRC_LEN;
+    let total = at + field::CRC_LEN;
+    let total_u32 = u32::try_from(total).map_err(|_| WriteError::Field("total length"))?;
+    let header_len = u32::try_from(hbytes.len()).map_err(|_| WriteError::Field("header length"))?;
     let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    out.extend_from_slice(
-        &u32::try_from(total)
-            .map_err(|_| WriteError::Field("total length"))?
-            .to_le_bytes(),
-    );
-    out.extend_from_slice(&(hbytes.len() as u32).to_le_bytes());
+    out.resize(PREAMBLE_LEN, 0);
+    out[field::MAGIC].copy_from_slice(&MAGIC);
+    out[field::VERSION].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out[field::TOTAL_LEN].copy_from_slice(&total_u32.to_le_bytes());
+    out[field::HEADER_LEN].copy_from_slice(&header_len.to_le_bytes());
     out.extend_from_slice(&hbytes);
+    debug_assert_eq!(out.len(), field::header(hbytes.len()).end);
     for (r, b) in refs.iter().zip(blobs) {
         if r.len > 0 {
             out.resize(r.offset as usize, 0);
@@ -283,18 +287,19 @@ pub fn assemble(mut header: Header<'_>, blobs: &[&[u8]; 5]) -> Result<Vec<u8>, W
     out.resize(at, 0);
     let crc = CRC32.checksum(&out);
     out.extend_from_slice(&crc.to_le_bytes());
+    debug_assert_eq!(field::crc(out.len()), at..total);
     Ok(out)
 }
 
-fn align4(n: usize) -> usize {
-    n.div_ceil(4) * 4
+fn align(n: usize) -> usize {
+    n.div_ceil(BLOB_ALIGN) * BLOB_ALIGN
 }
 
 /// Rewrites the CRC of a pack in place (tests: tamper with a field, then re-seal).
 pub fn reseal(bytes: &mut [u8]) {
-    if bytes.len() >= atr_core::pack::CRC_LEN {
-        let end = bytes.len() - atr_core::pack::CRC_LEN;
-        let crc = CRC32.checksum(&bytes[..end]);
-        bytes[end..].copy_from_slice(&crc.to_le_bytes());
+    if bytes.len() >= field::CRC_LEN {
+        let at = field::crc(bytes.len());
+        let crc = CRC32.checksum(&bytes[..at.start]);
+        bytes[at].copy_from_slice(&crc.to_le_bytes());
     }
 }
