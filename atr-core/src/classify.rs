@@ -2,9 +2,13 @@
 //! bin (optionally over registration shifts), declare the lowest score.
 //!
 //! The caller owns all memory: a [`Scratch`] whose pixel capacity is a const
-//! generic (`Scratch<2601>` for 51 x 51 images: 7,803 bytes). Nothing here
-//! allocates, and nothing can panic: every size is checked up front and returned
-//! as a [`ClassifyError`].
+//! generic, 4 bytes per pixel (`Scratch<2601>` for 51 x 51 images: 10,404 bytes).
+//! Nothing here allocates, and nothing can panic: every size is checked up front
+//! and returned as a [`ClassifyError`].
+//!
+//! ```
+//! assert_eq!(atr_core::Scratch::<2601>::bytes(), 10_404);
+//! ```
 
 use crate::align::align;
 use crate::pack::{MAX_CLASSES, PackView};

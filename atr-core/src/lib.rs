@@ -12,25 +12,17 @@
 //! [`Pack::from_bytes`] validates once; the working memory is a caller-owned
 //! [`Scratch`] sized by a const generic.
 //!
-//! Q formats and rounding, in one place:
-//!
-//! | quantity | format | rounding |
-//! | --- | --- | --- |
-//! | input pixels | `u16` linear amplitude | - |
-//! | pose | `u32` millidegrees, wrapped to `[0, 360000)` | host rounds half away from zero |
-//! | sin, cos | Q1.30 `i32`, quarter-wave table, 0.25 deg steps | linear interpolation, round half up |
-//! | alignment coordinates | Q33.30 `i64` | half away from zero to a pixel index |
-//! | quantization floor | U32.32 `u64` (`10^(-tau/20)`) | host rounds down |
-//! | quantization thresholds | `u32` pixel values | exact ceiling of the rational boundary |
-//! | QMSE means | U5.11 `u16` (header `qmse_frac_bits`) | host rounds to nearest |
-//! | QMSE score | `i64`, units `2^-22` (sum of squared level differences) | exact |
-//! | MPM penalties | Q(15-f).f `i16`, `f` = header `mpm_frac_bits` | host rounds half away from zero, saturates (counted) |
-//! | MPM score | `i64`, units `2^-f` | exact |
-//!
 //! The host half (the template trainer, the pack writer and the float64 reference
 //! pipeline) is the separate `std` crate `atr-model`; this crate has no `std`
 //! feature and never links `std` outside its own unit tests.
-
+//!
+//! The sections below are `atr-core/USAGE.md` (its example runs as a doctest) and
+//! `atr-core/Q_FORMATS.md` (the Q formats and rounding of every quantity); the
+//! top-level README links to both instead of repeating them.
+#![doc = ""]
+#![doc = include_str!("../USAGE.md")]
+#![doc = ""]
+#![doc = include_str!("../Q_FORMATS.md")]
 #![cfg_attr(not(test), no_std)]
 #![cfg_attr(
     not(test),
