@@ -8,7 +8,7 @@
 //! - [`pack_write`]: rounds trained templates into the pack's Q formats and writes
 //!   the bytes `atr-core/PACK_FORMAT.md` specifies (the offsets of
 //!   [`atr_core::pack::field`]);
-//! - [`reference`]: the whole pipeline in float64, to bound what the integer
+//! - [`mod@reference`]: the whole pipeline in float64, to bound what the integer
 //!   arithmetic costs;
 //! - [`templates`]: the trained templates and their configuration, shared by the
 //!   three above;

@@ -1,6 +1,6 @@
 //! Trained templates in f64 and the configuration they were trained with: what
 //! [`crate::train`] produces, [`crate::pack_write`] rounds into a pack and
-//! [`crate::reference`] classifies with. It depends on no other module of this
+//! [`mod@crate::reference`] classifies with. It depends on no other module of this
 //! crate, so the trainer can use the reference's float front end without the
 //! reference depending on the trainer.
 

@@ -5,7 +5,7 @@
 //! the classifier runs ([`FrontEnd::Fixed`]: atr-core's [`atr_core::align`] and
 //! [`atr_core::quantize`]), so training and test quantize bit for bit alike. The
 //! float64 reference pipeline trains with [`FrontEnd::Float`] instead
-//! ([`crate::reference`]). Means and penalties are computed in f64 from the level
+//! ([`mod@crate::reference`]). Means and penalties are computed in f64 from the level
 //! counts; [`crate::pack_write`] rounds them into the pack's Q formats.
 
 use atr_core::pose::Pose;

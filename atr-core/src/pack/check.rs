@@ -27,6 +27,24 @@ pub(super) struct Body<'a> {
     pub blobs: Range<usize>,
 }
 
+/// The QMSE tables of a checked pack (empty when absent).
+pub(super) struct QmseTables<'a> {
+    /// The means.
+    pub means: &'a [u8],
+    /// The all-background scores.
+    pub bases: &'a [u8],
+}
+
+/// The MPM tables of a checked pack (empty when absent).
+pub(super) struct MpmTables<'a> {
+    /// The palette indices.
+    pub index: &'a [u8],
+    /// The penalty palette.
+    pub palette: &'a [u8],
+    /// The all-background scores.
+    pub bases: &'a [u8],
+}
+
 /// Steps 1-4: length, magic, version and declared total length; splits `bytes`
 /// into the pack and the bytes after it.
 pub(super) fn preamble(bytes: &[u8]) -> Result<(&[u8], &[u8]), PackError> {
@@ -138,13 +156,12 @@ pub(super) fn dims(h: &Header<'_>) -> Result<Dims, PackError> {
 
 /// Step 8 for the QMSE tables: Q format, the means and the base scores (length,
 /// position, every entry); both blobs empty when the pack holds no QMSE tables.
-/// Returns (means, base scores).
-pub(super) fn qmse_tables<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Result<(&'a [u8], &'a [u8]), PackError> {
+pub(super) fn qmse_tables<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Result<QmseTables<'a>, PackError> {
     if h.algorithms & ALGO_QMSE == 0 {
-        return Ok((
-            blob(body, Table::Qmse, h.qmse, Some(0))?,
-            blob(body, Table::QmseBase, h.qmse_base, Some(0))?,
-        ));
+        return Ok(QmseTables {
+            means: blob(body, Table::Qmse, h.qmse, Some(0))?,
+            bases: blob(body, Table::QmseBase, h.qmse_base, Some(0))?,
+        });
     }
     if h.qmse_frac_bits > MAX_QMSE_FRAC_BITS {
         return Err(PackError::BadQFormat { table: Table::Qmse });
@@ -181,24 +198,19 @@ pub(super) fn qmse_tables<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Resu
             });
         }
     }
-    Ok((means, bases))
+    Ok(QmseTables { means, bases })
 }
 
 /// Step 8 for the MPM tables: index width, palette rows and Q format, the
 /// palette, the indices and the base scores (length, position, every entry);
-/// all three blobs empty when the pack holds no MPM tables. Returns (indices,
-/// palette, base scores).
-pub(super) fn mpm_tables<'a>(
-    h: &Header<'_>,
-    d: &Dims,
-    body: &Body<'a>,
-) -> Result<(&'a [u8], &'a [u8], &'a [u8]), PackError> {
+/// all three blobs empty when the pack holds no MPM tables.
+pub(super) fn mpm_tables<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Result<MpmTables<'a>, PackError> {
     if h.algorithms & ALGO_MPM == 0 {
-        return Ok((
-            blob(body, Table::MpmIndex, h.mpm_index, Some(0))?,
-            blob(body, Table::MpmPalette, h.mpm_palette, Some(0))?,
-            blob(body, Table::MpmBase, h.mpm_base, Some(0))?,
-        ));
+        return Ok(MpmTables {
+            index: blob(body, Table::MpmIndex, h.mpm_index, Some(0))?,
+            palette: blob(body, Table::MpmPalette, h.mpm_palette, Some(0))?,
+            bases: blob(body, Table::MpmBase, h.mpm_base, Some(0))?,
+        });
     }
     let width = usize::from(h.mpm_index_width);
     let rows_ok = match width {
@@ -267,7 +279,7 @@ pub(super) fn mpm_tables<'a>(
             });
         }
     }
-    Ok((index, palette, bases))
+    Ok(MpmTables { index, palette, bases })
 }
 
 /// One blob: its length against `expected` (`None`: the dimensions overflow),

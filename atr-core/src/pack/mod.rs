@@ -8,7 +8,7 @@
 //! # Contract
 //!
 //! [`Pack::from_bytes`] (or [`Pack::take_from_bytes`]) checks everything once, in
-//! the order `PACK_FORMAT.md` gives ([`check`] has one function per step): lengths,
+//! the order `PACK_FORMAT.md` gives (`pack/check.rs` has one function per step): lengths,
 //! magic, version, CRC, the header, every dimension against every blob length, and
 //! every table entry (QMSE means inside `[1, nQ]`, MPM palette indices inside the
 //! palette, the stored base scores equal to their sums). The first failure is
@@ -146,16 +146,16 @@ impl Pack {
         check::crc(pack)?;
         let (header, body) = check::header(pack)?;
         let dims = check::dims(&header)?;
-        let (qmse, qmse_base) = check::qmse_tables(&header, &dims, &body)?;
-        let (mpm_index, mpm_palette, mpm_base) = check::mpm_tables(&header, &dims, &body)?;
+        let qmse = check::qmse_tables(&header, &dims, &body)?;
+        let mpm = check::mpm_tables(&header, &dims, &body)?;
         let view = PackView {
             header,
             bytes: pack,
-            qmse,
-            mpm_index,
-            mpm_palette,
-            qmse_base,
-            mpm_base,
+            qmse: qmse.means,
+            mpm_index: mpm.index,
+            mpm_palette: mpm.palette,
+            qmse_base: qmse.bases,
+            mpm_base: mpm.bases,
             pixels: dims.pixels,
         };
         Ok((view, rest))
