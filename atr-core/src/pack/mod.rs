@@ -8,9 +8,9 @@
 //! # Contract
 //!
 //! [`Pack::from_bytes`] (or [`Pack::take_from_bytes`]) checks everything once, in
-//! the order `PACK_FORMAT.md` gives (`pack/check.rs` has one function per step): lengths,
-//! magic, version, CRC, the header, every dimension against every blob length, and
-//! every table entry (QMSE means inside `[1, nQ]`, MPM palette indices inside the
+//! the order `PACK_FORMAT.md` gives (`pack/check.rs` has one function per step):
+//! lengths, magic, version, CRC, the header, every dimension against every blob
+//! length, and every table entry (QMSE means inside `[1, nQ]`, MPM palette indices inside the
 //! palette, the stored base scores equal to their sums). The first failure is
 //! returned as its [`PackError`] variant.
 //!
