@@ -12,9 +12,9 @@
 
 use host_gen::geometry::{Look, Plane};
 use host_gen::ig::{IgParams, Point, Value};
-use host_gen::imageio::Image;
+use host_gen::image::Image;
 use host_gen::sim::{Mode, speckle::derive_seed};
-use host_gen::train::{ImageSource, TargetModel, azimuths};
+use host_gen::source::{ImageSource, TargetModel, azimuths};
 use rayon::prelude::*;
 
 use crate::job::{Job, JobMeta};
@@ -60,12 +60,14 @@ impl CorrelationJob {
         let jobs: Vec<(usize, usize)> = (0..targets.len())
             .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
             .collect();
-        let bar = host_gen::progress::bar(progress, jobs.len() as u64, "IG + SAL images");
+        let bar = host_gen::io::progress::bar(progress, jobs.len() as u64, "IG + SAL images");
         let imgs: Vec<Result<(Image, Vec<Image>), String>> = jobs
             .par_iter()
             .map(|&(c, k)| {
                 let look = Look::new(az[k], el);
-                let s = targets[c].image(&sal_src, look, derive_seed(derive_seed(seed, c as u64), k as u64))?;
+                let s = targets[c]
+                    .image(&sal_src, look, derive_seed(derive_seed(seed, c as u64), k as u64))
+                    .map_err(|e| e.to_string())?;
                 let ig = VARIANTS
                     .iter()
                     .map(|&(_, value, plane, point)| {
@@ -77,7 +79,8 @@ impl CorrelationJob {
                         };
                         targets[c].image(&ImageSource::Ig(p), look, 0)
                     })
-                    .collect::<Result<Vec<_>, _>>()?;
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|e| e.to_string())?;
                 bar.inc(1);
                 Ok((s, ig))
             })

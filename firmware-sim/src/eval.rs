@@ -15,7 +15,7 @@ use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
 use host_gen::geometry::Look;
 use host_gen::sensor::{Gain, to_u16};
 use host_gen::sim::{Mode, speckle::derive_seed};
-use host_gen::train::{ImageSource, TargetModel, azimuths};
+use host_gen::source::{ImageSource, TargetModel, azimuths};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -258,7 +258,7 @@ impl Job for EvalJob<'_> {
         // SAL geometry is prepared once per look and only the speckle differs per run;
         // IG and SAR images have no speckle, so one frame serves every run.
         let source = match &test.source {
-            ImageSource::Sal(p) if p.mode == Mode::Sal => {
+            ImageSource::Simulated(p) if p.mode == Mode::Sal => {
                 let pl = target
                     .simulator()
                     .prepare(look, p)
@@ -266,7 +266,9 @@ impl Job for EvalJob<'_> {
                 Frames::Speckled(Box::new(pl), p.sa)
             }
             other => Frames::Fixed(to_u16(
-                &target.image(other, look, test_seed(self.spec.seed, c, k, 0))?,
+                &target
+                    .image(other, look, test_seed(self.spec.seed, c, k, 0))
+                    .map_err(|e| e.to_string())?,
                 self.gain,
             )),
         };

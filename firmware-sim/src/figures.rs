@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use host_gen::fsutil::write_atomic;
+use host_gen::io::atomic::write_atomic;
 
 use crate::eval::EvalSpec;
 use crate::job::{Finished, records};
@@ -279,7 +279,7 @@ pub fn correlation_report(out: &Path, fin: &Finished, json: bool) -> Result<(), 
             variants[v]
         );
     }
-    write_atomic(&out.join("correlation.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("correlation.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
     md.push_str("\n## Figures\n\n");
     for (v, name) in variants.iter().enumerate().take(2) {
         let series: Vec<(String, Vec<(f64, f64)>)> = classes
@@ -327,7 +327,7 @@ pub fn correlation_report(out: &Path, fin: &Finished, json: bool) -> Result<(), 
             let _ = writeln!(md, "![{file}]({file})");
         }
     }
-    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    write_atomic(&out.join("report.md"), md.as_bytes()).map_err(|e| e.to_string())?;
     eprintln!("report: {}", out.join("report.md").display());
     if json {
         println!(
@@ -363,7 +363,7 @@ pub fn timing_report(out: &Path, fin: &Finished, json: bool) -> Result<(), Strin
         );
         rows.push(serde_json::json!({"target": name, "ig_1thread_s": ig1, "ig_all_s": ign, "sal_1thread_s": sal1, "sal_all_s": saln}));
     }
-    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    write_atomic(&out.join("report.md"), md.as_bytes()).map_err(|e| e.to_string())?;
     if json {
         println!("{}", serde_json::json!({"kind": "timing", "targets": rows}));
     }
@@ -400,13 +400,16 @@ pub fn pixel_cv_section(out: &Path, spec: &EvalSpec, sums: &[CellSummary]) -> Re
             for (k, &az) in looks.iter().enumerate() {
                 let look = host_gen::geometry::Look::new(az, 15.0);
                 let pose = atr_core::Pose::from_degrees(az).ok_or("pose")?;
-                let align = |img: &host_gen::imageio::Image| {
+                let align = |img: &host_gen::image::Image| {
                     let f = to_u16(img, Gain::Peak);
                     let mut a = vec![0u16; f.pixels.len()];
                     atr_core::align::align(&f.pixels, img.rows, img.cols, pose, &mut a);
                     a
                 };
-                let ig = align(&t.image(&crate::studies::ig_source(), look, 0)?);
+                let ig = align(
+                    &t.image(&crate::studies::ig_source(), look, 0)
+                        .map_err(|e| e.to_string())?,
+                );
                 let mut mask = vec![0u8; ig.len()];
                 atr_core::quantize::quantize(&ig, 2, floor, &mut mask);
                 let frames: Vec<Vec<u16>> = (0..trials)
@@ -414,7 +417,8 @@ pub fn pixel_cv_section(out: &Path, spec: &EvalSpec, sums: &[CellSummary]) -> Re
                         t.image(&src, look, crate::eval::test_seed(spec.seed ^ 0xc0, c, k, r))
                             .map(|im| align(&im))
                     })
-                    .collect::<Result<_, _>>()?;
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| e.to_string())?;
                 for (qi, &nq) in nqs.iter().enumerate() {
                     let levels: Vec<Vec<u8>> = frames
                         .iter()
@@ -441,7 +445,7 @@ pub fn pixel_cv_section(out: &Path, spec: &EvalSpec, sums: &[CellSummary]) -> Re
             series[qi].1.push((sa as f64, cv));
         }
     }
-    write_atomic(&out.join("pixel_cv.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("pixel_cv.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
     crate::plot::line_chart(
         &out.join("pixel_cv.png"),
         "Pixel coefficient of variation of quantized levels (Fig 4.10)",

@@ -13,7 +13,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use host_gen::fsutil::write_atomic;
+use host_gen::io::atomic::write_atomic;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -92,7 +92,7 @@ pub trait Job: Sync {
 pub fn run_lines(job: &dyn Job, shard: Shard, progress: bool) -> Result<Vec<String>, String> {
     let meta = job.meta();
     let units = shard.units(meta.units);
-    let bar = host_gen::progress::bar(progress, units.len() as u64, &meta.kind);
+    let bar = host_gen::io::progress::bar(progress, units.len() as u64, &meta.kind);
     let one = |&u: &usize| {
         let r = job.run_unit(u).map(|recs| {
             recs.into_iter()
@@ -142,14 +142,14 @@ pub fn run(job: &dyn Job, shard: Shard, out: &Path, progress: bool) -> Result<Op
     let meta = job.meta();
     let lines = run_lines(job, shard, progress)?;
     let meta_json = serde_json::to_string_pretty(&meta).map_err(|e| e.to_string())?;
-    write_atomic(&out.join("job.json"), meta_json.as_bytes())?;
+    write_atomic(&out.join("job.json"), meta_json.as_bytes()).map_err(|e| e.to_string())?;
     if shard.is_all() {
         let csv = csv_text(&meta, &lines);
-        write_atomic(&out.join("results.csv"), csv.as_bytes())?;
+        write_atomic(&out.join("results.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
         Ok(Some(Finished { meta, csv }))
     } else {
         let name = format!("partial-{}-of-{}.csv", shard.index, shard.count);
-        write_atomic(&out.join(name), csv_text(&meta, &lines).as_bytes())?;
+        write_atomic(&out.join(name), csv_text(&meta, &lines).as_bytes()).map_err(|e| e.to_string())?;
         Ok(None)
     }
 }
@@ -230,9 +230,9 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished, String> {
     let lines: Vec<String> = by_unit.into_values().flatten().collect();
     std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
     let csv = csv_text(&meta, &lines);
-    write_atomic(&out.join("results.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("results.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
     let meta_json = serde_json::to_string_pretty(&meta).map_err(|e| e.to_string())?;
-    write_atomic(&out.join("job.json"), meta_json.as_bytes())?;
+    write_atomic(&out.join("job.json"), meta_json.as_bytes()).map_err(|e| e.to_string())?;
     Ok(Finished { meta, csv })
 }
 

@@ -4,7 +4,7 @@
 //! # Rendering
 //! Every figure is drawn by plotters into an in-memory RGB buffer
 //! (`BitMapBackend::with_buffer`), encoded by the `png` crate and written atomically
-//! (temporary file + rename, [`host_gen::fsutil::write_atomic`]). Nothing depends on
+//! (temporary file + rename, [`host_gen::io::atomic::write_atomic`]). Nothing depends on
 //! the clock, the environment or hash-map order, so the same inputs give byte-identical
 //! PNGs.
 //!
@@ -82,7 +82,7 @@ fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>, String> {
 }
 
 fn write_png(path: &Path, png: &[u8]) -> Result<(), String> {
-    host_gen::fsutil::write_atomic(path, png)
+    host_gen::io::atomic::write_atomic(path, png).map_err(|e| e.to_string())
 }
 
 /// Colour of series `i` (a fixed, distinguishable palette).

@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use host_gen::fsutil::write_atomic;
+use host_gen::io::atomic::write_atomic;
 use serde::Serialize;
 
 use crate::eval::{Decision, EvalSpec, decisions};
@@ -110,7 +110,7 @@ pub fn append_report(out: &Path, md: &str) -> Result<(), String> {
     let path = out.join("report.md");
     let mut report = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     report.push_str(md);
-    write_atomic(&path, report.as_bytes())
+    write_atomic(&path, report.as_bytes()).map_err(|e| e.to_string())
 }
 
 /// Writes `summary.csv`, `summary.json`, `confusion.csv`, plots and `report.md`
@@ -135,7 +135,7 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
             s.f1_runs.len()
         );
     }
-    write_atomic(&out.join("summary.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("summary.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
     let mut conf = String::from("cell,true_class,declared_class,count\n");
     for s in &sums {
         for (i, &c) in s.confusion.iter().enumerate() {
@@ -143,7 +143,7 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
             let _ = writeln!(conf, "{},{},{},{c}", s.cell, spec.classes[i / n], spec.classes[i % n]);
         }
     }
-    write_atomic(&out.join("confusion.csv"), conf.as_bytes())?;
+    write_atomic(&out.join("confusion.csv"), conf.as_bytes()).map_err(|e| e.to_string())?;
     let json = serde_json::json!({ "kind": fin.meta.kind, "classes": spec.classes, "runs": spec.runs, "seed": spec.seed,
         "size": spec.size, "cells": sums });
     write_atomic(
@@ -151,7 +151,8 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
         serde_json::to_string_pretty(&json)
             .map_err(|e| e.to_string())?
             .as_bytes(),
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
 
     let varying = varying_factors(&sums);
     let mut md = format!(
@@ -175,7 +176,7 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
     if let Some(anova) = crate::figures::anova_section(&sums, &varying)? {
         md.push_str(&anova);
     }
-    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    write_atomic(&out.join("report.md"), md.as_bytes()).map_err(|e| e.to_string())?;
     Ok(sums)
 }
 
@@ -247,7 +248,7 @@ pub fn finish(out: &Path, fin: &Finished, json: bool) -> Result<(), String> {
         let ds = decisions(&fin.csv)?;
         let pairs = crate::domains::pairs(&spec, &sums, &ds, cad_test)?;
         let (md, csv, mae, rho) = crate::domains::tables(&spec.classes, &pairs);
-        write_atomic(&out.join("domains.csv"), csv.as_bytes())?;
+        write_atomic(&out.join("domains.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
         append_report(out, &md)?;
         eprintln!("CAD vs image domain: mean F1 absolute error {mae:.4}, mean template-score Spearman {rho:.4}");
         extra = serde_json::json!({ "f1_mean_abs_error": mae, "template_score_spearman": rho, "pairs": pairs });

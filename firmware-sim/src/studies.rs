@@ -8,7 +8,8 @@ use std::collections::BTreeMap;
 use host_gen::geometry::Plane;
 use host_gen::ig::{IgParams, Point, Value};
 use host_gen::sim::{Mode, SalParams};
-use host_gen::train::{ImageSource, TargetModel, TrainSpec, pack_templates, source_grid, train_from_set, training_set};
+use host_gen::source::{ImageSource, TargetModel};
+use host_gen::train::{TrainSpec, pack_templates, train_from_set, training_set};
 
 use crate::eval::{Cell, PackEntry, TestSet};
 
@@ -86,7 +87,7 @@ pub fn num(x: f64) -> String {
 
 /// A SAL (or SAR) source with `sa` looks and `qpe` radians.
 pub fn sal_source(mode: Mode, sa: usize, qpe: f64) -> ImageSource {
-    ImageSource::Sal(SalParams {
+    ImageSource::Simulated(SalParams {
         sa: sa.max(1),
         qpe,
         ..SalParams::for_mode(mode)
@@ -151,7 +152,7 @@ pub fn build_packs_step(
         az_step_deg: az_step,
         ..TrainSpec::default()
     };
-    let set = training_set(targets, source, &base, progress)?;
+    let set = training_set(targets, source, &base, progress).map_err(|e| e.to_string())?;
     let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
     let mut out = Vec::new();
     for &nq in nqs {
@@ -161,8 +162,8 @@ pub fn build_packs_step(
                 bin_deg: bin,
                 ..base.clone()
             };
-            let t = train_from_set(&set, &names, &source_grid(source), &spec)?;
-            let (bytes, rep) = pack_templates(&t, source, &spec, true, true)?;
+            let t = train_from_set(&set, &names, &source.grid(), &spec).map_err(|e| e.to_string())?;
+            let (bytes, rep) = pack_templates(&t, source, &spec, true, true).map_err(|e| e.to_string())?;
             if rep.saturated > 0 {
                 eprintln!(
                     "warning: pack {label} nQ {nq} bin {bin}: {} MPM penalties saturated",

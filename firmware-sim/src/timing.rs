@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use host_gen::ig::{IgParams, ig_sweep};
 use host_gen::sim::SalParams;
-use host_gen::train::{TargetModel, azimuths};
+use host_gen::source::{TargetModel, azimuths};
 
 use crate::job::{Job, JobMeta};
 

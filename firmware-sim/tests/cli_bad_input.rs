@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use host_gen::imageio::Image;
-use host_gen::npy::{self, Dtype};
+use host_gen::image::Image;
+use host_gen::io::npy::{self, Dtype};
 
 fn probe_pack() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../probe/data/probe.atrpack")

@@ -5,7 +5,7 @@ use firmware_sim::eval::EvalJob;
 use firmware_sim::job::{self, Job, Shard};
 use firmware_sim::studies::{build_packs, cross_cells, ig_source, sal_source, test_set};
 use host_gen::sim::Mode;
-use host_gen::train::TargetModel;
+use host_gen::source::TargetModel;
 
 fn targets() -> Vec<TargetModel> {
     ["avalon", "tacoma", "mpv"]

@@ -28,7 +28,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::geometry::{ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, Plane, check_extent};
-pub use crate::imageio::Image;
+pub use crate::image::Image;
 use crate::mesh::Mesh;
 use crate::raycast::{GridSpec, Hit, Scene};
 
@@ -129,7 +129,14 @@ impl fmt::Display for IgError {
     }
 }
 
-impl std::error::Error for IgError {}
+impl std::error::Error for IgError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            IgError::Extent(e) => Some(e),
+            IgError::Params(_) => None,
+        }
+    }
+}
 
 impl From<ExtentError> for IgError {
     fn from(e: ExtentError) -> Self {

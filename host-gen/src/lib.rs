@@ -1,19 +1,35 @@
 //! host-gen: the offline half of salatr.
 //!
-//! CAD meshes in ([`mesh`], [`targets`]), BVH ray casting ([`raycast`]), IG images
-//! ([`ig`]), simulated SAL/SAR images ([`sim`]), templates and template packs
-//! ([`train`]). Frames, units and axes follow `DESIGN.md` section 2 ([`geometry`]).
+//! Layers, bottom up (a module only uses the ones above it in this list, and nothing
+//! outside [`cli`] uses [`cli`]):
+//!
+//! - [`geometry`]: frames, units and axes of `DESIGN.md` section 2; [`image`]: the one
+//!   image type.
+//! - [`io`]: files: `.npy` images ([`io::npy`]), PNG previews ([`io::png`]), atomic
+//!   writes ([`io::atomic`]), progress bars ([`io::progress`]).
+//! - [`mesh`]: CAD meshes in (OBJ, STL, facet), normalised into the target frame, and
+//!   `NAME=FILE` class arguments ([`mesh::spec`]); [`targets`]: the built-in targets.
+//! - [`raycast`]: BVH ray casting; [`ig`]: IG images; [`sim`]: simulated SAL/SAR
+//!   images; [`sensor`]: the `u16` hand-over to atr-core.
+//! - [`error`]: [`Error`], wrapping those modules' typed errors with the file or class
+//!   they came from.
+//! - [`source`]: what training and tests image (a class's prepared mesh, IG or
+//!   simulated SAL/SAR, the azimuth grid); [`train`]: training sets, templates and
+//!   template packs.
+//! - [`cli`]: the `host-gen` subcommands (clap arguments and their `run`).
 
 pub mod cli;
-pub mod fsutil;
+pub mod error;
 pub mod geometry;
 pub mod ig;
-pub mod imageio;
+pub mod image;
+pub mod io;
 pub mod mesh;
-pub mod npy;
-pub mod progress;
 pub mod raycast;
 pub mod sensor;
 pub mod sim;
+pub mod source;
 pub mod targets;
 pub mod train;
+
+pub use error::Error;

@@ -11,10 +11,10 @@
 //!   would.
 //!
 //! Rounding is to nearest (half away from zero). Non-finite or negative inputs are
-//! rejected before this point (see [`crate::npy::validate_amplitude`]); here they map
+//! rejected before this point (see [`crate::io::npy::validate_amplitude`]); here they map
 //! to 0 so the function is total.
 
-use crate::imageio::Image;
+use crate::image::Image;
 
 /// Full scale of the core's input.
 pub const FULL_SCALE: f64 = 65_535.0;
@@ -44,7 +44,7 @@ pub struct SensorFrame {
 /// Converts `img` with `gain`.
 ///
 /// ```
-/// use host_gen::{imageio::Image, sensor::{to_u16, Gain}};
+/// use host_gen::{image::Image, sensor::{to_u16, Gain}};
 /// let img = Image { rows: 1, cols: 3, data: vec![0.0, 0.5, 2.0] };
 /// assert_eq!(to_u16(&img, Gain::Peak).pixels, vec![0, 16384, 65535]);
 /// let f = to_u16(&img, Gain::Fixed(40_000.0));

@@ -14,78 +14,11 @@ use atr_core::pack_write::{PackMeta, WriteReport, write_pack};
 use atr_core::train::{DEFAULT_HEDGE, FrontEnd, Templates, TrainConfig, Trainer};
 use rayon::prelude::*;
 
-use crate::geometry::Look;
-use crate::ig::{IgParams, ig_image};
-use crate::imageio::Image;
-use crate::mesh::Mesh;
-use crate::raycast::Scene;
+use crate::error::Error;
+use crate::geometry::{ImageGrid, Look};
 use crate::sensor::{Gain, to_u16};
-use crate::sim::{SalParams, Simulator, speckle::derive_seed};
-
-/// Where training (or test) images come from.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ImageSource {
-    /// IG images (deterministic; `n_dups` copies are identical).
-    Ig(IgParams),
-    /// Simulated SAL or SAR images; copy `d` of look `k` of class `c` uses the
-    /// speckle seed `derive_seed(derive_seed(derive_seed(seed, c), k), d)`.
-    Sal(SalParams),
-}
-
-impl ImageSource {
-    /// "ig", "sal" or "sar", for the pack header.
-    pub fn name(&self) -> &'static str {
-        match self {
-            ImageSource::Ig(_) => "ig",
-            ImageSource::Sal(p) => match p.mode {
-                crate::sim::Mode::Sal => "sal",
-                crate::sim::Mode::Sar => "sar",
-            },
-        }
-    }
-}
-
-/// One class: a name and its mesh, with what the sources need prepared once.
-pub struct TargetModel {
-    /// Class name.
-    pub name: String,
-    sim: Simulator,
-}
-
-impl TargetModel {
-    /// Prepares `mesh` (builds its BVH once) as class `name`.
-    pub fn new(name: &str, mesh: &Mesh) -> Self {
-        Self {
-            name: name.to_string(),
-            sim: Simulator::new(mesh),
-        }
-    }
-    /// The mesh.
-    pub fn mesh(&self) -> &Mesh {
-        self.sim.mesh()
-    }
-    /// The ray-casting scene.
-    pub fn scene(&self) -> &Scene {
-        self.sim.scene()
-    }
-    /// The simulator.
-    pub fn simulator(&self) -> &Simulator {
-        &self.sim
-    }
-
-    /// One image of `look` from `source`, with speckle seed `seed` for SAL/SAR.
-    pub fn image(&self, source: &ImageSource, look: Look, seed: u64) -> Result<Image, String> {
-        match source {
-            ImageSource::Ig(p) => {
-                ig_image(self.scene(), self.mesh(), look, p).map_err(|e| format!("{}: {e}", self.name))
-            }
-            ImageSource::Sal(p) => {
-                let p = SalParams { seed, ..p.clone() };
-                self.sim.image(look, &p).map_err(|e| format!("{}: {e}", self.name))
-            }
-        }
-    }
-}
+use crate::sim::speckle::derive_seed;
+use crate::source::{ImageSource, TargetModel, azimuths};
 
 /// How to train.
 #[derive(Clone, Debug, PartialEq)]
@@ -130,12 +63,6 @@ impl TrainSpec {
     }
 }
 
-/// Azimuths `0, step, 2 step, ...` below 360 degrees.
-pub fn azimuths(step: f64) -> Vec<f64> {
-    let n = (360.0 / step - 1e-9).ceil().max(1.0) as usize;
-    (0..n).map(|k| k as f64 * step).collect()
-}
-
 /// The seed of copy `dup` of look `look` of class `class`.
 pub fn image_seed(seed: u64, class: usize, look: usize, dup: usize) -> u64 {
     derive_seed(derive_seed(derive_seed(seed, class as u64), look as u64), dup as u64)
@@ -162,15 +89,15 @@ pub fn training_set(
     source: &ImageSource,
     spec: &TrainSpec,
     progress: bool,
-) -> Result<Vec<TrainImage>, String> {
+) -> Result<Vec<TrainImage>, Error> {
     let az = spec.azimuths();
     let noisy = !matches!(source, ImageSource::Ig(_));
     let dups = spec.n_dups.max(1);
-    let bar = crate::progress::bar(progress, (targets.len() * az.len()) as u64, "training images");
+    let bar = crate::io::progress::bar(progress, (targets.len() * az.len()) as u64, "training images");
     let jobs: Vec<(usize, usize)> = (0..targets.len())
         .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
         .collect();
-    let images: Vec<Result<Vec<TrainImage>, String>> = jobs
+    let images: Vec<Result<Vec<TrainImage>, Error>> = jobs
         .par_iter()
         .map(|&(c, k)| {
             let look = Look::new(az[k], spec.el_deg);
@@ -210,9 +137,9 @@ pub fn training_set(
 pub fn train_from_set(
     set: &[TrainImage],
     class_names: &[String],
-    grid: &crate::geometry::ImageGrid,
+    grid: &ImageGrid,
     spec: &TrainSpec,
-) -> Result<Templates, String> {
+) -> Result<Templates, Error> {
     let cfg = TrainConfig {
         rows: grid.rows,
         cols: grid.cols,
@@ -222,21 +149,16 @@ pub fn train_from_set(
         hedge: spec.hedge,
         class_names: class_names.to_vec(),
     };
-    let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|e| e.to_string())?;
+    let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|source| Error::Train { class: None, source })?;
     for t in set {
         trainer
             .add(t.class, t.az_deg, &t.pixels)
-            .map_err(|e| format!("{}: {e}", class_names[t.class]))?;
+            .map_err(|source| Error::Train {
+                class: class_names.get(t.class).cloned(),
+                source,
+            })?;
     }
-    trainer.finish().map_err(|e| e.to_string())
-}
-
-/// The image grid of a source.
-pub fn source_grid(source: &ImageSource) -> crate::geometry::ImageGrid {
-    match source {
-        ImageSource::Ig(p) => p.grid,
-        ImageSource::Sal(p) => p.grid,
-    }
+    trainer.finish().map_err(|source| Error::Train { class: None, source })
 }
 
 /// Trains templates for `targets` (class order = slice order).
@@ -245,10 +167,10 @@ pub fn train_templates(
     source: &ImageSource,
     spec: &TrainSpec,
     progress: bool,
-) -> Result<Templates, String> {
+) -> Result<Templates, Error> {
     let set = training_set(targets, source, spec, progress)?;
     let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
-    train_from_set(&set, &names, &source_grid(source), spec)
+    train_from_set(&set, &names, &source.grid(), spec)
 }
 
 /// Rounds `templates` into a pack.
@@ -258,8 +180,8 @@ pub fn pack_templates(
     spec: &TrainSpec,
     qmse: bool,
     mpm: bool,
-) -> Result<(Vec<u8>, WriteReport), String> {
-    let pitch = source_grid(source).pitch;
+) -> Result<(Vec<u8>, WriteReport), Error> {
+    let pitch = source.grid().pitch;
     let meta = PackMeta {
         pitch_m: pitch,
         train_el_deg: spec.el_deg,
@@ -269,20 +191,12 @@ pub fn pack_templates(
         qmse,
         mpm,
     };
-    write_pack(templates, &meta).map_err(|e| e.to_string())
+    write_pack(templates, &meta).map_err(Error::PackWrite)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn azimuth_grid() {
-        assert_eq!(azimuths(2.0).len(), 180);
-        assert_eq!(azimuths(2.0)[179], 358.0);
-        assert_eq!(azimuths(7.0).len(), 52);
-        assert_eq!(azimuths(360.0), vec![0.0]);
-    }
 
     #[test]
     fn seeds_differ_per_copy_and_class() {

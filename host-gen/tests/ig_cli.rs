@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use host_gen::npy::read_amplitude_image;
+use host_gen::io::npy::read_amplitude_image;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("salatr-ig-cli-{}", std::process::id()));

@@ -8,8 +8,9 @@ use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
 use host_gen::geometry::Look;
 use host_gen::ig::IgParams;
 use host_gen::sensor::{Gain, to_u16};
+use host_gen::source::{ImageSource, TargetModel};
 use host_gen::targets::{builtin, builtin_names};
-use host_gen::train::{ImageSource, TargetModel, TrainSpec, pack_templates, train_templates};
+use host_gen::train::{TrainSpec, pack_templates, train_templates};
 
 fn macro_f1(pairs: &[(usize, usize)], n: usize) -> f64 {
     (0..n)

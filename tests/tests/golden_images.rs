@@ -16,9 +16,9 @@ use std::path::PathBuf;
 
 use host_gen::geometry::Look;
 use host_gen::ig::IgParams;
-use host_gen::npy::{self, Dtype};
+use host_gen::io::npy::{self, Dtype};
 use host_gen::sim::{Mode, SalParams};
-use host_gen::train::{ImageSource, TargetModel};
+use host_gen::source::{ImageSource, TargetModel};
 use sha2::{Digest, Sha256};
 
 fn golden() -> PathBuf {
@@ -27,7 +27,7 @@ fn golden() -> PathBuf {
 
 fn images() -> Vec<(String, Vec<u8>)> {
     let t = TargetModel::new("avalon", &host_gen::targets::builtin("avalon").unwrap());
-    let sal = ImageSource::Sal(SalParams {
+    let sal = ImageSource::Simulated(SalParams {
         sa: 4,
         ..SalParams::for_mode(Mode::Sal)
     });

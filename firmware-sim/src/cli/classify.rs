@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 
 use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
-use host_gen::npy::read_amplitude_image;
+use host_gen::io::npy::read_amplitude_image;
 use host_gen::sensor::{Gain, to_u16};
 
 use crate::eval::MAX_PIXELS;

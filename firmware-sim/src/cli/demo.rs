@@ -14,10 +14,10 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use host_gen::fsutil::write_atomic;
 use host_gen::geometry::Look;
+use host_gen::io::atomic::write_atomic;
 use host_gen::sim::Mode;
-use host_gen::train::azimuths;
+use host_gen::source::azimuths;
 use rayon::prelude::*;
 
 use crate::eval::{EvalJob, PackEntry, test_seed};
@@ -58,7 +58,7 @@ pub fn run(args: &Args) -> Result<(), String> {
     eprintln!("step 1/4: IG template packs (nQ 4 and 2, 10-degree bins, el 17, az 0:2:358)");
     let packs: Vec<PackEntry> = build_packs(&targets, &ig_source(), "ig", &[4, 2], &[10.0], 1, args.seed, true)?;
     for p in &packs {
-        write_atomic(&args.out.join(format!("{}.atrpack", p.label)), &p.bytes)?;
+        write_atomic(&args.out.join(format!("{}.atrpack", p.label)), &p.bytes).map_err(|e| e.to_string())?;
         eprintln!("  {}.atrpack: {} bytes", p.label, p.bytes.len());
     }
     let sal = sal_source(Mode::Sal, args.sa, 0.0);
@@ -82,15 +82,19 @@ pub fn run(args: &Args) -> Result<(), String> {
     let looks: Vec<(usize, usize)> = (0..targets.len())
         .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
         .collect();
-    let bar = host_gen::progress::bar(true, looks.len() as u64, "IG / SAL pairs");
+    let bar = host_gen::io::progress::bar(true, looks.len() as u64, "IG / SAL pairs");
     let corr: Vec<Result<(f64, f64), String>> = looks
         .par_iter()
         .map(|&(c, k)| {
             let look = Look::new(az[k], 15.0);
             // The same speckle as run 0 of the eval at this azimuth (eval look index 2k).
-            let s = targets[c].image(&sal, look, test_seed(args.seed, c, 2 * k, 0))?;
-            let ig = targets[c].image(&ig_source(), look, 0)?;
-            let ig_sum = targets[c].image(&crate::studies::ig_study_slant(), look, 0)?;
+            let s = targets[c]
+                .image(&sal, look, test_seed(args.seed, c, 2 * k, 0))
+                .map_err(|e| e.to_string())?;
+            let ig = targets[c].image(&ig_source(), look, 0).map_err(|e| e.to_string())?;
+            let ig_sum = targets[c]
+                .image(&crate::studies::ig_study_slant(), look, 0)
+                .map_err(|e| e.to_string())?;
             bar.inc(1);
             Ok((
                 pearson(&ig.data, &s.data).unwrap_or(0.0),
@@ -108,7 +112,7 @@ pub fn run(args: &Args) -> Result<(), String> {
         sum[c].push((az[k], s));
         let _ = writeln!(csv, "{},{:.1},{a:.6},{s:.6}", targets[c].name, az[k]);
     }
-    write_atomic(&args.out.join("correlation.csv"), csv.as_bytes())?;
+    write_atomic(&args.out.join("correlation.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
     let series: Vec<(String, Vec<(f64, f64)>)> = targets
         .iter()
         .zip(&amp)
@@ -136,8 +140,10 @@ pub fn run(args: &Args) -> Result<(), String> {
     let mut panels = Vec::new();
     for (c, t) in targets.iter().enumerate() {
         let look = Look::new(30.0, 15.0);
-        let ig = t.image(&ig_source(), look, 0)?;
-        let s = t.image(&sal, look, test_seed(args.seed, c, 15, 0))?;
+        let ig = t.image(&ig_source(), look, 0).map_err(|e| e.to_string())?;
+        let s = t
+            .image(&sal, look, test_seed(args.seed, c, 15, 0))
+            .map_err(|e| e.to_string())?;
         panels.push((format!("{} IG", t.name), ig));
         panels.push((format!("{} SAL", t.name), s));
     }

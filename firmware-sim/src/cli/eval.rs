@@ -132,7 +132,7 @@ pub fn run(args: &Args) -> Result<(), String> {
     let size = format!(
         "{} classes x {} looks x {} runs",
         classes.len(),
-        host_gen::train::azimuths(args.az_step).len(),
+        host_gen::source::azimuths(args.az_step).len(),
         args.runs
     );
     let job = EvalJob::new("eval", &targets, &packs, tests, cells, args.runs, args.seed, &size)?;

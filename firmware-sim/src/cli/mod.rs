@@ -7,23 +7,26 @@ pub mod eval;
 pub mod merge;
 pub mod study;
 
-use host_gen::train::TargetModel;
+use host_gen::mesh::spec::MeshSpec;
+use host_gen::source::TargetModel;
 
 /// Loads the classes `names` as built-in targets, or from `--mesh NAME=FILE` where
 /// given (meshes in metres, z up, x forward unless the file says otherwise).
 pub fn load_targets(names: &[String], meshes: &[String]) -> Result<Vec<TargetModel>, String> {
     let mut files = std::collections::BTreeMap::new();
     for m in meshes {
-        let (n, f) = host_gen::cli::mesh_source::parse_named_mesh(m)?;
-        files.insert(n.to_string(), f.to_string());
+        let spec: MeshSpec = m
+            .parse()
+            .map_err(|e: host_gen::mesh::spec::MeshSpecError| e.to_string())?;
+        files.insert(spec.name, spec.path);
     }
     names
         .iter()
         .map(|n| {
             let mesh = match files.get(n) {
                 Some(f) => {
-                    host_gen::cli::mesh_source::MeshSource::file(f, host_gen::mesh::NormalizeOptions::default())
-                        .load_quiet()?
+                    host_gen::mesh::load_file(f, &host_gen::mesh::NormalizeOptions::default())
+                        .map_err(|e| e.to_string())?
                         .0
                 }
                 None => host_gen::targets::builtin(n)

@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+use super::CliError;
+use super::error::check_extension;
 use super::mesh_source::MeshSource;
 
 /// Arguments of `host-gen export-mesh`.
@@ -17,14 +19,11 @@ pub struct Args {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
-    let is_obj = args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
-    if !is_obj {
-        return Err(format!("{}: --out must name an .obj file", args.out.display()));
-    }
+pub fn run(args: &Args) -> Result<(), CliError> {
+    check_extension("--out", &args.out, ".obj", true)?;
     let mesh = args.source.load()?;
     let text = crate::mesh::obj::to_obj_string(&mesh);
-    crate::fsutil::write_atomic(&args.out, text.as_bytes())?;
+    crate::io::atomic::write_atomic(&args.out, text.as_bytes())?;
     eprintln!(
         "wrote {} ({} triangles, {} groups)",
         args.out.display(),

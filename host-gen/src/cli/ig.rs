@@ -9,11 +9,13 @@
 
 use std::path::PathBuf;
 
+use super::CliError;
+use super::error::check_extension;
 use crate::cli::mesh_source::MeshSource;
 use crate::geometry::{ExtentPolicy, Look, Plane};
 use crate::ig::{IgError, IgParams, Point, Value, ig_image_report};
-use crate::imageio::{PngScale, write_png};
-use crate::npy::{self, Dtype};
+use crate::io::npy::{self, Dtype};
+use crate::io::png::{PngScale, write_png};
 use crate::raycast::Scene;
 
 /// `--value`.
@@ -109,22 +111,25 @@ impl Args {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
-    let out_ext = args.out.extension().and_then(|e| e.to_str());
-    if out_ext != Some("npy") {
-        return Err(format!("{}: --out must name a .npy file", args.out.display()));
-    }
+pub fn run(args: &Args) -> Result<(), CliError> {
+    check_extension("--out", &args.out, ".npy", false)?;
     let mesh = args.source.load()?;
     let label = args.source.display_name();
     let t0 = std::time::Instant::now();
     let scene = Scene::new(&mesh);
     let look = Look::new(args.az, args.el);
     let p = args.params();
-    let out = ig_image_report(&scene, &mesh, look, &p).map_err(|e| match e {
-        IgError::Extent(e) => {
-            format!("{label}: {e} (--allow-outside drops and counts such points)")
+    let out = ig_image_report(&scene, &mesh, look, &p).map_err(|source| {
+        let outside = matches!(source, IgError::Extent(_));
+        let e = crate::Error::Ig {
+            target: label.clone(),
+            source,
+        };
+        if outside {
+            CliError::OutsideScene(e)
+        } else {
+            CliError::Run(e)
         }
-        IgError::Params(e) => format!("{label}: {e}"),
     })?;
     if out.extent.outside > 0 {
         eprintln!(

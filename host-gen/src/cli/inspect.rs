@@ -5,6 +5,9 @@ use std::path::PathBuf;
 
 use atr_core::Pack;
 
+use super::CliError;
+use crate::Error;
+
 /// Arguments of `host-gen inspect`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -17,9 +20,15 @@ pub struct Args {
 }
 
 /// Reads and validates a pack file; errors name the file.
-pub fn read_pack(path: &std::path::Path) -> Result<Vec<u8>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    Pack::from_bytes(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn read_pack(path: &std::path::Path) -> Result<Vec<u8>, Error> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Pack::from_bytes(&bytes).map_err(|source| Error::Pack {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok(bytes)
 }
 
@@ -57,9 +66,12 @@ pub fn header_json(view: &atr_core::PackView<'_>) -> serde_json::Value {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
+pub fn run(args: &Args) -> Result<(), CliError> {
     let bytes = read_pack(&args.pack)?;
-    let view = Pack::from_bytes(&bytes).map_err(|e| format!("{}: {e}", args.pack.display()))?;
+    let view = Pack::from_bytes(&bytes).map_err(|source| Error::Pack {
+        path: args.pack.clone(),
+        source,
+    })?;
     let j = header_json(&view);
     if args.json {
         println!("{j}");

@@ -3,7 +3,8 @@
 
 use std::path::PathBuf;
 
-use crate::mesh::{Forward, Mesh, NormalizeOptions, Units, UpAxis};
+use super::CliError;
+use crate::mesh::{Forward, Mesh, NormalizeOptions, NormalizeReport, Units, UpAxis};
 
 /// A built-in target or a mesh file with its units and axes.
 ///
@@ -89,22 +90,21 @@ impl MeshSource {
     }
 
     /// Loads the mesh in the target frame without printing anything.
-    pub fn load_quiet(&self) -> Result<(Mesh, Option<crate::mesh::NormalizeReport>), String> {
+    pub fn load_quiet(&self) -> Result<(Mesh, Option<NormalizeReport>), CliError> {
         match (&self.target, &self.mesh) {
-            (Some(name), None) => crate::targets::builtin(name)
-                .map(|m| (m, None))
-                .map_err(|e| e.to_string()),
-            (None, Some(path)) => crate::mesh::load_file(path, &self.options())
-                .map(|(m, r)| (m, Some(r)))
-                .map_err(|e| e.to_string()),
-            (Some(_), Some(_)) => Err("give either --target or --mesh, not both".into()),
-            (None, None) => Err("give --target NAME or --mesh FILE".into()),
+            (Some(name), None) => Ok((crate::targets::builtin(name)?, None)),
+            (None, Some(path)) => {
+                let (m, r) = crate::mesh::load_file(path, &self.options())?;
+                Ok((m, Some(r)))
+            }
+            (Some(_), Some(_)) => Err(CliError::BothMeshSources),
+            (None, None) => Err(CliError::NoMeshSource),
         }
     }
 
     /// Loads the mesh in the target frame and prints the normalisation report (or, for
     /// a built-in target, its size) to stderr.
-    pub fn load(&self) -> Result<Mesh, String> {
+    pub fn load(&self) -> Result<Mesh, CliError> {
         let (mesh, report) = self.load_quiet()?;
         match report {
             Some(r) => eprintln!("{r}"),
@@ -122,19 +122,6 @@ impl MeshSource {
         }
         Ok(mesh)
     }
-}
-
-/// Splits a `--mesh NAME=FILE` argument; both parts must be non-empty.
-///
-/// ```
-/// use host_gen::cli::mesh_source::parse_named_mesh;
-/// assert_eq!(parse_named_mesh("van=meshes/van.obj").unwrap(), ("van", "meshes/van.obj"));
-/// assert!(parse_named_mesh("van.obj").is_err());
-/// ```
-pub fn parse_named_mesh(spec: &str) -> Result<(&str, &str), String> {
-    spec.split_once('=')
-        .filter(|(n, f)| !n.is_empty() && !f.is_empty())
-        .ok_or_else(|| format!("--mesh {spec}: expected NAME=FILE"))
 }
 
 #[cfg(test)]
@@ -175,14 +162,15 @@ mod tests {
 
     #[test]
     fn load_reports_errors_in_one_line() {
-        let e = MeshSource::builtin("corolla").load().unwrap_err();
+        let e = MeshSource::builtin("corolla").load().unwrap_err().to_string();
         assert!(
             e.contains("corolla") && e.contains("avalon") && !e.contains('\n'),
             "{e}"
         );
         let e = MeshSource::file("/nonexistent/car.obj", NormalizeOptions::default())
             .load()
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("/nonexistent/car.obj") && !e.contains('\n'), "{e}");
         let m = MeshSource::builtin("sentra").load().unwrap();
         assert_eq!(m.name, "sentra");

@@ -1,6 +1,8 @@
 //! The `host-gen` command line (`DESIGN.md` section 8). One module per subcommand;
-//! `main.rs` only dispatches. Human text goes to stderr, `--json` to stdout.
+//! `main.rs` only dispatches and prints a [`CliError`] as one line. Human text goes
+//! to stderr, `--json` to stdout.
 
+pub mod error;
 pub mod export_mesh;
 pub mod ig;
 pub mod inspect;
@@ -8,3 +10,5 @@ pub mod mesh_source;
 pub mod pack;
 pub mod sal;
 pub mod targets;
+
+pub use error::CliError;

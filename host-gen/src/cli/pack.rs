@@ -9,11 +9,15 @@
 
 use std::path::PathBuf;
 
+use super::CliError;
+use super::error::check_extension;
 use crate::cli::mesh_source::MeshSource;
 use crate::ig::IgParams;
+use crate::mesh::spec::MeshSpec;
 use crate::mesh::{Forward, NormalizeOptions, Units, UpAxis};
 use crate::sim::{Mode, SalParams};
-use crate::train::{ImageSource, TargetModel, TrainSpec, pack_templates, train_templates};
+use crate::source::{ImageSource, TargetModel};
+use crate::train::{TrainSpec, pack_templates, train_templates};
 
 /// `--source`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,7 +38,7 @@ pub struct Args {
     pub targets: Vec<String>,
     /// A class from a mesh file, `NAME=FILE`; repeat for more classes (after --targets).
     #[arg(long, value_name = "NAME=FILE")]
-    pub mesh: Vec<String>,
+    pub mesh: Vec<MeshSpec>,
     /// Units of the mesh files.
     #[arg(long, value_enum, default_value_t = Units::M)]
     pub units: Units,
@@ -86,7 +90,7 @@ pub struct Args {
 }
 
 /// Loads the classes named by `--targets` and `--mesh NAME=FILE`.
-pub fn load_targets(args: &Args) -> Result<Vec<TargetModel>, String> {
+pub fn load_targets(args: &Args) -> Result<Vec<TargetModel>, CliError> {
     let mut out = Vec::new();
     for name in &args.targets {
         let mesh = MeshSource::builtin(name).load_quiet()?.0;
@@ -98,43 +102,52 @@ pub fn load_targets(args: &Args) -> Result<Vec<TargetModel>, String> {
         forward: args.forward,
     };
     for spec in &args.mesh {
-        let (name, file) = crate::cli::mesh_source::parse_named_mesh(spec)?;
-        let mesh = MeshSource::file(file, opts).load()?;
-        out.push(TargetModel::new(name, &mesh));
+        let mesh = MeshSource::file(&spec.path, opts).load()?;
+        out.push(TargetModel::new(&spec.name, &mesh));
     }
     if out.is_empty() {
-        return Err("no classes: give --targets or --mesh NAME=FILE".into());
+        return Err(CliError::NoClasses);
     }
     let mut names: Vec<&str> = out.iter().map(|t| t.name.as_str()).collect();
     names.sort_unstable();
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(format!("class {} is given twice", w[0]));
+        return Err(CliError::DuplicateClass(w[0].to_string()));
     }
     Ok(out)
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
+pub fn run(args: &Args) -> Result<(), CliError> {
     let (mut qmse, mut mpm) = (false, false);
     for a in &args.algorithms {
         match a.as_str() {
             "qmse" => qmse = true,
             "mpm" => mpm = true,
-            other => return Err(format!("--algorithms: unknown algorithm {other:?} (qmse, mpm)")),
+            other => return Err(CliError::UnknownAlgorithm(other.to_string())),
         }
     }
     if !(2..=16).contains(&args.nq) {
-        return Err(format!("--nq {}: expected 2..=16", args.nq));
+        return Err(CliError::OutOfRange {
+            flag: "--nq",
+            value: args.nq.to_string(),
+            expected: "2..=16",
+        });
     }
     if !(args.bin > 0.0 && args.bin <= 360.0) {
-        return Err(format!("--bin {}: expected a bin size in (0, 360] degrees", args.bin));
+        return Err(CliError::OutOfRange {
+            flag: "--bin",
+            value: args.bin.to_string(),
+            expected: "a bin size in (0, 360] degrees",
+        });
     }
     if !(args.az_step > 0.0 && args.az_step <= 360.0) {
-        return Err(format!("--az-step {}: expected (0, 360] degrees", args.az_step));
+        return Err(CliError::OutOfRange {
+            flag: "--az-step",
+            value: args.az_step.to_string(),
+            expected: "(0, 360] degrees",
+        });
     }
-    if args.out.extension().and_then(|e| e.to_str()) != Some("atrpack") {
-        return Err(format!("{}: the output must end in .atrpack", args.out.display()));
-    }
+    check_extension("--out", &args.out, ".atrpack", false)?;
     let targets = load_targets(args)?;
     let source = match args.source {
         SourceArg::Ig => ImageSource::Ig(IgParams::default()),
@@ -144,7 +157,7 @@ pub fn run(args: &Args) -> Result<(), String> {
             } else {
                 Mode::Sar
             };
-            ImageSource::Sal(SalParams {
+            ImageSource::Simulated(SalParams {
                 sa: args.sa.max(1),
                 qpe: args.qpe,
                 ..SalParams::for_mode(mode)
@@ -164,7 +177,7 @@ pub fn run(args: &Args) -> Result<(), String> {
     let t0 = std::time::Instant::now();
     let templates = train_templates(&targets, &source, &spec, true)?;
     let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm)?;
-    crate::fsutil::write_atomic(&args.out, &bytes)?;
+    crate::io::atomic::write_atomic(&args.out, &bytes)?;
     if report.saturated > 0 {
         eprintln!("warning: {} MPM penalties saturated at the i16 range", report.saturated);
     }

@@ -12,10 +12,12 @@
 
 use std::path::PathBuf;
 
+use super::CliError;
+use super::error::check_extension;
 use crate::cli::mesh_source::MeshSource;
 use crate::geometry::{ExtentPolicy, Look};
-use crate::imageio::{PngScale, write_png};
-use crate::npy::{self, Dtype};
+use crate::io::npy::{self, Dtype};
+use crate::io::png::{PngScale, write_png};
 use crate::sim::{Mode, PreparedLook, SalParams, SimError, Simulator};
 
 /// Arguments of `host-gen sal`.
@@ -79,25 +81,32 @@ impl Args {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
-    if args.out.extension().and_then(|e| e.to_str()) != Some("npy") {
-        return Err(format!("{}: --out must name a .npy file", args.out.display()));
-    }
-    if let Some(png) = &args.png
-        && png.extension().and_then(|e| e.to_str()) != Some("png")
-    {
-        return Err(format!("{}: --png must name a .png file", png.display()));
+pub fn run(args: &Args) -> Result<(), CliError> {
+    check_extension("--out", &args.out, ".npy", false)?;
+    if let Some(png) = &args.png {
+        check_extension("--png", png, ".png", false)?;
     }
     let look = Look::new(args.az, args.el);
     let p = args.params();
-    p.validate(look).map_err(|e| format!("host-gen sal: {e}"))?;
+    p.validate(look).map_err(|source| CliError::SimParams {
+        command: "host-gen sal",
+        source,
+    })?;
     let mesh = args.source.load()?;
     let label = args.source.display_name();
     let t0 = std::time::Instant::now();
     let sim = Simulator::new(&mesh);
-    let err = |e: SimError| match e {
-        SimError::Extent(e) => format!("{label}: {e} (--allow-outside drops and counts such points)"),
-        SimError::Params(e) => format!("{label}: {e}"),
+    let err = |source: SimError| {
+        let outside = matches!(source, SimError::Extent(_));
+        let e = crate::Error::Sim {
+            target: label.clone(),
+            source,
+        };
+        if outside {
+            CliError::OutsideScene(e)
+        } else {
+            CliError::Run(e)
+        }
     };
     // SAL: cast the scatterers once, report their extent, image them; SAR images the facets.
     let (img, scat) = if p.mode == Mode::Sal {

@@ -11,10 +11,10 @@ pub struct Args {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
+pub fn run(args: &Args) -> Result<(), super::CliError> {
     let mut rows = Vec::new();
     for &name in crate::targets::builtin_names() {
-        let mesh = crate::targets::builtin(name).map_err(|e| e.to_string())?;
+        let mesh = crate::targets::builtin(name)?;
         rows.push((name, mesh.extents(), mesh.triangles.len()));
     }
     if args.json {

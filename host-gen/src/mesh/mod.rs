@@ -15,6 +15,7 @@ pub mod error;
 pub mod facet;
 pub mod normalize;
 pub mod obj;
+pub mod spec;
 pub mod stl;
 
 pub use error::MeshError;

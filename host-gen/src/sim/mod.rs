@@ -42,7 +42,7 @@ use rustfft::num_complex::{Complex, Complex32, Complex64};
 
 use crate::geometry::{ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, check_extent};
 use crate::ig::MaterialTable;
-pub use crate::imageio::Image;
+pub use crate::image::Image;
 use crate::mesh::Mesh;
 use crate::raycast::{GridSpec, Scene};
 use pfa::Pfa;
@@ -208,7 +208,14 @@ impl fmt::Display for SimError {
     }
 }
 
-impl std::error::Error for SimError {}
+impl std::error::Error for SimError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            SimError::Extent(e) => Some(e),
+            SimError::Params(_) => None,
+        }
+    }
+}
 
 impl From<ExtentError> for SimError {
     fn from(e: ExtentError) -> Self {

@@ -1,52 +1,81 @@
-//! Images in memory, and their PNG previews.
-//!
-//! [`Image`] is the one image type of host-gen: IG images and simulated SAL/SAR images
-//! alike are linear amplitude, row-major, row 0 the nearest range (`DESIGN.md`
-//! section 2). Images travel as `.npy` files ([`crate::npy`]); PNGs are previews only.
+//! Greyscale PNG previews of images (previews only; images travel as `.npy`).
 
-/// A real image, row-major (`data[i * cols + j]` is row `i`, column `j`).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Image {
-    /// Rows (range samples, row 0 nearest).
-    pub rows: usize,
-    /// Columns (cross-range samples, column 0 most negative).
-    pub cols: usize,
-    /// Pixel values, row-major, `rows * cols` of them.
-    pub data: Vec<f64>,
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use crate::image::Image;
+use crate::io::atomic::{AtomicWriteError, write_atomic};
+
+/// Why an image cannot be drawn as a PNG.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum PngError {
+    /// The image is empty or its pixel count does not match its shape.
+    Shape {
+        /// Rows.
+        rows: usize,
+        /// Columns.
+        cols: usize,
+        /// Pixels present.
+        pixels: usize,
+    },
+    /// The image is wider or taller than a PNG can be.
+    TooLarge,
+    /// The encoder failed.
+    Encode(png::EncodingError),
 }
 
-impl Image {
-    /// An all-zero `rows x cols` image.
-    pub fn zeros(rows: usize, cols: usize) -> Self {
-        Self {
-            rows,
-            cols,
-            data: vec![0.0; rows * cols],
+impl fmt::Display for PngError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PngError::Shape { rows, cols, pixels } => {
+                write!(f, "cannot draw a {rows} x {cols} image with {pixels} pixels")
+            }
+            PngError::TooLarge => f.write_str("image too large for PNG"),
+            PngError::Encode(e) => write!(f, "PNG encoder: {e}"),
         }
     }
+}
 
-    /// Pixel `(i, j)`, or `None` outside the image.
-    pub fn get(&self, i: usize, j: usize) -> Option<f64> {
-        if i < self.rows && j < self.cols {
-            self.data.get(i * self.cols + j).copied()
-        } else {
-            None
+impl std::error::Error for PngError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            PngError::Encode(e) => Some(e),
+            _ => None,
         }
     }
+}
 
-    /// Largest pixel value (0 for an empty image; NaN pixels are ignored).
-    pub fn max(&self) -> f64 {
-        self.data.iter().copied().fold(0.0, f64::max)
+/// Why [`write_png`] failed.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum PngWriteError {
+    /// The image cannot be drawn (the file it was meant for, and why).
+    Draw {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: PngError,
+    },
+    /// Writing the file failed.
+    Write(AtomicWriteError),
+}
+
+impl fmt::Display for PngWriteError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PngWriteError::Draw { path, source } => write!(f, "{}: {source}", path.display()),
+            PngWriteError::Write(e) => e.fmt(f),
+        }
     }
+}
 
-    /// Sum of all pixels.
-    pub fn sum(&self) -> f64 {
-        self.data.iter().sum()
-    }
-
-    /// Sum of squared pixels (the image's power for an amplitude image).
-    pub fn power(&self) -> f64 {
-        self.data.iter().map(|x| x * x).sum()
+impl std::error::Error for PngWriteError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            PngWriteError::Draw { source, .. } => Some(source),
+            PngWriteError::Write(e) => Some(e),
+        }
     }
 }
 
@@ -96,35 +125,37 @@ pub fn to_gray8(img: &Image, scale: PngScale) -> Vec<u8> {
 }
 
 /// The bytes of an 8-bit greyscale PNG of `img`.
-pub fn png_bytes(img: &Image, scale: PngScale) -> Result<Vec<u8>, String> {
+pub fn png_bytes(img: &Image, scale: PngScale) -> Result<Vec<u8>, PngError> {
     if img.rows == 0 || img.cols == 0 || img.data.len() != img.rows * img.cols {
-        return Err(format!(
-            "cannot draw a {} x {} image with {} pixels",
-            img.rows,
-            img.cols,
-            img.data.len()
-        ));
+        return Err(PngError::Shape {
+            rows: img.rows,
+            cols: img.cols,
+            pixels: img.data.len(),
+        });
     }
     let (w, h) = (
-        u32::try_from(img.cols).map_err(|_| "image too wide for PNG".to_string())?,
-        u32::try_from(img.rows).map_err(|_| "image too tall for PNG".to_string())?,
+        u32::try_from(img.cols).map_err(|_| PngError::TooLarge)?,
+        u32::try_from(img.rows).map_err(|_| PngError::TooLarge)?,
     );
     let mut out = Vec::new();
     let mut enc = png::Encoder::new(&mut out, w, h);
     enc.set_color(png::ColorType::Grayscale);
     enc.set_depth(png::BitDepth::Eight);
-    let mut writer = enc.write_header().map_err(|e| e.to_string())?;
+    let mut writer = enc.write_header().map_err(PngError::Encode)?;
     writer
         .write_image_data(&to_gray8(img, scale))
-        .map_err(|e| e.to_string())?;
-    writer.finish().map_err(|e| e.to_string())?;
+        .map_err(PngError::Encode)?;
+    writer.finish().map_err(PngError::Encode)?;
     Ok(out)
 }
 
 /// Writes a greyscale PNG preview of `img` to `path`, atomically.
-pub fn write_png(path: &std::path::Path, img: &Image, scale: PngScale) -> Result<(), String> {
-    let bytes = png_bytes(img, scale).map_err(|e| format!("{}: {e}", path.display()))?;
-    crate::fsutil::write_atomic(path, &bytes)
+pub fn write_png(path: &Path, img: &Image, scale: PngScale) -> Result<(), PngWriteError> {
+    let bytes = png_bytes(img, scale).map_err(|source| PngWriteError::Draw {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    write_atomic(path, &bytes).map_err(PngWriteError::Write)
 }
 
 #[cfg(test)]

@@ -10,8 +10,8 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::fsutil::write_atomic;
-use crate::imageio::Image;
+use crate::image::Image;
+use crate::io::atomic::{AtomicWriteError, write_atomic};
 
 const MAGIC: &[u8; 6] = b"\x93NUMPY";
 
@@ -149,6 +149,53 @@ impl fmt::Display for NpyError {
 
 impl std::error::Error for NpyError {}
 
+/// Why [`write`] failed.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum NpyWriteError {
+    /// The image's pixel count does not match its shape.
+    Shape {
+        /// The file.
+        path: PathBuf,
+        /// Pixels present.
+        pixels: usize,
+        /// Rows.
+        rows: usize,
+        /// Columns.
+        cols: usize,
+    },
+    /// Writing the file failed.
+    Write(AtomicWriteError),
+}
+
+impl fmt::Display for NpyWriteError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            NpyWriteError::Shape {
+                path,
+                pixels,
+                rows,
+                cols,
+            } => write!(
+                f,
+                "{}: image has {pixels} pixels, its shape ({rows}, {cols}) needs {}",
+                path.display(),
+                rows * cols
+            ),
+            NpyWriteError::Write(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for NpyWriteError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            NpyWriteError::Write(e) => Some(e),
+            NpyWriteError::Shape { .. } => None,
+        }
+    }
+}
+
 /// The bytes of a version 1.0 `.npy` file holding `img` as `dtype`.
 pub fn to_bytes(img: &Image, dtype: Dtype) -> Vec<u8> {
     let mut dict = format!(
@@ -179,18 +226,16 @@ pub fn to_bytes(img: &Image, dtype: Dtype) -> Vec<u8> {
 }
 
 /// Writes `img` to `path` as `dtype`, atomically.
-pub fn write(path: &Path, img: &Image, dtype: Dtype) -> Result<(), String> {
+pub fn write(path: &Path, img: &Image, dtype: Dtype) -> Result<(), NpyWriteError> {
     if img.data.len() != img.rows * img.cols {
-        return Err(format!(
-            "{}: image has {} pixels, its shape ({}, {}) needs {}",
-            path.display(),
-            img.data.len(),
-            img.rows,
-            img.cols,
-            img.rows * img.cols
-        ));
+        return Err(NpyWriteError::Shape {
+            path: path.to_path_buf(),
+            pixels: img.data.len(),
+            rows: img.rows,
+            cols: img.cols,
+        });
     }
-    write_atomic(path, &to_bytes(img, dtype))
+    write_atomic(path, &to_bytes(img, dtype)).map_err(NpyWriteError::Write)
 }
 
 /// Parses `.npy` bytes (`path` only names the file in errors). Any finite or

@@ -1,0 +1,134 @@
+//! [`Error`]: every way host-gen's library can fail, wrapping the typed error of the
+//! module that failed and the file or class it failed on. `Display` is the one line
+//! a user sees (the binaries print it after `error: `); [`std::error::Error::source`]
+//! gives the leaf error.
+
+use std::fmt;
+use std::path::PathBuf;
+
+use atr_core::PackError;
+use atr_core::pack_write::WriteError;
+use atr_core::train::TrainError;
+
+use crate::ig::IgError;
+use crate::io::atomic::AtomicWriteError;
+use crate::io::npy::{NpyError, NpyWriteError};
+use crate::io::png::PngWriteError;
+use crate::mesh::MeshError;
+use crate::mesh::spec::MeshSpecError;
+use crate::sim::SimError;
+
+/// A host-gen failure.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file could not be read.
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// A file could not be written (the error names it).
+    Write(AtomicWriteError),
+    /// A mesh file could not be loaded, or a built-in target name is unknown (the
+    /// error names the file or target).
+    Mesh(MeshError),
+    /// A `NAME=FILE` mesh argument is malformed.
+    MeshSpec(MeshSpecError),
+    /// A `.npy` image could not be read (the error names the file).
+    Npy(NpyError),
+    /// A `.npy` image could not be written (the error names the file).
+    NpyWrite(NpyWriteError),
+    /// A PNG preview could not be drawn or written (the error names the file).
+    Png(PngWriteError),
+    /// An IG image of a target could not be formed.
+    Ig {
+        /// The target: class name, built-in name or mesh file.
+        target: String,
+        /// Why.
+        source: IgError,
+    },
+    /// A simulated SAL/SAR image of a target could not be formed.
+    Sim {
+        /// The target: class name, built-in name or mesh file.
+        target: String,
+        /// Why.
+        source: SimError,
+    },
+    /// Training failed (the class whose image was refused, where there is one).
+    Train {
+        /// The class.
+        class: Option<String>,
+        /// Why.
+        source: TrainError,
+    },
+    /// Templates could not be rounded into a pack.
+    PackWrite(WriteError),
+    /// A template pack read back failed atr-core's checks.
+    Pack {
+        /// The pack file.
+        path: PathBuf,
+        /// The failed check.
+        source: PackError,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::Io { path, source } => write!(f, "{}: cannot read: {source}", path.display()),
+            Error::Write(e) => e.fmt(f),
+            Error::Mesh(e) => e.fmt(f),
+            Error::MeshSpec(e) => e.fmt(f),
+            Error::Npy(e) => e.fmt(f),
+            Error::NpyWrite(e) => e.fmt(f),
+            Error::Png(e) => e.fmt(f),
+            Error::Ig { target, source } => write!(f, "{target}: {source}"),
+            Error::Sim { target, source } => write!(f, "{target}: {source}"),
+            Error::Train { class: Some(c), source } => write!(f, "{c}: {source}"),
+            Error::Train { class: None, source } => source.fmt(f),
+            Error::PackWrite(e) => e.fmt(f),
+            Error::Pack { path, source } => write!(f, "{}: {source}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Error::Io { source, .. } => Some(source),
+            Error::Write(e) => Some(e),
+            Error::Mesh(e) => Some(e),
+            Error::MeshSpec(e) => Some(e),
+            Error::Npy(e) => Some(e),
+            Error::NpyWrite(e) => Some(e),
+            Error::Png(e) => Some(e),
+            Error::Ig { source, .. } => Some(source),
+            Error::Sim { source, .. } => Some(source),
+            Error::Train { source, .. } => Some(source),
+            Error::PackWrite(e) => Some(e),
+            Error::Pack { source, .. } => Some(source),
+        }
+    }
+}
+
+macro_rules! from_leaf {
+    ($($leaf:ty => $variant:ident),* $(,)?) => {
+        $(impl From<$leaf> for Error {
+            fn from(e: $leaf) -> Self {
+                Error::$variant(e)
+            }
+        })*
+    };
+}
+
+from_leaf!(
+    AtomicWriteError => Write,
+    MeshError => Mesh,
+    MeshSpecError => MeshSpec,
+    NpyError => Npy,
+    NpyWriteError => NpyWrite,
+    PngWriteError => Png,
+    WriteError => PackWrite,
+);
