@@ -2,7 +2,7 @@
 //!
 //! [`Image`]: IG images and simulated SAL/SAR images alike are linear amplitude,
 //! row-major, row 0 the nearest range (`DESIGN.md` section 2). Images travel as `.npy`
-//! files ([`crate::io::npy`]); PNGs ([`crate::io::png`]) are previews only.
+//! files (`io::npy`); PNGs (`io::png`) are previews only.
 
 /// A real image, row-major (`data[i * cols + j]` is row `i`, column `j`).
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -18,7 +18,7 @@ pub enum ImageSource {
     Ig(IgParams),
     /// Simulated images: SAL (diffuse, speckled) or SAR (specular physical optics),
     /// as `SalParams::mode` says. Copy `d` of look `k` of class `c` in a training set
-    /// uses the speckle seed [`crate::train::image_seed`]`(seed, c, k, d)`.
+    /// uses the speckle seed `train::image_seed(seed, c, k, d)`.
     Simulated(SalParams),
 }
 

@@ -50,7 +50,7 @@ pub enum NpyErrorKind {
     /// A format version other than 1.0, 2.0, 3.0.
     UnsupportedVersion(u8, u8),
     /// The header dict is malformed (what was wrong).
-    BadHeader(String),
+    BadHeader(HeaderError),
     /// A dtype other than `<f4` / `<f8` (the dtype found).
     UnsupportedDtype(String),
     /// `fortran_order` is `True`.
@@ -88,6 +88,63 @@ pub enum NpyErrorKind {
         value: f64,
     },
 }
+
+/// What is malformed in a `.npy` header.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum HeaderError {
+    /// The file ends inside the header length field.
+    NoLength,
+    /// The file ends inside the header (its stated length).
+    Truncated(usize),
+    /// The header is not UTF-8 text.
+    NotText,
+    /// The header is not a `{...}` dict (what was found).
+    NotDict(String),
+    /// A key appears twice.
+    DuplicateKey(String),
+    /// A key other than `descr`, `fortran_order`, `shape`.
+    UnexpectedKey(String),
+    /// One of the three keys is missing.
+    MissingKey(&'static str),
+    /// A character was expected at a 1-based byte offset of the dict.
+    Expected(char, usize),
+    /// A quoted string was expected at a 1-based byte offset of the dict.
+    ExpectedString(usize),
+    /// The dict ends where a string was expected.
+    EndsBeforeString,
+    /// A string is not terminated.
+    UnterminatedString,
+    /// `fortran_order` is neither `True` nor `False`.
+    NotBool,
+    /// `shape` is not a tuple of non-negative integers.
+    BadShape,
+    /// The shape's byte count overflows.
+    TooLarge(usize, usize),
+}
+
+impl fmt::Display for HeaderError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            HeaderError::NoLength => f.write_str("file ends in the header length"),
+            HeaderError::Truncated(n) => write!(f, "file ends inside the {n}-byte header"),
+            HeaderError::NotText => f.write_str("header is not text"),
+            HeaderError::NotDict(t) => write!(f, "expected a {{...}} dict, found {t:?}"),
+            HeaderError::DuplicateKey(k) => write!(f, "key '{k}' appears twice"),
+            HeaderError::UnexpectedKey(k) => write!(f, "unexpected key '{k}'"),
+            HeaderError::MissingKey(k) => write!(f, "missing '{k}'"),
+            HeaderError::Expected(c, at) => write!(f, "expected '{c}' at byte {at} of the dict"),
+            HeaderError::ExpectedString(at) => write!(f, "expected a quoted string at byte {at} of the dict"),
+            HeaderError::EndsBeforeString => f.write_str("dict ends where a string was expected"),
+            HeaderError::UnterminatedString => f.write_str("unterminated string"),
+            HeaderError::NotBool => f.write_str("fortran_order must be True or False"),
+            HeaderError::BadShape => f.write_str("shape must be a tuple of non-negative integers"),
+            HeaderError::TooLarge(rows, cols) => write!(f, "shape ({rows}, {cols}) is too large"),
+        }
+    }
+}
+
+impl std::error::Error for HeaderError {}
 
 /// A `.npy` read failure: the file and what is wrong with it.
 #[derive(Clone, Debug, PartialEq)]
@@ -147,7 +204,14 @@ impl fmt::Display for NpyError {
     }
 }
 
-impl std::error::Error for NpyError {}
+impl std::error::Error for NpyError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.kind {
+            NpyErrorKind::BadHeader(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 /// Why [`write`] failed.
 #[derive(Debug)]
@@ -253,23 +317,21 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
         (1, 0) => {
             let b = bytes
                 .get(8..10)
-                .ok_or_else(|| err(NpyErrorKind::BadHeader("file ends in the header length".into())))?;
+                .ok_or_else(|| err(NpyErrorKind::BadHeader(HeaderError::NoLength)))?;
             (u16::from_le_bytes([b[0], b[1]]) as usize, 10usize)
         }
         (2, 0) | (3, 0) => {
             let b = bytes
                 .get(8..12)
-                .ok_or_else(|| err(NpyErrorKind::BadHeader("file ends in the header length".into())))?;
+                .ok_or_else(|| err(NpyErrorKind::BadHeader(HeaderError::NoLength)))?;
             (u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize, 12usize)
         }
         _ => return Err(err(NpyErrorKind::UnsupportedVersion(major, minor))),
     };
-    let header = bytes.get(start..start.saturating_add(hlen)).ok_or_else(|| {
-        err(NpyErrorKind::BadHeader(format!(
-            "file ends inside the {hlen}-byte header"
-        )))
-    })?;
-    let header = std::str::from_utf8(header).map_err(|_| err(NpyErrorKind::BadHeader("header is not text".into())))?;
+    let header = bytes
+        .get(start..start.saturating_add(hlen))
+        .ok_or_else(|| err(NpyErrorKind::BadHeader(HeaderError::Truncated(hlen))))?;
+    let header = std::str::from_utf8(header).map_err(|_| err(NpyErrorKind::BadHeader(HeaderError::NotText)))?;
     let h = parse_header(header).map_err(|e| err(NpyErrorKind::BadHeader(e)))?;
     let dtype = match h.descr.as_str() {
         "<f4" => Dtype::F32,
@@ -286,7 +348,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
     let expected = rows
         .checked_mul(cols)
         .and_then(|n| n.checked_mul(dtype.size()))
-        .ok_or_else(|| err(NpyErrorKind::BadHeader(format!("shape ({rows}, {cols}) is too large"))))?;
+        .ok_or_else(|| err(NpyErrorKind::BadHeader(HeaderError::TooLarge(rows, cols))))?;
     if data.len() < expected {
         return Err(err(NpyErrorKind::Truncated {
             expected,
@@ -365,12 +427,12 @@ struct Header {
 
 /// Parses the header dict, e.g. `{'descr': '<f4', 'fortran_order': False, 'shape': (51, 51), }`.
 /// Only the three keys NumPy writes are accepted, each exactly once.
-fn parse_header(text: &str) -> Result<Header, String> {
+fn parse_header(text: &str) -> Result<Header, HeaderError> {
     let t = text.trim_end_matches(['\n', ' ', '\0']).trim();
     let inner = t
         .strip_prefix('{')
         .and_then(|s| s.strip_suffix('}'))
-        .ok_or_else(|| format!("expected a {{...}} dict, found {t:?}"))?;
+        .ok_or_else(|| HeaderError::NotDict(t.to_string()))?;
     let mut p = Cursor {
         s: inner.as_bytes(),
         i: 0,
@@ -390,9 +452,9 @@ fn parse_header(text: &str) -> Result<Header, String> {
             "fortran_order" if fortran.is_none() => fortran = Some(p.boolean()?),
             "shape" if shape.is_none() => shape = Some(p.tuple()?),
             "descr" | "fortran_order" | "shape" => {
-                return Err(format!("key '{key}' appears twice"));
+                return Err(HeaderError::DuplicateKey(key));
             }
-            _ => return Err(format!("unexpected key '{key}'")),
+            _ => return Err(HeaderError::UnexpectedKey(key)),
         }
         p.ws();
         if p.done() {
@@ -401,9 +463,9 @@ fn parse_header(text: &str) -> Result<Header, String> {
         p.expect(b',')?;
     }
     Ok(Header {
-        descr: descr.ok_or("missing 'descr'")?,
-        fortran_order: fortran.ok_or("missing 'fortran_order'")?,
-        shape: shape.ok_or("missing 'shape'")?,
+        descr: descr.ok_or(HeaderError::MissingKey("descr"))?,
+        fortran_order: fortran.ok_or(HeaderError::MissingKey("fortran_order"))?,
+        shape: shape.ok_or(HeaderError::MissingKey("shape"))?,
     })
 }
 
@@ -421,37 +483,37 @@ impl Cursor<'_> {
             self.i += 1;
         }
     }
-    fn expect(&mut self, c: u8) -> Result<(), String> {
+    fn expect(&mut self, c: u8) -> Result<(), HeaderError> {
         if self.s.get(self.i) == Some(&c) {
             self.i += 1;
             Ok(())
         } else {
-            Err(format!("expected '{}' at byte {} of the dict", c as char, self.i + 1))
+            Err(HeaderError::Expected(c as char, self.i + 1))
         }
     }
-    fn string(&mut self) -> Result<String, String> {
-        let q = *self.s.get(self.i).ok_or("dict ends where a string was expected")?;
+    fn string(&mut self) -> Result<String, HeaderError> {
+        let q = *self.s.get(self.i).ok_or(HeaderError::EndsBeforeString)?;
         if q != b'\'' && q != b'"' {
-            return Err(format!("expected a quoted string at byte {} of the dict", self.i + 1));
+            return Err(HeaderError::ExpectedString(self.i + 1));
         }
         let start = self.i + 1;
         let len = self.s[start..]
             .iter()
             .position(|&c| c == q)
-            .ok_or("unterminated string")?;
+            .ok_or(HeaderError::UnterminatedString)?;
         self.i = start + len + 1;
         Ok(String::from_utf8_lossy(&self.s[start..start + len]).into_owned())
     }
-    fn boolean(&mut self) -> Result<bool, String> {
+    fn boolean(&mut self) -> Result<bool, HeaderError> {
         for (word, v) in [(&b"True"[..], true), (&b"False"[..], false)] {
             if self.s[self.i..].starts_with(word) {
                 self.i += word.len();
                 return Ok(v);
             }
         }
-        Err("fortran_order must be True or False".into())
+        Err(HeaderError::NotBool)
     }
-    fn tuple(&mut self) -> Result<Vec<usize>, String> {
+    fn tuple(&mut self) -> Result<Vec<usize>, HeaderError> {
         self.expect(b'(')?;
         let mut dims = Vec::new();
         loop {
@@ -465,16 +527,12 @@ impl Cursor<'_> {
                 self.i += 1;
             }
             let digits = std::str::from_utf8(&self.s[start..self.i]).unwrap_or("");
-            dims.push(
-                digits
-                    .parse::<usize>()
-                    .map_err(|_| "shape must be a tuple of non-negative integers")?,
-            );
+            dims.push(digits.parse::<usize>().map_err(|_| HeaderError::BadShape)?);
             self.ws();
             match self.s.get(self.i) {
                 Some(b',') => self.i += 1,
                 Some(b')') => {}
-                _ => return Err("shape must be a tuple of non-negative integers".into()),
+                _ => return Err(HeaderError::BadShape),
             }
         }
     }
