@@ -194,3 +194,40 @@ fn bad_packs_fail_in_one_line_for_inspect() {
     assert!(!ok);
     assert_one_line(&e, &["geometry.atrpack", "dimensions imply"]);
 }
+
+#[test]
+fn bad_pack_arguments_fail_in_one_line_before_any_work() {
+    let d = dir();
+    let out = d.join("args.atrpack");
+    let o = out.to_str().unwrap();
+    let base = ["pack", "--source", "ig", "--bin", "10", "--az-step", "90"];
+    for (extra, must) in [
+        (
+            vec!["--nq", "4", "--mesh", "van.obj", "--out", o],
+            vec!["--mesh van.obj", "NAME=FILE"],
+        ),
+        (
+            vec!["--nq", "4", "--targets", "avalon,avalon", "--out", o],
+            vec!["avalon", "twice"],
+        ),
+        (
+            vec!["--nq", "17", "--targets", "avalon", "--out", o],
+            vec!["--nq 17", "2..=16"],
+        ),
+        (
+            vec!["--nq", "4", "--targets", "avalon", "--algorithms", "knn", "--out", o],
+            vec!["knn", "qmse, mpm"],
+        ),
+        (
+            vec!["--nq", "4", "--targets", "avalon", "--out", "x.pack"],
+            vec!["x.pack", ".atrpack"],
+        ),
+    ] {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend(extra);
+        let (ok, e) = run(&args);
+        assert!(!ok, "{args:?} succeeded");
+        assert_one_line(&e, &must);
+        assert!(!out.exists(), "{args:?} wrote a pack");
+    }
+}

@@ -135,10 +135,10 @@ mod tests {
         src: MeshSource,
     }
 
-    fn parse(args: &[&str]) -> Result<MeshSource, String> {
+    fn parse(args: &[&str]) -> Result<MeshSource, clap::Error> {
         let mut all = vec!["x"];
         all.extend_from_slice(args);
-        Cli::try_parse_from(all).map(|c| c.src).map_err(|e| e.to_string())
+        Cli::try_parse_from(all).map(|c| c.src)
     }
 
     #[test]

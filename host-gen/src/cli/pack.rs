@@ -38,7 +38,7 @@ pub struct Args {
     pub targets: Vec<String>,
     /// A class from a mesh file, `NAME=FILE`; repeat for more classes (after --targets).
     #[arg(long, value_name = "NAME=FILE")]
-    pub mesh: Vec<MeshSpec>,
+    pub mesh: Vec<String>,
     /// Units of the mesh files.
     #[arg(long, value_enum, default_value_t = Units::M)]
     pub units: Units,
@@ -101,7 +101,8 @@ pub fn load_targets(args: &Args) -> Result<Vec<TargetModel>, CliError> {
         up: args.up,
         forward: args.forward,
     };
-    for spec in &args.mesh {
+    for arg in &args.mesh {
+        let spec: MeshSpec = arg.parse()?;
         let mesh = MeshSource::file(&spec.path, opts).load()?;
         out.push(TargetModel::new(&spec.name, &mesh));
     }
