@@ -213,7 +213,7 @@ impl std::error::Error for NpyError {
     }
 }
 
-/// Why [`write`] failed.
+/// Why [`write()`] failed.
 #[derive(Debug)]
 #[non_exhaustive]
 pub enum NpyWriteError {
