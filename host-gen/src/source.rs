@@ -1,7 +1,7 @@
 //! Where training and test images come from: a class's prepared mesh
 //! ([`TargetModel`]), the kind of image formed of it ([`ImageSource`]: IG, or a
 //! simulated SAL or SAR image), and the azimuth grid looks are taken on
-//! ([`azimuths`]). Training ([`crate::train`]) and firmware-sim's tests share these.
+//! ([`azimuths`]). Training (the `train` module) and firmware-sim's tests share these.
 
 use crate::error::Error;
 use crate::geometry::{ImageGrid, Look};
