@@ -132,3 +132,22 @@ from_leaf!(
     PngWriteError => Png,
     WriteError => PackWrite,
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::error::Error as _;
+
+    #[test]
+    fn display_is_the_leaf_line_and_source_is_the_leaf() {
+        let e = Error::from(crate::mesh::spec::parse("van.obj").unwrap_err());
+        assert_eq!(e.to_string(), "--mesh van.obj: expected NAME=FILE");
+        assert!(e.source().is_some_and(|s| s.to_string() == e.to_string()));
+        let e = Error::Io {
+            path: "/x/p.atrpack".into(),
+            source: std::io::Error::from(std::io::ErrorKind::NotFound),
+        };
+        assert!(e.to_string().starts_with("/x/p.atrpack: cannot read: "), "{e}");
+        assert!(e.source().is_some());
+    }
+}
