@@ -2,6 +2,7 @@
 //!
 //! ```text
 //! cargo run --release -p atr-core --example bench              # timing table, medians of 5
+//! cargo run --release -p atr-core --example bench -- --json    # the same rates as one JSON object
 //! cargo run --release -p atr-core --example bench -- prepare DIR
 //! valgrind --tool=callgrind target/release/examples/bench count DIR mpm 0 K
 //! ```
@@ -94,67 +95,111 @@ fn main() {
             }
             println!("{sum}");
         }
-        _ => timing(),
+        Some("--json") => timing(true),
+        None => timing(false),
+        Some(other) => {
+            eprintln!("unknown argument {other:?} (expected prepare, count or --json)");
+            std::process::exit(2)
+        }
     }
 }
 
-fn timing() {
+/// Registration search radii measured, for both algorithms.
+const SHIFTS: [u8; 4] = [0, 1, 2, 3];
+
+fn timing(json: bool) {
     let (pack, images) = data();
     let view = Pack::from_bytes(&pack).unwrap();
     let mut scratch = Box::new(Scratch::<N>::new());
-    println!(
-        "pack: 5 classes x 36 bins x nQ 4, QMSE + MPM: {} bytes ({:.3} MiB)",
-        pack.len(),
-        pack.len() as f64 / 1048576.0
-    );
     let h = view.header();
-    println!(
-        "MPM palette: {} rows, {}-byte indices, Q{}.{}",
-        h.mpm_palette_rows,
-        h.mpm_index_width,
-        15 - h.mpm_frac_bits,
-        h.mpm_frac_bits
-    );
-    println!("scratch: {} bytes (Scratch<{N}>)", Scratch::<N>::bytes());
-    println!(
-        "{:<6} {:>3} {:>14} {:>10} {:>10}",
-        "algo", "s", "classif./s", "min", "max"
-    );
-    for (algorithm, max_shift) in [
-        (Algorithm::Mpm, 0u8),
-        (Algorithm::Qmse, 0),
-        (Algorithm::Mpm, 2),
-        (Algorithm::Qmse, 2),
-    ] {
-        let opts = Options { algorithm, max_shift };
-        let mut rates = Vec::new();
-        for _ in 0..5 {
-            let start = Instant::now();
-            let mut n = 0usize;
-            while start.elapsed().as_secs_f64() < 0.4 {
-                for (img, pose) in &images {
-                    let d = classify(
-                        &view,
-                        black_box(img),
-                        Pose::from_millidegrees(*pose),
-                        &opts,
-                        &mut scratch,
-                    )
-                    .unwrap();
-                    black_box(d);
-                    n += 1;
-                }
-            }
-            rates.push(n as f64 / start.elapsed().as_secs_f64());
-        }
-        rates.sort_by(f64::total_cmp);
+    if !json {
         println!(
-            "{:<6} {:>3} {:>14.0} {:>10.0} {:>10.0}",
-            algorithm.to_string(),
-            max_shift,
-            rates[2],
-            rates[0],
-            rates[4]
+            "pack: 5 classes x 36 bins x nQ 4, QMSE + MPM: {} bytes ({:.3} MiB)",
+            pack.len(),
+            pack.len() as f64 / 1048576.0
         );
+        println!(
+            "MPM palette: {} rows, {}-byte indices, Q{}.{}",
+            h.mpm_palette_rows,
+            h.mpm_index_width,
+            15 - h.mpm_frac_bits,
+            h.mpm_frac_bits
+        );
+        println!("scratch: {} bytes (Scratch<{N}>)", Scratch::<N>::bytes());
+        println!(
+            "{:<6} {:>3} {:>14} {:>10} {:>10} {:>9}",
+            "algo", "s", "classif./s", "min", "max", "vs s=0"
+        );
+    }
+    // (algorithm, s, median rate)
+    let mut medians: Vec<(Algorithm, u8, f64)> = Vec::new();
+    for algorithm in [Algorithm::Mpm, Algorithm::Qmse] {
+        for max_shift in SHIFTS {
+            let opts = Options { algorithm, max_shift };
+            let mut rates = Vec::new();
+            for _ in 0..5 {
+                let start = Instant::now();
+                let mut n = 0usize;
+                while start.elapsed().as_secs_f64() < 0.4 {
+                    for (img, pose) in &images {
+                        let d = classify(
+                            &view,
+                            black_box(img),
+                            Pose::from_millidegrees(*pose),
+                            &opts,
+                            &mut scratch,
+                        )
+                        .unwrap();
+                        black_box(d);
+                        n += 1;
+                    }
+                }
+                rates.push(n as f64 / start.elapsed().as_secs_f64());
+            }
+            rates.sort_by(f64::total_cmp);
+            let base = medians
+                .iter()
+                .find(|m| m.0 == algorithm && m.1 == 0)
+                .map_or(rates[2], |m| m.2);
+            medians.push((algorithm, max_shift, rates[2]));
+            if !json {
+                println!(
+                    "{:<6} {:>3} {:>14.0} {:>10.0} {:>10.0} {:>8.3}x",
+                    algorithm.to_string(),
+                    max_shift,
+                    rates[2],
+                    rates[0],
+                    rates[4],
+                    rates[2] / base
+                );
+            }
+        }
+    }
+    if json {
+        // {"mpm": {"s0": rate, ..., "ratio_s1": r, ...}, "qmse": {...}}, rates in classifications/s.
+        let mut out = String::from("{");
+        for (k, algorithm) in [Algorithm::Mpm, Algorithm::Qmse].into_iter().enumerate() {
+            let rate = |s: u8| {
+                medians
+                    .iter()
+                    .find(|m| m.0 == algorithm && m.1 == s)
+                    .map_or(0.0, |m| m.2)
+            };
+            if k > 0 {
+                out.push_str(", ");
+            }
+            out.push_str(&format!("\"{algorithm}\": {{"));
+            let mut fields: Vec<String> = SHIFTS.iter().map(|&s| format!("\"s{s}\": {:.0}", rate(s))).collect();
+            fields.extend(
+                SHIFTS
+                    .iter()
+                    .skip(1)
+                    .map(|&s| format!("\"ratio_s{s}\": {:.4}", rate(s) / rate(0))),
+            );
+            out.push_str(&fields.join(", "));
+            out.push('}');
+        }
+        out.push('}');
+        println!("{out}");
     }
 }

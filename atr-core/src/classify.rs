@@ -10,7 +10,7 @@ use crate::align::align;
 use crate::pack::{MAX_CLASSES, PackView};
 use crate::pose::Pose;
 use crate::quantize::quantize;
-use crate::shift::{Shift, shift_levels, shifts};
+use crate::shift::{Shift, best_shift, foreground};
 use crate::{mpm, qmse};
 
 /// The largest registration search radius, pixels.
@@ -51,7 +51,6 @@ pub struct Scratch<const N: usize> {
     /// above level 1.
     aligned: [u16; N],
     levels: [u8; N],
-    shifted: [u8; N],
 }
 
 impl<const N: usize> Scratch<N> {
@@ -60,7 +59,6 @@ impl<const N: usize> Scratch<N> {
         Self {
             aligned: [0; N],
             levels: [0; N],
-            shifted: [0; N],
         }
     }
     /// Bytes this scratch occupies.
@@ -228,57 +226,41 @@ pub fn classify<const N: usize>(
         score: i64::MAX,
         shift: Shift::default(),
     }; MAX_CLASSES];
-    let shifted = scratch.shifted.get_mut(..pixels).unwrap_or(&mut []);
     // The aligned values are dead after quantization: reuse the buffer for the
     // positions of the pixels above level 1.
     let positions = aligned;
-    // Shifts outer, classes inner: each shifted image is built once.
-    for shift in shifts(opts.max_shift) {
-        let test: &[u8] = if shift == Shift::default() {
-            levels
-        } else {
-            shift_levels(levels, rows, cols, shift, shifted);
-            shifted
+    if opts.max_shift == 0 {
+        score_unshifted(
+            pack,
+            opts.algorithm,
+            bin,
+            levels,
+            positions,
+            scores.get_mut(..n_classes).unwrap_or(&mut []),
+        );
+    } else {
+        let fg = foreground(levels, rows, cols, opts.max_shift, positions);
+        let mpm_lower = match opts.algorithm {
+            Algorithm::Mpm => mpm::lower_bounds(pack.mpm_palette(), h.mpm_palette_rows as usize, h.n_levels),
+            Algorithm::Qmse => [0; 17],
         };
-        // Most of a target image is background: score from the all-background
-        // base plus the few pixels above level 1, unless they are the majority.
-        let mut n_fg = 0usize;
-        for (p, &l) in test.iter().enumerate() {
-            if let Some(slot) = positions.get_mut(n_fg) {
-                *slot = p as u16;
-            }
-            n_fg = n_fg.wrapping_add(usize::from(l > 1));
-        }
-        let sparse = positions.get(..n_fg).filter(|_| n_fg <= pixels / 2);
         for (class, slot) in scores.iter_mut().enumerate().take(n_classes) {
-            let score = match (opts.algorithm, sparse) {
-                (Algorithm::Qmse, Some(fg)) => qmse::score_sparse(
-                    pack.qmse_template(bin, class),
-                    pack.qmse_base(bin, class),
-                    test,
-                    fg,
-                    h.qmse_frac_bits,
-                ),
-                (Algorithm::Qmse, None) => qmse::score(pack.qmse_template(bin, class), test, h.qmse_frac_bits),
-                (Algorithm::Mpm, Some(fg)) => i64::from(mpm::score_sparse(
-                    pack.mpm_indices(bin, class),
-                    h.mpm_index_width,
-                    pack.mpm_palette(),
-                    pack.mpm_base(bin, class),
-                    test,
-                    fg,
-                )),
-                (Algorithm::Mpm, None) => i64::from(mpm::score(
-                    pack.mpm_indices(bin, class),
-                    h.mpm_index_width,
-                    pack.mpm_palette(),
-                    test,
-                )),
+            let (score, shift) = match opts.algorithm {
+                Algorithm::Qmse => {
+                    let d = qmse::QmseDeltas::new(pack.qmse_template(bin, class), h.qmse_frac_bits, h.n_levels);
+                    best_shift(&fg, levels, opts.max_shift, pack.qmse_base(bin, class), &d)
+                }
+                Algorithm::Mpm => {
+                    let d = mpm::MpmDeltas::new(
+                        pack.mpm_indices(bin, class),
+                        h.mpm_index_width,
+                        pack.mpm_palette(),
+                        &mpm_lower,
+                    );
+                    best_shift(&fg, levels, opts.max_shift, i64::from(pack.mpm_base(bin, class)), &d)
+                }
             };
-            // Strictly lower: ties keep the earlier shift in search order.
-            if score < slot.score {
-                *slot = ClassScore { score, shift };
-            }
+            *slot = ClassScore { score, shift };
         }
     }
     // Lowest score wins; ties go to the lowest class index.
@@ -296,4 +278,56 @@ pub fn classify<const N: usize>(
         n_classes: n_classes as u8,
         scores,
     })
+}
+
+/// Scores every class of `bin` at shift (0, 0) into `scores`: from the
+/// all-background base plus the few pixels above level 1, unless they are the
+/// majority (then densely).
+fn score_unshifted(
+    pack: &PackView<'_>,
+    algorithm: Algorithm,
+    bin: usize,
+    levels: &[u8],
+    positions: &mut [u16],
+    scores: &mut [ClassScore],
+) {
+    let h = pack.header();
+    let mut n_fg = 0usize;
+    for (p, &l) in levels.iter().enumerate() {
+        if let Some(slot) = positions.get_mut(n_fg) {
+            *slot = p as u16;
+        }
+        n_fg = n_fg.wrapping_add(usize::from(l > 1));
+    }
+    let sparse = positions.get(..n_fg).filter(|_| n_fg <= levels.len() / 2);
+    for (class, slot) in scores.iter_mut().enumerate() {
+        let score = match (algorithm, sparse) {
+            (Algorithm::Qmse, Some(fg)) => qmse::score_sparse(
+                pack.qmse_template(bin, class),
+                pack.qmse_base(bin, class),
+                levels,
+                fg,
+                h.qmse_frac_bits,
+            ),
+            (Algorithm::Qmse, None) => qmse::score(pack.qmse_template(bin, class), levels, h.qmse_frac_bits),
+            (Algorithm::Mpm, Some(fg)) => i64::from(mpm::score_sparse(
+                pack.mpm_indices(bin, class),
+                h.mpm_index_width,
+                pack.mpm_palette(),
+                pack.mpm_base(bin, class),
+                levels,
+                fg,
+            )),
+            (Algorithm::Mpm, None) => i64::from(mpm::score(
+                pack.mpm_indices(bin, class),
+                h.mpm_index_width,
+                pack.mpm_palette(),
+                levels,
+            )),
+        };
+        *slot = ClassScore {
+            score,
+            shift: Shift::default(),
+        };
+    }
 }

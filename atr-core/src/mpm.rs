@@ -80,6 +80,105 @@ pub(crate) fn score_sparse(
     acc
 }
 
+/// One MPM template's side of the registration search ([`crate::shift::best_shift`]).
+pub(crate) struct MpmDeltas<'a> {
+    indices: &'a [u8],
+    index_width: u8,
+    words: &'a [[u8; 2]],
+    /// The full 256-row palette of a 1-byte-index pack, as a fixed-size array.
+    full: Option<&'a [[u8; 2]; FULL_PALETTE]>,
+    lower: &'a [i64; 17],
+}
+
+/// Palettes with more rows than this get the i16-range bound instead of a scan.
+const MAX_SCANNED_ROWS: usize = 4096;
+
+/// Per level `l` (index), a number no larger than `penalty(r, l) - penalty(r, 1)` for
+/// any of the `rows` palette rows in use: the minimum over the rows for levels
+/// `2..=n_levels` (one pass over the palette), and the i16 range's
+/// `-32768 - 32767` for higher levels and for palettes above 4096 rows.
+pub(crate) fn lower_bounds(palette: &[u8], rows: usize, n_levels: u8) -> [i64; 17] {
+    const SAFE: i64 = i16::MIN as i64 - i16::MAX as i64;
+    let mut lower = [SAFE; 17];
+    if rows > MAX_SCANNED_ROWS {
+        return lower;
+    }
+    let (words, _) = palette.as_chunks::<2>();
+    let top = usize::from(n_levels).min(16);
+    if let Some(scanned) = lower.get_mut(2..=top) {
+        scanned.fill(i64::MAX);
+    }
+    for row in words.chunks_exact(PALETTE_STRIDE).take(rows) {
+        let pen = |l: usize| row.get(l).map_or(0, |v| i64::from(i16::from_le_bytes(*v)));
+        let p1 = pen(0);
+        for (l, lo) in lower.iter_mut().enumerate().take(top.wrapping_add(1)).skip(2) {
+            *lo = (*lo).min(pen(l.wrapping_sub(1)).wrapping_sub(p1));
+        }
+    }
+    // No rows scanned (cannot happen in a validated pack): fall back to the safe bound.
+    for lo in lower.iter_mut() {
+        if *lo == i64::MAX {
+            *lo = SAFE;
+        }
+    }
+    lower
+}
+
+impl<'a> MpmDeltas<'a> {
+    /// The template whose palette indices are `indices`, with `lower` from
+    /// [`lower_bounds`] of the same palette.
+    pub(crate) fn new(indices: &'a [u8], index_width: u8, palette: &'a [u8], lower: &'a [i64; 17]) -> Self {
+        let (words, _) = palette.as_chunks::<2>();
+        let full = if index_width == 1 {
+            <&[[u8; 2]; FULL_PALETTE]>::try_from(words).ok()
+        } else {
+            None
+        };
+        Self {
+            indices,
+            index_width,
+            words,
+            full,
+            lower,
+        }
+    }
+}
+
+impl crate::shift::Deltas for MpmDeltas<'_> {
+    fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64 {
+        let lv = usize::from(l.wrapping_sub(1) & 15);
+        let pen = |v: Option<&[u8; 2]>| v.map_or(0, |v| i64::from(i16::from_le_bytes(*v)));
+        let mut acc: i64 = 0;
+        match self.full {
+            Some(pal) => {
+                for &p in positions {
+                    let q = usize::from(p).wrapping_sub(off);
+                    let k = usize::from(self.indices.get(q).copied().unwrap_or(0)) << 4;
+                    acc = acc.wrapping_add(pen(pal.get(k | lv)).wrapping_sub(pen(pal.get(k))));
+                }
+            }
+            None => {
+                let (idx2, _) = self.indices.as_chunks::<2>();
+                let width = self.index_width;
+                for &p in positions {
+                    let q = usize::from(p).wrapping_sub(off);
+                    let row = if width == 1 {
+                        self.indices.get(q).map_or(0, |&i| usize::from(i))
+                    } else {
+                        idx2.get(q).map_or(0, |b| usize::from(u16::from_le_bytes(*b)))
+                    };
+                    let k = row << 4;
+                    acc = acc.wrapping_add(pen(self.words.get(k | lv)).wrapping_sub(pen(self.words.get(k))));
+                }
+            }
+        }
+        acc
+    }
+    fn lower(&self, l: u8) -> i64 {
+        self.lower.get(usize::from(l)).copied().unwrap_or(i64::MIN / 4)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

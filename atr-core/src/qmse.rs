@@ -39,6 +39,50 @@ pub(crate) fn score_sparse(template: &[u8], base: i64, levels: &[u8], positions:
     acc
 }
 
+/// One QMSE template's side of the registration search ([`crate::shift::best_shift`]).
+/// A test level `l` on template value `T` changes the all-background term by
+/// `((l << f) - T)^2 - ((1 << f) - T)^2 = ((l - 1) << f) * (((l + 1) << f) - 2T)`,
+/// which falls as `T` rises: a validated pack's `T <= nQ << f` bounds it below.
+pub(crate) struct QmseDeltas<'a> {
+    words: &'a [[u8; 2]],
+    frac_bits: u32,
+    t_max: i64,
+}
+
+impl<'a> QmseDeltas<'a> {
+    /// The template `template` (`u16` LE) of a pack with `n_levels` levels.
+    pub(crate) fn new(template: &'a [u8], frac_bits: u8, n_levels: u8) -> Self {
+        let (words, _) = template.as_chunks::<2>();
+        let frac_bits = u32::from(frac_bits & 15);
+        Self {
+            words,
+            frac_bits,
+            t_max: i64::from(n_levels) << frac_bits,
+        }
+    }
+}
+
+impl crate::shift::Deltas for QmseDeltas<'_> {
+    fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64 {
+        let mut t_sum: i64 = 0;
+        for &p in positions {
+            let q = usize::from(p).wrapping_sub(off);
+            t_sum = t_sum.wrapping_add(self.words.get(q).map_or(0, |w| i64::from(u16::from_le_bytes(*w))));
+        }
+        let l = i64::from(l);
+        let a = l.wrapping_sub(1) << self.frac_bits;
+        let b = l.wrapping_add(1) << self.frac_bits;
+        let n = positions.len() as i64;
+        a.wrapping_mul(n.wrapping_mul(b).wrapping_sub(t_sum.wrapping_mul(2)))
+    }
+    fn lower(&self, l: u8) -> i64 {
+        let l = i64::from(l);
+        let a = l.wrapping_sub(1) << self.frac_bits;
+        let b = l.wrapping_add(1) << self.frac_bits;
+        a.wrapping_mul(b.wrapping_sub(self.t_max.wrapping_mul(2)))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -12,35 +12,174 @@ pub struct Shift {
     pub dc: i8,
 }
 
-/// Writes the test levels shifted by `shift` into `out` (same size): `out(i, j) =
-/// levels(i + dr, j + dc)`, 1 outside the image. Row copies, so a shift costs about
-/// one memcpy of the image; the scorers then run their unshifted loops.
-pub(crate) fn shift_levels(levels: &[u8], rows: usize, cols: usize, shift: Shift, out: &mut [u8]) {
-    let dr = isize::from(shift.dr);
-    let dc = isize::from(shift.dc);
-    let cols_i = cols as isize;
-    for (i, out_row) in out.chunks_mut(cols.max(1)).take(rows).enumerate() {
-        out_row.fill(1);
-        let si = (i as isize).wrapping_add(dr);
-        if si < 0 || si as usize >= rows {
-            continue;
-        }
-        let start = (si as usize).wrapping_mul(cols);
-        let Some(src) = levels.get(start..start.wrapping_add(cols)) else {
-            continue;
-        };
-        // Destination columns j with 0 <= j + dc < cols.
-        let j0 = dc.wrapping_neg().clamp(0, cols_i) as usize;
-        let j1 = cols_i.wrapping_sub(dc).clamp(0, cols_i) as usize;
-        if j0 >= j1 {
-            continue;
-        }
-        let s0 = (j0 as isize).wrapping_add(dc) as usize;
-        let len = j1.wrapping_sub(j0);
-        if let (Some(d), Some(s)) = (out_row.get_mut(j0..j1), src.get(s0..s0.wrapping_add(len))) {
-            d.copy_from_slice(s);
+/// The pixels of a test image above level 1, laid out once for the registration
+/// search: first the *border* pixels (within `s` of an edge, which some shift moves
+/// off the template), then the *interior* pixels grouped by level, highest level
+/// first. An interior pixel lands on the template at every shift, at position
+/// `p - (dr * cols + dc)`.
+pub(crate) struct Foreground<'a> {
+    positions: &'a [u16],
+    n_border: usize,
+    /// Interior pixels per level (index = level).
+    counts: [u16; 17],
+    cols: usize,
+    rows: usize,
+}
+
+/// Fills `out` (at least `levels.len()` entries) with the layout of [`Foreground`]
+/// for search radius `max_shift`. Two passes over the levels.
+pub(crate) fn foreground<'a>(
+    levels: &[u8],
+    rows: usize,
+    cols: usize,
+    max_shift: u8,
+    out: &'a mut [u16],
+) -> Foreground<'a> {
+    let s = usize::from(max_shift);
+    let interior_rows = s..rows.saturating_sub(s);
+    let interior_cols = s..cols.saturating_sub(s);
+    let mut counts = [0u16; 17];
+    let mut n_border = 0usize;
+    for (i, row) in levels.chunks(cols.max(1)).take(rows).enumerate() {
+        let inner_row = interior_rows.contains(&i);
+        for (j, &l) in row.iter().enumerate() {
+            if l > 1 {
+                if inner_row && interior_cols.contains(&j) {
+                    if let Some(c) = counts.get_mut(usize::from(l)) {
+                        *c = c.wrapping_add(1);
+                    }
+                } else {
+                    n_border = n_border.wrapping_add(1);
+                }
+            }
         }
     }
+    // Start of each level's group: border pixels, then levels 16 down to 2.
+    let mut next = [0usize; 17];
+    let mut at = n_border;
+    for l in (2..=16usize).rev() {
+        if let (Some(n), Some(c)) = (next.get_mut(l), counts.get(l)) {
+            *n = at;
+            at = at.wrapping_add(usize::from(*c));
+        }
+    }
+    let total = at;
+    let mut border_at = 0usize;
+    let mut p = 0usize;
+    for (i, row) in levels.chunks(cols.max(1)).take(rows).enumerate() {
+        let inner_row = interior_rows.contains(&i);
+        for (j, &l) in row.iter().enumerate() {
+            if l > 1 {
+                let slot = if inner_row && interior_cols.contains(&j) {
+                    next.get_mut(usize::from(l))
+                } else {
+                    Some(&mut border_at)
+                };
+                if let Some(k) = slot {
+                    if let Some(o) = out.get_mut(*k) {
+                        *o = p as u16;
+                    }
+                    *k = k.wrapping_add(1);
+                }
+            }
+            p = p.wrapping_add(1);
+        }
+    }
+    Foreground {
+        positions: out.get(..total).unwrap_or(&[]),
+        n_border,
+        counts,
+        cols,
+        rows,
+    }
+}
+
+/// One template's side of the registration search: exact sums of the change from
+/// the all-background score when test pixels of one level land on template pixels,
+/// and a lower bound of one such change.
+pub(crate) trait Deltas {
+    /// `sum_k [term(q_k, l) - term(q_k, 1)]` over the template pixels `q_k = p_k - off`
+    /// (`off = dr * cols + dc`; every `q_k` is inside the template).
+    fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64;
+    /// A number no larger than `term(q, l) - term(q, 1)` for any template pixel `q`.
+    fn lower(&self, l: u8) -> i64;
+}
+
+/// Pixels scored between two bound checks.
+const CHUNK: usize = 32;
+
+/// The best `(score, shift)` of one template over the shifts of `max_shift`,
+/// exactly as scoring every shift in full and keeping the first strictly lowest
+/// (search order, [`shifts`]) would give it.
+///
+/// Only the foreground changes the score against the all-background `base`, and a
+/// shift is abandoned once it can no longer beat the best so far (branch and
+/// bound). The bound is safe because it is monotone: the running value is
+/// `base + (border changes) + (changes of the interior pixels scored so far) +
+/// (lower bounds of the interior pixels not yet scored)`. Replacing a pixel's
+/// lower bound by its actual change never decreases it, so it never exceeds the
+/// shift's final score, and once it reaches the best score of an earlier shift
+/// this shift cannot be strictly lower.
+pub(crate) fn best_shift(
+    fg: &Foreground<'_>,
+    levels: &[u8],
+    max_shift: u8,
+    base: i64,
+    d: &impl Deltas,
+) -> (i64, Shift) {
+    let (border, interior) = fg.positions.split_at(fg.n_border.min(fg.positions.len()));
+    // The interior pixels' lower bounds, the same for every shift.
+    let mut start = base;
+    for l in 2..=16u8 {
+        let n = fg.counts.get(usize::from(l)).copied().unwrap_or(0);
+        if n > 0 {
+            start = start.wrapping_add(i64::from(n).wrapping_mul(d.lower(l)));
+        }
+    }
+    let cols = fg.cols as isize;
+    let rows = fg.rows as isize;
+    let mut best = (i64::MAX, Shift::default());
+    'shift: for shift in shifts(max_shift) {
+        let (dr, dc) = (isize::from(shift.dr), isize::from(shift.dc));
+        let off = dr.wrapping_mul(cols).wrapping_add(dc) as usize;
+        let mut v = start;
+        for &p in border {
+            let p = usize::from(p);
+            let c = fg.cols.max(1);
+            let (i, j) = (
+                p.checked_div(c).unwrap_or(0) as isize,
+                p.checked_rem(c).unwrap_or(0) as isize,
+            );
+            let (ti, tj) = (i.wrapping_sub(dr), j.wrapping_sub(dc));
+            if (0..rows).contains(&ti) && (0..cols).contains(&tj) {
+                let l = levels.get(p).copied().unwrap_or(1);
+                let q = ti.wrapping_mul(cols).wrapping_add(tj) as u16;
+                v = v.wrapping_add(d.sum(&[q], 0, l));
+            }
+        }
+        let mut rest = interior;
+        for l in (2..=16u8).rev() {
+            let n = usize::from(fg.counts.get(usize::from(l)).copied().unwrap_or(0));
+            if n == 0 {
+                continue;
+            }
+            let (group, tail) = rest.split_at(n.min(rest.len()));
+            rest = tail;
+            let lower = d.lower(l);
+            for chunk in group.chunks(CHUNK) {
+                let bounds = (chunk.len() as i64).wrapping_mul(lower);
+                v = v.wrapping_add(d.sum(chunk, off, l).wrapping_sub(bounds));
+                if v >= best.0 {
+                    continue 'shift;
+                }
+            }
+        }
+        // Every interior bound has been replaced: v is the shift's exact score.
+        if v < best.0 {
+            best = (v, shift);
+        }
+    }
+    best
 }
 
 /// Calls `f(p, level)` for every template pixel `p` (row-major) with the test
@@ -103,26 +242,187 @@ mod tests {
     }
 
     #[test]
-    fn shift_levels_matches_for_each_shifted() {
-        let lv: Vec<u8> = (0..35u8).map(|v| v % 7 + 1).collect(); // 5 x 7
-        for dr in -3i8..=3 {
-            for dc in -3i8..=3 {
-                let sh = Shift { dr, dc };
-                let mut a = vec![0u8; 35];
-                shift_levels(&lv, 5, 7, sh, &mut a);
-                let mut b = vec![0u8; 35];
-                for_each_shifted(&lv, 5, 7, sh, |p, l| b[p] = l);
-                assert_eq!(a, b, "shift {dr},{dc}");
-            }
-        }
-    }
-
-    #[test]
     fn shift_order_starts_at_zero_and_covers_the_square() {
         let v: Vec<Shift> = shifts(2).collect();
         assert_eq!(v.len(), 25);
         assert_eq!(v[0], Shift::default());
         assert_eq!(v[1], Shift { dr: -2, dc: -2 });
         assert_eq!(shifts(0).count(), 1);
+    }
+
+    /// The straightforward search the branch and bound must reproduce: every shift
+    /// scored in full (dense), in the documented order, the first strictly lowest kept.
+    fn exhaustive(levels: &[u8], rows: usize, cols: usize, s: u8, score: impl Fn(&[u8]) -> i64) -> (i64, Shift) {
+        let s = s as i8;
+        let mut order = vec![Shift::default()];
+        for dr in -s..=s {
+            for dc in -s..=s {
+                if (dr, dc) != (0, 0) {
+                    order.push(Shift { dr, dc });
+                }
+            }
+        }
+        let mut best = (i64::MAX, Shift::default());
+        for sh in order {
+            let mut buf = vec![1u8; rows * cols];
+            for_each_shifted(levels, rows, cols, sh, |p, l| buf[p] = l);
+            let v = score(&buf);
+            if v < best.0 {
+                best = (v, sh);
+            }
+        }
+        best
+    }
+
+    /// A test image: a blob of levels (the template's, moved by up to 3 pixels) plus
+    /// noise at a random density, or all background.
+    fn image(rng: &mut impl rand::Rng, rows: usize, cols: usize, n_levels: u8, blob: &[u8]) -> Vec<u8> {
+        let (dr, dc) = (
+            rng.random_range(-3i32..=3) as isize,
+            rng.random_range(-3i32..=3) as isize,
+        );
+        let density = [0u32, 0, 5, 30, 70, 100][rng.random_range(0..6)];
+        let mut lv = vec![1u8; rows * cols];
+        for i in 0..rows {
+            for j in 0..cols {
+                let (si, sj) = (i as isize - dr, j as isize - dc);
+                if si >= 0 && sj >= 0 && (si as usize) < rows && (sj as usize) < cols && rng.random_bool(0.8) {
+                    lv[i * cols + j] = blob[si as usize * cols + sj as usize];
+                }
+                if rng.random_range(0..100) < density {
+                    lv[i * cols + j] = rng.random_range(1..=n_levels);
+                }
+            }
+        }
+        lv
+    }
+
+    /// A template blob: level 1 outside a random rectangle, random levels inside.
+    fn blob(rng: &mut impl rand::Rng, rows: usize, cols: usize, n_levels: u8) -> Vec<u8> {
+        let (r0, c0) = (rng.random_range(0..rows), rng.random_range(0..cols));
+        let (r1, c1) = (rng.random_range(r0..rows), rng.random_range(c0..cols));
+        (0..rows * cols)
+            .map(|p| {
+                let (i, j) = (p / cols, p % cols);
+                if (r0..=r1).contains(&i) && (c0..=c1).contains(&j) {
+                    rng.random_range(2..=n_levels)
+                } else {
+                    1
+                }
+            })
+            .collect()
+    }
+
+    fn dims(rng: &mut impl rand::Rng) -> (usize, usize, u8) {
+        (
+            rng.random_range(1..=14),
+            rng.random_range(1..=14),
+            rng.random_range(2..=16),
+        )
+    }
+
+    use proptest::prelude::*;
+    use rand::{Rng, SeedableRng};
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(600))]
+
+        #[test]
+        fn mpm_search_equals_exhaustive(seed in any::<u64>(), s in 1u8..=3, wide in any::<bool>()) {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (rows, cols, nq) = dims(&mut rng);
+            let px = rows * cols;
+            // Small penalty ranges make ties between shifts common; the 2-byte case
+            // sometimes has more rows than the palette scan covers.
+            let range: i16 = [1, 3, 100, i16::MAX][rng.random_range(0..4)];
+            let n_rows = if wide { [2usize, 300, 5000][rng.random_range(0..3)] } else { rng.random_range(1..=256) };
+            let stored = if wide { n_rows } else { 256 };
+            let mut palette = Vec::new();
+            for _ in 0..stored {
+                for l in 0..16u8 {
+                    let v: i16 = if l < nq { rng.random_range(-range..=range) } else { 0 };
+                    palette.extend(v.to_le_bytes());
+                }
+            }
+            // Pixels of the blob take rows that favour their level: a matched shift exists.
+            let b = blob(&mut rng, rows, cols, nq);
+            let rows_of: Vec<usize> = (0..px).map(|_| rng.random_range(0..n_rows)).collect();
+            let indices: Vec<u8> = if wide {
+                rows_of.iter().flat_map(|&r| (r as u16).to_le_bytes()).collect()
+            } else {
+                rows_of.iter().map(|&r| r as u8).collect()
+            };
+            let w = if wide { 2 } else { 1 };
+            let lv = image(&mut rng, rows, cols, nq, &b);
+            let base = i64::from(crate::mpm::score(&indices, w, &palette, &vec![1u8; px]));
+            let lower = crate::mpm::lower_bounds(&palette, n_rows, nq);
+            let d = crate::mpm::MpmDeltas::new(&indices, w, &palette, &lower);
+            let mut pos = vec![0u16; px];
+            let fg = foreground(&lv, rows, cols, s, &mut pos);
+            let got = best_shift(&fg, &lv, s, base, &d);
+            let want = exhaustive(&lv, rows, cols, s, |t| i64::from(crate::mpm::score(&indices, w, &palette, t)));
+            prop_assert_eq!(got, want);
+        }
+
+        #[test]
+        fn qmse_search_equals_exhaustive(seed in any::<u64>(), s in 1u8..=3) {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (rows, cols, nq) = dims(&mut rng);
+            let px = rows * cols;
+            let f: u8 = rng.random_range(0..=11);
+            let b = blob(&mut rng, rows, cols, nq);
+            // Template values in the validated range [1 << f, nQ << f]: near the
+            // blob's levels, or anywhere, or exactly integer levels (ties).
+            let mode = rng.random_range(0..3);
+            let template: Vec<u8> = b
+                .iter()
+                .flat_map(|&l| {
+                    let (lo, hi) = (1u32 << f, u32::from(nq) << f);
+                    let t = match mode {
+                        0 => (u32::from(l) << f).saturating_add(rng.random_range(0..=(1u32 << f) / 2)).min(hi),
+                        1 => rng.random_range(lo..=hi),
+                        _ => u32::from(rng.random_range(1..=nq)) << f,
+                    };
+                    (t as u16).to_le_bytes()
+                })
+                .collect();
+            let lv = image(&mut rng, rows, cols, nq, &b);
+            let base = crate::qmse::score(&template, &vec![1u8; px], f);
+            let d = crate::qmse::QmseDeltas::new(&template, f, nq);
+            let mut pos = vec![0u16; px];
+            let fg = foreground(&lv, rows, cols, s, &mut pos);
+            let got = best_shift(&fg, &lv, s, base, &d);
+            let want = exhaustive(&lv, rows, cols, s, |t| crate::qmse::score(&template, t, f));
+            prop_assert_eq!(got, want);
+        }
+    }
+
+    #[test]
+    fn all_background_image_keeps_the_zero_shift() {
+        // Every shift scores the base: the tie goes to (0, 0).
+        let (rows, cols) = (6, 7);
+        let template: Vec<u8> = (0..42u16).flat_map(|k| ((k % 4 + 1) << 11).to_le_bytes()).collect();
+        let lv = vec![1u8; 42];
+        let mut pos = vec![0u16; 42];
+        let fg = foreground(&lv, rows, cols, 2, &mut pos);
+        let base = crate::qmse::score(&template, &lv, 11);
+        let got = best_shift(&fg, &lv, 2, base, &crate::qmse::QmseDeltas::new(&template, 11, 4));
+        assert_eq!(got, (base, Shift::default()));
+    }
+
+    #[test]
+    fn foreground_puts_border_first_then_levels_high_to_low() {
+        // 5 x 5, s = 1: the interior is the 3 x 3 centre.
+        let mut lv = vec![1u8; 25];
+        lv[0] = 3; // border
+        lv[6] = 2;
+        lv[12] = 4;
+        lv[18] = 2;
+        lv[24] = 2; // border
+        let mut pos = vec![0u16; 25];
+        let fg = foreground(&lv, 5, 5, 1, &mut pos);
+        assert_eq!(fg.positions, &[0, 24, 12, 6, 18]);
+        assert_eq!(fg.n_border, 2);
+        assert_eq!((fg.counts[2], fg.counts[3], fg.counts[4]), (2, 0, 1));
     }
 }
