@@ -51,6 +51,8 @@ pub struct Scratch<const N: usize> {
     /// above level 1.
     aligned: [u16; N],
     levels: [u8; N],
+    /// The MPM shift search's table of penalty changes.
+    deltas: mpm::DeltaTable,
 }
 
 impl<const N: usize> Scratch<N> {
@@ -59,6 +61,7 @@ impl<const N: usize> Scratch<N> {
         Self {
             aligned: [0; N],
             levels: [0; N],
+            deltas: mpm::DeltaTable::new(),
         }
     }
     /// Bytes this scratch occupies.
@@ -244,6 +247,10 @@ pub fn classify<const N: usize>(
             Algorithm::Mpm => mpm::lower_bounds(pack.mpm_palette(), h.mpm_palette_rows as usize, h.n_levels),
             Algorithm::Qmse => [0; 17],
         };
+        let rows_in_use = h.mpm_palette_rows as usize;
+        let table = (opts.algorithm == Algorithm::Mpm
+            && mpm::delta_table(pack.mpm_palette(), rows_in_use, h.n_levels, &mut scratch.deltas))
+        .then_some(&scratch.deltas);
         for (class, slot) in scores.iter_mut().enumerate().take(n_classes) {
             let (score, shift) = match opts.algorithm {
                 Algorithm::Qmse => {
@@ -256,6 +263,7 @@ pub fn classify<const N: usize>(
                         h.mpm_index_width,
                         pack.mpm_palette(),
                         &mpm_lower,
+                        table,
                     );
                     best_shift(&fg, levels, opts.max_shift, i64::from(pack.mpm_base(bin, class)), &d)
                 }

@@ -88,6 +88,65 @@ pub(crate) struct MpmDeltas<'a> {
     /// The full 256-row palette of a 1-byte-index pack, as a fixed-size array.
     full: Option<&'a [[u8; 2]; FULL_PALETTE]>,
     lower: &'a [i64; 17],
+    /// The change table of [`delta_table`], if it was built.
+    table: Option<&'a DeltaTable>,
+}
+
+/// Capacity of a [`DeltaTable`] in entries (levels 2..=nQ times palette rows).
+pub(crate) const DELTA_TABLE: usize = 640;
+
+/// `penalty(r, l) - penalty(r, 1)` for every palette row `r` and level `l` in
+/// `2..=nQ`, at `values[start[l] + r]`: one load per pixel in the shift search
+/// instead of two.
+pub(crate) struct DeltaTable {
+    values: [i32; DELTA_TABLE],
+    start: [usize; 17],
+    rows: usize,
+    /// The highest level with a block (0: none).
+    top: u8,
+}
+
+impl DeltaTable {
+    /// An empty table.
+    pub(crate) const fn new() -> Self {
+        Self {
+            values: [0; DELTA_TABLE],
+            start: [0; 17],
+            rows: 0,
+            top: 0,
+        }
+    }
+}
+
+/// Fills `table` from the `rows` palette rows in use for levels `2..=n_levels`;
+/// false (table unusable) when they do not fit in [`DELTA_TABLE`] entries.
+pub(crate) fn delta_table(palette: &[u8], rows: usize, n_levels: u8, table: &mut DeltaTable) -> bool {
+    let top = usize::from(n_levels).min(16);
+    let fits = top
+        .checked_sub(1)
+        .and_then(|n| n.checked_mul(rows))
+        .is_some_and(|n| n <= DELTA_TABLE);
+    if !fits {
+        return false;
+    }
+    let (words, _) = palette.as_chunks::<2>();
+    let pen = |k: usize| words.get(k).map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
+    let mut at = 0usize;
+    for l in 2..=top {
+        if let Some(s) = table.start.get_mut(l) {
+            *s = at;
+        }
+        for r in 0..rows {
+            let k = r.wrapping_mul(PALETTE_STRIDE);
+            if let Some(v) = table.values.get_mut(at.wrapping_add(r)) {
+                *v = pen(k.wrapping_add(l).wrapping_sub(1)).wrapping_sub(pen(k));
+            }
+        }
+        at = at.wrapping_add(rows);
+    }
+    table.rows = rows;
+    table.top = top as u8;
+    true
 }
 
 /// Palettes with more rows than this get the i16-range bound instead of a scan.
@@ -127,7 +186,14 @@ pub(crate) fn lower_bounds(palette: &[u8], rows: usize, n_levels: u8) -> [i64; 1
 impl<'a> MpmDeltas<'a> {
     /// The template whose palette indices are `indices`, with `lower` from
     /// [`lower_bounds`] of the same palette.
-    pub(crate) fn new(indices: &'a [u8], index_width: u8, palette: &'a [u8], lower: &'a [i64; 17]) -> Self {
+    /// `table`, if given, must come from [`delta_table`] of the same palette.
+    pub(crate) fn new(
+        indices: &'a [u8],
+        index_width: u8,
+        palette: &'a [u8],
+        lower: &'a [i64; 17],
+        table: Option<&'a DeltaTable>,
+    ) -> Self {
         let (words, _) = palette.as_chunks::<2>();
         let full = if index_width == 1 {
             <&[[u8; 2]; FULL_PALETTE]>::try_from(words).ok()
@@ -140,24 +206,40 @@ impl<'a> MpmDeltas<'a> {
             words,
             full,
             lower,
+            table,
         }
     }
 }
 
 impl crate::shift::Deltas for MpmDeltas<'_> {
+    #[inline]
     fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64 {
         let lv = usize::from(l.wrapping_sub(1) & 15);
-        let pen = |v: Option<&[u8; 2]>| v.map_or(0, |v| i64::from(i16::from_le_bytes(*v)));
-        let mut acc: i64 = 0;
-        match self.full {
-            Some(pal) => {
+        let pen = |v: Option<&[u8; 2]>| v.map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
+        // At most 2^15 positions per call (a chunk): differences of two i16 sum
+        // inside i32.
+        let mut acc: i32 = 0;
+        match (self.table, self.full) {
+            // Rows are validated below the palette's row count, and levels 2..=nQ
+            // have their block: start + row lies in the table.
+            (Some(t), Some(_)) if (2..=t.top).contains(&l) => {
+                let start = t.start.get(usize::from(l)).copied().unwrap_or(0);
+                let block = t.values.get(start..start.wrapping_add(t.rows)).unwrap_or(&[]);
+                for &p in positions {
+                    let q = usize::from(p).wrapping_sub(off);
+                    let row = usize::from(self.indices.get(q).copied().unwrap_or(0));
+                    acc = acc.wrapping_add(block.get(row).copied().unwrap_or(0));
+                }
+            }
+            (_, Some(pal)) => {
                 for &p in positions {
                     let q = usize::from(p).wrapping_sub(off);
                     let k = usize::from(self.indices.get(q).copied().unwrap_or(0)) << 4;
+                    // k | lv < 256 * 16: in bounds of the fixed-size palette.
                     acc = acc.wrapping_add(pen(pal.get(k | lv)).wrapping_sub(pen(pal.get(k))));
                 }
             }
-            None => {
+            (_, None) => {
                 let (idx2, _) = self.indices.as_chunks::<2>();
                 let width = self.index_width;
                 for &p in positions {
@@ -172,7 +254,7 @@ impl crate::shift::Deltas for MpmDeltas<'_> {
                 }
             }
         }
-        acc
+        i64::from(acc)
     }
     fn lower(&self, l: u8) -> i64 {
         self.lower.get(usize::from(l)).copied().unwrap_or(i64::MIN / 4)

@@ -63,6 +63,7 @@ impl<'a> QmseDeltas<'a> {
 }
 
 impl crate::shift::Deltas for QmseDeltas<'_> {
+    #[inline]
     fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64 {
         let mut t_sum: i64 = 0;
         for &p in positions {

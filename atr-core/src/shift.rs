@@ -27,7 +27,8 @@ pub(crate) struct Foreground<'a> {
 }
 
 /// Fills `out` (at least `levels.len()` entries) with the layout of [`Foreground`]
-/// for search radius `max_shift`. Two passes over the levels.
+/// for search radius `max_shift`: a branch-free count of every level over the image
+/// and over its border, then one placing pass.
 pub(crate) fn foreground<'a>(
     levels: &[u8],
     rows: usize,
@@ -36,23 +37,26 @@ pub(crate) fn foreground<'a>(
     out: &'a mut [u16],
 ) -> Foreground<'a> {
     let s = usize::from(max_shift);
-    let interior_rows = s..rows.saturating_sub(s);
-    let interior_cols = s..cols.saturating_sub(s);
+    let cols1 = cols.max(1);
+    // Interior rows r0..r1 and columns c0..c1 (empty when the image is within 2s).
+    let has_inner = rows.saturating_sub(s) > s && cols.saturating_sub(s) > s;
+    let (r0, r1, c0, c1) = if has_inner {
+        (s, rows.wrapping_sub(s), s, cols.wrapping_sub(s))
+    } else {
+        (0, 0, 0, 0)
+    };
+    let image = levels.get(..rows.wrapping_mul(cols)).unwrap_or(levels);
+    // Pass 1: interior pixels per level, and the border's count.
     let mut counts = [0u16; 17];
     let mut n_border = 0usize;
-    for (i, row) in levels.chunks(cols.max(1)).take(rows).enumerate() {
-        let inner_row = interior_rows.contains(&i);
-        for (j, &l) in row.iter().enumerate() {
-            if l > 1 {
-                if inner_row && interior_cols.contains(&j) {
-                    if let Some(c) = counts.get_mut(usize::from(l)) {
-                        *c = c.wrapping_add(1);
-                    }
-                } else {
-                    n_border = n_border.wrapping_add(1);
-                }
-            }
-        }
+    for (i, row) in image.chunks(cols1).enumerate() {
+        let inner_row = (r0..r1).contains(&i);
+        for_each_foreground(row, |j, l| match counts.get_mut(usize::from(l)) {
+            Some(c) if inner_row && (c0..c1).contains(&j) => *c = c.wrapping_add(1),
+            // Levels above 16 do not come out of quantization; they would go with
+            // the border pixels, whose every term is computed exactly.
+            _ => n_border = n_border.wrapping_add(1),
+        });
     }
     // Start of each level's group: border pixels, then levels 16 down to 2.
     let mut next = [0usize; 17];
@@ -64,26 +68,22 @@ pub(crate) fn foreground<'a>(
         }
     }
     let total = at;
+    // Pass 2: place every position.
     let mut border_at = 0usize;
-    let mut p = 0usize;
-    for (i, row) in levels.chunks(cols.max(1)).take(rows).enumerate() {
-        let inner_row = interior_rows.contains(&i);
-        for (j, &l) in row.iter().enumerate() {
-            if l > 1 {
-                let slot = if inner_row && interior_cols.contains(&j) {
-                    next.get_mut(usize::from(l))
-                } else {
-                    Some(&mut border_at)
-                };
-                if let Some(k) = slot {
-                    if let Some(o) = out.get_mut(*k) {
-                        *o = p as u16;
-                    }
-                    *k = k.wrapping_add(1);
-                }
+    let mut p0 = 0usize;
+    for (i, row) in image.chunks(cols1).enumerate() {
+        let inner_row = (r0..r1).contains(&i);
+        for_each_foreground(row, |j, l| {
+            let k = match next.get_mut(usize::from(l)) {
+                Some(k) if inner_row && (c0..c1).contains(&j) => k,
+                _ => &mut border_at,
+            };
+            if let Some(o) = out.get_mut(*k) {
+                *o = p0.wrapping_add(j) as u16;
             }
-            p = p.wrapping_add(1);
-        }
+            *k = k.wrapping_add(1);
+        });
+        p0 = p0.wrapping_add(cols1);
     }
     Foreground {
         positions: out.get(..total).unwrap_or(&[]),
@@ -94,12 +94,36 @@ pub(crate) fn foreground<'a>(
     }
 }
 
+/// Calls `f(j, level)` for every pixel of `row` above level 1, skipping eight
+/// background pixels at a time.
+#[inline]
+fn for_each_foreground(row: &[u8], mut f: impl FnMut(usize, u8)) {
+    const BACKGROUND: u64 = u64::from_le_bytes([1; 8]);
+    let (words, tail) = row.as_chunks::<8>();
+    for (w, word) in words.iter().enumerate() {
+        if u64::from_le_bytes(*word) != BACKGROUND {
+            for (k, &l) in word.iter().enumerate() {
+                if l > 1 {
+                    f(w.wrapping_mul(8).wrapping_add(k), l);
+                }
+            }
+        }
+    }
+    let j0 = words.len().wrapping_mul(8);
+    for (k, &l) in tail.iter().enumerate() {
+        if l > 1 {
+            f(j0.wrapping_add(k), l);
+        }
+    }
+}
+
 /// One template's side of the registration search: exact sums of the change from
 /// the all-background score when test pixels of one level land on template pixels,
 /// and a lower bound of one such change.
 pub(crate) trait Deltas {
     /// `sum_k [term(q_k, l) - term(q_k, 1)]` over the template pixels `q_k = p_k - off`
-    /// (`off = dr * cols + dc`; every `q_k` is inside the template).
+    /// (`off = dr * cols + dc`; every `q_k` is inside the template; at most `2^15`
+    /// positions).
     fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64;
     /// A number no larger than `term(q, l) - term(q, 1)` for any template pixel `q`.
     fn lower(&self, l: u8) -> i64;
@@ -128,14 +152,29 @@ pub(crate) fn best_shift(
     d: &impl Deltas,
 ) -> (i64, Shift) {
     let (border, interior) = fg.positions.split_at(fg.n_border.min(fg.positions.len()));
-    // The interior pixels' lower bounds, the same for every shift.
+    // The non-empty interior groups (level, lower bound, positions), and the
+    // interior pixels' lower bounds, the same for every shift.
+    let mut groups: [(u8, i64, &[u16]); 15] = [(0, 0, &[]); 15];
+    let mut n_groups = 0usize;
     let mut start = base;
-    for l in 2..=16u8 {
-        let n = fg.counts.get(usize::from(l)).copied().unwrap_or(0);
-        if n > 0 {
-            start = start.wrapping_add(i64::from(n).wrapping_mul(d.lower(l)));
+    let mut rest = interior;
+    for l in (2..=16u8).rev() {
+        let n = usize::from(fg.counts.get(usize::from(l)).copied().unwrap_or(0));
+        if n == 0 {
+            continue;
+        }
+        let (group, tail) = rest.split_at(n.min(rest.len()));
+        rest = tail;
+        let lower = d.lower(l);
+        start = start.wrapping_add((group.len() as i64).wrapping_mul(lower));
+        if let Some(g) = groups.get_mut(n_groups) {
+            *g = (l, lower, group);
+            n_groups = n_groups.wrapping_add(1);
         }
     }
+    let groups = groups.get(..n_groups).unwrap_or(&[]);
+    let chunk_bounds: [i64; 15] =
+        core::array::from_fn(|k| groups.get(k).map_or(0, |g| (CHUNK as i64).wrapping_mul(g.1)));
     let cols = fg.cols as isize;
     let rows = fg.rows as isize;
     let mut best = (i64::MAX, Shift::default());
@@ -157,18 +196,17 @@ pub(crate) fn best_shift(
                 v = v.wrapping_add(d.sum(&[q], 0, l));
             }
         }
-        let mut rest = interior;
-        for l in (2..=16u8).rev() {
-            let n = usize::from(fg.counts.get(usize::from(l)).copied().unwrap_or(0));
-            if n == 0 {
-                continue;
+        for (&(l, lower, group), &full) in groups.iter().zip(&chunk_bounds) {
+            let (chunks, tail) = group.as_chunks::<CHUNK>();
+            for chunk in chunks {
+                v = v.wrapping_add(d.sum(chunk, off, l).wrapping_sub(full));
+                if v >= best.0 {
+                    continue 'shift;
+                }
             }
-            let (group, tail) = rest.split_at(n.min(rest.len()));
-            rest = tail;
-            let lower = d.lower(l);
-            for chunk in group.chunks(CHUNK) {
-                let bounds = (chunk.len() as i64).wrapping_mul(lower);
-                v = v.wrapping_add(d.sum(chunk, off, l).wrapping_sub(bounds));
+            if !tail.is_empty() {
+                let bounds = (tail.len() as i64).wrapping_mul(lower);
+                v = v.wrapping_add(d.sum(tail, off, l).wrapping_sub(bounds));
                 if v >= best.0 {
                     continue 'shift;
                 }
@@ -356,12 +394,16 @@ mod tests {
             let lv = image(&mut rng, rows, cols, nq, &b);
             let base = i64::from(crate::mpm::score(&indices, w, &palette, &vec![1u8; px]));
             let lower = crate::mpm::lower_bounds(&palette, n_rows, nq);
-            let d = crate::mpm::MpmDeltas::new(&indices, w, &palette, &lower);
+            let mut table = crate::mpm::DeltaTable::new();
+            let has_table = crate::mpm::delta_table(&palette, n_rows, nq, &mut table);
             let mut pos = vec![0u16; px];
             let fg = foreground(&lv, rows, cols, s, &mut pos);
-            let got = best_shift(&fg, &lv, s, base, &d);
             let want = exhaustive(&lv, rows, cols, s, |t| i64::from(crate::mpm::score(&indices, w, &palette, t)));
-            prop_assert_eq!(got, want);
+            // With the change table where it fits, and with the two-lookup path.
+            for t in [has_table.then_some(&table), None] {
+                let d = crate::mpm::MpmDeltas::new(&indices, w, &palette, &lower, t);
+                prop_assert_eq!(best_shift(&fg, &lv, s, base, &d), want);
+            }
         }
 
         #[test]
