@@ -97,29 +97,38 @@ pub(crate) const DELTA_TABLE: usize = 640;
 
 /// `penalty(r, l) - penalty(r, 1)` for every palette row `r` and level `l` in
 /// `2..=nQ`, at `values[start[l] + r]`: one load per pixel in the shift search
-/// instead of two.
+/// instead of two. Each level's block is read as 256 entries from its start, so
+/// a `u8` row needs no bounds check.
 pub(crate) struct DeltaTable {
     values: [i32; DELTA_TABLE],
     start: [usize; 17],
-    rows: usize,
     /// The highest level with a block (0: none).
     top: u8,
 }
 
 impl DeltaTable {
+    /// The 256 entries from level `l`'s start (rows beyond the palette's belong to
+    /// the next level or are zero; a validated index never reads them).
+    fn block(&self, l: u8) -> Option<&[i32; 256]> {
+        if !(2..=self.top).contains(&l) {
+            return None;
+        }
+        let start = self.start.get(usize::from(l)).copied()?;
+        self.values.get(start..).and_then(|r| r.first_chunk::<256>())
+    }
     /// An empty table.
     pub(crate) const fn new() -> Self {
         Self {
             values: [0; DELTA_TABLE],
             start: [0; 17],
-            rows: 0,
             top: 0,
         }
     }
 }
 
 /// Fills `table` from the `rows` palette rows in use for levels `2..=n_levels`;
-/// false (table unusable) when they do not fit in [`DELTA_TABLE`] entries.
+/// false (table unusable) when they do not fit in [`DELTA_TABLE`] entries with
+/// the last level's block padded to 256 rows.
 pub(crate) fn delta_table(palette: &[u8], rows: usize, n_levels: u8, table: &mut DeltaTable) -> bool {
     let top = usize::from(n_levels).min(16);
     let fits = top
@@ -144,7 +153,6 @@ pub(crate) fn delta_table(palette: &[u8], rows: usize, n_levels: u8, table: &mut
         }
         at = at.wrapping_add(rows);
     }
-    table.rows = rows;
     table.top = top as u8;
     true
 }
@@ -219,12 +227,8 @@ impl crate::shift::Deltas for MpmDeltas<'_> {
         // At most 2^15 positions per call (a chunk): differences of two i16 sum
         // inside i32.
         let mut acc: i32 = 0;
-        match (self.table, self.full) {
-            // Rows are validated below the palette's row count, and levels 2..=nQ
-            // have their block: start + row lies in the table.
-            (Some(t), Some(_)) if (2..=t.top).contains(&l) => {
-                let start = t.start.get(usize::from(l)).copied().unwrap_or(0);
-                let block = t.values.get(start..start.wrapping_add(t.rows)).unwrap_or(&[]);
+        match (self.table.and_then(|t| t.block(l)), self.full) {
+            (Some(block), Some(_)) => {
                 for &p in positions {
                     let q = usize::from(p).wrapping_sub(off);
                     let row = usize::from(self.indices.get(q).copied().unwrap_or(0));
@@ -255,6 +259,41 @@ impl crate::shift::Deltas for MpmDeltas<'_> {
             }
         }
         i64::from(acc)
+    }
+    #[inline]
+    fn sum_row<const W: usize>(&self, positions: &[u16], off: usize, l: u8) -> [i64; W] {
+        // At most 2^15 positions per call: i32 sums of i16 differences.
+        let mut acc = [0i32; W];
+        let window = |p: u16| {
+            let q = usize::from(p).wrapping_sub(off);
+            self.indices.get(q..).and_then(|r| r.first_chunk::<W>())
+        };
+        match (self.table.and_then(|t| t.block(l)), self.full) {
+            (Some(block), Some(_)) => {
+                for &p in positions {
+                    if let Some(win) = window(p) {
+                        for (a, &r) in acc.iter_mut().zip(win) {
+                            // A u8 row indexes a 256-entry block: no bounds check.
+                            *a = a.wrapping_add(block.get(usize::from(r)).copied().unwrap_or(0));
+                        }
+                    }
+                }
+            }
+            (None, Some(pal)) => {
+                let lv = usize::from(l.wrapping_sub(1) & 15);
+                let pen = |v: Option<&[u8; 2]>| v.map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
+                for &p in positions {
+                    if let Some(win) = window(p) {
+                        for (a, &r) in acc.iter_mut().zip(win) {
+                            let k = usize::from(r) << 4;
+                            *a = a.wrapping_add(pen(pal.get(k | lv)).wrapping_sub(pen(pal.get(k))));
+                        }
+                    }
+                }
+            }
+            (_, None) => return core::array::from_fn(|w| self.sum(positions, off.wrapping_sub(w), l)),
+        }
+        acc.map(i64::from)
     }
     fn lower(&self, l: u8) -> i64 {
         self.lower.get(usize::from(l)).copied().unwrap_or(i64::MIN / 4)

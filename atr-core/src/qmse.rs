@@ -76,6 +76,23 @@ impl crate::shift::Deltas for QmseDeltas<'_> {
         let n = positions.len() as i64;
         a.wrapping_mul(n.wrapping_mul(b).wrapping_sub(t_sum.wrapping_mul(2)))
     }
+    #[inline]
+    fn sum_row<const W: usize>(&self, positions: &[u16], off: usize, l: u8) -> [i64; W] {
+        let mut t_sum = [0i64; W];
+        for &p in positions {
+            let q = usize::from(p).wrapping_sub(off);
+            if let Some(win) = self.words.get(q..).and_then(|r| r.first_chunk::<W>()) {
+                for (t, w) in t_sum.iter_mut().zip(win) {
+                    *t = t.wrapping_add(i64::from(u16::from_le_bytes(*w)));
+                }
+            }
+        }
+        let l = i64::from(l);
+        let a = l.wrapping_sub(1) << self.frac_bits;
+        let b = l.wrapping_add(1) << self.frac_bits;
+        let nb = (positions.len() as i64).wrapping_mul(b);
+        t_sum.map(|t| a.wrapping_mul(nb.wrapping_sub(t.wrapping_mul(2))))
+    }
     fn lower(&self, l: u8) -> i64 {
         let l = i64::from(l);
         let a = l.wrapping_sub(1) << self.frac_bits;

@@ -125,6 +125,11 @@ pub(crate) trait Deltas {
     /// (`off = dr * cols + dc`; every `q_k` is inside the template; at most `2^15`
     /// positions).
     fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64;
+    /// `W` sums at once: element `w` is [`Deltas::sum`] with offset `off - w`, i.e.
+    /// over the template pixels `p_k - off + w`, `W` neighbours in one row.
+    fn sum_row<const W: usize>(&self, positions: &[u16], off: usize, l: u8) -> [i64; W] {
+        core::array::from_fn(|w| self.sum(positions, off.wrapping_sub(w), l))
+    }
     /// A number no larger than `term(q, l) - term(q, 1)` for any template pixel `q`.
     fn lower(&self, l: u8) -> i64;
 }
@@ -132,18 +137,21 @@ pub(crate) trait Deltas {
 /// Pixels scored between two bound checks.
 const CHUNK: usize = 32;
 
-/// The best `(score, shift)` of one template over the shifts of `max_shift`,
-/// exactly as scoring every shift in full and keeping the first strictly lowest
-/// (search order, [`shifts`]) would give it.
+/// The best `(score, shift)` of one template over the shifts of `max_shift`
+/// (at most 3; larger radii search 3), exactly as scoring every shift in full and
+/// keeping the first strictly lowest (search order, [`shifts`]) would give it.
 ///
-/// Only the foreground changes the score against the all-background `base`, and a
-/// shift is abandoned once it can no longer beat the best so far (branch and
-/// bound). The bound is safe because it is monotone: the running value is
+/// Only the foreground changes the score against the all-background `base`. The
+/// `2s + 1` shifts of one row `dr` are scored together in one pass over the
+/// foreground (each pixel's `2s + 1` template neighbours are adjacent), and a row
+/// is abandoned once none of its shifts can beat the best so far (branch and
+/// bound). The bound is safe because it is monotone: a shift's running value is
 /// `base + (border changes) + (changes of the interior pixels scored so far) +
 /// (lower bounds of the interior pixels not yet scored)`. Replacing a pixel's
 /// lower bound by its actual change never decreases it, so it never exceeds the
-/// shift's final score, and once it reaches the best score of an earlier shift
-/// this shift cannot be strictly lower.
+/// shift's final score, and once it reaches the best score of a shift earlier in
+/// the search order this shift cannot be strictly lower. Row 0 is scored first
+/// (it holds (0, 0), the first shift of the order) and compared in its place.
 pub(crate) fn best_shift(
     fg: &Foreground<'_>,
     levels: &[u8],
@@ -151,6 +159,17 @@ pub(crate) fn best_shift(
     base: i64,
     d: &impl Deltas,
 ) -> (i64, Shift) {
+    match max_shift {
+        0 => search::<1>(fg, levels, base, d),
+        1 => search::<3>(fg, levels, base, d),
+        2 => search::<5>(fg, levels, base, d),
+        _ => search::<7>(fg, levels, base, d),
+    }
+}
+
+/// [`best_shift`] for `max_shift = (W - 1) / 2`.
+fn search<const W: usize>(fg: &Foreground<'_>, levels: &[u8], base: i64, d: &impl Deltas) -> (i64, Shift) {
+    let s = (W / 2) as i8;
     let (border, interior) = fg.positions.split_at(fg.n_border.min(fg.positions.len()));
     // The non-empty interior groups (level, lower bound, positions), and the
     // interior pixels' lower bounds, the same for every shift.
@@ -173,15 +192,14 @@ pub(crate) fn best_shift(
         }
     }
     let groups = groups.get(..n_groups).unwrap_or(&[]);
-    let chunk_bounds: [i64; 15] =
-        core::array::from_fn(|k| groups.get(k).map_or(0, |g| (CHUNK as i64).wrapping_mul(g.1)));
     let cols = fg.cols as isize;
     let rows = fg.rows as isize;
-    let mut best = (i64::MAX, Shift::default());
-    'shift: for shift in shifts(max_shift) {
-        let (dr, dc) = (isize::from(shift.dr), isize::from(shift.dc));
-        let off = dr.wrapping_mul(cols).wrapping_add(dc) as usize;
-        let mut v = start;
+    // The W shifts (dr, s - w) of row dr, w = 0..W; None once every one of them
+    // has reached `threshold`.
+    let row_scores = |dr: i8, threshold: i64| -> Option<[i64; W]> {
+        let dr = isize::from(dr);
+        let off = dr.wrapping_mul(cols).wrapping_add(isize::from(s)) as usize;
+        let mut v = [start; W];
         for &p in border {
             let p = usize::from(p);
             let c = fg.cols.max(1);
@@ -189,40 +207,67 @@ pub(crate) fn best_shift(
                 p.checked_div(c).unwrap_or(0) as isize,
                 p.checked_rem(c).unwrap_or(0) as isize,
             );
-            let (ti, tj) = (i.wrapping_sub(dr), j.wrapping_sub(dc));
-            if (0..rows).contains(&ti) && (0..cols).contains(&tj) {
-                let l = levels.get(p).copied().unwrap_or(1);
-                let q = ti.wrapping_mul(cols).wrapping_add(tj) as u16;
-                v = v.wrapping_add(d.sum(&[q], 0, l));
+            let l = levels.get(p).copied().unwrap_or(1);
+            let ti = i.wrapping_sub(dr);
+            if !(0..rows).contains(&ti) {
+                continue;
+            }
+            for (w, vw) in v.iter_mut().enumerate() {
+                let dc = isize::from(s).wrapping_sub(w as isize);
+                let tj = j.wrapping_sub(dc);
+                if (0..cols).contains(&tj) {
+                    let q = ti.wrapping_mul(cols).wrapping_add(tj) as u16;
+                    *vw = vw.wrapping_add(d.sum(&[q], 0, l));
+                }
             }
         }
-        for (&(l, lower, group), &full) in groups.iter().zip(&chunk_bounds) {
+        let add = |v: &mut [i64; W], sums: [i64; W], bounds: i64| -> bool {
+            let mut live = false;
+            for (vw, sw) in v.iter_mut().zip(sums) {
+                *vw = vw.wrapping_add(sw.wrapping_sub(bounds));
+                live |= *vw < threshold;
+            }
+            live
+        };
+        for &(l, lower, group) in groups {
             let (chunks, tail) = group.as_chunks::<CHUNK>();
+            let full = (CHUNK as i64).wrapping_mul(lower);
             for chunk in chunks {
-                v = v.wrapping_add(d.sum(chunk, off, l).wrapping_sub(full));
-                if v >= best.0 {
-                    continue 'shift;
+                if !add(&mut v, d.sum_row::<W>(chunk, off, l), full) {
+                    return None;
                 }
             }
             if !tail.is_empty() {
                 let bounds = (tail.len() as i64).wrapping_mul(lower);
-                v = v.wrapping_add(d.sum(tail, off, l).wrapping_sub(bounds));
-                if v >= best.0 {
-                    continue 'shift;
+                if !add(&mut v, d.sum_row::<W>(tail, off, l), bounds) {
+                    return None;
                 }
             }
         }
-        // Every interior bound has been replaced: v is the shift's exact score.
-        if v < best.0 {
-            best = (v, shift);
+        // Every interior bound has been replaced: the values are exact scores.
+        Some(v)
+    };
+    // (0, 0) is w = s of row 0.
+    let row0 = row_scores(0, i64::MAX);
+    let mut best = (
+        row0.and_then(|r| r.get(usize::from(s as u8)).copied())
+            .unwrap_or(i64::MAX),
+        Shift::default(),
+    );
+    for dr in s.wrapping_neg()..=s {
+        let scores = if dr == 0 { row0 } else { row_scores(dr, best.0) };
+        let Some(scores) = scores else { continue };
+        // Columns in search order: dc = -s..=s is w = 2s down to 0.
+        for (w, &v) in scores.iter().enumerate().rev() {
+            let dc = s.wrapping_sub(w as i8);
+            if (dr, dc) != (0, 0) && v < best.0 {
+                best = (v, Shift { dr, dc });
+            }
         }
     }
     best
 }
 
-/// Calls `f(p, level)` for every template pixel `p` (row-major) with the test
-/// level at `p` shifted by `shift`; outside the image the level is 1 (the float
-/// reference's form of [`shift_levels`]).
 #[cfg(any(test, feature = "std"))]
 pub(crate) fn for_each_shifted(levels: &[u8], rows: usize, cols: usize, shift: Shift, mut f: impl FnMut(usize, u8)) {
     if shift == Shift::default() {
