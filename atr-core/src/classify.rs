@@ -2,7 +2,7 @@
 //! bin (optionally over registration shifts), declare the lowest score.
 //!
 //! The caller owns all memory: a [`Scratch`] whose pixel capacity is a const
-//! generic (`Scratch<2601>` for 51 x 51 images: 7,803 bytes). Nothing here
+//! generic (`Scratch<2601>` for 51 x 51 images: 10,512 bytes). Nothing here
 //! allocates, and nothing can panic: every size is checked up front and returned
 //! as a [`ClassifyError`].
 
