@@ -27,8 +27,9 @@ pub(crate) struct Foreground<'a> {
 }
 
 /// Fills `out` (at least `levels.len()` entries) with the layout of [`Foreground`]
-/// for search radius `max_shift`: a branch-free count of every level over the image
-/// and over its border, then one placing pass.
+/// for search radius `max_shift`: one pass counting the interior pixels of each
+/// level and the border pixels, one placing them; both skip background eight
+/// pixels at a time.
 pub(crate) fn foreground<'a>(
     levels: &[u8],
     rows: usize,
@@ -139,7 +140,8 @@ const CHUNK: usize = 32;
 
 /// The best `(score, shift)` of one template over the shifts of `max_shift`
 /// (at most 3; larger radii search 3), exactly as scoring every shift in full and
-/// keeping the first strictly lowest (search order, [`shifts`]) would give it.
+/// keeping the first strictly lowest in the search order ((0, 0), then rows and
+/// columns from -s to s) would give it.
 ///
 /// Only the foreground changes the score against the all-background `base`. The
 /// `2s + 1` shifts of one row `dr` are scored together in one pass over the
@@ -300,7 +302,9 @@ pub(crate) fn for_each_shifted(levels: &[u8], rows: usize, cols: usize, shift: S
 }
 
 /// The shifts searched for `max_shift = s`, in search order: (0, 0) first, then
-/// rows and columns from -s to s. Ties keep the earlier shift.
+/// rows and columns from -s to s. Ties keep the earlier shift. (The float
+/// reference's order; [`best_shift`] keeps the same one.)
+#[cfg(any(test, feature = "std"))]
 pub(crate) fn shifts(max_shift: u8) -> impl Iterator<Item = Shift> {
     let s = max_shift as i8;
     core::iter::once(Shift::default()).chain(
