@@ -1,7 +1,7 @@
 //! atr-core throughput, instruction and memory figures (README "Measured figures").
 //!
 //! ```text
-//! cargo run --release -p atr-core --example bench              # timing table, medians of 5
+//! cargo run --release -p atr-core --example bench              # timing table, medians of 5 passes
 //! cargo run --release -p atr-core --example bench -- --json    # the same rates as one JSON object
 //! cargo run --release -p atr-core --example bench -- prepare DIR
 //! valgrind --tool=callgrind target/release/examples/bench count DIR mpm 0 K
@@ -131,60 +131,68 @@ fn timing(json: bool) {
             "algo", "s", "classif./s", "min", "max", "vs s=0"
         );
     }
-    // (algorithm, s, median rate)
-    let mut medians: Vec<(Algorithm, u8, f64)> = Vec::new();
-    for algorithm in [Algorithm::Mpm, Algorithm::Qmse] {
-        for max_shift in SHIFTS {
+    // The 8 configurations are timed round-robin, 5 passes, so that a load change
+    // on a shared machine hits them alike; a ratio is the median over the passes
+    // of (rate at s) / (rate at s = 0 in the same pass).
+    let configs: Vec<(Algorithm, u8)> = [Algorithm::Mpm, Algorithm::Qmse]
+        .into_iter()
+        .flat_map(|a| SHIFTS.map(|s| (a, s)))
+        .collect();
+    let mut rates = vec![Vec::new(); configs.len()];
+    for _ in 0..5 {
+        for (&(algorithm, max_shift), r) in configs.iter().zip(&mut rates) {
             let opts = Options { algorithm, max_shift };
-            let mut rates = Vec::new();
-            for _ in 0..5 {
-                let start = Instant::now();
-                let mut n = 0usize;
-                while start.elapsed().as_secs_f64() < 0.4 {
-                    for (img, pose) in &images {
-                        let d = classify(
-                            &view,
-                            black_box(img),
-                            Pose::from_millidegrees(*pose),
-                            &opts,
-                            &mut scratch,
-                        )
-                        .unwrap();
-                        black_box(d);
-                        n += 1;
-                    }
+            let start = Instant::now();
+            let mut n = 0usize;
+            while start.elapsed().as_secs_f64() < 0.4 {
+                for (img, pose) in &images {
+                    let d = classify(
+                        &view,
+                        black_box(img),
+                        Pose::from_millidegrees(*pose),
+                        &opts,
+                        &mut scratch,
+                    )
+                    .unwrap();
+                    black_box(d);
+                    n += 1;
                 }
-                rates.push(n as f64 / start.elapsed().as_secs_f64());
             }
-            rates.sort_by(f64::total_cmp);
-            let base = medians
-                .iter()
-                .find(|m| m.0 == algorithm && m.1 == 0)
-                .map_or(rates[2], |m| m.2);
-            medians.push((algorithm, max_shift, rates[2]));
-            if !json {
-                println!(
-                    "{:<6} {:>3} {:>14.0} {:>10.0} {:>10.0} {:>8.3}x",
-                    algorithm.to_string(),
-                    max_shift,
-                    rates[2],
-                    rates[0],
-                    rates[4],
-                    rates[2] / base
-                );
-            }
+            r.push(n as f64 / start.elapsed().as_secs_f64());
+        }
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    // (algorithm, s, median rate, median ratio to s = 0)
+    let mut medians: Vec<(Algorithm, u8, f64, f64)> = Vec::new();
+    for (k, &(algorithm, max_shift)) in configs.iter().enumerate() {
+        let base = configs.iter().position(|c| *c == (algorithm, 0)).unwrap();
+        let ratio = median(rates[k].iter().zip(&rates[base]).map(|(r, b)| r / b).collect());
+        let mut sorted = rates[k].clone();
+        sorted.sort_by(f64::total_cmp);
+        medians.push((algorithm, max_shift, sorted[2], ratio));
+        if !json {
+            println!(
+                "{:<6} {:>3} {:>14.0} {:>10.0} {:>10.0} {:>8.3}x",
+                algorithm.to_string(),
+                max_shift,
+                sorted[2],
+                sorted[0],
+                sorted[4],
+                ratio
+            );
         }
     }
     if json {
-        // {"mpm": {"s0": rate, ..., "ratio_s1": r, ...}, "qmse": {...}}, rates in classifications/s.
+        // {"mpm": {"s0": rate, ..., "ratio_s1": r, ...}, "qmse": {...}}: median rates in
+        // classifications/s and median same-pass ratios to s = 0.
         let mut out = String::from("{");
         for (k, algorithm) in [Algorithm::Mpm, Algorithm::Qmse].into_iter().enumerate() {
-            let rate = |s: u8| {
-                medians
-                    .iter()
-                    .find(|m| m.0 == algorithm && m.1 == s)
-                    .map_or(0.0, |m| m.2)
-            };
+            let find = |s: u8| medians.iter().find(|m| m.0 == algorithm && m.1 == s);
+            let rate = |s: u8| find(s).map_or(0.0, |m| m.2);
+            let ratio = |s: u8| find(s).map_or(0.0, |m| m.3);
             if k > 0 {
                 out.push_str(", ");
             }
@@ -194,7 +202,7 @@ fn timing(json: bool) {
                 SHIFTS
                     .iter()
                     .skip(1)
-                    .map(|&s| format!("\"ratio_s{s}\": {:.4}", rate(s) / rate(0))),
+                    .map(|&s| format!("\"ratio_s{s}\": {:.4}", ratio(s))),
             );
             out.push_str(&fields.join(", "));
             out.push('}');
