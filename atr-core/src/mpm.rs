@@ -80,6 +80,226 @@ pub(crate) fn score_sparse(
     acc
 }
 
+/// One MPM template's side of the registration search ([`crate::shift::best_shift`]).
+pub(crate) struct MpmDeltas<'a> {
+    indices: &'a [u8],
+    index_width: u8,
+    words: &'a [[u8; 2]],
+    /// The full 256-row palette of a 1-byte-index pack, as a fixed-size array.
+    full: Option<&'a [[u8; 2]; FULL_PALETTE]>,
+    lower: &'a [i64; 17],
+    /// The change table of [`delta_table`], if it was built.
+    table: Option<&'a DeltaTable>,
+}
+
+/// Capacity of a [`DeltaTable`] in entries (levels 2..=nQ times palette rows).
+pub(crate) const DELTA_TABLE: usize = 640;
+
+/// `penalty(r, l) - penalty(r, 1)` for every palette row `r` and level `l` in
+/// `2..=nQ`, at `values[start[l] + r]`: one load per pixel in the shift search
+/// instead of two. Each level's block is read as 256 entries from its start, so
+/// a `u8` row needs no bounds check.
+pub(crate) struct DeltaTable {
+    values: [i32; DELTA_TABLE],
+    start: [usize; 17],
+    /// The highest level with a block (0: none).
+    top: u8,
+}
+
+impl DeltaTable {
+    /// The 256 entries from level `l`'s start (rows beyond the palette's belong to
+    /// the next level or are zero; a validated index never reads them).
+    fn block(&self, l: u8) -> Option<&[i32; 256]> {
+        if !(2..=self.top).contains(&l) {
+            return None;
+        }
+        let start = self.start.get(usize::from(l)).copied()?;
+        self.values.get(start..).and_then(|r| r.first_chunk::<256>())
+    }
+    /// An empty table.
+    pub(crate) const fn new() -> Self {
+        Self {
+            values: [0; DELTA_TABLE],
+            start: [0; 17],
+            top: 0,
+        }
+    }
+}
+
+/// Fills `table` from the `rows` palette rows in use for levels `2..=n_levels`;
+/// false (table unusable) when they do not fit in [`DELTA_TABLE`] entries with
+/// the last level's block padded to 256 rows.
+pub(crate) fn delta_table(palette: &[u8], rows: usize, n_levels: u8, table: &mut DeltaTable) -> bool {
+    let top = usize::from(n_levels).min(16);
+    let fits = top
+        .checked_sub(1)
+        .and_then(|n| n.checked_mul(rows))
+        .is_some_and(|n| n <= DELTA_TABLE);
+    if !fits {
+        return false;
+    }
+    let (words, _) = palette.as_chunks::<2>();
+    let pen = |k: usize| words.get(k).map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
+    let mut at = 0usize;
+    for l in 2..=top {
+        if let Some(s) = table.start.get_mut(l) {
+            *s = at;
+        }
+        for r in 0..rows {
+            let k = r.wrapping_mul(PALETTE_STRIDE);
+            if let Some(v) = table.values.get_mut(at.wrapping_add(r)) {
+                *v = pen(k.wrapping_add(l).wrapping_sub(1)).wrapping_sub(pen(k));
+            }
+        }
+        at = at.wrapping_add(rows);
+    }
+    table.top = top as u8;
+    true
+}
+
+/// Palettes with more rows than this get the i16-range bound instead of a scan.
+const MAX_SCANNED_ROWS: usize = 4096;
+
+/// Per level `l` (index), a number no larger than `penalty(r, l) - penalty(r, 1)` for
+/// any of the `rows` palette rows in use: the minimum over the rows for levels
+/// `2..=n_levels` (one pass over the palette), and the i16 range's
+/// `-32768 - 32767` for higher levels and for palettes above 4096 rows.
+pub(crate) fn lower_bounds(palette: &[u8], rows: usize, n_levels: u8) -> [i64; 17] {
+    const SAFE: i64 = i16::MIN as i64 - i16::MAX as i64;
+    let mut lower = [SAFE; 17];
+    if rows > MAX_SCANNED_ROWS {
+        return lower;
+    }
+    let (words, _) = palette.as_chunks::<2>();
+    let top = usize::from(n_levels).min(16);
+    if let Some(scanned) = lower.get_mut(2..=top) {
+        scanned.fill(i64::MAX);
+    }
+    for row in words.chunks_exact(PALETTE_STRIDE).take(rows) {
+        let pen = |l: usize| row.get(l).map_or(0, |v| i64::from(i16::from_le_bytes(*v)));
+        let p1 = pen(0);
+        for (l, lo) in lower.iter_mut().enumerate().take(top.wrapping_add(1)).skip(2) {
+            *lo = (*lo).min(pen(l.wrapping_sub(1)).wrapping_sub(p1));
+        }
+    }
+    // No rows scanned (cannot happen in a validated pack): fall back to the safe bound.
+    for lo in lower.iter_mut() {
+        if *lo == i64::MAX {
+            *lo = SAFE;
+        }
+    }
+    lower
+}
+
+impl<'a> MpmDeltas<'a> {
+    /// The template whose palette indices are `indices`, with `lower` from
+    /// [`lower_bounds`] of the same palette.
+    /// `table`, if given, must come from [`delta_table`] of the same palette.
+    pub(crate) fn new(
+        indices: &'a [u8],
+        index_width: u8,
+        palette: &'a [u8],
+        lower: &'a [i64; 17],
+        table: Option<&'a DeltaTable>,
+    ) -> Self {
+        let (words, _) = palette.as_chunks::<2>();
+        let full = if index_width == 1 {
+            <&[[u8; 2]; FULL_PALETTE]>::try_from(words).ok()
+        } else {
+            None
+        };
+        Self {
+            indices,
+            index_width,
+            words,
+            full,
+            lower,
+            table,
+        }
+    }
+}
+
+impl crate::shift::Deltas for MpmDeltas<'_> {
+    #[inline]
+    fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64 {
+        let lv = usize::from(l.wrapping_sub(1) & 15);
+        let pen = |v: Option<&[u8; 2]>| v.map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
+        // At most 2^15 positions per call (a chunk): differences of two i16 sum
+        // inside i32.
+        let mut acc: i32 = 0;
+        match (self.table.and_then(|t| t.block(l)), self.full) {
+            (Some(block), Some(_)) => {
+                for &p in positions {
+                    let q = usize::from(p).wrapping_sub(off);
+                    let row = usize::from(self.indices.get(q).copied().unwrap_or(0));
+                    acc = acc.wrapping_add(block.get(row).copied().unwrap_or(0));
+                }
+            }
+            (_, Some(pal)) => {
+                for &p in positions {
+                    let q = usize::from(p).wrapping_sub(off);
+                    let k = usize::from(self.indices.get(q).copied().unwrap_or(0)) << 4;
+                    // k | lv < 256 * 16: in bounds of the fixed-size palette.
+                    acc = acc.wrapping_add(pen(pal.get(k | lv)).wrapping_sub(pen(pal.get(k))));
+                }
+            }
+            (_, None) => {
+                let (idx2, _) = self.indices.as_chunks::<2>();
+                let width = self.index_width;
+                for &p in positions {
+                    let q = usize::from(p).wrapping_sub(off);
+                    let row = if width == 1 {
+                        self.indices.get(q).map_or(0, |&i| usize::from(i))
+                    } else {
+                        idx2.get(q).map_or(0, |b| usize::from(u16::from_le_bytes(*b)))
+                    };
+                    let k = row << 4;
+                    acc = acc.wrapping_add(pen(self.words.get(k | lv)).wrapping_sub(pen(self.words.get(k))));
+                }
+            }
+        }
+        i64::from(acc)
+    }
+    #[inline]
+    fn sum_row<const W: usize>(&self, positions: &[u16], off: usize, l: u8) -> [i64; W] {
+        // At most 2^15 positions per call: i32 sums of i16 differences.
+        let mut acc = [0i32; W];
+        let window = |p: u16| {
+            let q = usize::from(p).wrapping_sub(off);
+            self.indices.get(q..).and_then(|r| r.first_chunk::<W>())
+        };
+        match (self.table.and_then(|t| t.block(l)), self.full) {
+            (Some(block), Some(_)) => {
+                for &p in positions {
+                    if let Some(win) = window(p) {
+                        for (a, &r) in acc.iter_mut().zip(win) {
+                            // A u8 row indexes a 256-entry block: no bounds check.
+                            *a = a.wrapping_add(block.get(usize::from(r)).copied().unwrap_or(0));
+                        }
+                    }
+                }
+            }
+            (None, Some(pal)) => {
+                let lv = usize::from(l.wrapping_sub(1) & 15);
+                let pen = |v: Option<&[u8; 2]>| v.map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
+                for &p in positions {
+                    if let Some(win) = window(p) {
+                        for (a, &r) in acc.iter_mut().zip(win) {
+                            let k = usize::from(r) << 4;
+                            *a = a.wrapping_add(pen(pal.get(k | lv)).wrapping_sub(pen(pal.get(k))));
+                        }
+                    }
+                }
+            }
+            (_, None) => return core::array::from_fn(|w| self.sum(positions, off.wrapping_sub(w), l)),
+        }
+        acc.map(i64::from)
+    }
+    fn lower(&self, l: u8) -> i64 {
+        self.lower.get(usize::from(l)).copied().unwrap_or(i64::MIN / 4)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

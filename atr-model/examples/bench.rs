@@ -1,7 +1,8 @@
 //! atr-core throughput, instruction and memory figures (README "Measured figures").
 //!
 //! ```text
-//! cargo run --release -p atr-model --example bench              # timing table, medians of 5
+//! cargo run --release -p atr-model --example bench              # timing table, medians of 5 passes
+//! cargo run --release -p atr-model --example bench -- --json    # the same rates as one JSON object
 //! cargo run --release -p atr-model --example bench -- prepare DIR
 //! valgrind --tool=callgrind target/release/examples/bench count DIR mpm 0 K
 //! ```
@@ -94,41 +95,53 @@ fn main() {
             }
             println!("{sum}");
         }
-        _ => timing(),
+        Some("--json") => timing(true),
+        None => timing(false),
+        Some(other) => {
+            eprintln!("unknown argument {other:?} (expected prepare, count or --json)");
+            std::process::exit(2)
+        }
     }
 }
 
-fn timing() {
+/// Registration search radii measured, for both algorithms.
+const SHIFTS: [u8; 4] = [0, 1, 2, 3];
+
+fn timing(json: bool) {
     let (pack, images) = data();
     let view = Pack::from_bytes(&pack).unwrap();
     let mut scratch = Box::new(Scratch::<N>::new());
-    println!(
-        "pack: 5 classes x 36 bins x nQ 4, QMSE + MPM: {} bytes ({:.3} MiB)",
-        pack.len(),
-        pack.len() as f64 / 1048576.0
-    );
     let h = view.header();
-    println!(
-        "MPM palette: {} rows, {}-byte indices, Q{}.{}",
-        h.mpm_palette_rows,
-        h.mpm_index_width,
-        15 - h.mpm_frac_bits,
-        h.mpm_frac_bits
-    );
-    println!("scratch: {} bytes (Scratch<{N}>)", Scratch::<N>::bytes());
-    println!(
-        "{:<6} {:>3} {:>14} {:>10} {:>10}",
-        "algo", "s", "classif./s", "min", "max"
-    );
-    for (algorithm, max_shift) in [
-        (Algorithm::Mpm, 0u8),
-        (Algorithm::Qmse, 0),
-        (Algorithm::Mpm, 2),
-        (Algorithm::Qmse, 2),
-    ] {
-        let opts = Options { algorithm, max_shift };
-        let mut rates = Vec::new();
-        for _ in 0..5 {
+    if !json {
+        println!(
+            "pack: 5 classes x 36 bins x nQ 4, QMSE + MPM: {} bytes ({:.3} MiB)",
+            pack.len(),
+            pack.len() as f64 / 1048576.0
+        );
+        println!(
+            "MPM palette: {} rows, {}-byte indices, Q{}.{}",
+            h.mpm_palette_rows,
+            h.mpm_index_width,
+            15 - h.mpm_frac_bits,
+            h.mpm_frac_bits
+        );
+        println!("scratch: {} bytes (Scratch<{N}>)", Scratch::<N>::bytes());
+        println!(
+            "{:<6} {:>3} {:>14} {:>10} {:>10} {:>9}",
+            "algo", "s", "classif./s", "min", "max", "vs s=0"
+        );
+    }
+    // The 8 configurations are timed round-robin, 5 passes, so that a load change
+    // on a shared machine hits them alike; a ratio is the median over the passes
+    // of (rate at s) / (rate at s = 0 in the same pass).
+    let configs: Vec<(Algorithm, u8)> = [Algorithm::Mpm, Algorithm::Qmse]
+        .into_iter()
+        .flat_map(|a| SHIFTS.map(|s| (a, s)))
+        .collect();
+    let mut rates = vec![Vec::new(); configs.len()];
+    for _ in 0..5 {
+        for (&(algorithm, max_shift), r) in configs.iter().zip(&mut rates) {
+            let opts = Options { algorithm, max_shift };
             let start = Instant::now();
             let mut n = 0usize;
             while start.elapsed().as_secs_f64() < 0.4 {
@@ -145,16 +158,56 @@ fn timing() {
                     n += 1;
                 }
             }
-            rates.push(n as f64 / start.elapsed().as_secs_f64());
+            r.push(n as f64 / start.elapsed().as_secs_f64());
         }
-        rates.sort_by(f64::total_cmp);
-        println!(
-            "{:<6} {:>3} {:>14.0} {:>10.0} {:>10.0}",
-            algorithm.to_string(),
-            max_shift,
-            rates[2],
-            rates[0],
-            rates[4]
-        );
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    // (algorithm, s, median rate, median ratio to s = 0)
+    let mut medians: Vec<(Algorithm, u8, f64, f64)> = Vec::new();
+    for (k, &(algorithm, max_shift)) in configs.iter().enumerate() {
+        let base = configs.iter().position(|c| *c == (algorithm, 0)).unwrap();
+        let ratio = median(rates[k].iter().zip(&rates[base]).map(|(r, b)| r / b).collect());
+        let mut sorted = rates[k].clone();
+        sorted.sort_by(f64::total_cmp);
+        medians.push((algorithm, max_shift, sorted[2], ratio));
+        if !json {
+            println!(
+                "{:<6} {:>3} {:>14.0} {:>10.0} {:>10.0} {:>8.3}x",
+                algorithm.to_string(),
+                max_shift,
+                sorted[2],
+                sorted[0],
+                sorted[4],
+                ratio
+            );
+        }
+    }
+    if json {
+        // {"mpm": {"s0": rate, ..., "ratio_s1": r, ...}, "qmse": {...}}: median rates in
+        // classifications/s and median same-pass ratios to s = 0.
+        let mut out = String::from("{");
+        for (k, algorithm) in [Algorithm::Mpm, Algorithm::Qmse].into_iter().enumerate() {
+            let find = |s: u8| medians.iter().find(|m| m.0 == algorithm && m.1 == s);
+            let rate = |s: u8| find(s).map_or(0.0, |m| m.2);
+            let ratio = |s: u8| find(s).map_or(0.0, |m| m.3);
+            if k > 0 {
+                out.push_str(", ");
+            }
+            out.push_str(&format!("\"{algorithm}\": {{"));
+            let mut fields: Vec<String> = SHIFTS.iter().map(|&s| format!("\"s{s}\": {:.0}", rate(s))).collect();
+            fields.extend(
+                SHIFTS
+                    .iter()
+                    .skip(1)
+                    .map(|&s| format!("\"ratio_s{s}\": {:.4}", ratio(s))),
+            );
+            out.push_str(&fields.join(", "));
+            out.push('}');
+        }
+        out.push('}');
+        println!("{out}");
     }
 }
