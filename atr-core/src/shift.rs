@@ -304,7 +304,7 @@ pub(crate) fn for_each_shifted(levels: &[u8], rows: usize, cols: usize, shift: S
 /// The shifts searched for `max_shift = s`, in search order: (0, 0) first, then
 /// rows and columns from -s to s. Ties keep the earlier shift. (The float
 /// reference's order; [`best_shift`] keeps the same one.)
-#[cfg(any(test, feature = "std"))]
+#[cfg(test)]
 pub(crate) fn shifts(max_shift: u8) -> impl Iterator<Item = Shift> {
     let s = max_shift as i8;
     core::iter::once(Shift::default()).chain(
