@@ -16,9 +16,12 @@ use crate::{mpm, qmse};
 /// The largest registration search radius, pixels.
 pub const MAX_SHIFT: u8 = 3;
 
-/// A template-matching algorithm.
+/// A template-matching algorithm (with the `serde` feature, spelled "qmse" and
+/// "mpm", as its `Display`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum Algorithm {
     /// Quantized mean square error.
     Qmse,

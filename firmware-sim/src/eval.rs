@@ -9,8 +9,6 @@
 //! the curves of F1 against pose error differ only through `e`). Nothing depends on
 //! which shard or thread ran the unit.
 
-use std::collections::BTreeMap;
-
 use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
 use host_gen::geometry::Look;
 use host_gen::sensor::{Gain, to_u16};
@@ -20,7 +18,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::job::{Job, JobMeta};
+use crate::error::{Error, Result};
+use crate::factors::Factors;
+use crate::job::{Job, JobMeta, Kind};
+use crate::record::{Fixed, Shift, Spaced};
 
 /// Pixels of the default image (51 x 51); larger packs are refused.
 pub const MAX_PIXELS: usize = 51 * 51;
@@ -49,8 +50,8 @@ pub struct TestSet {
     pub el_deg: f64,
     /// Azimuth step, degrees.
     pub az_step_deg: f64,
-    /// Factor values for reports (e.g. sa, qpe, mode).
-    pub factors: BTreeMap<String, String>,
+    /// Factor values for reports (test, sa, qpe, modality).
+    pub factors: Factors,
 }
 
 /// A template pack under test.
@@ -59,7 +60,7 @@ pub struct PackEntry {
     /// Label for reports.
     pub label: String,
     /// Factor values (nq, bin, ndups, train source).
-    pub factors: BTreeMap<String, String>,
+    pub factors: Factors,
     /// The pack's bytes.
     pub bytes: Vec<u8>,
 }
@@ -72,14 +73,14 @@ pub struct Cell {
     pub pack: usize,
     /// Index into the test sets.
     pub test: usize,
-    /// "qmse" or "mpm".
-    pub algorithm: String,
+    /// The algorithm.
+    pub algorithm: Algorithm,
     /// Registration search radius.
     pub max_shift: u8,
     /// Pose-error bound e, degrees.
     pub pose_error: f64,
     /// Every factor of the cell (pack, test and cell factors), for reports.
-    pub factors: BTreeMap<String, String>,
+    pub factors: Factors,
 }
 
 /// What a report needs to know about an eval job.
@@ -101,21 +102,33 @@ pub struct EvalSpec {
     pub size: String,
 }
 
-/// The CSV header of eval results.
-pub const HEADER: [&str; 12] = [
-    "unit",
-    "cell",
-    "run",
-    "true_class",
-    "az_deg",
-    "est_pose_deg",
-    "declared_class",
-    "bin",
-    "zero_image",
-    "saturated",
-    "scores",
-    "shifts",
-];
+crate::csv_record! {
+    /// One decision: a row of an eval's `results.csv` (after the unit).
+    pub struct EvalRecord {
+        /// Cell index.
+        pub cell: usize,
+        /// Run index.
+        pub run: usize,
+        /// True class.
+        pub true_class: usize,
+        /// True azimuth, degrees.
+        pub az_deg: Fixed<3>,
+        /// Estimated pose handed to atr-core, degrees.
+        pub est_pose_deg: Fixed<3>,
+        /// Declared class.
+        pub declared_class: usize,
+        /// Pose bin atr-core used.
+        pub bin: u16,
+        /// 1 if the aligned image was all zero.
+        pub zero_image: u8,
+        /// Pixels saturated at the sensor gain.
+        pub saturated: usize,
+        /// Integer score per class.
+        pub scores: Spaced<i64>,
+        /// Best registration shift per class.
+        pub shifts: Spaced<Shift>,
+    }
+}
 
 /// Where a unit's test frames come from.
 enum Frames {
@@ -127,7 +140,7 @@ enum Frames {
 
 /// A classification job over cells.
 pub struct EvalJob<'a> {
-    kind: String,
+    kind: Kind,
     targets: &'a [TargetModel],
     views: Vec<PackView<'a>>,
     tests: Vec<TestSet>,
@@ -138,12 +151,9 @@ pub struct EvalJob<'a> {
     az: Vec<Vec<f64>>,
 }
 
-fn algorithm(s: &str) -> Result<Algorithm, String> {
-    match s {
-        "qmse" => Ok(Algorithm::Qmse),
-        "mpm" => Ok(Algorithm::Mpm),
-        _ => Err(format!("unknown algorithm {s:?}")),
-    }
+/// Why a plan is not a job.
+fn bad(m: String) -> Error {
+    Error::Study(m)
 }
 
 impl<'a> EvalJob<'a> {
@@ -151,7 +161,7 @@ impl<'a> EvalJob<'a> {
     /// must hold the targets' classes in the same order and 51 x 51 images.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
-        kind: &str,
+        kind: Kind,
         targets: &'a [TargetModel],
         packs: &'a [PackEntry],
         tests: Vec<TestSet>,
@@ -159,41 +169,47 @@ impl<'a> EvalJob<'a> {
         runs: usize,
         seed: u64,
         size: &str,
-    ) -> Result<Self, String> {
+    ) -> Result<Self> {
         let classes: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
         let mut views = Vec::new();
         for p in packs {
-            let v = Pack::from_bytes(&p.bytes).map_err(|e| format!("pack {}: {e}", p.label))?;
+            let v = Pack::from_bytes(&p.bytes).map_err(|source| Error::Pack {
+                pack: format!("pack {}", p.label),
+                source,
+            })?;
             let names: Vec<&str> = (0..v.n_classes()).filter_map(|i| v.class_name(i)).collect();
             if names != classes.iter().map(String::as_str).collect::<Vec<_>>() {
-                return Err(format!(
+                return Err(bad(format!(
                     "pack {}: classes {names:?} differ from the test targets {classes:?}",
                     p.label
-                ));
+                )));
             }
             if v.pixels() > MAX_PIXELS {
-                return Err(format!(
+                return Err(bad(format!(
                     "pack {}: {} x {} images exceed {MAX_PIXELS} pixels",
                     p.label,
                     v.rows(),
                     v.cols()
-                ));
+                )));
             }
             views.push(v);
         }
         for c in &cells {
-            algorithm(&c.algorithm)?;
-            let v = views.get(c.pack).ok_or("cell refers to a missing pack")?;
+            let v = views
+                .get(c.pack)
+                .ok_or_else(|| bad("cell refers to a missing pack".into()))?;
             if tests.get(c.test).is_none() {
-                return Err("cell refers to a missing test set".into());
+                return Err(bad("cell refers to a missing test set".into()));
             }
-            let has = if c.algorithm == "qmse" {
-                v.has_qmse()
-            } else {
-                v.has_mpm()
+            let has = match c.algorithm {
+                Algorithm::Qmse => v.has_qmse(),
+                Algorithm::Mpm => v.has_mpm(),
             };
             if !has {
-                return Err(format!("pack {} holds no {} tables", packs[c.pack].label, c.algorithm));
+                return Err(bad(format!(
+                    "pack {} holds no {} tables",
+                    packs[c.pack].label, c.algorithm
+                )));
             }
         }
         let az: Vec<Vec<f64>> = tests.iter().map(|t| azimuths(t.az_step_deg)).collect();
@@ -215,7 +231,7 @@ impl<'a> EvalJob<'a> {
             size: size.to_string(),
         };
         Ok(Self {
-            kind: kind.to_string(),
+            kind,
             targets,
             views,
             tests,
@@ -233,17 +249,15 @@ impl<'a> EvalJob<'a> {
 }
 
 impl Job for EvalJob<'_> {
-    fn meta(&self) -> JobMeta {
-        JobMeta {
-            kind: self.kind.clone(),
-            units: self.units.len(),
-            header: HEADER.iter().map(|s| s.to_string()).collect(),
-            spec: serde_json::to_value(&self.spec).unwrap_or_default(),
-        }
+    type Record = EvalRecord;
+    type Spec = EvalSpec;
+
+    fn meta(&self) -> JobMeta<EvalSpec> {
+        JobMeta::new::<EvalRecord>(self.kind, self.units.len(), self.spec.clone())
     }
 
-    fn run_unit(&self, u: usize) -> Result<Vec<Vec<String>>, String> {
-        let &(t, c, k) = self.units.get(u).ok_or("unit out of range")?;
+    fn run_unit(&self, u: usize) -> Result<Vec<EvalRecord>> {
+        let &(t, c, k) = self.units.get(u).ok_or_else(|| bad(format!("unit {u} out of range")))?;
         let test = &self.tests[t];
         let target = &self.targets[c];
         let az = self.az[t][k];
@@ -262,7 +276,7 @@ impl Job for EvalJob<'_> {
                 let pl = target
                     .simulator()
                     .prepare(look, p)
-                    .map_err(|e| format!("{}: {e}", target.name))?;
+                    .map_err(|e| Error::from(format!("{}: {e}", target.name)))?;
                 Frames::Speckled(Box::new(pl), p.sa)
             }
             other => Frames::Fixed(to_u16(
@@ -284,76 +298,85 @@ impl Job for EvalJob<'_> {
             let draw = pose_draw(self.spec.seed, c, k, run);
             for &(ci, cell) in &cells {
                 let est = az + cell.pose_error * draw;
-                let pose = Pose::from_degrees(est).ok_or("non-finite pose")?;
+                let pose =
+                    Pose::from_degrees(est).ok_or_else(|| bad(format!("{}: non-finite pose {est}", target.name)))?;
                 let opts = Options {
-                    algorithm: algorithm(&cell.algorithm)?,
+                    algorithm: cell.algorithm,
                     max_shift: cell.max_shift,
                 };
-                let d = classify(&self.views[cell.pack], &frame.pixels, pose, &opts, &mut scratch)
-                    .map_err(|e| format!("{}: {e}", target.name))?;
-                let scores: Vec<String> = d.scores().iter().map(|s| s.score.to_string()).collect();
-                let shifts: Vec<String> = d
-                    .scores()
-                    .iter()
-                    .map(|s| format!("{}:{}", s.shift.dr, s.shift.dc))
-                    .collect();
-                out.push(vec![
-                    ci.to_string(),
-                    run.to_string(),
-                    c.to_string(),
-                    format!("{az:.3}"),
-                    format!("{est:.3}"),
-                    d.class.to_string(),
-                    d.bin.to_string(),
-                    u8::from(d.zero_image()).to_string(),
-                    frame.saturated.to_string(),
-                    scores.join(" "),
-                    shifts.join(" "),
-                ]);
+                let d =
+                    classify(&self.views[cell.pack], &frame.pixels, pose, &opts, &mut scratch).map_err(|source| {
+                        Error::Classify {
+                            image: format!("{} az {az:.3}", target.name),
+                            source,
+                        }
+                    })?;
+                out.push(EvalRecord {
+                    cell: ci,
+                    run,
+                    true_class: c,
+                    az_deg: Fixed(az),
+                    est_pose_deg: Fixed(est),
+                    declared_class: usize::from(d.class),
+                    bin: d.bin,
+                    zero_image: u8::from(d.zero_image()),
+                    saturated: frame.saturated,
+                    scores: Spaced(d.scores().iter().map(|s| s.score).collect()),
+                    shifts: Spaced(d.scores().iter().map(|s| Shift::from(s.shift)).collect()),
+                });
             }
         }
         Ok(out)
     }
 }
 
-/// One decision parsed back from `results.csv`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Decision {
-    /// Cell index.
-    pub cell: usize,
-    /// Run index.
-    pub run: usize,
-    /// True class.
-    pub true_class: usize,
-    /// Azimuth, degrees.
-    pub az_deg: f64,
-    /// Declared class.
-    pub declared: usize,
-    /// Integer scores per class.
-    pub scores: Vec<i64>,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::factors::Factors;
 
-/// Parses eval records.
-pub fn decisions(csv: &str) -> Result<Vec<Decision>, String> {
-    crate::job::records(csv)
-        .into_iter()
-        .enumerate()
-        .map(|(n, (_, r))| {
-            let bad = || format!("results.csv line {}: malformed record", n + 2);
-            let num = |i: usize| r.get(i).and_then(|v| v.parse::<usize>().ok()).ok_or_else(bad);
-            Ok(Decision {
-                cell: num(0)?,
-                run: num(1)?,
-                true_class: num(2)?,
-                az_deg: r.get(3).and_then(|v| v.parse().ok()).ok_or_else(bad)?,
-                declared: num(5)?,
-                scores: r
-                    .get(9)
-                    .ok_or_else(bad)?
-                    .split(' ')
-                    .map(|s| s.parse().map_err(|_| bad()))
-                    .collect::<Result<_, _>>()?,
-            })
-        })
-        .collect()
+    #[test]
+    fn job_json_round_trips_into_the_spec() {
+        let cell = Cell {
+            pack: 1,
+            test: 0,
+            algorithm: Algorithm::Mpm,
+            max_shift: 2,
+            pose_error: 4.0,
+            factors: Factors {
+                algorithm: Some(Algorithm::Mpm),
+                qpe: Some(std::f64::consts::FRAC_PI_2),
+                sa: Some(80),
+                test: Some("sal".into()),
+                ..Factors::default()
+            },
+        };
+        let spec = EvalSpec {
+            classes: vec!["a".into(), "b".into()],
+            runs: 3,
+            seed: 7,
+            cells: vec![cell],
+            tests: vec!["sal".into()],
+            packs: vec!["ig-nq4-bin10".into(), "x".into()],
+            size: "tiny".into(),
+        };
+        let meta = JobMeta::new::<EvalRecord>(Kind::Demo, 12, spec);
+        let text = serde_json::to_string_pretty(&meta).unwrap();
+        assert!(
+            text.contains(r#""kind": "demo""#) && text.contains(r#""algorithm": "mpm""#),
+            "{text}"
+        );
+        let back: JobMeta<EvalSpec> = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, meta);
+        // Through the untyped form merge and report read.
+        let untyped: JobMeta = serde_json::from_str(&text).unwrap();
+        assert_eq!(
+            untyped.spec::<EvalSpec>(std::path::Path::new("job.json")).unwrap(),
+            meta.spec
+        );
+        assert_eq!(
+            meta.header.join(","),
+            "unit,cell,run,true_class,az_deg,est_pose_deg,declared_class,bin,zero_image,saturated,scores,shifts"
+        );
+    }
 }

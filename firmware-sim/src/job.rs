@@ -15,7 +15,57 @@ use std::path::{Path, PathBuf};
 
 use host_gen::fsutil::write_atomic;
 use rayon::prelude::*;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::record::Record;
+
+/// Which job wrote a run: `eval` or one of the studies. It is the job's identity in
+/// `job.json`, and what `merge` and `report` resolve the report through.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// `firmware-sim eval`: the study's protocol on one pack.
+    #[value(skip)]
+    Eval,
+    /// F1 against pose error for QMSE and MPM over nQ x bin size, SAL and SAR (Figs 4.2-4.3).
+    Baseline,
+    /// The speckle-averaging sweep (Figs 4.8-4.10).
+    Speckle,
+    /// The quadratic-phase-error sweep (Figs 4.12-4.13).
+    Qpe,
+    /// IG / SAL Pearson per look and rank-vector Spearman (Sections 4.2.3-4.2.5).
+    Correlation,
+    /// Train and test on IG against train and test on SAL (Section 4.3).
+    Prediction,
+    /// Train on IG, test on SAL, against train and test on SAL (Section 4.4).
+    CadTemplates,
+    /// IG against SAL collection time for a 180-look sweep (Table 4.4).
+    Timing,
+    /// The factor ANOVA of Appendix A over a SAL factorial.
+    Anova,
+    /// The main job: IG templates of the built-in targets against simulated SAL images.
+    Demo,
+}
+
+impl Kind {
+    /// The name written in job.json and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Eval => "eval",
+            Kind::Baseline => "baseline",
+            Kind::Speckle => "speckle",
+            Kind::Qpe => "qpe",
+            Kind::Correlation => "correlation",
+            Kind::Prediction => "prediction",
+            Kind::CadTemplates => "cad-templates",
+            Kind::Timing => "timing",
+            Kind::Anova => "anova",
+            Kind::Demo => "demo",
+        }
+    }
+}
 
 /// Which part of a job to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,8 +87,8 @@ impl Shard {
     /// assert_eq!(Shard::parse("2/4").unwrap(), Shard { index: 2, count: 4 });
     /// assert!(Shard::parse("4/4").is_err());
     /// ```
-    pub fn parse(s: &str) -> Result<Shard, String> {
-        let err = || format!("--shard {s}: expected i/N with 0 <= i < N (0-based, as SLURM_ARRAY_TASK_ID)");
+    pub fn parse(s: &str) -> Result<Shard> {
+        let err = || Error::BadShard(s.to_string());
         let (i, n) = s.split_once('/').ok_or_else(err)?;
         let (index, count): (usize, usize) = (
             i.trim().parse().map_err(|_| err())?,
@@ -48,6 +98,11 @@ impl Shard {
             return Err(err());
         }
         Ok(Shard { index, count })
+    }
+
+    /// `--shard` if given, else the whole job.
+    pub fn from_arg(arg: Option<&str>) -> Result<Shard> {
+        arg.map(Shard::parse).transpose().map(|s| s.unwrap_or(Shard::ALL))
     }
 
     /// Whether this is the whole job.
@@ -61,48 +116,99 @@ impl Shard {
     }
 }
 
-/// A job's identity: what `merge` checks partials against and what the report is
-/// written from.
+/// A job's identity, as written to `job.json`: what `merge` checks partials against
+/// and what the report is written from. `S` is the job's typed spec; `merge` and
+/// `report` read it as a JSON value and each report parses its own spec type.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct JobMeta {
-    /// "eval", "demo" or a study name.
-    pub kind: String,
+pub struct JobMeta<S = serde_json::Value> {
+    /// Which job.
+    pub kind: Kind,
     /// Units in the whole job.
     pub units: usize,
-    /// The CSV header of `results.csv` (first column "unit").
+    /// The CSV header of `results.csv` (first column "unit", then the record's fields).
     pub header: Vec<String>,
     /// Everything the report needs: the job's parameters and cell descriptions.
-    pub spec: serde_json::Value,
+    pub spec: S,
+}
+
+impl<S> JobMeta<S> {
+    /// The identity of a job of `kind` with `units` units writing records `R`.
+    pub fn new<R: Record>(kind: Kind, units: usize, spec: S) -> Self {
+        JobMeta {
+            kind,
+            units,
+            header: header::<R>(),
+            spec,
+        }
+    }
+}
+
+impl JobMeta {
+    /// The spec as the job's own type.
+    pub fn spec<S: DeserializeOwned>(&self, path: &Path) -> Result<S> {
+        serde_json::from_value(self.spec.clone()).map_err(|source| Error::Json {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+/// The CSV header of a job writing records `R`.
+pub fn header<R: Record>() -> Vec<String> {
+    std::iter::once("unit")
+        .chain(R::FIELDS.iter().copied())
+        .map(str::to_string)
+        .collect()
 }
 
 /// Something that runs unit by unit.
 pub trait Job: Sync {
+    /// One CSV record.
+    type Record: Record;
+    /// The job's typed spec (written to job.json).
+    type Spec: Serialize + DeserializeOwned;
     /// The job's identity.
-    fn meta(&self) -> JobMeta;
-    /// The records of unit `u` (each without the leading unit field).
-    fn run_unit(&self, u: usize) -> Result<Vec<Vec<String>>, String>;
+    fn meta(&self) -> JobMeta<Self::Spec>;
+    /// The records of unit `u`.
+    fn run_unit(&self, u: usize) -> Result<Vec<Self::Record>>;
     /// Whether units may run in parallel (a timing job measures one at a time).
     fn parallel(&self) -> bool {
         true
     }
 }
 
+/// Any [`Job`], whatever its record and spec types: what a study hands the runner.
+pub trait AnyJob: Sync {
+    /// [`run`] of this job.
+    fn run_into(&self, shard: Shard, out: &Path, progress: bool) -> Result<Option<Finished>>;
+}
+
+impl<J: Job> AnyJob for J {
+    fn run_into(&self, shard: Shard, out: &Path, progress: bool) -> Result<Option<Finished>> {
+        run(self, shard, out, progress)
+    }
+}
+
 /// Runs `shard` of `job` in parallel (the records come out in unit order, whatever
 /// the thread count) and returns the CSV lines, each starting with its unit.
-pub fn run_lines(job: &dyn Job, shard: Shard, progress: bool) -> Result<Vec<String>, String> {
+pub fn run_lines<J: Job>(job: &J, shard: Shard, progress: bool) -> Result<Vec<String>> {
     let meta = job.meta();
     let units = shard.units(meta.units);
-    let bar = host_gen::progress::bar(progress, units.len() as u64, &meta.kind);
+    let bar = host_gen::progress::bar(progress, units.len() as u64, meta.kind.name());
     let one = |&u: &usize| {
         let r = job.run_unit(u).map(|recs| {
             recs.into_iter()
-                .map(|r| format!("{u},{}", r.join(",")))
+                .map(|r| {
+                    let mut line = format!("{u},");
+                    r.write_fields(&mut line);
+                    line
+                })
                 .collect::<Vec<_>>()
         });
         bar.inc(1);
         r
     };
-    let out: Vec<Result<Vec<String>, String>> = if job.parallel() {
+    let out: Vec<Result<Vec<String>>> = if job.parallel() {
         units.par_iter().map(one).collect()
     } else {
         units.iter().map(one).collect()
@@ -116,8 +222,8 @@ pub fn run_lines(job: &dyn Job, shard: Shard, progress: bool) -> Result<Vec<Stri
 }
 
 /// The CSV text of a complete job.
-pub fn csv_text(meta: &JobMeta, lines: &[String]) -> String {
-    let mut s = meta.header.join(",");
+pub fn csv_text(header: &[String], lines: &[String]) -> String {
+    let mut s = header.join(",");
     s.push('\n');
     for l in lines {
         s.push_str(l);
@@ -129,38 +235,92 @@ pub fn csv_text(meta: &JobMeta, lines: &[String]) -> String {
 /// What a finished (or merged) job wrote.
 #[derive(Debug)]
 pub struct Finished {
-    /// The job.
+    /// The job (its spec as JSON; see [`JobMeta::spec`]).
     pub meta: JobMeta,
     /// `results.csv` text.
     pub csv: String,
+    /// Where it was written.
+    pub dir: PathBuf,
+}
+
+impl Finished {
+    /// Reads a finished run's `job.json` and `results.csv` from `dir`.
+    pub fn read(dir: &Path) -> Result<Finished> {
+        let read = |f: &str| {
+            let p = dir.join(f);
+            std::fs::read_to_string(&p).map_err(Error::io(&p))
+        };
+        let path = dir.join("job.json");
+        let meta: JobMeta = serde_json::from_str(&read("job.json")?).map_err(|source| Error::Json { path, source })?;
+        Ok(Finished {
+            meta,
+            csv: read("results.csv")?,
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    /// The job's spec as its own type.
+    pub fn spec<S: DeserializeOwned>(&self) -> Result<S> {
+        self.meta.spec(&self.dir.join("job.json"))
+    }
+
+    /// The records of `results.csv` with their units.
+    pub fn records<R: Record>(&self) -> Result<Vec<(usize, R)>> {
+        records(&self.csv, &self.dir.join("results.csv"))
+    }
+}
+
+fn write_json<S: Serialize>(path: &Path, v: &S) -> Result<()> {
+    let text = serde_json::to_string_pretty(v).map_err(|source| Error::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(write_atomic(path, text.as_bytes())?)
+}
+
+fn create_dir(out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(Error::io(out))
 }
 
 /// Runs `job` into `out`: the whole job writes `results.csv` and returns it for the
 /// report; a shard writes its partial and `job.json` and returns `None`.
-pub fn run(job: &dyn Job, shard: Shard, out: &Path, progress: bool) -> Result<Option<Finished>, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
-    let meta = job.meta();
+pub fn run<J: Job>(job: &J, shard: Shard, out: &Path, progress: bool) -> Result<Option<Finished>> {
+    create_dir(out)?;
+    let typed = job.meta();
     let lines = run_lines(job, shard, progress)?;
-    let meta_json = serde_json::to_string_pretty(&meta).map_err(|e| e.to_string())?;
-    write_atomic(&out.join("job.json"), meta_json.as_bytes())?;
+    // job.json is written from the JSON value, exactly as `merge` writes it back.
+    let meta = JobMeta {
+        kind: typed.kind,
+        units: typed.units,
+        header: typed.header,
+        spec: serde_json::to_value(&typed.spec).map_err(|source| Error::Json {
+            path: out.join("job.json"),
+            source,
+        })?,
+    };
+    write_json(&out.join("job.json"), &meta)?;
+    let csv = csv_text(&meta.header, &lines);
     if shard.is_all() {
-        let csv = csv_text(&meta, &lines);
         write_atomic(&out.join("results.csv"), csv.as_bytes())?;
-        Ok(Some(Finished { meta, csv }))
+        Ok(Some(Finished {
+            meta,
+            csv,
+            dir: out.to_path_buf(),
+        }))
     } else {
         let name = format!("partial-{}-of-{}.csv", shard.index, shard.count);
-        write_atomic(&out.join(name), csv_text(&meta, &lines).as_bytes())?;
+        write_atomic(&out.join(name), csv.as_bytes())?;
         Ok(None)
     }
 }
 
 /// Merges the partials found in `inputs` (directories or partial files) into `out`.
-pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished, String> {
+pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
     let mut files = Vec::new();
     for p in inputs {
         if p.is_dir() {
             let mut v: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| format!("{}: {e}", p.display()))?
+                .map_err(Error::io(p))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| {
                     f.file_name()
@@ -174,32 +334,32 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished, String> {
             files.push(p.clone());
         }
     }
-    if files.is_empty() {
-        return Err("merge: no partial-*.csv files found".into());
-    }
+    let Some(first) = files.first().cloned() else {
+        return Err(Error::Merge("merge: no partial-*.csv files found".into()));
+    };
     let mut meta: Option<JobMeta> = None;
     let mut by_unit: BTreeMap<usize, Vec<String>> = BTreeMap::new();
     let mut seen_from: BTreeMap<usize, PathBuf> = BTreeMap::new();
     for f in &files {
         let dir = f.parent().unwrap_or(Path::new("."));
         let mj = dir.join("job.json");
-        let m: JobMeta = serde_json::from_slice(&std::fs::read(&mj).map_err(|e| format!("{}: {e}", mj.display()))?)
-            .map_err(|e| format!("{}: not a job description: {e}", mj.display()))?;
+        let text = std::fs::read(&mj).map_err(Error::io(&mj))?;
+        let m: JobMeta = serde_json::from_slice(&text).map_err(|source| Error::Json { path: mj, source })?;
         match &meta {
             None => meta = Some(m.clone()),
             Some(m0) if *m0 != m => {
-                return Err(format!(
+                return Err(Error::Merge(format!(
                     "{}: from a different job than {}",
                     f.display(),
-                    files[0].display()
-                ));
+                    first.display()
+                )));
             }
             _ => {}
         }
-        let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        let text = std::fs::read_to_string(f).map_err(Error::io(f))?;
         let mut lines = text.lines();
         if lines.next() != Some(m.header.join(",").as_str()) {
-            return Err(format!("{}: header does not match job.json", f.display()));
+            return Err(Error::Merge(format!("{}: header does not match job.json", f.display())));
         }
         let mut units_here: BTreeMap<usize, Vec<String>> = BTreeMap::new();
         for (n, l) in lines.enumerate() {
@@ -208,42 +368,69 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished, String> {
                 .next()
                 .and_then(|x| x.parse().ok())
                 .filter(|&u| u < m.units)
-                .ok_or_else(|| format!("{}: line {}: bad unit field", f.display(), n + 2))?;
+                .ok_or_else(|| Error::Csv {
+                    path: f.clone(),
+                    line: n + 2,
+                    what: "bad unit field".into(),
+                })?;
             units_here.entry(u).or_default().push(l.to_string());
         }
         for (u, ls) in units_here {
             if let Some(prev) = seen_from.insert(u, f.clone()) {
-                return Err(format!("unit {u} is in both {} and {}", prev.display(), f.display()));
+                return Err(Error::Merge(format!(
+                    "unit {u} is in both {} and {}",
+                    prev.display(),
+                    f.display()
+                )));
             }
             by_unit.insert(u, ls);
         }
     }
-    let meta = meta.ok_or("merge: nothing to merge")?;
+    let meta = meta.ok_or_else(|| Error::Merge("merge: nothing to merge".into()))?;
     // A unit may legitimately have no records only if the job says so; here every
     // unit writes at least one record, so a missing unit is a missing shard.
     if let Some(missing) = (0..meta.units).find(|u| !by_unit.contains_key(u)) {
-        return Err(format!(
+        return Err(Error::Merge(format!(
             "merge: unit {missing} of {} is missing (a shard did not finish?)",
             meta.units
-        ));
+        )));
     }
     let lines: Vec<String> = by_unit.into_values().flatten().collect();
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
-    let csv = csv_text(&meta, &lines);
+    create_dir(out)?;
+    let csv = csv_text(&meta.header, &lines);
     write_atomic(&out.join("results.csv"), csv.as_bytes())?;
-    let meta_json = serde_json::to_string_pretty(&meta).map_err(|e| e.to_string())?;
-    write_atomic(&out.join("job.json"), meta_json.as_bytes())?;
-    Ok(Finished { meta, csv })
+    write_json(&out.join("job.json"), &meta)?;
+    Ok(Finished {
+        meta,
+        csv,
+        dir: out.to_path_buf(),
+    })
 }
 
-/// Parses `results.csv` text into records (without the unit field) and unit indices.
-pub fn records(csv: &str) -> Vec<(usize, Vec<String>)> {
-    csv.lines()
-        .skip(1)
-        .filter_map(|l| {
-            let mut it = l.split(',');
-            let u = it.next()?.parse().ok()?;
-            Some((u, it.map(str::to_string).collect()))
+/// Parses `results.csv` text (read from `path`, for messages) into records `R` and
+/// their unit indices; the header must be `R`'s.
+pub fn records<R: Record>(csv: &str, path: &Path) -> Result<Vec<(usize, R)>> {
+    let bad = |line: usize, what: String| Error::Csv {
+        path: path.to_path_buf(),
+        line,
+        what,
+    };
+    let mut lines = csv.lines();
+    let want = header::<R>().join(",");
+    if lines.next() != Some(want.as_str()) {
+        return Err(bad(1, format!("header is not {want:?}")));
+    }
+    lines
+        .enumerate()
+        .map(|(n, l)| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            let u = fields
+                .first()
+                .and_then(|f| f.parse().ok())
+                .ok_or_else(|| bad(n + 2, "bad unit field".into()))?;
+            fields.remove(0);
+            let r = R::parse_fields(&fields).map_err(|e| bad(n + 2, e.to_string()))?;
+            Ok((u, r))
         })
         .collect()
 }
@@ -252,20 +439,25 @@ pub fn records(csv: &str) -> Vec<(usize, Vec<String>)> {
 mod tests {
     use super::*;
 
+    crate::csv_record! {
+        /// A test record.
+        pub struct Sq {
+            /// k
+            pub k: usize,
+            /// v
+            pub v: usize,
+        }
+    }
+
     struct Squares;
     impl Job for Squares {
-        fn meta(&self) -> JobMeta {
-            JobMeta {
-                kind: "squares".into(),
-                units: 10,
-                header: vec!["unit".into(), "k".into(), "v".into()],
-                spec: serde_json::json!({}),
-            }
+        type Record = Sq;
+        type Spec = Vec<u32>;
+        fn meta(&self) -> JobMeta<Vec<u32>> {
+            JobMeta::new::<Sq>(Kind::Eval, 10, vec![1, 2])
         }
-        fn run_unit(&self, u: usize) -> Result<Vec<Vec<String>>, String> {
-            Ok((0..u % 3 + 1)
-                .map(|k| vec![k.to_string(), (u * u + k).to_string()])
-                .collect())
+        fn run_unit(&self, u: usize) -> Result<Vec<Sq>> {
+            Ok((0..u % 3 + 1).map(|k| Sq { k, v: u * u + k }).collect())
         }
     }
 
@@ -273,6 +465,10 @@ mod tests {
     fn shards_merge_to_the_whole() {
         let base = std::env::temp_dir().join(format!("fs-job-{}", std::process::id()));
         let whole = run(&Squares, Shard::ALL, &base.join("whole"), false).unwrap().unwrap();
+        assert!(whole.csv.starts_with("unit,k,v\n0,0,0\n1,0,1\n1,1,2\n"));
+        let recs: Vec<(usize, Sq)> = whole.records().unwrap();
+        assert_eq!(recs[2], (1, Sq { k: 1, v: 2 }));
+        assert_eq!(whole.spec::<Vec<u32>>().unwrap(), vec![1, 2]);
         let mut dirs = Vec::new();
         for i in 0..3 {
             let d = base.join(format!("s{i}"));
@@ -286,14 +482,24 @@ mod tests {
         let merged = merge(&dirs, &base.join("merged")).unwrap();
         assert_eq!(merged.csv, whole.csv);
         // A missing shard is an error, and so is a shard given twice.
-        assert!(merge(&dirs[..2], &base.join("m2")).unwrap_err().contains("missing"));
+        assert!(
+            merge(&dirs[..2], &base.join("m2"))
+                .unwrap_err()
+                .to_string()
+                .contains("missing")
+        );
         let twice = [
             dirs[0].clone(),
             dirs[0].join("partial-0-of-3.csv"),
             dirs[1].clone(),
             dirs[2].clone(),
         ];
-        assert!(merge(&twice, &base.join("m3")).unwrap_err().contains("in both"));
+        assert!(
+            merge(&twice, &base.join("m3"))
+                .unwrap_err()
+                .to_string()
+                .contains("in both")
+        );
         std::fs::remove_dir_all(&base).unwrap();
     }
 
@@ -302,5 +508,13 @@ mod tests {
         assert_eq!(Shard::parse("0/1").unwrap(), Shard::ALL);
         assert!(Shard::parse("1/0").is_err() && Shard::parse("x").is_err() && Shard::parse("-1/2").is_err());
         assert_eq!(Shard { index: 1, count: 3 }.units(7), vec![1, 4]);
+    }
+
+    #[test]
+    fn records_refuse_another_header_and_bad_fields() {
+        let p = Path::new("r.csv");
+        assert!(records::<Sq>("unit,k\n", p).unwrap_err().to_string().contains("header"));
+        let e = records::<Sq>("unit,k,v\n0,1,x\n", p).unwrap_err().to_string();
+        assert!(e.contains("r.csv: line 2: v: bad value"), "{e}");
     }
 }

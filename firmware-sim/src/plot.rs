@@ -24,6 +24,30 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+/// Why a plot could not be drawn or written (the message names the plot or file).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlotError(String);
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for PlotError {}
+
+impl From<String> for PlotError {
+    fn from(m: String) -> Self {
+        PlotError(m)
+    }
+}
+
+impl From<&str> for PlotError {
+    fn from(m: &str) -> Self {
+        PlotError(m.to_string())
+    }
+}
+
 /// Size in pixels of line, bar and scatter charts.
 pub const CHART_SIZE: (u32, u32) = (1100, 700);
 /// Width of the legend panel at the right of a chart that has labelled series.
@@ -32,30 +56,30 @@ const FONT: &str = "sans-serif";
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
-fn err<E: std::fmt::Display>(e: E) -> String {
-    format!("plot: {e}")
+fn err<E: std::fmt::Display>(e: E) -> PlotError {
+    PlotError(format!("plot: {e}"))
 }
 
 /// Registers the embedded DejaVu Sans as `"sans-serif"` (once per process).
-fn ensure_font() -> Result<(), String> {
-    static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
+fn ensure_font() -> Result<(), PlotError> {
+    static REGISTERED: OnceLock<Result<(), PlotError>> = OnceLock::new();
     REGISTERED
         .get_or_init(|| {
             plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
-                .map_err(|_| "plot: the embedded DejaVu Sans font did not load".to_string())
+                .map_err(|_| PlotError::from("plot: the embedded DejaVu Sans font did not load"))
         })
         .clone()
 }
 
 /// Draws with `draw` on a white `size` canvas and returns the PNG bytes.
-fn render_png<F>(size: (u32, u32), draw: F) -> Result<Vec<u8>, String>
+fn render_png<F>(size: (u32, u32), draw: F) -> Result<Vec<u8>, PlotError>
 where
-    F: FnOnce(&Area) -> Result<(), String>,
+    F: FnOnce(&Area) -> Result<(), PlotError>,
 {
     ensure_font()?;
     let (w, h) = size;
     if w == 0 || h == 0 || w > 20_000 || h > 20_000 {
-        return Err(format!("plot: image size {w}x{h} out of range"));
+        return Err(format!("plot: image size {w}x{h} out of range").into());
     }
     let mut buf = vec![0u8; w as usize * h as usize * 3];
     {
@@ -68,7 +92,7 @@ where
 }
 
 /// Encodes an 8-bit RGB buffer as PNG.
-fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>, String> {
+fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>, PlotError> {
     let mut out = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut out, w, h);
@@ -81,8 +105,9 @@ fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
-fn write_png(path: &Path, png: &[u8]) -> Result<(), String> {
-    host_gen::fsutil::write_atomic(path, png)
+fn write_png(path: &Path, png: &[u8]) -> Result<(), PlotError> {
+    // A write failure is reported as a plot error naming the file.
+    Ok(host_gen::fsutil::write_atomic(path, png)?)
 }
 
 /// Colour of series `i` (a fixed, distinguishable palette).
@@ -127,7 +152,7 @@ struct LegendEntry {
 }
 
 /// Draws a legend panel of `entries` into `area`.
-fn draw_legend(area: &Area, entries: &[LegendEntry]) -> Result<(), String> {
+fn draw_legend(area: &Area, entries: &[LegendEntry]) -> Result<(), PlotError> {
     let mut y = 60;
     for e in entries {
         if e.label.is_empty() {
@@ -180,11 +205,11 @@ fn padded_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     Some((lo - pad, hi + pad))
 }
 
-fn check_range(r: Option<(f64, f64)>) -> Result<Option<(f64, f64)>, String> {
+fn check_range(r: Option<(f64, f64)>) -> Result<Option<(f64, f64)>, PlotError> {
     match r {
-        Some((lo, hi)) if !(lo.is_finite() && hi.is_finite() && lo < hi) => Err(format!(
-            "plot: axis range ({lo}, {hi}) is not an increasing finite range"
-        )),
+        Some((lo, hi)) if !(lo.is_finite() && hi.is_finite() && lo < hi) => {
+            Err(format!("plot: axis range ({lo}, {hi}) is not an increasing finite range").into())
+        }
         r => Ok(r),
     }
 }
@@ -212,7 +237,7 @@ pub fn line_chart(
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
     y_range: Option<(f64, f64)>,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let styled: Vec<StyledSeries> = series
         .iter()
         .enumerate()
@@ -234,7 +259,7 @@ pub fn line_chart_styled(
     y_label: &str,
     series: &[StyledSeries],
     y_range: Option<(f64, f64)>,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let png = render_line_chart(title, x_label, y_label, series, y_range)?;
     write_png(path, &png)
 }
@@ -245,7 +270,7 @@ fn render_line_chart(
     y_label: &str,
     series: &[StyledSeries],
     y_range: Option<(f64, f64)>,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, PlotError> {
     let all = || {
         series
             .iter()
@@ -329,7 +354,7 @@ pub fn bar_chart(
     categories: &[String],
     series: &[(String, Vec<f64>)],
     y_range: Option<(f64, f64)>,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let png = render_bar_chart(title, x_label, y_label, categories, series, y_range)?;
     write_png(path, &png)
 }
@@ -341,7 +366,7 @@ fn render_bar_chart(
     categories: &[String],
     series: &[(String, Vec<f64>)],
     y_range: Option<(f64, f64)>,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, PlotError> {
     if categories.is_empty() || series.is_empty() {
         return Err("plot: bar chart needs at least one category and one series".into());
     }
@@ -350,7 +375,8 @@ fn render_bar_chart(
             "plot: bar series {name:?} has {} values for {} categories",
             v.len(),
             categories.len()
-        ));
+        )
+        .into());
     }
     let (y0, y1) = match check_range(y_range)? {
         Some(r) => r,
@@ -444,7 +470,7 @@ pub fn scatter(
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
     fit_line: bool,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let png = render_scatter(title, x_label, y_label, series, fit_line)?;
     write_png(path, &png)
 }
@@ -473,7 +499,7 @@ fn render_scatter(
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
     fit_line: bool,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, PlotError> {
     let all = || {
         series
             .iter()
@@ -589,7 +615,7 @@ pub fn heatmap(
     col_labels: &[String],
     values: &[f64],
     decimals: usize,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let png = render_heatmap(title, row_labels, col_labels, values, decimals)?;
     write_png(path, &png)
 }
@@ -600,13 +626,13 @@ fn render_heatmap(
     col_labels: &[String],
     values: &[f64],
     decimals: usize,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, PlotError> {
     let (nr, nc) = (row_labels.len(), col_labels.len());
     if nr == 0 || nc == 0 {
         return Err("plot: heatmap needs at least one row and one column".into());
     }
     if values.len() != nr * nc {
-        return Err(format!("plot: heatmap has {} values for {nr}x{nc} cells", values.len()));
+        return Err(format!("plot: heatmap has {} values for {nr}x{nc} cells", values.len()).into());
     }
     let decimals = decimals.min(8);
     let (lo, hi) = {
@@ -732,7 +758,7 @@ pub fn image_grid(
     images: &[(String, usize, usize, &[f64])],
     cols_per_row: usize,
     scale: ImageScale,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let png = render_image_grid(title, images, cols_per_row, scale)?;
     write_png(path, &png)
 }
@@ -774,7 +800,7 @@ fn render_image_grid(
     images: &[(String, usize, usize, &[f64])],
     cols_per_row: usize,
     scale: ImageScale,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, PlotError> {
     if images.is_empty() {
         return Err("plot: image grid has no images".into());
     }
@@ -783,7 +809,7 @@ fn render_image_grid(
     }
     for (cap, r, c, data) in images {
         if *r == 0 || *c == 0 || r.checked_mul(*c) != Some(data.len()) || *r > 4096 || *c > 4096 {
-            return Err(format!("plot: image {cap:?} is {r}x{c} but has {} pixels", data.len()));
+            return Err(format!("plot: image {cap:?} is {r}x{c} but has {} pixels", data.len()).into());
         }
     }
     let max_side = images.iter().map(|i| i.1.max(i.2)).max().unwrap_or(1);
@@ -870,7 +896,7 @@ mod tests {
 
     /// Renders twice to two files; asserts identical bytes, a valid PNG of `size` (if
     /// given), and real content. Returns the decoded pixels.
-    fn check<F: Fn(&Path) -> Result<(), String>>(name: &str, size: Option<(u32, u32)>, f: F) -> Vec<u8> {
+    fn check<F: Fn(&Path) -> Result<(), PlotError>>(name: &str, size: Option<(u32, u32)>, f: F) -> Vec<u8> {
         // A directory per check: tests run in parallel, and another test's in-flight
         // temporary file must not count as a leftover of this one.
         let dir = out_dir().join(name.replace(|c: char| !c.is_ascii_alphanumeric(), "_"));

@@ -11,6 +11,7 @@ use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
 use host_gen::npy::read_amplitude_image;
 use host_gen::sensor::{Gain, to_u16};
 
+use crate::error::{Error, Result};
 use crate::eval::MAX_PIXELS;
 
 /// `--algo`.
@@ -58,12 +59,15 @@ pub struct Args {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
-    let bytes = std::fs::read(&args.pack).map_err(|e| format!("{}: cannot read: {e}", args.pack.display()))?;
-    let pack = Pack::from_bytes(&bytes).map_err(|e| format!("{}: {e}", args.pack.display()))?;
-    let img = read_amplitude_image(&args.image).map_err(|e| e.to_string())?;
+pub fn run(args: &Args) -> Result<()> {
+    let bytes = std::fs::read(&args.pack).map_err(Error::io(&args.pack))?;
+    let pack = Pack::from_bytes(&bytes).map_err(|source| Error::Pack {
+        pack: args.pack.display().to_string(),
+        source,
+    })?;
+    let img = read_amplitude_image(&args.image).map_err(|e| Error::from(e.to_string()))?;
     if (img.rows, img.cols) != (pack.rows(), pack.cols()) {
-        return Err(format!(
+        return Err(Error::Usage(format!(
             "{}: image is {} x {}, the pack {} expects {} x {}",
             args.image.display(),
             img.rows,
@@ -71,29 +75,32 @@ pub fn run(args: &Args) -> Result<(), String> {
             args.pack.display(),
             pack.rows(),
             pack.cols()
-        ));
+        )));
     }
     if pack.pixels() > MAX_PIXELS {
-        return Err(format!(
+        return Err(Error::Usage(format!(
             "{}: images of {} pixels exceed this build's scratch ({MAX_PIXELS})",
             args.pack.display(),
             pack.pixels()
-        ));
+        )));
     }
     let gain = match args.gain {
         None => Gain::Peak,
         Some(g) if g.is_finite() && g > 0.0 => Gain::Fixed(g),
-        Some(g) => return Err(format!("--gain {g}: expected a positive number")),
+        Some(g) => return Err(Error::Usage(format!("--gain {g}: expected a positive number"))),
     };
     let frame = to_u16(&img, gain);
-    let pose = Pose::from_degrees(args.pose).ok_or_else(|| format!("--pose {}: not a finite angle", args.pose))?;
+    let pose = Pose::from_degrees(args.pose)
+        .ok_or_else(|| Error::Usage(format!("--pose {}: not a finite angle", args.pose)))?;
     let mut scratch = Box::new(Scratch::<MAX_PIXELS>::new());
     let opts = Options {
         algorithm: args.algo.into(),
         max_shift: args.shift,
     };
-    let d = classify(&pack, &frame.pixels, pose, &opts, &mut scratch)
-        .map_err(|e| format!("{}: {e}", args.image.display()))?;
+    let d = classify(&pack, &frame.pixels, pose, &opts, &mut scratch).map_err(|source| Error::Classify {
+        image: args.image.display().to_string(),
+        source,
+    })?;
     if frame.saturated > 0 {
         eprintln!(
             "warning: {}: {} pixels saturated at the sensor gain",

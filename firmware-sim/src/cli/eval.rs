@@ -8,11 +8,13 @@
 
 use std::path::PathBuf;
 
-use atr_core::Pack;
+use atr_core::{Algorithm, Pack};
 
-use crate::eval::{EvalJob, PackEntry};
-use crate::job::Shard;
-use crate::studies::{cross_cells, factors, ig_source, num, sal_source, test_set};
+use crate::error::{Error, Result};
+use crate::eval::PackEntry;
+use crate::factors::Factors;
+use crate::job::{Kind, Shard};
+use crate::plan::{Plan, cross_cells, ig_source, load_targets, sal_source, test_set};
 
 /// `--test-source`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,8 +58,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Algorithms (default: every one the pack holds).
-    #[arg(long, value_delimiter = ',')]
-    pub algo: Vec<String>,
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub algo: Vec<super::classify::AlgoArg>,
     /// Registration search radius, pixels.
     #[arg(long, default_value_t = 0)]
     pub shift: u8,
@@ -76,65 +78,72 @@ pub struct Args {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
-    let shard = args
-        .shard
-        .as_deref()
-        .map(Shard::parse)
-        .transpose()?
-        .unwrap_or(Shard::ALL);
-    let bytes = std::fs::read(&args.pack).map_err(|e| format!("{}: cannot read: {e}", args.pack.display()))?;
-    let view = Pack::from_bytes(&bytes).map_err(|e| format!("{}: {e}", args.pack.display()))?;
+pub fn run(args: &Args) -> Result<()> {
+    let shard = Shard::from_arg(args.shard.as_deref())?;
+    let bytes = std::fs::read(&args.pack).map_err(Error::io(&args.pack))?;
+    let view = Pack::from_bytes(&bytes).map_err(|source| Error::Pack {
+        pack: args.pack.display().to_string(),
+        source,
+    })?;
     let classes: Vec<String> = (0..view.n_classes())
         .filter_map(|i| view.class_name(i).map(str::to_string))
         .collect();
-    let mut algos: Vec<String> = args.algo.clone();
+    let mut algos: Vec<Algorithm> = args.algo.iter().map(|&a| a.into()).collect();
     if algos.is_empty() {
         if view.has_qmse() {
-            algos.push("qmse".into());
+            algos.push(Algorithm::Qmse);
         }
         if view.has_mpm() {
-            algos.push("mpm".into());
-        }
-    }
-    for a in &algos {
-        if a != "qmse" && a != "mpm" {
-            return Err(format!("--algo {a}: expected qmse or mpm"));
+            algos.push(Algorithm::Mpm);
         }
     }
     if args.pose_error.iter().any(|e| !(e.is_finite() && *e >= 0.0)) {
-        return Err("--pose-error: bounds must be finite and >= 0".into());
+        return Err(Error::Usage("--pose-error: bounds must be finite and >= 0".into()));
     }
     let h = view.header();
-    let pack_factors = factors(&[
-        ("nq", h.n_levels.to_string()),
-        ("bin", num(f64::from(h.bin_mdeg) / 1000.0)),
-        ("train", h.source.to_string()),
-    ]);
+    let pack_factors = Factors {
+        nq: Some(h.n_levels),
+        bin: Some(f64::from(h.bin_mdeg) / 1000.0),
+        train: Some(h.source.to_string()),
+        ..Factors::default()
+    };
     let packs = vec![PackEntry {
         label: args.pack.display().to_string(),
         factors: pack_factors,
         bytes: bytes.clone(),
     }];
-    let targets = super::load_targets(&classes, &args.mesh)?;
+    let targets = load_targets(&classes, &args.mesh)?;
     let source = match args.test_source {
         TestSourceArg::Ig => ig_source(),
         TestSourceArg::Sal => sal_source(host_gen::sim::Mode::Sal, args.sa, args.qpe),
         TestSourceArg::Sar => sal_source(host_gen::sim::Mode::Sar, 1, args.qpe),
     };
     let label = format!("{:?}", args.test_source).to_lowercase();
-    let mut test = test_set(&label, source, &[("sa", args.sa.to_string()), ("qpe", num(args.qpe))]);
+    let test_factors = Factors {
+        sa: Some(args.sa),
+        qpe: Some(args.qpe),
+        ..Factors::default()
+    };
+    let mut test = test_set(&label, source, test_factors);
     test.el_deg = args.el;
     test.az_step_deg = args.az_step;
     let tests = vec![test];
-    let algo_refs: Vec<&str> = algos.iter().map(String::as_str).collect();
-    let cells = cross_cells(&packs, 0..1, &tests, 0, &algo_refs, &args.pose_error, args.shift);
+    let cells = cross_cells(&packs, 0..1, &tests, 0, &algos, &args.pose_error, args.shift);
     let size = format!(
         "{} classes x {} looks x {} runs",
         classes.len(),
         host_gen::train::azimuths(args.az_step).len(),
         args.runs
     );
-    let job = EvalJob::new("eval", &targets, &packs, tests, cells, args.runs, args.seed, &size)?;
-    crate::report::run_job(&job, shard, &args.out, args.json)
+    let plan = Plan {
+        packs,
+        tests,
+        cells,
+        runs: args.runs,
+        seed: args.seed,
+        size,
+        save_packs: false,
+    };
+    let fin = crate::studies::run_eval(Kind::Eval, &targets, &plan, shard, &args.out)?;
+    crate::studies::finish(fin.as_ref(), shard, &args.out, args.json)
 }

@@ -1,7 +1,11 @@
 //! `firmware-sim merge --out DIR PARTIAL..`: combine the shards of an eval or study
-//! into exactly the results and report an unsharded run writes.
+//! into exactly the results and report an unsharded run writes; `firmware-sim
+//! report DIR`: rewrite a finished run's report.
 
 use std::path::PathBuf;
+
+use crate::error::Result;
+use crate::job::Finished;
 
 /// Arguments of `firmware-sim merge`.
 #[derive(clap::Args, Debug)]
@@ -18,9 +22,9 @@ pub struct Args {
 }
 
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
+pub fn run(args: &Args) -> Result<()> {
     let fin = crate::job::merge(&args.inputs, &args.out)?;
-    crate::report::finish(&args.out, &fin, args.json)
+    crate::studies::report(&args.out, &fin, args.json)
 }
 
 /// Arguments of `firmware-sim report`.
@@ -34,16 +38,7 @@ pub struct ReportArgs {
 }
 
 /// Rewrites the report of a finished run from its results.csv and job.json.
-pub fn report(args: &ReportArgs) -> Result<(), String> {
-    let read = |f: &str| {
-        let p = args.dir.join(f);
-        std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))
-    };
-    let meta: crate::job::JobMeta = serde_json::from_str(&read("job.json")?)
-        .map_err(|e| format!("{}: {e}", args.dir.join("job.json").display()))?;
-    let fin = crate::job::Finished {
-        meta,
-        csv: read("results.csv")?,
-    };
-    crate::report::finish(&args.dir, &fin, args.json)
+pub fn report(args: &ReportArgs) -> Result<()> {
+    let fin = Finished::read(&args.dir)?;
+    crate::studies::report(&args.dir, &fin, args.json)
 }

@@ -3,39 +3,17 @@
 
 use std::path::PathBuf;
 
-use crate::correlation::CorrelationJob;
-use crate::eval::EvalJob;
-use crate::job::Shard;
-use crate::studies::{self, StudyOptions};
-use crate::timing::TimingJob;
-
-/// The studies.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StudyName {
-    /// F1 against pose error for QMSE and MPM over nQ x bin size, SAL and SAR (Figs 4.2-4.3).
-    Baseline,
-    /// The speckle-averaging sweep (Figs 4.8-4.10).
-    Speckle,
-    /// The quadratic-phase-error sweep (Figs 4.12-4.13).
-    Qpe,
-    /// IG / SAL Pearson per look and rank-vector Spearman (Sections 4.2.3-4.2.5).
-    Correlation,
-    /// Train and test on IG against train and test on SAL (Section 4.3).
-    Prediction,
-    /// Train on IG, test on SAL, against train and test on SAL (Section 4.4).
-    CadTemplates,
-    /// IG against SAL collection time for a 180-look sweep (Table 4.4).
-    Timing,
-    /// The factor ANOVA of Appendix A over a SAL factorial.
-    Anova,
-}
+use crate::error::{Error, Result};
+use crate::job::{Kind, Shard};
+use crate::plan::{StudyOptions, builtin_targets};
+use crate::studies;
 
 /// Arguments of `firmware-sim study`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Which study.
     #[arg(value_enum)]
-    pub name: StudyName,
+    pub name: Kind,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -56,70 +34,18 @@ pub struct Args {
     pub json: bool,
 }
 
-/// The kind string of a study, as written in job.json.
-pub fn kind(name: StudyName) -> &'static str {
-    match name {
-        StudyName::Baseline => "baseline",
-        StudyName::Speckle => "speckle",
-        StudyName::Qpe => "qpe",
-        StudyName::Correlation => "correlation",
-        StudyName::Prediction => "prediction",
-        StudyName::CadTemplates => "cad-templates",
-        StudyName::Timing => "timing",
-        StudyName::Anova => "anova",
-    }
-}
-
 /// Runs the command.
-pub fn run(args: &Args) -> Result<(), String> {
-    let shard = args
-        .shard
-        .as_deref()
-        .map(Shard::parse)
-        .transpose()?
-        .unwrap_or(Shard::ALL);
-    let targets = super::builtin_targets()?;
+pub fn run(args: &Args) -> Result<()> {
+    let shard = Shard::from_arg(args.shard.as_deref())?;
+    let study = studies::get(args.name)
+        .ok_or_else(|| Error::Usage(format!("{}: not a study (use `firmware-sim eval`)", args.name.name())))?;
+    let targets = builtin_targets()?;
     let o = StudyOptions {
         full: args.full,
         runs: args.runs,
         seed: args.seed,
+        sa: None,
         progress: true,
     };
-    let k = kind(args.name);
-    match args.name {
-        StudyName::Correlation => {
-            let (sa, step, size) = if args.full {
-                (80, 4.0, "full (SA 80, az 0:4:356, 5 targets)")
-            } else {
-                (20, 8.0, "default (SA 20, az 0:8:352, 5 targets)")
-            };
-            let job = CorrelationJob::new(&targets, 17.0, step, sa, args.seed, size, true)?;
-            crate::report::run_job(&job, shard, &args.out, args.json)
-        }
-        StudyName::Timing => {
-            let job = TimingJob::new(&targets, 17.0, 2.0, if args.full { 5 } else { 3 });
-            crate::report::run_job(&job, shard, &args.out, args.json)
-        }
-        _ => {
-            let plan = match args.name {
-                StudyName::Baseline => studies::baseline(&targets, &o)?,
-                StudyName::Speckle => studies::speckle(&targets, &o)?,
-                StudyName::Qpe => studies::qpe(&targets, &o)?,
-                StudyName::Prediction => studies::domains(&targets, &o, false)?,
-                StudyName::CadTemplates => studies::domains(&targets, &o, true)?,
-                _ => studies::anova(&targets, &o)?,
-            };
-            let job = EvalJob::new(
-                k,
-                &targets,
-                &plan.packs,
-                plan.tests,
-                plan.cells,
-                plan.runs,
-                args.seed,
-                &plan.size,
-            )?;
-            crate::report::run_job(&job, shard, &args.out, args.json)
-        }
-    }
+    studies::run(study, &targets, &o, shard, &args.out, args.json)
 }

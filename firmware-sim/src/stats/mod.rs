@@ -10,6 +10,11 @@
 //! Every function is deterministic and NaN-free on valid input: a statistic that is
 //! undefined (zero variance, mismatched lengths, too few samples) is `None`, not NaN.
 
+pub mod anova;
+pub mod error;
+
+pub use error::StatsError;
+
 /// A square confusion matrix over `n` classes: rows are the true class, columns the
 /// declared class, `counts[t * n + d]` the number of samples of true class `t`
 /// declared `d`.
@@ -33,12 +38,13 @@ impl Confusion {
     /// Counts one sample of true class `truth` declared as class `declared`.
     ///
     /// Errors (and changes nothing) if either index is not below `n`.
-    pub fn add(&mut self, truth: usize, declared: usize) -> Result<(), String> {
+    pub fn add(&mut self, truth: usize, declared: usize) -> Result<(), StatsError> {
         if truth >= self.n || declared >= self.n {
             return Err(format!(
                 "confusion: class ({truth}, {declared}) outside a {n}x{n} matrix",
                 n = self.n
-            ));
+            )
+            .into());
         }
         self.counts[truth * self.n + declared] += 1;
         Ok(())
@@ -96,13 +102,14 @@ impl Confusion {
     /// Adds `other`'s counts into `self` (e.g. pooling the runs of one configuration).
     ///
     /// Errors (and changes nothing) if the matrices have different sizes.
-    pub fn merge(&mut self, other: &Confusion) -> Result<(), String> {
+    pub fn merge(&mut self, other: &Confusion) -> Result<(), StatsError> {
         if other.n != self.n || other.counts.len() != self.counts.len() {
             return Err(format!(
                 "confusion: cannot merge a {m}x{m} matrix into a {n}x{n} one",
                 m = other.n,
                 n = self.n
-            ));
+            )
+            .into());
         }
         for (a, b) in self.counts.iter_mut().zip(&other.counts) {
             *a += b;
@@ -239,11 +246,11 @@ pub fn mean_abs_error(a: &[f64], b: &[f64]) -> Option<f64> {
 /// all `n * n` cells (the confusion error of Section 4.3.2).
 ///
 /// Errors if the matrices differ in size or have no cells.
-pub fn confusion_mae(a: &Confusion, b: &Confusion) -> Result<f64, String> {
+pub fn confusion_mae(a: &Confusion, b: &Confusion) -> Result<f64, StatsError> {
     if a.n != b.n {
-        return Err(format!("confusion_mae: {}x{} vs {}x{}", a.n, a.n, b.n, b.n));
+        return Err(format!("confusion_mae: {}x{} vs {}x{}", a.n, a.n, b.n, b.n).into());
     }
-    mean_abs_error(&a.row_normalized(), &b.row_normalized()).ok_or_else(|| "confusion_mae: empty matrices".to_string())
+    mean_abs_error(&a.row_normalized(), &b.row_normalized()).ok_or_else(|| "confusion_mae: empty matrices".into())
 }
 
 #[cfg(test)]

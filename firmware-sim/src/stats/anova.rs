@@ -33,6 +33,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use super::error::StatsError;
+
 /// Which terms the model holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Model {
@@ -136,16 +138,17 @@ impl Design {
     ///
     /// Errors if the number of levels is not the number of factors or `response` is not
     /// finite.
-    pub fn add<L: ToString>(&mut self, levels: &[L], response: f64) -> Result<(), String> {
+    pub fn add<L: ToString>(&mut self, levels: &[L], response: f64) -> Result<(), StatsError> {
         if levels.len() != self.names.len() {
             return Err(format!(
                 "anova: observation has {} levels for {} factors",
                 levels.len(),
                 self.names.len()
-            ));
+            )
+            .into());
         }
         if !response.is_finite() {
-            return Err(format!("anova: response {response} is not finite"));
+            return Err(format!("anova: response {response} is not finite").into());
         }
         let mut idx = Vec::with_capacity(levels.len());
         for (f, l) in levels.iter().enumerate() {
@@ -182,7 +185,7 @@ impl Design {
     ///
     /// Errors if there are no factors, fewer than two observations, or a factor has only
     /// one level.
-    pub fn anova(&self, model: Model) -> Result<AnovaTable, String> {
+    pub fn anova(&self, model: Model) -> Result<AnovaTable, StatsError> {
         let k = self.names.len();
         if k == 0 {
             return Err("anova: no factors".into());
@@ -192,11 +195,7 @@ impl Design {
         }
         for (f, l) in self.levels.iter().enumerate() {
             if l.len() < 2 {
-                return Err(format!(
-                    "anova: factor {} has {} level(s); needs 2",
-                    self.names[f],
-                    l.len()
-                ));
+                return Err(format!("anova: factor {} has {} level(s); needs 2", self.names[f], l.len()).into());
             }
         }
         let terms = self.terms(model);
@@ -438,7 +437,7 @@ pub fn anova<S: AsRef<str>, L: ToString>(
     names: &[S],
     rows: &[(Vec<L>, f64)],
     model: Model,
-) -> Result<AnovaTable, String> {
+) -> Result<AnovaTable, StatsError> {
     let mut d = Design::new(names);
     for (levels, y) in rows {
         d.add(levels, *y)?;

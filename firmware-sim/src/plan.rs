@@ -1,0 +1,270 @@
+//! What the studies build their eval jobs from: image sources, template packs
+//! trained on the fly, test sets, the cells crossing them, and the targets. Each
+//! study composes these into its [`Plan`]; this module knows
+//! nothing of any particular study.
+
+use atr_core::Algorithm;
+use host_gen::geometry::Plane;
+use host_gen::ig::{IgParams, Point, Value};
+use host_gen::sim::{Mode, SalParams};
+use host_gen::train::{ImageSource, TargetModel, TrainSpec, pack_templates, source_grid, train_from_set, training_set};
+
+use crate::error::{Error, Result};
+use crate::eval::{Cell, PackEntry, TestSet};
+use crate::factors::{Factors, num};
+
+/// Options every study takes.
+#[derive(Clone, Debug)]
+pub struct StudyOptions {
+    /// The study's full factorial and 10 runs instead of the default size.
+    pub full: bool,
+    /// Override the number of runs.
+    pub runs: Option<usize>,
+    /// Base seed.
+    pub seed: u64,
+    /// Speckle looks of the SAL test images, for a study with one SA level (demo).
+    pub sa: Option<usize>,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+impl StudyOptions {
+    /// The runs: `--runs`, else 10 with `--full`, else `default`.
+    pub fn runs(&self, default: usize) -> usize {
+        self.runs.unwrap_or(if self.full { 10 } else { default }).max(1)
+    }
+}
+
+/// An eval plan: packs, test sets, cells, runs and a description of the size.
+#[derive(Clone, Debug, Default)]
+pub struct Plan {
+    /// Template packs.
+    pub packs: Vec<PackEntry>,
+    /// Test sets.
+    pub tests: Vec<TestSet>,
+    /// Cells.
+    pub cells: Vec<Cell>,
+    /// Runs.
+    pub runs: usize,
+    /// Base seed.
+    pub seed: u64,
+    /// The size that ran, for the report.
+    pub size: String,
+    /// Write every pack to `OUT/LABEL.atrpack` beside the results.
+    pub save_packs: bool,
+}
+
+/// Both algorithms, in the order the studies cross them.
+pub const ALGOS: [Algorithm; 2] = [Algorithm::Qmse, Algorithm::Mpm];
+
+impl Plan {
+    /// An empty plan of `runs` runs seeded `seed`.
+    pub fn empty(runs: usize, seed: u64) -> Self {
+        Plan {
+            runs,
+            seed,
+            ..Plan::default()
+        }
+    }
+
+    /// Adds packs and returns their index range.
+    pub fn add_packs(&mut self, packs: Vec<PackEntry>) -> std::ops::Range<usize> {
+        let first = self.packs.len();
+        self.packs.extend(packs);
+        first..self.packs.len()
+    }
+
+    /// Adds a test set and the cells crossing it with `packs`, both algorithms and
+    /// the pose-error bounds `errs`.
+    pub fn add_test(&mut self, set: TestSet, packs: std::ops::Range<usize>, errs: &[f64]) {
+        self.tests.push(set);
+        let ti = self.tests.len() - 1;
+        self.cells
+            .extend(cross_cells(&self.packs, packs, &self.tests, ti, &ALGOS, errs, 0));
+    }
+}
+
+/// A SAL (or SAR) source with `sa` looks and `qpe` radians.
+pub fn sal_source(mode: Mode, sa: usize, qpe: f64) -> ImageSource {
+    ImageSource::Sal(SalParams {
+        sa: sa.max(1),
+        qpe,
+        ..SalParams::for_mode(mode)
+    })
+}
+
+/// The IG source (DESIGN defaults: amplitude, slant plane, hit point).
+pub fn ig_source() -> ImageSource {
+    ImageSource::Ig(IgParams::default())
+}
+
+/// The study's first IG (sum of fc of facet centres, ground plane).
+pub fn ig_study_first() -> ImageSource {
+    ImageSource::Ig(IgParams {
+        value: Value::Sum,
+        plane: Plane::Ground,
+        point: Point::Center,
+        ..IgParams::default()
+    })
+}
+
+/// The study's slant-plane IG (sum of fc at hit points, slant plane).
+pub fn ig_study_slant() -> ImageSource {
+    ImageSource::Ig(IgParams {
+        value: Value::Sum,
+        ..IgParams::default()
+    })
+}
+
+/// Trains one pack per (nQ, bin) from a single training set of `source`
+/// (azimuths 0:2:358).
+#[allow(clippy::too_many_arguments)]
+pub fn build_packs(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    label: &str,
+    nqs: &[u8],
+    bins: &[f64],
+    ndups: usize,
+    seed: u64,
+    progress: bool,
+) -> Result<Vec<PackEntry>> {
+    build_packs_step(targets, source, label, nqs, bins, ndups, seed, 2.0, progress)
+}
+
+/// [`build_packs`] with training azimuths `0:az_step:360`.
+#[allow(clippy::too_many_arguments)]
+pub fn build_packs_step(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    label: &str,
+    nqs: &[u8],
+    bins: &[f64],
+    ndups: usize,
+    seed: u64,
+    az_step: f64,
+    progress: bool,
+) -> Result<Vec<PackEntry>> {
+    let base = TrainSpec {
+        n_dups: ndups,
+        seed,
+        az_step_deg: az_step,
+        ..TrainSpec::default()
+    };
+    let set = training_set(targets, source, &base, progress)?;
+    let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
+    let mut out = Vec::new();
+    for &nq in nqs {
+        for &bin in bins {
+            let spec = TrainSpec {
+                n_levels: nq,
+                bin_deg: bin,
+                ..base.clone()
+            };
+            let t = train_from_set(&set, &names, &source_grid(source), &spec)?;
+            let (bytes, rep) = pack_templates(&t, source, &spec, true, true)?;
+            if rep.saturated > 0 {
+                eprintln!(
+                    "warning: pack {label} nQ {nq} bin {bin}: {} MPM penalties saturated",
+                    rep.saturated
+                );
+            }
+            out.push(PackEntry {
+                label: format!("{label}-nq{nq}-bin{}", num(bin)),
+                factors: Factors {
+                    train: Some(label.to_string()),
+                    nq: Some(nq),
+                    bin: Some(bin),
+                    ndups: Some(ndups),
+                    ..Factors::default()
+                },
+                bytes,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// A test set at elevation 15 degrees, azimuths 0:2:358; `factors` are the test
+/// set's own (sa, qpe, modality), `test` is set to `label`.
+pub fn test_set(label: &str, source: ImageSource, factors: Factors) -> TestSet {
+    TestSet {
+        label: label.to_string(),
+        source,
+        el_deg: 15.0,
+        az_step_deg: 2.0,
+        factors: Factors {
+            test: Some(label.to_string()),
+            ..factors
+        },
+    }
+}
+
+/// Cells for every pack of `packs` (indices `pack_range`) x test `test` x algorithm x
+/// pose error.
+pub fn cross_cells(
+    packs: &[PackEntry],
+    pack_range: std::ops::Range<usize>,
+    tests: &[TestSet],
+    test: usize,
+    algorithms: &[Algorithm],
+    pose_errors: &[f64],
+    max_shift: u8,
+) -> Vec<Cell> {
+    let mut cells = Vec::new();
+    for p in pack_range {
+        for &a in algorithms {
+            for &e in pose_errors {
+                let factors = packs[p].factors.clone().with(&tests[test].factors).with(&Factors {
+                    algorithm: Some(a),
+                    pose_error: Some(e),
+                    shift: Some(max_shift),
+                    ..Factors::default()
+                });
+                cells.push(Cell {
+                    pack: p,
+                    test,
+                    algorithm: a,
+                    max_shift,
+                    pose_error: e,
+                    factors,
+                });
+            }
+        }
+    }
+    cells
+}
+
+/// Loads the classes `names` as built-in targets, or from `meshes` (`NAME=FILE`)
+/// where given (meshes in metres, z up, x forward unless the file says otherwise).
+pub fn load_targets(names: &[String], meshes: &[String]) -> Result<Vec<TargetModel>> {
+    let mut files = std::collections::BTreeMap::new();
+    for m in meshes {
+        let (n, f) = host_gen::cli::mesh_source::parse_named_mesh(m)?;
+        files.insert(n.to_string(), f.to_string());
+    }
+    names
+        .iter()
+        .map(|n| {
+            let mesh = match files.get(n) {
+                Some(f) => {
+                    host_gen::cli::mesh_source::MeshSource::file(f, host_gen::mesh::NormalizeOptions::default())
+                        .load_quiet()?
+                        .0
+                }
+                None => host_gen::targets::builtin(n)
+                    .map_err(|e| Error::from(format!("{e} (give --mesh {n}=FILE for a class that is not built in)")))?,
+            };
+            Ok(TargetModel::new(n, &mesh))
+        })
+        .collect()
+}
+
+/// The built-in targets in the study's class order.
+pub fn builtin_targets() -> Result<Vec<TargetModel>> {
+    let names: Vec<String> = host_gen::targets::builtin_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    load_targets(&names, &[])
+}

@@ -1,0 +1,150 @@
+//! The eval report: `summary.csv`, `summary.json`, `confusion.csv`, plots and
+//! `report.md` of a finished eval-style job, and its headline figures.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use host_gen::fsutil::write_atomic;
+
+use super::figures;
+use super::summary::{CellSummary, confusion_text, summarize, varying_factors};
+use crate::error::{Error, Result};
+use crate::eval::{EvalRecord, EvalSpec};
+use crate::factors::Factor;
+use crate::job::{Finished, Kind};
+
+/// Appends `md` to `out/report.md`.
+pub fn append_report(out: &Path, md: &str) -> Result<()> {
+    let path = out.join("report.md");
+    let mut report = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
+    report.push_str(md);
+    Ok(write_atomic(&path, report.as_bytes())?)
+}
+
+/// A finished eval-style job read back: its spec, its decisions and the cell summaries.
+pub struct EvalReport {
+    /// The job's spec.
+    pub spec: EvalSpec,
+    /// Every decision of `results.csv`.
+    pub records: Vec<EvalRecord>,
+    /// Per-cell summaries.
+    pub sums: Vec<CellSummary>,
+}
+
+/// Writes `summary.csv`, `summary.json`, `confusion.csv`, plots and `report.md`
+/// for a finished eval-style job into `out`.
+pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -> Result<EvalReport> {
+    let spec: EvalSpec = fin.spec()?;
+    let records: Vec<EvalRecord> = fin.records()?.into_iter().map(|(_, r)| r).collect();
+    let sums = summarize(&spec, &records)?;
+    let keys: Vec<Factor> = Factor::ALL
+        .into_iter()
+        .filter(|&k| sums.iter().any(|s| s.factors.value(k).is_some()))
+        .collect();
+    let names: Vec<&str> = keys.iter().map(|k| k.name()).collect();
+    let mut csv = format!("cell,{},f1_mean,f1_std,runs\n", names.join(","));
+    for s in &sums {
+        let vals: Vec<String> = keys.iter().map(|&k| s.factors.text(k)).collect();
+        let _ = writeln!(
+            csv,
+            "{},{},{:.6},{:.6},{}",
+            s.cell,
+            vals.join(","),
+            s.f1_mean,
+            s.f1_std,
+            s.f1_runs.len()
+        );
+    }
+    write_atomic(&out.join("summary.csv"), csv.as_bytes())?;
+    let mut conf = String::from("cell,true_class,declared_class,count\n");
+    let n = spec.classes.len();
+    for s in &sums {
+        for (i, &c) in s.confusion.iter().enumerate() {
+            let _ = writeln!(conf, "{},{},{},{c}", s.cell, spec.classes[i / n], spec.classes[i % n]);
+        }
+    }
+    write_atomic(&out.join("confusion.csv"), conf.as_bytes())?;
+    let json = serde_json::json!({ "kind": fin.meta.kind, "classes": spec.classes, "runs": spec.runs, "seed": spec.seed,
+        "size": spec.size, "cells": sums });
+    let path = out.join("summary.json");
+    let text = serde_json::to_string_pretty(&json).map_err(|source| Error::Json {
+        path: path.clone(),
+        source,
+    })?;
+    write_atomic(&path, text.as_bytes())?;
+
+    let varying = varying_factors(&sums);
+    let mut md = format!(
+        "# {title}\n\n{notes}\n\nSize that ran: {}. Runs: {}, seed {}.\n\n",
+        spec.size, spec.runs, spec.seed
+    );
+    let names: Vec<&str> = varying.iter().map(|k| k.name()).collect();
+    let _ = writeln!(md, "| cell | {} | macro F1 (mean ± sd) |", names.join(" | "));
+    let _ = writeln!(md, "|---|{}---|", "---|".repeat(varying.len()));
+    for s in &sums {
+        let vals: Vec<String> = varying.iter().map(|&k| s.factors.text(k)).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.4} ± {:.4} |",
+            s.cell,
+            vals.join(" | "),
+            s.f1_mean,
+            s.f1_std
+        );
+    }
+    figures::eval_figures(out, &spec, &sums, &varying, &mut md)?;
+    if let Some(anova) = figures::anova_section(&sums, &varying) {
+        md.push_str(&anova);
+    }
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    Ok(EvalReport { spec, records, sums })
+}
+
+/// Prints an eval report's headline figures (stderr: macro F1 per cell, the
+/// confusion matrices of a small job), or with `json` one JSON object on stdout
+/// holding the cells and `extra` under its name.
+pub fn print_eval(out: &Path, kind: Kind, r: &EvalReport, extra: Option<(&str, serde_json::Value)>, json: bool) {
+    let (spec, sums) = (&r.spec, &r.sums);
+    let varying = varying_factors(sums);
+    for s in sums {
+        eprintln!(
+            "cell {:>3} {:<60} macro F1 {:.4} ± {:.4}",
+            s.cell,
+            s.factors.label(&varying),
+            s.f1_mean,
+            s.f1_std
+        );
+    }
+    if sums.len() <= 8 {
+        for s in sums {
+            eprintln!(
+                "\nconfusion, cell {} {} (rows true, columns declared, {} runs):\n{}",
+                s.cell,
+                s.factors.label(&varying),
+                spec.runs,
+                confusion_text(&spec.classes, &s.confusion)
+            );
+        }
+    }
+    eprintln!("report: {}", out.join("report.md").display());
+    if json {
+        let mut v = serde_json::json!({ "kind": kind, "classes": spec.classes, "runs": spec.runs, "cells": sums,
+            "out": out.display().to_string() });
+        if let (Some((name, value)), Some(map)) = (extra, v.as_object_mut()) {
+            map.insert(name.to_string(), value);
+        }
+        println!("{v}");
+    }
+}
+
+/// The whole report of an eval-style job with no study-specific section.
+pub fn eval_report(out: &Path, fin: &Finished, title: &str, notes: &str, json: bool) -> Result<()> {
+    let r = write_eval_report(out, fin, title, notes)?;
+    print_eval(out, fin.meta.kind, &r, None, json);
+    Ok(())
+}
+
+/// The title of `firmware-sim eval`'s report.
+pub const EVAL_TITLE: &str = "Evaluation";
+/// The description of `firmware-sim eval`'s report.
+pub const EVAL_NOTES: &str = "The study's protocol on one pack.";

@@ -1,0 +1,136 @@
+//! The study's experiments, one module each, behind one trait ([`Study`]) and one
+//! registry ([`STUDIES`]); `firmware-sim study NAME`, `demo`, `merge` and `report`
+//! all resolve a study through [`get`] by its [`Kind`].
+//!
+//! A study owns its plan (which packs, test sets and cells, at the default size and
+//! with `--full`), its records (eval decisions, or its own job's), its figures and
+//! its report section. What they share sits below: the eval protocol
+//! ([`crate::eval`]), plan building blocks ([`crate::plan`]), jobs and shards
+//! ([`crate::job`]), the eval report ([`crate::report`]), [`crate::plot`] and
+//! [`crate::stats`].
+
+pub mod anova;
+pub mod baseline;
+pub mod cad_templates;
+pub mod correlation;
+pub mod demo;
+pub mod prediction;
+pub mod qpe;
+pub mod speckle;
+pub mod study;
+pub mod timing;
+
+pub use study::{Planned, Study};
+
+use std::path::Path;
+
+use host_gen::fsutil::write_atomic;
+use host_gen::train::TargetModel;
+
+use crate::error::{Error, Result};
+use crate::eval::EvalJob;
+use crate::job::{self, Finished, Kind, Shard};
+use crate::plan::{Plan, StudyOptions};
+
+/// Every study, in the order of the study's chapters.
+pub static STUDIES: [&dyn Study; 9] = [
+    &baseline::Baseline,
+    &speckle::Speckle,
+    &qpe::Qpe,
+    &correlation::Correlation,
+    &prediction::Prediction,
+    &cad_templates::CadTemplates,
+    &timing::Timing,
+    &anova::Anova,
+    &demo::Demo,
+];
+
+/// The study of `kind` (`None` for [`Kind::Eval`], which is not a study).
+pub fn get(kind: Kind) -> Option<&'static dyn Study> {
+    STUDIES.iter().copied().find(|s| s.kind() == kind)
+}
+
+/// Runs `shard` of `study` on `targets` into `out`: a whole run writes its report,
+/// a shard its partial (and says how to merge).
+pub fn run(
+    study: &dyn Study,
+    targets: &[TargetModel],
+    o: &StudyOptions,
+    shard: Shard,
+    out: &Path,
+    json: bool,
+) -> Result<()> {
+    let fin = match study.plan(targets, o)? {
+        Planned::Eval(plan) => run_eval(study.kind(), targets, &plan, shard, out)?,
+        Planned::Job(j) => j.run_into(shard, out, true)?,
+    };
+    finish(fin.as_ref(), shard, out, json)
+}
+
+/// Runs `shard` of the eval `plan` as a job of `kind` into `out`.
+pub fn run_eval(
+    kind: Kind,
+    targets: &[TargetModel],
+    plan: &Plan,
+    shard: Shard,
+    out: &Path,
+) -> Result<Option<Finished>> {
+    if plan.save_packs {
+        std::fs::create_dir_all(out).map_err(Error::io(out))?;
+        for p in &plan.packs {
+            write_atomic(&out.join(format!("{}.atrpack", p.label)), &p.bytes)?;
+            eprintln!("  {}.atrpack: {} bytes", p.label, p.bytes.len());
+        }
+    }
+    let job = EvalJob::new(
+        kind,
+        targets,
+        &plan.packs,
+        plan.tests.clone(),
+        plan.cells.clone(),
+        plan.runs,
+        plan.seed,
+        &plan.size,
+    )?;
+    job::run(&job, shard, out, true)
+}
+
+/// After a run: the report of a whole run, or for a shard how to merge.
+pub fn finish(fin: Option<&Finished>, shard: Shard, out: &Path, json: bool) -> Result<()> {
+    match fin {
+        None => {
+            eprintln!(
+                "{}: wrote shard {}/{}; run `firmware-sim merge` when all shards are done",
+                out.display(),
+                shard.index,
+                shard.count
+            );
+            Ok(())
+        }
+        Some(fin) => report(out, fin, json),
+    }
+}
+
+/// Writes the report of any finished job into `out`, through its study (or the
+/// plain eval report for `firmware-sim eval`).
+pub fn report(out: &Path, fin: &Finished, json: bool) -> Result<()> {
+    match get(fin.meta.kind) {
+        Some(study) => study.report(out, fin, json),
+        None => crate::report::eval_report(out, fin, crate::report::EVAL_TITLE, crate::report::EVAL_NOTES, json),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::ValueEnum;
+
+    #[test]
+    fn every_study_kind_is_registered_once() {
+        for &k in Kind::value_variants() {
+            assert_eq!(STUDIES.iter().filter(|s| s.kind() == k).count(), 1, "{k:?}");
+        }
+        assert!(get(Kind::Eval).is_none());
+        assert_eq!(STUDIES.len(), Kind::value_variants().len());
+    }
+}
