@@ -1,4 +1,4 @@
-//! Typed CSV records: a job's record type is declared once with [`csv_record!`],
+//! Typed CSV records: a job's record type is declared once with [`csv_record!`](crate::csv_record),
 //! which derives serde's `Serialize`/`Deserialize`, the CSV header (the field names,
 //! in declaration order) and the CSV line of a record and its parse back. No header
 //! is kept as a separate list, and no field is read back by column number.
@@ -125,7 +125,7 @@ impl std::fmt::Display for FieldError {
 
 impl std::error::Error for FieldError {}
 
-/// A CSV record type (declare it with [`csv_record!`]).
+/// A CSV record type (declare it with [`csv_record!`](crate::csv_record)).
 pub trait Record: Sized + Send {
     /// The field names, in column order: the CSV header.
     const FIELDS: &'static [&'static str];
