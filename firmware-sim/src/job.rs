@@ -504,6 +504,18 @@ mod tests {
     }
 
     #[test]
+    fn kind_names_agree_in_json_and_on_the_command_line() {
+        use clap::ValueEnum;
+        for &k in Kind::value_variants().iter().chain(&[Kind::Eval]) {
+            assert_eq!(serde_json::to_string(&k).unwrap(), format!("\"{}\"", k.name()));
+            if let Some(v) = k.to_possible_value() {
+                assert_eq!(v.get_name(), k.name());
+            }
+        }
+        assert!(Kind::from_str("eval", false).is_err());
+    }
+
+    #[test]
     fn shard_parsing() {
         assert_eq!(Shard::parse("0/1").unwrap(), Shard::ALL);
         assert!(Shard::parse("1/0").is_err() && Shard::parse("x").is_err() && Shard::parse("-1/2").is_err());

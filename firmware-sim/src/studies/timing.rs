@@ -212,3 +212,46 @@ pub fn timing_report(out: &Path, fin: &Finished, title: &str, notes: &str, json:
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::job::{csv_text, header};
+
+    #[test]
+    fn report_reads_the_records_back_beside_table_4_4() {
+        let dir = std::env::temp_dir().join(format!("fs-timing-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rec = TimingRecord {
+            target: "avalon".into(),
+            looks: 180,
+            ig_1thread_s: Fixed(1.0),
+            ig_all_s: Fixed(0.5),
+            sal_1thread_s: Fixed(2.0),
+            sal_all_s: Fixed(1.0),
+            threads: 2,
+        };
+        let mut line = String::from("0,");
+        crate::record::Record::write_fields(&rec, &mut line);
+        assert_eq!(line, "0,avalon,180,1.0000,0.5000,2.0000,1.0000,2");
+        let spec = TimingSpec {
+            el_deg: 17.0,
+            looks: 180,
+            repeats: 1,
+            classes: vec!["avalon".into()],
+        };
+        let fin = Finished {
+            meta: JobMeta::new::<TimingRecord>(Kind::Timing, 1, serde_json::to_value(&spec).unwrap()),
+            csv: csv_text(&header::<TimingRecord>(), &[line]),
+            dir: dir.clone(),
+        };
+        Timing.report(&dir, &fin, false).unwrap();
+        let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+        // This machine's SAL/IG ratio 2.00 beside the study's 2727.6 / 968.5 = 2.82.
+        assert!(
+            md.contains("| avalon | 1.000 | 0.500 | 2.000 | 1.000 | 2.00 | 968 | 2728 | 2.82 |"),
+            "{md}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
