@@ -6,6 +6,10 @@
 //! deterministic order (row by row along `n`, then along `v`), whatever the number of
 //! rayon threads.
 //!
+//! The rays of a grid are parallel, so [`Scene::cast_grid`] finds their first hits with
+//! a z-buffer ([`crate::raster`]) and [`Scene::cast_grid_bvh`] with one traversal per
+//! ray; [`Scene::first_hit`] (any ray) traverses the BVH.
+//!
 //! Traversal runs in `f32`; hit points are rebuilt in `f64` as `origin + t dir` (obvhs'
 //! `Triangle::compute_barycentric` is scaled wrongly, see crate notes), and facet
 //! normals come from the mesh's `f64` vertices.
@@ -21,6 +25,7 @@ use rayon::prelude::*;
 
 use crate::geometry::Look;
 use crate::mesh::Mesh;
+use crate::raster::{NO_TRIANGLE, OrthoGrid, TIE, rasterize, rasterize_into};
 
 /// Largest ray grid [`Scene::cast_grid`] will cast; beyond it (a near-zero elevation
 /// or a tiny pitch) the grid is returned empty rather than exhausting memory.
@@ -220,15 +225,7 @@ impl Scene {
 
     fn trace(&self, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
         let bvh = self.bvh.as_ref()?;
-        // `+ 0.0` turns -0.0 components into +0.0: obvhs picks the slab order from
-        // `direction < 0` but the inverse from the sign bit, so a -0.0 component (e.g.
-        // `-s` at azimuth 0) made every ray miss.
-        let ray = Ray::new(
-            Vec3A::from(origin.as_vec3()),
-            Vec3A::from(dir.as_vec3()) + Vec3A::ZERO,
-            0.0,
-            f32::INFINITY,
-        );
+        let ray = Self::ray(origin, dir);
         let mut hit = RayHit::none();
         if !bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
             return None;
@@ -243,23 +240,59 @@ impl Scene {
         })
     }
 
-    /// Casts the ray grid of `spec` for `look` (`DESIGN.md` section 4): rays along
+    /// The `f32` ray the caster traces from `origin` along `dir`.
+    fn ray(origin: DVec3, dir: DVec3) -> Ray {
+        // `+ 0.0` turns -0.0 components into +0.0: obvhs picks the slab order from
+        // `direction < 0` but the inverse from the sign bit, so a -0.0 component (e.g.
+        // `-s` at azimuth 0) made every ray miss.
+        Ray::new(
+            Vec3A::from(origin.as_vec3()),
+            Vec3A::from(dir.as_vec3()) + Vec3A::ZERO,
+            0.0,
+            f32::INFINITY,
+        )
+    }
+
+    /// The hit of the ray `origin + t dir` on BVH primitive `id`, computed as the BVH
+    /// traversal computes it (`f32` Moeller-Trumbore, point rebuilt in `f64`); when that
+    /// test misses the triangle (the ray grazes one of its edges within `f32` rounding),
+    /// the BVH answers for the ray instead.
+    fn hit_on(&self, id: usize, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
+        let ray = Self::ray(origin, dir);
+        let t = self.tris.get(id).map_or(f32::INFINITY, |tri| tri.intersect(&ray));
+        if t >= ray.tmax {
+            return self.trace(origin, dir, s);
+        }
+        let tri = *self.tri_id.get(id)?;
+        let normal = self.normals[tri as usize];
+        Some(Hit {
+            point: origin + f64::from(t) * dir,
+            normal,
+            tri,
+            cos_gamma: normal.dot(s),
+        })
+    }
+
+    /// The hit of one rasterized cell: a [`TIE`] is settled by the BVH, as the ray
+    /// caster would settle it; otherwise the hit on the z-buffer's triangle.
+    fn hit_of(&self, id: u32, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
+        if id & TIE != 0 {
+            self.trace(origin, dir, s)
+        } else {
+            self.hit_on(id as usize, origin, dir, s)
+        }
+    }
+
+    /// The rays of the grid of `spec` for `look` (`DESIGN.md` section 4): rays along
     /// `-s` from points `a v + b n + d s`, with `a = (i + 1/2) g_v`, `b = (k + 1/2) g_n`
     /// covering the projection of the mesh's bounding box padded by one step, and `d`
-    /// beyond the bounding sphere. The elevation must lie in (0, 90] degrees and
-    /// `spec` must be positive; otherwise (or above [`MAX_RAYS`]) the grid is empty.
-    pub fn cast_grid(&self, look: Look, spec: &GridSpec) -> RayGrid {
+    /// beyond the bounding sphere. `None` when the grid is empty: an empty mesh, an
+    /// elevation outside (0, 90] degrees, a non-positive `spec`, or above [`MAX_RAYS`].
+    pub fn grid_rays(&self, look: Look, spec: &GridSpec) -> Option<GridRays> {
         let (g_v, g_n) = spec.steps(look.el_deg);
-        let mut out = RayGrid {
-            hits: Vec::new(),
-            g_v,
-            g_n,
-            a_ray: g_v * g_n,
-            rays: 0,
-        };
         let el_ok = look.el_deg > 0.0 && look.el_deg <= 90.0;
         if self.bvh.is_none() || !el_ok || !g_v.is_finite() || !g_n.is_finite() || g_v <= 0.0 || g_n <= 0.0 {
-            return out;
+            return None;
         }
         let (s, v, n) = (look.s(), look.v(), look.n());
         let span = |axis: DVec3, g: f64| {
@@ -277,29 +310,163 @@ impl Scene {
         let (iv0, nv) = span(v, g_v);
         let (in0, nn) = span(n, g_n);
         if nv.is_nan() || nn.is_nan() || nv * nn > MAX_RAYS as f64 {
-            return out;
+            return None;
         }
-        let (nv, nn) = (nv as usize, nn as usize);
         let back = self.centre.dot(s) + self.radius + 1.0;
-        let dir = -s;
-        let rows: Vec<Vec<Hit>> = (0..nn)
+        Some(GridRays {
+            // `f32` coordinates and distances up to `back + radius` round by about
+            // 6e-8 of that; the caster's hit test by a few times more.
+            tie: 2e-6 * (back.abs() + self.radius).max(1.0),
+            grid: OrthoGrid {
+                s,
+                v,
+                n,
+                g_v,
+                g_n,
+                v0: iv0,
+                n0: in0,
+                nv: nv as usize,
+                nn: nn as usize,
+            },
+            back,
+        })
+    }
+
+    fn empty_grid(look: Look, spec: &GridSpec) -> RayGrid {
+        let (g_v, g_n) = spec.steps(look.el_deg);
+        RayGrid {
+            hits: Vec::new(),
+            g_v,
+            g_n,
+            a_ray: g_v * g_n,
+            rays: 0,
+        }
+    }
+
+    /// Casts the ray grid of `spec` for `look` ([`Scene::grid_rays`]) and returns its
+    /// first hits. The rays are parallel, so the nearest triangle per ray comes from a
+    /// z-buffer ([`crate::raster`]) and its hit is computed exactly as the BVH caster
+    /// computes it: the same [`Hit`] as [`Scene::cast_grid_bvh`] wherever both pick the
+    /// same triangle (all rays but edge and depth ties). Grids above
+    /// [`RASTER_MAX_CELLS`] cells are cast with the BVH.
+    pub fn cast_grid(&self, look: Look, spec: &GridSpec) -> RayGrid {
+        let Some(gr) = self.grid_rays(look, spec) else {
+            return Self::empty_grid(look, spec);
+        };
+        if gr.grid.cells() > RASTER_MAX_CELLS {
+            return self.cast_grid_bvh(look, spec);
+        }
+        let mut out = Self::empty_grid(look, spec);
+        out.rays = gr.grid.cells();
+        SCRATCH.with(|cell| {
+            let mut scratch = cell.borrow_mut();
+            let (ids, depth) = &mut *scratch;
+            rasterize_into(&self.tris, &gr.grid, gr.tie, ids, depth);
+            let (s, dir) = (gr.grid.s, -gr.grid.s);
+            for (c, &id) in ids.iter().enumerate() {
+                if id != NO_TRIANGLE {
+                    let origin = gr.origin(c % gr.grid.nv, c / gr.grid.nv);
+                    if let Some(h) = self.hit_of(id, origin, dir, s) {
+                        out.hits.push(h);
+                    }
+                }
+            }
+            if ids.capacity() > SCRATCH_KEEP {
+                *ids = Vec::new();
+                *depth = Vec::new();
+            }
+        });
+        out
+    }
+
+    /// As [`Scene::cast_grid`], one BVH traversal per ray (rows in parallel).
+    pub fn cast_grid_bvh(&self, look: Look, spec: &GridSpec) -> RayGrid {
+        let mut out = Self::empty_grid(look, spec);
+        let Some(gr) = self.grid_rays(look, spec) else {
+            return out;
+        };
+        let (s, dir) = (gr.grid.s, -gr.grid.s);
+        let rows: Vec<Vec<Hit>> = (0..gr.grid.nn)
             .into_par_iter()
             .map(|k| {
-                let b = (in0 + k as f64 + 0.5) * g_n;
                 let mut row = Vec::new();
-                for i in 0..nv {
-                    let a = (iv0 + i as f64 + 0.5) * g_v;
-                    let origin = a * v + b * n + back * s;
-                    if let Some(h) = self.trace(origin, dir, s) {
+                for i in 0..gr.grid.nv {
+                    if let Some(h) = self.trace(gr.origin(i, k), dir, s) {
                         row.push(h);
                     }
                 }
                 row
             })
             .collect();
-        out.rays = nv * nn;
+        out.rays = gr.grid.cells();
         out.hits = rows.concat();
         out
+    }
+
+    /// Every cell's first hit (`None` for a miss) of the grid of `spec` for `look`, row
+    /// by row, by `caster`; empty when the grid is. For comparing the casters.
+    pub fn cell_hits(&self, look: Look, spec: &GridSpec, caster: Caster) -> Vec<Option<Hit>> {
+        let Some(gr) = self.grid_rays(look, spec) else {
+            return Vec::new();
+        };
+        let (nv, s, dir) = (gr.grid.nv, gr.grid.s, -gr.grid.s);
+        match caster {
+            Caster::Bvh => (0..gr.grid.cells())
+                .into_par_iter()
+                .map(|c| self.trace(gr.origin(c % nv, c / nv), dir, s))
+                .collect(),
+            Caster::Raster => rasterize(&self.tris, &gr.grid, gr.tie)
+                .iter()
+                .enumerate()
+                .map(|(c, &id)| {
+                    if id == NO_TRIANGLE {
+                        None
+                    } else {
+                        self.hit_of(id, gr.origin(c % nv, c / nv), dir, s)
+                    }
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Largest grid [`Scene::cast_grid`] rasterizes (its z-buffer takes 12 bytes a cell);
+/// larger grids go to the BVH.
+pub const RASTER_MAX_CELLS: usize = 1 << 24;
+
+/// Z-buffers above this many cells are freed after use rather than kept per thread.
+const SCRATCH_KEEP: usize = 1 << 20;
+
+thread_local! {
+    /// Per-thread z-buffer (triangle ids and depths), reused across looks.
+    static SCRATCH: std::cell::RefCell<(Vec<u32>, Vec<f64>)> = const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// Which first-hit method [`Scene::cell_hits`] uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Caster {
+    /// The z-buffer of [`crate::raster`] ([`Scene::cast_grid`]).
+    Raster,
+    /// One BVH traversal per ray ([`Scene::cast_grid_bvh`]).
+    Bvh,
+}
+
+/// The rays of one orthographic grid ([`Scene::grid_rays`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridRays {
+    /// The lattice: directions, spacings and size.
+    pub grid: OrthoGrid,
+    /// Every ray starts at `back` along `s`, beyond the mesh's bounding sphere.
+    pub back: f64,
+    /// Metres within which the `f32` caster may take either side of an edge or either
+    /// of two depths: such rays are cast with the BVH ([`crate::raster::TIE`]).
+    pub tie: f64,
+}
+
+impl GridRays {
+    /// Origin of the ray of cell `(i, k)` (column `i`, row `k`); it travels along `-s`.
+    pub fn origin(&self, i: usize, k: usize) -> DVec3 {
+        self.grid.centre(i, k) + self.back * self.grid.s
     }
 }
 

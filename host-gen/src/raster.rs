@@ -1,0 +1,330 @@
+//! First hits of parallel rays by rasterization (issue 13): a z-buffer over the ray grid.
+//!
+//! Every IG and SAL ray grid is orthographic: rays along `-s` through the centres of a
+//! regular lattice on the plane spanned by `v` and `n` ([`crate::raycast::Scene::cast_grid`]).
+//! The first triangle such a ray meets is the one of largest depth `P . s` among the
+//! triangles whose projection covers the lattice point, so the whole grid is found by
+//! projecting every triangle once and keeping, per cell, the nearest: O(triangles +
+//! covered cells) per look instead of one BVH traversal per ray.
+//!
+//! Coverage is watertight. Each triangle is projected in `f64` into lattice units (cell
+//! `(i, k)` at `(i, k)`), oriented counter-clockwise (the caster is two-sided), and a
+//! lattice point is inside when all three edge functions are positive or zero on an
+//! owned edge (the top-left rule: an edge `a -> b` owns its points when
+//! `b.y > a.y`, or `b.y == a.y` and `b.x < a.x`). The edge function of an edge is always
+//! evaluated from its lexicographically smaller end, with the same operations, so the two
+//! triangles sharing an edge see bit-identical values of opposite sign: a lattice point on
+//! the shared edge is covered by exactly one of them, and no point falls between them.
+//!
+//! Depths are interpolated in `f64` from the edge functions (barycentric weights), so a
+//! depth comparison only goes the other way than the ray caster's `f32` one where the two
+//! depths agree to about `f32` precision. Exact depth ties keep the earlier triangle.
+//! Cells within a small distance of an edge, or with two depths that close, are marked
+//! [`TIE`] so that the caller can settle them as the ray caster does.
+
+use glam::DVec3;
+use obvhs::triangle::Triangle;
+
+/// The low 31 bits of a cell of [`rasterize`]'s output when no triangle covers it.
+pub const NO_TRIANGLE: u32 = 0x7fff_ffff;
+
+/// Bit set in a cell of [`rasterize`]'s output when the cell is a tie: its lattice point
+/// lies within `tie` of an edge of a triangle (covering it or not), or two covering
+/// triangles' depths there are within `tie` of the nearest one's. The `f32` ray caster
+/// may answer such a ray either way; [`crate::raycast::Scene::cast_grid`] asks it.
+pub const TIE: u32 = 0x8000_0000;
+
+/// An orthographic ray grid: `nv` columns along `v` by `nn` rows along `n`; cell
+/// `(i, k)` is the ray through `a v + b n`, `a = (v0 + i + 1/2) g_v`,
+/// `b = (n0 + k + 1/2) g_n`, travelling along `-s`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrthoGrid {
+    /// Unit vector towards the sensor (rays travel along `-s`).
+    pub s: DVec3,
+    /// Unit column direction.
+    pub v: DVec3,
+    /// Unit row direction.
+    pub n: DVec3,
+    /// Column spacing, metres.
+    pub g_v: f64,
+    /// Row spacing, metres.
+    pub g_n: f64,
+    /// Lattice index of column 0 (an integer-valued `f64`).
+    pub v0: f64,
+    /// Lattice index of row 0 (an integer-valued `f64`).
+    pub n0: f64,
+    /// Number of columns.
+    pub nv: usize,
+    /// Number of rows.
+    pub nn: usize,
+}
+
+impl OrthoGrid {
+    /// The in-plane point `a v + b n` of cell `(i, k)` (the ray's origin is this point
+    /// moved along `s`).
+    pub fn centre(&self, i: usize, k: usize) -> DVec3 {
+        let a = (self.v0 + i as f64 + 0.5) * self.g_v;
+        let b = (self.n0 + k as f64 + 0.5) * self.g_n;
+        a * self.v + b * self.n
+    }
+
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.nv * self.nn
+    }
+
+    /// A vertex in lattice units and depth: `(x, y, z)` with cell `(i, k)` at `x = i`,
+    /// `y = k`, and `z = p . s` (larger is nearer the sensor).
+    fn project(&self, p: DVec3) -> (f64, f64, f64) {
+        (
+            p.dot(self.v) / self.g_v - (self.v0 + 0.5),
+            p.dot(self.n) / self.g_n - (self.n0 + 0.5),
+            p.dot(self.s),
+        )
+    }
+}
+
+/// One edge `a -> b` of a counter-clockwise projected triangle, ready for the
+/// consistent evaluation of its edge function at lattice points.
+#[derive(Clone, Copy)]
+struct Edge {
+    /// The lexicographically smaller end `p` and `d = q - p` to the other end `q`.
+    px: f64,
+    py: f64,
+    dx: f64,
+    dy: f64,
+    /// +1 when `a` is the smaller end, -1 otherwise: `E_ab = sign E_pq`.
+    sign: f64,
+    /// The top-left rule: points with `E = 0` are inside.
+    owns: bool,
+}
+
+impl Edge {
+    fn new(a: (f64, f64), b: (f64, f64)) -> Edge {
+        let a_first = a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
+        let (p, q) = if a_first { (a, b) } else { (b, a) };
+        Edge {
+            px: p.0,
+            py: p.1,
+            dx: q.0 - p.0,
+            dy: q.1 - p.1,
+            sign: if a_first { 1.0 } else { -1.0 },
+            owns: b.1 > a.1 || (b.1 == a.1 && b.0 < a.0),
+        }
+    }
+
+    /// The row part `sign dx (y - py)` and the signed slope `sign dy` of the edge function
+    /// `E(x, y) = sign (dx (y - py) - dy (x - px))`, evaluated as the same operations
+    /// whichever triangle the edge belongs to.
+    #[inline(always)]
+    fn eval(&self, row: f64, x: f64) -> f64 {
+        self.sign * (row - self.dy * (x - self.px))
+    }
+
+    #[inline(always)]
+    fn row(&self, y: f64) -> f64 {
+        self.dx * (y - self.py)
+    }
+
+    #[inline(always)]
+    fn inside(&self, e: f64) -> bool {
+        e > 0.0 || (self.owns && e == 0.0)
+    }
+}
+
+/// Per cell of `grid` (row by row along `n`, then along `v`), the index into `tris` of
+/// the nearest triangle covering the cell's lattice point, or [`NO_TRIANGLE`], with the
+/// [`TIE`] bit for a cell within `tie` metres of an edge or of a depth tie. Triangles
+/// edge-on to the grid (zero projected area) and non-finite ones cover nothing. `depth`
+/// is scratch space (resized to the cell count). At most [`NO_TRIANGLE`] triangles.
+pub fn rasterize_into(tris: &[Triangle], grid: &OrthoGrid, tie: f64, ids: &mut Vec<u32>, depth: &mut Vec<f64>) {
+    let cells = grid.cells();
+    ids.clear();
+    ids.resize(cells, NO_TRIANGLE);
+    depth.clear();
+    depth.resize(cells, f64::NEG_INFINITY);
+    if cells == 0 {
+        return;
+    }
+    let (xmax, ymax) = ((grid.nv - 1) as f64, (grid.nn - 1) as f64);
+    // The tie distance in lattice units (the finer spacing, so never less than `tie`).
+    let tie_lat = tie / grid.g_v.min(grid.g_n);
+    for (t, tri) in tris.iter().enumerate().take(NO_TRIANGLE as usize) {
+        let p0 = grid.project(tri.v0.as_dvec3());
+        let mut p1 = grid.project(tri.v1.as_dvec3());
+        let mut p2 = grid.project(tri.v2.as_dvec3());
+        let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
+        if !area.is_finite() || area == 0.0 {
+            continue;
+        }
+        if area < 0.0 {
+            std::mem::swap(&mut p1, &mut p2);
+        }
+        let lo_x = (p0.0.min(p1.0).min(p2.0) - tie_lat).ceil().max(0.0);
+        let hi_x = (p0.0.max(p1.0).max(p2.0) + tie_lat).floor().min(xmax);
+        let lo_y = (p0.1.min(p1.1).min(p2.1) - tie_lat).ceil().max(0.0);
+        let hi_y = (p0.1.max(p1.1).max(p2.1) + tie_lat).floor().min(ymax);
+        if !(lo_x <= hi_x && lo_y <= hi_y) {
+            continue;
+        }
+        // Edge k is opposite vertex k, so its edge function is vertex k's weight.
+        let e = [
+            Edge::new((p1.0, p1.1), (p2.0, p2.1)),
+            Edge::new((p2.0, p2.1), (p0.0, p0.1)),
+            Edge::new((p0.0, p0.1), (p1.0, p1.1)),
+        ];
+        // `|E| / |d|` is the distance to the edge's line, lattice units.
+        let near = e.map(|e| tie_lat * e.dx.hypot(e.dy));
+        let inv = 1.0 / area.abs();
+        let (z0, z1, z2) = (p0.2 * inv, p1.2 * inv, p2.2 * inv);
+        let (i0, i1) = (lo_x as usize, hi_x as usize);
+        for k in lo_y as usize..=hi_y as usize {
+            let y = k as f64;
+            let r = [e[0].row(y), e[1].row(y), e[2].row(y)];
+            let base = k * grid.nv;
+            for i in i0..=i1 {
+                let x = i as f64;
+                let w0 = e[0].eval(r[0], x);
+                let w1 = e[1].eval(r[1], x);
+                let w2 = e[2].eval(r[2], x);
+                // Outside the triangle grown by the tie distance: nothing to do.
+                if w0 < -near[0] || w1 < -near[1] || w2 < -near[2] {
+                    continue;
+                }
+                let c = base + i;
+                let edge = w0 < near[0] || w1 < near[1] || w2 < near[2];
+                if !(e[0].inside(w0) && e[1].inside(w1) && e[2].inside(w2)) {
+                    // Just outside an edge: the caster may still hit this triangle.
+                    ids[c] |= TIE;
+                    continue;
+                }
+                let z = w0 * z0 + w1 * z1 + w2 * z2;
+                let d = depth[c];
+                // A tie mark stays: a nearer triangle just missed may still be hit.
+                if z > d + tie {
+                    depth[c] = z;
+                    ids[c] = (ids[c] & TIE) | t as u32 | if edge { TIE } else { 0 };
+                } else if z >= d - tie {
+                    // A depth tie with the nearest so far: keep the nearer, mark the cell.
+                    if z > d {
+                        depth[c] = z;
+                        ids[c] = t as u32 | TIE;
+                    }
+                    ids[c] |= TIE;
+                }
+            }
+        }
+    }
+}
+
+/// As [`rasterize_into`], allocating its output.
+pub fn rasterize(tris: &[Triangle], grid: &OrthoGrid, tie: f64) -> Vec<u32> {
+    let (mut ids, mut depth) = (Vec::new(), Vec::new());
+    rasterize_into(tris, grid, tie, &mut ids, &mut depth);
+    ids
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3A;
+
+    fn tri(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> Triangle {
+        Triangle {
+            v0: Vec3A::from(a),
+            v1: Vec3A::from(b),
+            v2: Vec3A::from(c),
+        }
+    }
+
+    /// Looking straight down: `s = z`, `v = y`, `n = -x` (a right-handed frame).
+    fn down(nv: usize, nn: usize) -> OrthoGrid {
+        OrthoGrid {
+            s: DVec3::Z,
+            v: DVec3::Y,
+            n: -DVec3::X,
+            g_v: 1.0,
+            g_n: 1.0,
+            v0: 0.0,
+            n0: 0.0,
+            nv,
+            nn,
+        }
+    }
+
+    #[test]
+    fn shared_edges_through_lattice_points_are_covered_exactly_once() {
+        // A fan of triangles around (2, 2) in lattice coordinates, edges and the
+        // centre on lattice points, in both windings: every covered point once.
+        let g = down(6, 6);
+        let to3 = |x: f64, y: f64| [-(y + 0.5) as f32, (x + 0.5) as f32, 0.0];
+        let ring = [(0.0, 0.0), (5.0, 0.0), (5.0, 5.0), (0.0, 5.0), (0.0, 2.0)];
+        let c = (2.0, 2.0);
+        let mut tris = Vec::new();
+        for w in 0..ring.len() {
+            let (a, b) = (ring[w], ring[(w + 1) % ring.len()]);
+            if w % 2 == 0 {
+                tris.push(tri(to3(c.0, c.1), to3(a.0, a.1), to3(b.0, b.1)));
+            } else {
+                tris.push(tri(to3(b.0, b.1), to3(a.0, a.1), to3(c.0, c.1)));
+            }
+        }
+        let mut count = vec![0; g.cells()];
+        for t in &tris {
+            for (c, &id) in rasterize(std::slice::from_ref(t), &g, 0.0).iter().enumerate() {
+                count[c] += usize::from(id & !TIE != NO_TRIANGLE);
+            }
+        }
+        // The square [0, 5]^2 has 6 x 6 lattice points; the fan covers it, each once
+        // except the outer boundary's right/bottom halves (the top-left rule).
+        assert!(count.iter().all(|&n| n <= 1), "{count:?}");
+        let interior = (1..5).flat_map(|k| (1..5).map(move |i| k * 6 + i));
+        assert!(interior.into_iter().all(|c| count[c] == 1), "{count:?}");
+    }
+
+    #[test]
+    fn nearest_triangle_wins_and_edge_on_triangles_cover_nothing() {
+        let g = down(4, 4);
+        let far = tri([0.0, 0.0, 0.0], [-4.0, 0.0, 0.0], [0.0, 4.0, 0.0]);
+        let near = tri([0.0, 0.0, 1.0], [0.0, 4.0, 1.0], [-4.0, 0.0, 1.0]);
+        let edge_on = tri([0.0, 0.0, 2.0], [-4.0, 0.0, 2.0], [-4.0, 0.0, 3.0]);
+        let ids: Vec<u32> = rasterize(&[far, near, edge_on], &g, 1e-6)
+            .iter()
+            .map(|i| i & !TIE)
+            .collect();
+        assert!(ids.contains(&1));
+        assert!(!ids.contains(&0) && !ids.contains(&2), "{ids:?}");
+        let ids: Vec<u32> = rasterize(&[near, far], &g, 1e-6).iter().map(|i| i & !TIE).collect();
+        assert!(!ids.contains(&1));
+    }
+
+    #[test]
+    fn ties_are_marked_near_edges_and_equal_depths_only() {
+        let g = down(4, 4);
+        // Lattice points (i, k) at y = i + 0.5, x = -(k + 0.5); this triangle's legs
+        // pass 0.25 from the nearest lattice points, its hypotenuse i + k = 3 through them.
+        let a = tri([-0.25, 0.25, 0.0], [-3.75, 0.25, 0.0], [-0.25, 3.75, 0.0]);
+        let ids = rasterize(&[a], &g, 1e-3);
+        for k in 0..4 {
+            for i in 0..4 {
+                let id = ids[k * 4 + i];
+                if i + k != 3 {
+                    assert_eq!(id & !TIE, if i + k < 3 { 0 } else { NO_TRIANGLE }, "({i}, {k})");
+                }
+                assert_eq!(id & TIE != 0, i + k == 3, "({i}, {k})");
+            }
+        }
+        // The same triangle twice, 1e-4 apart in depth: a tie everywhere it covers.
+        let mut b = a;
+        for v in [&mut b.v0, &mut b.v1, &mut b.v2] {
+            v.z = 1e-4;
+        }
+        let ids = rasterize(&[a, b], &g, 1e-3);
+        assert!(
+            ids.iter().all(|&id| id & !TIE == NO_TRIANGLE || id == 1 | TIE),
+            "{ids:?}"
+        );
+        let ids = rasterize(&[a, b], &g, 1e-5);
+        assert!(ids.iter().filter(|&&id| id == 1).count() == 6, "{ids:?}");
+    }
+}
