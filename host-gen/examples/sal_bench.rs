@@ -1,6 +1,9 @@
 //! SAL simulator figures: ms per image at SA = 1 and SA = 80 (single thread), the
 //! 180-look sweep at SA = 1 on one thread and on all threads, the IG sweep beside it,
-//! and the IG / SAL agreement per built-in target (`--corr`).
+//! and the IG / SAL agreement per built-in target (`--corr`). Beside the SA = 1 image
+//! (scatterers from the z-buffer, [`host_gen::raycast::Scene::cast_grid`]): the same
+//! image with the scatterers ray cast by the BVH, and the refine-2 grid cast alone by
+//! both, one thread.
 //!
 //! `cargo run --release -p host-gen --example sal_bench [-- --corr] [--runs N] [--sar]`
 
@@ -8,7 +11,8 @@ use std::time::Instant;
 
 use host_gen::geometry::Look;
 use host_gen::ig::{IgParams, Value, ig_image, ig_sweep};
-use host_gen::sim::{SalParams, Simulator};
+use host_gen::raycast::GridSpec;
+use host_gen::sim::{PreparedLook, SalParams, Simulator, scatterers};
 use host_gen::targets::{builtin, builtin_names};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -67,6 +71,31 @@ fn main() {
             )
         };
         let t1 = one.install(|| time(&|| drop(sim.image(look, &p1).expect("image"))));
+        let bvh_image = || {
+            let g = sim.scene().cast_grid_bvh(look, &p1.grid_spec());
+            let (sc, _) = scatterers::from_hits(&g.hits, g.a_ray, &mesh, look, &p1).expect("scatterers");
+            drop(
+                PreparedLook::new(&sc, look, &p1)
+                    .expect("prepare")
+                    .image(p1.sa, p1.seed),
+            )
+        };
+        let t1_bvh = one.install(|| time(&bvh_image));
+        let spec: GridSpec = p1.grid_spec();
+        let cells = sim.scene().cast_grid(look, &spec).rays;
+        let cast = one.install(|| time(&|| drop(sim.scene().cast_grid(look, &spec))));
+        let cast_bvh = one.install(|| time(&|| drop(sim.scene().cast_grid_bvh(look, &spec))));
+        println!(
+            "{name:>10}: SA=1 image {:6.2} ms (BVH scatterers {:6.2} ms, x{:.2}) | refine-2 grid {cells} cells: raster {:6.2} ms = {:5.2} Mcells/s, BVH {:6.2} ms = {:5.2} Mrays/s (one thread, x{:.2})",
+            t1 * 1e3,
+            t1_bvh * 1e3,
+            t1_bvh / t1,
+            cast * 1e3,
+            cells as f64 / cast / 1e6,
+            cast_bvh * 1e3,
+            cells as f64 / cast_bvh / 1e6,
+            cast_bvh / cast
+        );
         let t80 = one.install(|| time(&|| drop(sim.image(look, &p80).expect("image"))));
         let sweep1 = one.install(|| time(&|| drop(sim.sweep(17.0, &azimuths, &p1).expect("sweep"))));
         let sweep_all = all.install(|| time(&|| drop(sim.sweep(17.0, &azimuths, &p1).expect("sweep"))));

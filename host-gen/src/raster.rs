@@ -72,15 +72,54 @@ impl OrthoGrid {
     pub fn cells(&self) -> usize {
         self.nv * self.nn
     }
+}
 
-    /// A vertex in lattice units and depth: `(x, y, z)` with cell `(i, k)` at `x = i`,
-    /// `y = k`, and `z = p . s` (larger is nearer the sensor).
-    fn project(&self, p: DVec3) -> (f64, f64, f64) {
-        (
-            p.dot(self.v) / self.g_v - (self.v0 + 0.5),
-            p.dot(self.n) / self.g_n - (self.n0 + 0.5),
-            p.dot(self.s),
-        )
+/// Triangles as indices into shared vertices (each vertex projected once per grid),
+/// in the order of the triangle list they were built from.
+#[derive(Clone, Debug, Default)]
+pub struct RasterMesh {
+    verts: Vec<DVec3>,
+    tris: Vec<[u32; 3]>,
+}
+
+impl RasterMesh {
+    /// Indexes `tris`, merging vertices with the same `f32` coordinates (bit for bit).
+    /// Triangle `t` of the result is `tris[t]`; at most [`NO_TRIANGLE`] of them are kept.
+    pub fn new(tris: &[Triangle]) -> RasterMesh {
+        let mut index = std::collections::HashMap::new();
+        let mut verts = Vec::new();
+        let mut out = Vec::with_capacity(tris.len());
+        for tri in tris.iter().take(NO_TRIANGLE as usize) {
+            out.push([tri.v0, tri.v1, tri.v2].map(|p| {
+                let key = p.to_array().map(f32::to_bits);
+                *index.entry(key).or_insert_with(|| {
+                    verts.push(p.as_dvec3());
+                    (verts.len() - 1) as u32
+                })
+            }));
+        }
+        RasterMesh { verts, tris: out }
+    }
+
+    /// Number of triangles.
+    pub fn triangles(&self) -> usize {
+        self.tris.len()
+    }
+}
+
+/// Reusable buffers of [`rasterize_into`]: the z-buffer and the projected vertices.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    /// Per cell: the triangle index and [`TIE`] bit (the output).
+    pub ids: Vec<u32>,
+    depth: Vec<f64>,
+    xy: Vec<(f64, f64)>,
+}
+
+impl Scratch {
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.xy.capacity() * 16
     }
 }
 
@@ -136,8 +175,9 @@ impl Edge {
 /// the nearest triangle covering the cell's lattice point, or [`NO_TRIANGLE`], with the
 /// [`TIE`] bit for a cell within `tie` metres of an edge or of a depth tie. Triangles
 /// edge-on to the grid (zero projected area) and non-finite ones cover nothing. `depth`
-/// is scratch space (resized to the cell count). At most [`NO_TRIANGLE`] triangles.
-pub fn rasterize_into(tris: &[Triangle], grid: &OrthoGrid, tie: f64, ids: &mut Vec<u32>, depth: &mut Vec<f64>) {
+/// The result is `scratch.ids`.
+pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
+    let Scratch { ids, depth, xy } = scratch;
     let cells = grid.cells();
     ids.clear();
     ids.resize(cells, NO_TRIANGLE);
@@ -149,10 +189,33 @@ pub fn rasterize_into(tris: &[Triangle], grid: &OrthoGrid, tie: f64, ids: &mut V
     let (xmax, ymax) = ((grid.nv - 1) as f64, (grid.nn - 1) as f64);
     // The tie distance in lattice units (the finer spacing, so never less than `tie`).
     let tie_lat = tie / grid.g_v.min(grid.g_n);
-    for (t, tri) in tris.iter().enumerate().take(NO_TRIANGLE as usize) {
-        let p0 = grid.project(tri.v0.as_dvec3());
-        let mut p1 = grid.project(tri.v1.as_dvec3());
-        let mut p2 = grid.project(tri.v2.as_dvec3());
+    // Every vertex in lattice units, once: cell (i, k) at (i, k).
+    let (av, an) = (grid.v / grid.g_v, grid.n / grid.g_n);
+    let (ov, on) = (grid.v0 + 0.5, grid.n0 + 0.5);
+    xy.clear();
+    xy.extend(mesh.verts.iter().map(|p| (p.dot(av) - ov, p.dot(an) - on)));
+    for (t, idx) in mesh.tris.iter().enumerate() {
+        let [q0, q1, q2] = idx.map(|k| xy[k as usize]);
+        // Most triangles are smaller than a cell: skip those around no lattice point
+        // before anything else.
+        let lo_x = (q0.0.min(q1.0).min(q2.0) - tie_lat).max(0.0);
+        let hi_x = (q0.0.max(q1.0).max(q2.0) + tie_lat).min(xmax);
+        let lo_y = (q0.1.min(q1.1).min(q2.1) - tie_lat).max(0.0);
+        let hi_y = (q0.1.max(q1.1).max(q2.1) + tie_lat).min(ymax);
+        // Past this test 0 <= lo <= hi <= max, so truncation is `floor`; a NaN vertex
+        // (never in a `Scene`) fails the area test below.
+        if !(lo_x <= hi_x && lo_y <= hi_y) {
+            continue;
+        }
+        let (i0, i1, k0, k1) = (ceil(lo_x), hi_x as usize, ceil(lo_y), hi_y as usize);
+        if i0 > i1 || k0 > k1 {
+            continue;
+        }
+        // Projected vertex and depth `z = p . s` (larger is nearer the sensor).
+        let with_z = |q: (f64, f64), k: u32| (q.0, q.1, mesh.verts[k as usize].dot(grid.s));
+        let p0 = with_z(q0, idx[0]);
+        let mut p1 = with_z(q1, idx[1]);
+        let mut p2 = with_z(q2, idx[2]);
         let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
         if !area.is_finite() || area == 0.0 {
             continue;
@@ -160,25 +223,18 @@ pub fn rasterize_into(tris: &[Triangle], grid: &OrthoGrid, tie: f64, ids: &mut V
         if area < 0.0 {
             std::mem::swap(&mut p1, &mut p2);
         }
-        let lo_x = (p0.0.min(p1.0).min(p2.0) - tie_lat).ceil().max(0.0);
-        let hi_x = (p0.0.max(p1.0).max(p2.0) + tie_lat).floor().min(xmax);
-        let lo_y = (p0.1.min(p1.1).min(p2.1) - tie_lat).ceil().max(0.0);
-        let hi_y = (p0.1.max(p1.1).max(p2.1) + tie_lat).floor().min(ymax);
-        if !(lo_x <= hi_x && lo_y <= hi_y) {
-            continue;
-        }
         // Edge k is opposite vertex k, so its edge function is vertex k's weight.
         let e = [
             Edge::new((p1.0, p1.1), (p2.0, p2.1)),
             Edge::new((p2.0, p2.1), (p0.0, p0.1)),
             Edge::new((p0.0, p0.1), (p1.0, p1.1)),
         ];
-        // `|E| / |d|` is the distance to the edge's line, lattice units.
-        let near = e.map(|e| tie_lat * e.dx.hypot(e.dy));
+        // `|E| / |d|` is the distance to the edge's line, lattice units; `|dx| + |dy|`
+        // bounds `|d|` from above (without a square root), so `near` errs towards ties.
+        let near = e.map(|e| tie_lat * (e.dx.abs() + e.dy.abs()));
         let inv = 1.0 / area.abs();
         let (z0, z1, z2) = (p0.2 * inv, p1.2 * inv, p2.2 * inv);
-        let (i0, i1) = (lo_x as usize, hi_x as usize);
-        for k in lo_y as usize..=hi_y as usize {
+        for k in k0..=k1 {
             let y = k as f64;
             let r = [e[0].row(y), e[1].row(y), e[2].row(y)];
             let base = k * grid.nv;
@@ -217,11 +273,18 @@ pub fn rasterize_into(tris: &[Triangle], grid: &OrthoGrid, tie: f64, ids: &mut V
     }
 }
 
+/// `ceil(x)` of a finite `x >= 0` below `usize::MAX` (without a libm call).
+#[inline(always)]
+fn ceil(x: f64) -> usize {
+    let t = x as usize;
+    t + usize::from((t as f64) < x)
+}
+
 /// As [`rasterize_into`], allocating its output.
-pub fn rasterize(tris: &[Triangle], grid: &OrthoGrid, tie: f64) -> Vec<u32> {
-    let (mut ids, mut depth) = (Vec::new(), Vec::new());
-    rasterize_into(tris, grid, tie, &mut ids, &mut depth);
-    ids
+pub fn rasterize(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64) -> Vec<u32> {
+    let mut scratch = Scratch::default();
+    rasterize_into(mesh, grid, tie, &mut scratch);
+    scratch.ids
 }
 
 #[cfg(test)]
@@ -271,7 +334,10 @@ mod tests {
         }
         let mut count = vec![0; g.cells()];
         for t in &tris {
-            for (c, &id) in rasterize(std::slice::from_ref(t), &g, 0.0).iter().enumerate() {
+            for (c, &id) in rasterize(&RasterMesh::new(std::slice::from_ref(t)), &g, 0.0)
+                .iter()
+                .enumerate()
+            {
                 count[c] += usize::from(id & !TIE != NO_TRIANGLE);
             }
         }
@@ -288,13 +354,16 @@ mod tests {
         let far = tri([0.0, 0.0, 0.0], [-4.0, 0.0, 0.0], [0.0, 4.0, 0.0]);
         let near = tri([0.0, 0.0, 1.0], [0.0, 4.0, 1.0], [-4.0, 0.0, 1.0]);
         let edge_on = tri([0.0, 0.0, 2.0], [-4.0, 0.0, 2.0], [-4.0, 0.0, 3.0]);
-        let ids: Vec<u32> = rasterize(&[far, near, edge_on], &g, 1e-6)
+        let ids: Vec<u32> = rasterize(&RasterMesh::new(&[far, near, edge_on]), &g, 1e-6)
             .iter()
             .map(|i| i & !TIE)
             .collect();
         assert!(ids.contains(&1));
         assert!(!ids.contains(&0) && !ids.contains(&2), "{ids:?}");
-        let ids: Vec<u32> = rasterize(&[near, far], &g, 1e-6).iter().map(|i| i & !TIE).collect();
+        let ids: Vec<u32> = rasterize(&RasterMesh::new(&[near, far]), &g, 1e-6)
+            .iter()
+            .map(|i| i & !TIE)
+            .collect();
         assert!(!ids.contains(&1));
     }
 
@@ -304,7 +373,7 @@ mod tests {
         // Lattice points (i, k) at y = i + 0.5, x = -(k + 0.5); this triangle's legs
         // pass 0.25 from the nearest lattice points, its hypotenuse i + k = 3 through them.
         let a = tri([-0.25, 0.25, 0.0], [-3.75, 0.25, 0.0], [-0.25, 3.75, 0.0]);
-        let ids = rasterize(&[a], &g, 1e-3);
+        let ids = rasterize(&RasterMesh::new(&[a]), &g, 1e-3);
         for k in 0..4 {
             for i in 0..4 {
                 let id = ids[k * 4 + i];
@@ -319,12 +388,12 @@ mod tests {
         for v in [&mut b.v0, &mut b.v1, &mut b.v2] {
             v.z = 1e-4;
         }
-        let ids = rasterize(&[a, b], &g, 1e-3);
+        let ids = rasterize(&RasterMesh::new(&[a, b]), &g, 1e-3);
         assert!(
             ids.iter().all(|&id| id & !TIE == NO_TRIANGLE || id == 1 | TIE),
             "{ids:?}"
         );
-        let ids = rasterize(&[a, b], &g, 1e-5);
+        let ids = rasterize(&RasterMesh::new(&[a, b]), &g, 1e-5);
         assert!(ids.iter().filter(|&&id| id == 1).count() == 6, "{ids:?}");
     }
 }

@@ -25,7 +25,7 @@ use rayon::prelude::*;
 
 use crate::geometry::Look;
 use crate::mesh::Mesh;
-use crate::raster::{NO_TRIANGLE, OrthoGrid, TIE, rasterize, rasterize_into};
+use crate::raster::{NO_TRIANGLE, OrthoGrid, RasterMesh, Scratch, TIE, rasterize, rasterize_into};
 
 /// Largest ray grid [`Scene::cast_grid`] will cast; beyond it (a near-zero elevation
 /// or a tiny pitch) the grid is returned empty rather than exhausting memory.
@@ -115,6 +115,8 @@ pub struct Scene {
     tris: Vec<Triangle>,
     /// Per BVH primitive: the triangle index in the mesh.
     tri_id: Vec<u32>,
+    /// `tris` indexed for the z-buffer (triangle `k` is `tris[k]`).
+    raster: RasterMesh,
     /// Per mesh triangle: unit normal in `f64` (zero for a degenerate triangle).
     normals: Vec<DVec3>,
     /// Corners of the mesh's bounding box (all zero for an empty mesh).
@@ -176,6 +178,7 @@ impl Scene {
                 bvh: None,
                 tris,
                 tri_id: ids,
+                raster: RasterMesh::default(),
                 normals,
                 corners: [DVec3::ZERO; 8],
                 centre: DVec3::ZERO,
@@ -199,6 +202,7 @@ impl Scene {
         });
         Scene {
             bvh: Some(bvh),
+            raster: RasterMesh::new(&ordered),
             tris: ordered,
             tri_id,
             normals,
@@ -360,10 +364,9 @@ impl Scene {
         out.rays = gr.grid.cells();
         SCRATCH.with(|cell| {
             let mut scratch = cell.borrow_mut();
-            let (ids, depth) = &mut *scratch;
-            rasterize_into(&self.tris, &gr.grid, gr.tie, ids, depth);
+            rasterize_into(&self.raster, &gr.grid, gr.tie, &mut scratch);
             let (s, dir) = (gr.grid.s, -gr.grid.s);
-            for (c, &id) in ids.iter().enumerate() {
+            for (c, &id) in scratch.ids.iter().enumerate() {
                 if id != NO_TRIANGLE {
                     let origin = gr.origin(c % gr.grid.nv, c / gr.grid.nv);
                     if let Some(h) = self.hit_of(id, origin, dir, s) {
@@ -371,9 +374,8 @@ impl Scene {
                     }
                 }
             }
-            if ids.capacity() > SCRATCH_KEEP {
-                *ids = Vec::new();
-                *depth = Vec::new();
+            if scratch.bytes() > SCRATCH_KEEP {
+                *scratch = Scratch::default();
             }
         });
         out
@@ -403,6 +405,17 @@ impl Scene {
         out
     }
 
+    /// How many cells of the grid of `spec` for `look` the z-buffer marks as ties
+    /// ([`crate::raster::TIE`]), which [`Scene::cast_grid`] casts with the BVH.
+    pub fn raster_ties(&self, look: Look, spec: &GridSpec) -> usize {
+        self.grid_rays(look, spec).map_or(0, |gr| {
+            rasterize(&self.raster, &gr.grid, gr.tie)
+                .iter()
+                .filter(|&&id| id & TIE != 0)
+                .count()
+        })
+    }
+
     /// Every cell's first hit (`None` for a miss) of the grid of `spec` for `look`, row
     /// by row, by `caster`; empty when the grid is. For comparing the casters.
     pub fn cell_hits(&self, look: Look, spec: &GridSpec, caster: Caster) -> Vec<Option<Hit>> {
@@ -415,7 +428,7 @@ impl Scene {
                 .into_par_iter()
                 .map(|c| self.trace(gr.origin(c % nv, c / nv), dir, s))
                 .collect(),
-            Caster::Raster => rasterize(&self.tris, &gr.grid, gr.tie)
+            Caster::Raster => rasterize(&self.raster, &gr.grid, gr.tie)
                 .iter()
                 .enumerate()
                 .map(|(c, &id)| {
@@ -434,12 +447,12 @@ impl Scene {
 /// larger grids go to the BVH.
 pub const RASTER_MAX_CELLS: usize = 1 << 24;
 
-/// Z-buffers above this many cells are freed after use rather than kept per thread.
-const SCRATCH_KEEP: usize = 1 << 20;
+/// Z-buffers above this many bytes are freed after use rather than kept per thread.
+const SCRATCH_KEEP: usize = 16 << 20;
 
 thread_local! {
     /// Per-thread z-buffer (triangle ids and depths), reused across looks.
-    static SCRATCH: std::cell::RefCell<(Vec<u32>, Vec<f64>)> = const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 /// Which first-hit method [`Scene::cell_hits`] uses.

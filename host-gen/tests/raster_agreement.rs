@@ -202,7 +202,7 @@ fn ig_and_sal_images_from_raster_and_bvh_correlate() {
             let sb = scatterers::from_hits(&b.hits, b.a_ray, &m, look, &salp).unwrap().0;
             let coherent = |sc| {
                 let z = PreparedLook::new(sc, look, &salp).unwrap().complex_look(0, 0, false);
-                z.iter().map(|c| f64::from(c.norm())).collect::<Vec<f64>>()
+                z.iter().map(|c| c.norm()).collect::<Vec<f64>>()
             };
             let r_sal = pearson(&coherent(&sa), &coherent(&sb));
             let ja = image_from_scatterers(&sa, look, &salp).unwrap();
