@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Bench only: Embree's rays/s per thread (Open3D RaycastingScene, open3d-cpu from PyPI in
+# a throwaway venv) on the same grids as host-gen's cast_grid, beside ig_bench/sal_bench.
+# Usage: scripts/embree_bench.sh [TARGET] [RUNS]   (default avalon, 5)
+set -euo pipefail
+target=${1:-avalon}
+runs=${2:-5}
+root=$(cd "$(dirname "$0")/.." && pwd)
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+cargo run --quiet --release -p host-gen -- export-mesh --target "$target" --out "$tmp/$target.obj"
+python3 -m venv "$tmp/venv"
+"$tmp/venv/bin/pip" install --quiet open3d-cpu numpy
+"$tmp/venv/bin/python" "$root/scripts/embree_bench.py" "$tmp/$target.obj" "$runs"
