@@ -9,7 +9,8 @@
 //!   writes ([`io::atomic`]), progress bars ([`io::progress`]).
 //! - [`mesh`]: CAD meshes in (OBJ, STL, facet), normalised into the target frame, and
 //!   `NAME=FILE` class arguments ([`mesh::spec`]); [`targets`]: the built-in targets.
-//! - [`raycast`]: BVH ray casting; [`ig`]: IG images; [`sim`]: simulated SAL/SAR
+//! - [`raster`]: z-buffer first hits of parallel ray grids; [`raycast`]: BVH ray
+//!   casting (grids through [`raster`], with the BVH for ties); [`ig`]: IG images; [`sim`]: simulated SAL/SAR
 //!   images; [`sensor`]: the `u16` hand-over to atr-core.
 //! - [`error`]: [`Error`], wrapping those modules' typed errors with the file or class
 //!   they came from.
@@ -25,6 +26,7 @@ pub mod ig;
 pub mod image;
 pub mod io;
 pub mod mesh;
+pub mod raster;
 pub mod raycast;
 pub mod sensor;
 pub mod sim;
