@@ -27,7 +27,9 @@
 //! amplitudes are `sqrt(RCS)` in metres.
 
 pub mod backprojection;
+pub mod ig_speckle;
 pub mod pfa;
+pub mod pga;
 pub mod phase_history;
 pub mod sar;
 pub mod scatterers;
