@@ -4,7 +4,7 @@
 //! neighbour intensity correlation (range and cross-range) of `N` seeded copies of
 //! each model against `N` seeded SAL images of the same look.
 //!
-//! `cargo run --release -p host-gen --example speckle_models [N] [QPE]` (N = 40,
+//! `cargo run --release -p host-gen --example speckle_models [N] [QPE]` (N = 24,
 //! QPE = 0 radians). Statistics are over the pixels whose expected intensity is
 //! within 20 dB of the image peak, pooled over targets and azimuths.
 
@@ -42,7 +42,7 @@ fn stats(imgs: &[Image], support: &[usize], cols: usize) -> Stats {
         let (mut s, mut c) = (0.0, 0);
         for &k in support {
             let k2 = k + d;
-            if k2 >= npix || (d == 1 && k2 % cols == 0) || !support.contains(&k2) {
+            if k2 >= npix || (d == 1 && k2.is_multiple_of(cols)) || !support.contains(&k2) {
                 continue;
             }
             let cov = int.iter().map(|v| (v[k] - mean[k]) * (v[k2] - mean[k2])).sum::<f64>() / (n - 1.0);
@@ -73,9 +73,9 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(40);
+    let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(24);
     let qpe: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.0);
-    let azimuths = [0.0, 30.0, 75.0, 130.0];
+    let azimuths = [0.0, 75.0, 130.0];
     let sas = [1usize, 5, 20, 80];
     let models: Vec<(String, Option<usize>)> = std::iter::once(("first-order".to_string(), None))
         .chain(

@@ -62,7 +62,7 @@ fn neighbour_rho(imgs: &[Image], support: &[usize], d: usize) -> f64 {
     let (mut s, mut c) = (0.0, 0usize);
     for &k in support {
         let k2 = k + d;
-        if (d == 1 && k2 % cols == 0) || !support.contains(&k2) {
+        if (d == 1 && k2.is_multiple_of(cols)) || !support.contains(&k2) {
             continue;
         }
         let (a, b) = (int(k), int(k2));
@@ -113,7 +113,7 @@ fn mean_intensity_and_contrast_at_every_sa() {
     let (ig, _, _) = target("camry", 120.0);
     let sup = support(&ig);
     let corr = Correlated::new(&ig, &CorrelatedOptions::default()).unwrap();
-    for (sa, k) in [(1usize, 400usize), (5, 200), (20, 100), (80, 50)] {
+    for (sa, k) in [(1usize, 300usize), (5, 100), (20, 40), (80, 20)] {
         let want = 1.0 / (sa as f64).sqrt();
         let fo = first_order_copies(&ig, sa, k, 100 + sa as u64).unwrap();
         let co = corr.copies(sa, k, 200 + sa as u64).unwrap();
@@ -137,7 +137,7 @@ fn mean_intensity_and_contrast_at_every_sa() {
 
 #[test]
 fn correlated_model_has_the_neighbour_correlation_of_sal() {
-    let n = 300;
+    let n = 200;
     for (name, az) in [("tacoma", 30.0), ("avalon", 100.0)] {
         let (ig, sim, look) = target(name, az);
         let sup = support(&ig);

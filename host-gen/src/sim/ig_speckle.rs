@@ -783,7 +783,7 @@ mod tests {
         // a = 1: P = 1 - e^-x.
         for x in [1e-6, 0.1, 1.0, 5.0, 40.0] {
             let (p, q) = gamma_p_q(1, x);
-            assert!((p - (-(-x as f64).exp_m1())).abs() < 1e-14 * (1.0 + p), "{x}");
+            assert!((p - (-(-x).exp_m1())).abs() < 1e-14 * (1.0 + p), "{x}");
             assert!((q - (-x).exp()).abs() < 1e-14 * q.max(1e-300) + 1e-300, "{x}");
         }
         // a = 3: Q = e^-x (1 + x + x^2/2).
