@@ -12,7 +12,16 @@
 //!   too), each lattice site gets `CN(0, 1)` per look, the field is imaged through the
 //!   51-sample Dirichlet PSF (QPE included, exactly as a phase history would be), and a
 //!   deterministic per-pixel gain makes the mean intensity exactly the target
-//!   ([`qpe_blur`] of `IG^2`). Looks are averaged in intensity.
+//!   ([`qpe_blur`] of `IG^2`). Looks are averaged in intensity. Measured against SAL
+//!   (tests/sim_ig_speckle.rs, examples/speckle_models.rs) it reproduces the mean and
+//!   contrast exactly but only part of SAL's neighbour intensity correlation (0.03 of
+//!   0.10 cross-range, 0.04-0.06 of 0.14-0.35 in range): SAL's correlation comes
+//!   largely from its scatterer sampling, which the IG image does not record (the
+//!   ray grid is 0.35 pixel across the line of sight, which on a horizontal surface
+//!   at el 15 is 0.35 cot 15 = 1.3 pixels in range: sparse, hence correlated,
+//!   sub-pixel structure). The deconvolution is underdetermined (four lattice sites
+//!   per pixel), so Richardson-Lucy converges to an exact fit near its start within
+//!   about 30 iterations; more change nothing measurable.
 //! - [`qpe_blur`] / [`qpe_intensity_psf`]: the expected intensity under a quadratic
 //!   phase error, `IG^2` convolved in cross-range with the QPE's own unit-sum
 //!   intensity PSF.
@@ -236,8 +245,8 @@ impl Default for CorrelatedOptions {
     }
 }
 
-/// Default Richardson-Lucy iterations (chosen by the `speckle_models` example: the
-/// neighbour correlation of SAL images of the built-in targets).
+/// Default Richardson-Lucy iterations: 30, 150 and 600 give the same neighbour
+/// correlation to 1e-3 (the fit is exact by then), 30 is the cheapest (0.05-0.15 s).
 pub const DEFAULT_RL_ITERATIONS: usize = 30;
 
 /// The correlated speckle model of one IG image, prepared once (deconvolution,
