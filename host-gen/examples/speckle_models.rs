@@ -10,7 +10,7 @@
 
 use host_gen::geometry::Look;
 use host_gen::ig::{IgParams, ig_image};
-use host_gen::imageio::Image;
+use host_gen::image::Image;
 use host_gen::sim::ig_speckle::{Correlated, CorrelatedOptions, first_order, qpe_blur};
 use host_gen::sim::speckle::derive_seed;
 use host_gen::sim::{SalParams, Simulator};

@@ -10,7 +10,7 @@ use std::f64::consts::PI;
 
 use host_gen::geometry::Look;
 use host_gen::ig::{IgParams, dirichlet_power, ig_image};
-use host_gen::imageio::Image;
+use host_gen::image::Image;
 use host_gen::sim::ig_speckle::{
     Correlated, CorrelatedOptions, first_order, first_order_copies, level_probabilities, qpe_blur, quantize_f64,
 };

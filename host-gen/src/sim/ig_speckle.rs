@@ -42,7 +42,7 @@ use rustfft::{Fft, FftPlanner};
 
 use super::speckle::{derive_seed, fill_cn01, look_rng};
 use crate::ig::dirichlet_power;
-use crate::imageio::Image;
+use crate::image::Image;
 
 /// Why a speckle model could not be built or evaluated.
 #[derive(Clone, Debug, PartialEq)]
