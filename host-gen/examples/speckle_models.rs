@@ -4,8 +4,8 @@
 //! neighbour intensity correlation (range and cross-range) of `N` seeded copies of
 //! each model against `N` seeded SAL images of the same look.
 //!
-//! `cargo run --release -p host-gen --example speckle_models [N] [QPE]` (N = 24,
-//! QPE = 0 radians). Statistics are over the pixels whose expected intensity is
+//! `cargo run --release -p host-gen --example speckle_models [N] [QPE] [AZ,AZ,..]` (N = 24,
+//! QPE = 0 radians, azimuths 0,75,130). Statistics are over the pixels whose expected intensity is
 //! within 20 dB of the image peak, pooled over targets and azimuths.
 
 use host_gen::geometry::Look;
@@ -75,7 +75,10 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(24);
     let qpe: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.0);
-    let azimuths = [0.0, 75.0, 130.0];
+    let azimuths: Vec<f64> = args
+        .get(3)
+        .map(|s| s.split(',').filter_map(|a| a.parse().ok()).collect())
+        .unwrap_or_else(|| vec![0.0, 75.0, 130.0]);
     let sas = [1usize, 5, 20, 80];
     let models: Vec<(String, Option<usize>)> = std::iter::once(("first-order".to_string(), None))
         .chain(
