@@ -7,8 +7,15 @@
 //! `dj = -x sin phi + y cos phi` columns from the centre (plus layover), so the
 //! vehicle's long axis (`x`) runs along `(di, dj) ~ -(cos phi, sin phi)`: its angle
 //! from the row axis towards the column axis is `phi` modulo 180 degrees, which is
-//! the pose [`crate::align`] expects. The slant-plane range compression `cos th`
-//! shifts that angle by under one degree at the study's elevations.
+//! the pose [`crate::align`] expects. What the image shows of a vehicle is not its
+//! footprint, though: seen from a low elevation its far side is shadowed, so the
+//! lit surfaces span less range than cross-range, which pulls the raw moment axis
+//! towards the cross-range direction (by up to 15 degrees at 15 degrees
+//! elevation). The estimate undoes that by an anisotropic scale: the column
+//! offsets are multiplied by `k` before the moments are taken ([`COL_SCALE_E3`],
+//! `k = 0.68`, measured on simulated SAL images of the five built-in vehicles at
+//! elevation 15 degrees, SA 1 to 80: median axis error 1.7 to 2.4 degrees, where
+//! `k = 1` gives 10 to 12).
 //!
 //! Integer arithmetic throughout: a pixel is "above the floor" when it reaches the
 //! first quantization threshold of the pack (`I >= t_1`, [`crate::quantize`]); the
@@ -21,6 +28,11 @@ use crate::classify::{ClassifyError, Decision, Options, Scratch, classify};
 use crate::pack::PackView;
 use crate::pose::Pose;
 use crate::quantize::thresholds;
+
+/// The default column scale `k` of [`estimate_axis`], in thousandths (see the module
+/// docs: 0.68 fits the built-in vehicles' SAL images at elevation 15 degrees; 1000
+/// is the plain second-moment axis).
+pub const COL_SCALE_E3: u16 = 680;
 
 /// `round(atan(2^-k) * 10^6)` microdegrees, k = 0..27 (checked against `f64` in the tests).
 const ATAN_UDEG: [i64; 27] = [
@@ -118,7 +130,9 @@ impl Axis {
 
 /// The long axis of the pixels of `image` (`rows x cols`, row-major) at or above
 /// the quantization floor of a pack with `n_levels` levels and floor ratio
-/// `floor_q32` (header fields; the floor is `max / 10^(tau/20)`).
+/// `floor_q32` (header fields; the floor is `max / 10^(tau/20)`), with the column
+/// offsets scaled by `col_scale_e3 / 1000` ([`COL_SCALE_E3`] for vehicles in SAL
+/// images, 1000 for the plain moments).
 ///
 /// `None` when fewer than 2 pixels are above the floor (an all-zero image) or the
 /// moments are isotropic (no axis). Pixels past `rows x cols` are ignored; a short
@@ -129,10 +143,17 @@ impl Axis {
 /// // A bar along the columns: axis 90 degrees.
 /// let mut img = [0u16; 9 * 9];
 /// img[4 * 9 + 1..4 * 9 + 8].fill(1000);
-/// let axis = estimate_axis(&img, 9, 9, 4, 429_496_729).unwrap();
+/// let axis = estimate_axis(&img, 9, 9, 4, 429_496_729, 1000).unwrap();
 /// assert_eq!((axis.mdeg, axis.pixels), (90_000, 7));
 /// ```
-pub fn estimate_axis(image: &[u16], rows: usize, cols: usize, n_levels: u8, floor_q32: u64) -> Option<Axis> {
+pub fn estimate_axis(
+    image: &[u16],
+    rows: usize,
+    cols: usize,
+    n_levels: u8,
+    floor_q32: u64,
+    col_scale_e3: u16,
+) -> Option<Axis> {
     let pixels = rows.saturating_mul(cols).min(image.len());
     let image = image.get(..pixels).unwrap_or(&[]);
     let max = image.iter().copied().max().unwrap_or(0);
@@ -168,6 +189,12 @@ pub fn estimate_axis(image: &[u16], rows: usize, cols: usize, n_levels: u8, floo
     let a = n.saturating_mul(i128::from(sii)).saturating_sub(si.saturating_mul(si));
     let b = n.saturating_mul(i128::from(sjj)).saturating_sub(sj.saturating_mul(sj));
     let c = n.saturating_mul(i128::from(sij)).saturating_sub(si.saturating_mul(sj));
+    // Scale the column offsets by k = col_scale_e3 / 1000: a stays, b takes k^2
+    // and c takes k (everything times 1000^2 to stay integer).
+    let k = i128::from(col_scale_e3);
+    let a = a.saturating_mul(1_000_000);
+    let b = b.saturating_mul(k.saturating_mul(k));
+    let c = c.saturating_mul(k.saturating_mul(1_000));
     let (y, x) = (c.saturating_mul(2), a.saturating_sub(b));
     if x == 0 && y == 0 {
         return None;
@@ -240,7 +267,7 @@ fn best_score(d: &Decision) -> i64 {
 }
 
 /// Classifies `image` at a pose estimated from the image itself: the long axis of
-/// [`estimate_axis`] gives two candidate poses 180 degrees apart; each is
+/// [`estimate_axis`] (with [`COL_SCALE_E3`]) gives two candidate poses 180 degrees apart; each is
 /// classified with [`classify`] and the one whose declared class scores lower is
 /// kept (ties to the axis angle itself). With no axis the candidates are 0 and
 /// 180 degrees. Costs one pass over the image plus two classifications.
@@ -254,7 +281,7 @@ pub fn classify_auto<const N: usize>(
 ) -> Result<AutoDecision, ClassifyError> {
     let h = pack.header();
     let axis = if image.len() == pack.pixels() {
-        estimate_axis(image, pack.rows(), pack.cols(), h.n_levels, h.floor_q32)
+        estimate_axis(image, pack.rows(), pack.cols(), h.n_levels, h.floor_q32, COL_SCALE_E3)
     } else {
         None
     };
@@ -339,7 +366,7 @@ mod tests {
         for k in 0..360 {
             let deg = k as f64 * 0.5 + 0.3;
             let img = rectangle(51, deg, 36.0, 12.0);
-            let axis = estimate_axis(&img, 51, 51, 4, FLOOR_20DB).unwrap();
+            let axis = estimate_axis(&img, 51, 51, 4, FLOOR_20DB, 1000).unwrap();
             let e = axis_error(axis.mdeg, deg);
             worst = worst.max(e);
             sum += e;
@@ -348,24 +375,49 @@ mod tests {
         assert!(worst < 2.5 && sum / 360.0 < 0.8, "worst {worst}, mean {} degrees", sum / 360.0);
     }
 
+    /// A rectangle squeezed to 0.68 of its size along the rows (as shadowing
+    /// squeezes a vehicle in range): the plain axis is pulled towards the columns,
+    /// the scaled one is not.
+    #[test]
+    fn col_scale_undoes_a_row_compression() {
+        let (n, h) = (51usize, 25.0f64);
+        let (mut plain, mut scaled) = (0f64, 0f64);
+        for deg in [20.0f64, 35.0, 50.0, 130.0, 160.0] {
+            let (s, c) = deg.to_radians().sin_cos();
+            let mut img = vec![0u16; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    let (di, dj) = ((i as f64 - h) / 0.68, j as f64 - h);
+                    let (u, v) = (di * c + dj * s, -di * s + dj * c);
+                    if u.abs() <= 20.0 && v.abs() <= 6.0 {
+                        img[i * n + j] = 9_000;
+                    }
+                }
+            }
+            plain = plain.max(axis_error(estimate_axis(&img, n, n, 4, FLOOR_20DB, 1000).unwrap().mdeg, deg));
+            scaled = scaled.max(axis_error(estimate_axis(&img, n, n, 4, FLOOR_20DB, 680).unwrap().mdeg, deg));
+        }
+        assert!(plain > 8.0 && scaled < 2.0, "plain {plain}, scaled {scaled}");
+    }
+
     #[test]
     fn elongation_of_a_line_and_a_square() {
         let mut img = vec![0u16; 21 * 21];
         img[10 * 21..11 * 21].fill(9);
-        assert_eq!(estimate_axis(&img, 21, 21, 4, FLOOR_20DB).unwrap().elongation_e3, 1000);
+        assert_eq!(estimate_axis(&img, 21, 21, 4, FLOOR_20DB, 1000).unwrap().elongation_e3, 1000);
         let sq = rectangle(21, 0.0, 7.0, 7.0);
         // A square centred on the grid is isotropic: no axis.
-        assert_eq!(estimate_axis(&sq, 21, 21, 4, FLOOR_20DB), None);
+        assert_eq!(estimate_axis(&sq, 21, 21, 4, FLOOR_20DB, 1000), None);
     }
 
     #[test]
     fn nothing_above_the_floor_is_no_axis() {
-        assert_eq!(estimate_axis(&[0; 25], 5, 5, 4, FLOOR_20DB), None);
+        assert_eq!(estimate_axis(&[0; 25], 5, 5, 4, FLOOR_20DB, 1000), None);
         let mut one = [0u16; 25];
         one[7] = 3;
-        assert_eq!(estimate_axis(&one, 5, 5, 4, FLOOR_20DB), None);
-        assert_eq!(estimate_axis(&[], 5, 5, 4, FLOOR_20DB), None);
-        assert_eq!(estimate_axis(&[1, 2], 0, 0, 4, FLOOR_20DB), None);
+        assert_eq!(estimate_axis(&one, 5, 5, 4, FLOOR_20DB, 1000), None);
+        assert_eq!(estimate_axis(&[], 5, 5, 4, FLOOR_20DB, 1000), None);
+        assert_eq!(estimate_axis(&[1, 2], 0, 0, 4, FLOOR_20DB, 1000), None);
     }
 
     #[test]
@@ -377,7 +429,7 @@ mod tests {
                 img[p] = 3_000; // below 40_000 / 10
             }
         }
-        let axis = estimate_axis(&img, 41, 41, 4, FLOOR_20DB).unwrap();
+        let axis = estimate_axis(&img, 41, 41, 4, FLOOR_20DB, 1000).unwrap();
         assert!(axis_error(axis.mdeg, 30.0) < 2.0, "{axis:?}");
     }
 
@@ -389,8 +441,9 @@ mod tests {
             cols in 0usize..30,
             nq in any::<u8>(),
             floor in any::<u64>(),
+            k in any::<u16>(),
         ) {
-            if let Some(a) = estimate_axis(&img, rows, cols, nq, floor) {
+            if let Some(a) = estimate_axis(&img, rows, cols, nq, floor, k) {
                 prop_assert!(a.mdeg < 180_000);
                 prop_assert!(a.elongation_e3 <= 1000);
                 prop_assert!(a.pixels >= 2);

@@ -9,7 +9,7 @@
 //! the curves of F1 against pose error differ only through `e`). Nothing depends on
 //! which shard or thread ran the unit.
 
-use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
+use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify, classify_auto};
 use atr_model::units::PoseDegrees;
 use host_gen::geometry::Look;
 use host_gen::sensor::{Gain, to_u16};
@@ -66,8 +66,20 @@ pub struct PackEntry {
     pub bytes: Vec<u8>,
 }
 
+/// Where the estimated pose handed to atr-core comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum PoseSource {
+    /// The true azimuth plus U(-e, e), e the cell's pose-error bound (the study's protocol).
+    #[default]
+    Given,
+    /// atr-core's own estimate from the image (`atr_core::classify_auto`); the
+    /// pose-error bound is unused.
+    Core,
+}
+
 /// One cell of the factorial: a pack, a test set, an algorithm, a shift radius and
-/// a pose-error bound.
+/// a pose-error bound (or the core's pose estimate).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Cell {
     /// Index into the packs.
@@ -80,6 +92,9 @@ pub struct Cell {
     pub max_shift: u8,
     /// Pose-error bound e, degrees.
     pub pose_error: f64,
+    /// Where the estimated pose comes from (absent in older job.json: given).
+    #[serde(default)]
+    pub pose_source: PoseSource,
     /// Every factor of the cell (pack, test and cell factors), for reports.
     pub factors: Factors,
 }
@@ -301,20 +316,27 @@ impl Job for EvalJob<'_> {
             };
             let draw = pose_draw(self.spec.seed, c, k, run);
             for &(ci, cell) in &cells {
-                let est = az + cell.pose_error * draw;
-                let pose =
-                    Pose::from_degrees(est).ok_or_else(|| bad(format!("{}: non-finite pose {est}", target.name)))?;
                 let opts = Options {
                     algorithm: cell.algorithm,
                     max_shift: cell.max_shift,
                 };
-                let d =
-                    classify(&self.views[cell.pack], &frame.pixels, pose, &opts, &mut scratch).map_err(|source| {
-                        Error::Classify {
-                            image: format!("{} az {az:.3}", target.name),
-                            source,
-                        }
-                    })?;
+                let failed = |source| Error::Classify {
+                    image: format!("{} az {az:.3}", target.name),
+                    source,
+                };
+                let view = &self.views[cell.pack];
+                let (est, d) = match cell.pose_source {
+                    PoseSource::Given => {
+                        let est = az + cell.pose_error * draw;
+                        let pose = Pose::from_degrees(est)
+                            .ok_or_else(|| bad(format!("{}: non-finite pose {est}", target.name)))?;
+                        (est, classify(view, &frame.pixels, pose, &opts, &mut scratch).map_err(failed)?)
+                    }
+                    PoseSource::Core => {
+                        let a = classify_auto(view, &frame.pixels, &opts, &mut scratch).map_err(failed)?;
+                        (a.pose.degrees(), a.decision)
+                    }
+                };
                 out.push(EvalRecord {
                     cell: ci,
                     run,
@@ -347,6 +369,7 @@ mod tests {
             algorithm: Algorithm::Mpm,
             max_shift: 2,
             pose_error: 4.0,
+            pose_source: PoseSource::Given,
             factors: Factors {
                 algorithm: Some(Algorithm::Mpm),
                 qpe: Some(std::f64::consts::FRAC_PI_2),

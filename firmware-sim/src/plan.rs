@@ -229,6 +229,7 @@ pub fn cross_cells(
                     algorithm: a,
                     max_shift,
                     pose_error: e,
+                    pose_source: crate::eval::PoseSource::Given,
                     factors,
                 });
             }

@@ -7,7 +7,7 @@
 
 use std::path::PathBuf;
 
-use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify, classify_auto};
 use atr_model::units::PoseDegrees;
 use host_gen::io::npy::read_amplitude_image;
 use host_gen::sensor::{Gain, to_u16};
@@ -33,6 +33,28 @@ impl From<AlgoArg> for Algorithm {
     }
 }
 
+/// `--pose`: degrees, or `auto` for the core's own estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PoseArg {
+    /// A given estimated pose, degrees (any finite value; wrapped).
+    Degrees(f64),
+    /// Estimate the pose from the image (`atr_core::classify_auto`).
+    Auto,
+}
+
+impl std::str::FromStr for PoseArg {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(PoseArg::Auto);
+        }
+        match s.parse::<f64>() {
+            Ok(d) if d.is_finite() => Ok(PoseArg::Degrees(d)),
+            _ => Err(format!("{s:?}: expected degrees (a finite number) or \"auto\"")),
+        }
+    }
+}
+
 /// Arguments of `firmware-sim classify`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -42,9 +64,10 @@ pub struct Args {
     /// Linear-amplitude image, .npy f32/f64, shape (rows, cols) of the pack.
     #[arg(long, value_name = "F.npy")]
     pub image: PathBuf,
-    /// Estimated pose (azimuth), degrees; any value, wrapped into [0, 360).
-    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
-    pub pose: f64,
+    /// Estimated pose (azimuth), degrees (any value, wrapped into [0, 360)), or `auto`:
+    /// the core estimates it from the image (long axis, both ends scored).
+    #[arg(long, value_name = "DEG|auto", allow_hyphen_values = true)]
+    pub pose: PoseArg,
     /// Algorithm.
     #[arg(long, value_enum, default_value = "mpm")]
     pub algo: AlgoArg,
@@ -91,17 +114,40 @@ pub fn run(args: &Args) -> Result<()> {
         Some(g) => return Err(Error::Usage(format!("--gain {g}: expected a positive number"))),
     };
     let frame = to_u16(&img, gain);
-    let pose = Pose::from_degrees(args.pose)
-        .ok_or_else(|| Error::Usage(format!("--pose {}: not a finite angle", args.pose)))?;
     let mut scratch = Box::new(Scratch::<MAX_PIXELS>::new());
     let opts = Options {
         algorithm: args.algo.into(),
         max_shift: args.shift,
     };
-    let d = classify(&pack, &frame.pixels, pose, &opts, &mut scratch).map_err(|source| Error::Classify {
+    let failed = |source| Error::Classify {
         image: args.image.display().to_string(),
         source,
-    })?;
+    };
+    let (d, pose, axis) = match args.pose {
+        PoseArg::Degrees(deg) => {
+            let pose =
+                Pose::from_degrees(deg).ok_or_else(|| Error::Usage(format!("--pose {deg}: not a finite angle")))?;
+            (
+                classify(&pack, &frame.pixels, pose, &opts, &mut scratch).map_err(failed)?,
+                pose,
+                None,
+            )
+        }
+        PoseArg::Auto => {
+            let a = classify_auto(&pack, &frame.pixels, &opts, &mut scratch).map_err(failed)?;
+            if a.axis.is_none() {
+                eprintln!(
+                    "warning: {}: no long axis above the floor; the pose candidates were 0 and 180 degrees",
+                    args.image.display()
+                );
+            }
+            (a.decision, a.pose, a.axis)
+        }
+    };
+    let pose_source = match args.pose {
+        PoseArg::Auto => "core",
+        PoseArg::Degrees(_) => "given",
+    };
     if frame.saturated > 0 {
         eprintln!(
             "warning: {}: {} pixels saturated at the sensor gain",
@@ -125,14 +171,18 @@ pub fn run(args: &Args) -> Result<()> {
             .collect();
         let v = serde_json::json!({
             "class": name(usize::from(d.class)), "class_index": d.class, "bin": d.bin, "algorithm": d.algorithm.to_string(),
-            "pose_deg": pose.degrees(), "scores": scores, "saturated": frame.saturated, "zero_image": d.zero_image(),
+            "pose_deg": pose.degrees(), "pose_source": pose_source,
+            "axis_deg": axis.map(|a| f64::from(a.mdeg) / 1000.0),
+            "elongation": axis.map(|a| f64::from(a.elongation_e3) / 1000.0),
+            "scores": scores, "saturated": frame.saturated, "zero_image": d.zero_image(),
         });
         println!("{v}");
     } else {
         eprintln!(
-            "declared {} (class {}), pose bin {}, {}",
+            "declared {} (class {}), pose {:.3} deg ({pose_source}), pose bin {}, {}",
             name(usize::from(d.class)),
             d.class,
+            pose.degrees(),
             d.bin,
             d.algorithm
         );

@@ -1,7 +1,8 @@
 //! `firmware-sim eval`: the study's protocol on one pack.
 //!
 //! ```text
-//! firmware-sim eval --pack F --test-source sal|ig|sar [--el 15] [--pose-error E[,E..]] [--runs R]
+//! firmware-sim eval --pack F --test-source sal|ig|sar [--el 15] [--pose-error E[,E..]]
+//!                   [--pose-source given|core] [--runs R]
 //!                   [--sa N] [--qpe Q] [--seed S] [--algo qmse,mpm] [--shift S] [--mesh NAME=F ..]
 //!                   [--out DIR] [--shard i/N] [--json]
 //! ```
@@ -11,7 +12,7 @@ use std::path::PathBuf;
 use atr_core::{Algorithm, Pack};
 
 use crate::error::{Error, Result};
-use crate::eval::PackEntry;
+use crate::eval::{PackEntry, PoseSource};
 use crate::factors::Factors;
 use crate::job::{Kind, Shard};
 use crate::plan::{Plan, cross_cells, ig_source, load_targets, sal_source, test_set};
@@ -45,6 +46,10 @@ pub struct Args {
     /// Pose-error bounds e (estimated pose = true + U(-e, e)), degrees; a list runs each.
     #[arg(long, value_delimiter = ',', default_value = "0")]
     pub pose_error: Vec<f64>,
+    /// Where the estimated pose comes from: the true pose + U(-e, e) (`given`), or
+    /// atr-core's own estimate from the image (`core`; `--pose-error` is then unused).
+    #[arg(long, value_enum, default_value = "given")]
+    pub pose_source: PoseSource,
     /// Seeded runs.
     #[arg(long, default_value_t = 10)]
     pub runs: usize,
@@ -128,7 +133,18 @@ pub fn run(args: &Args) -> Result<()> {
     test.el_deg = args.el;
     test.az_step_deg = args.az_step;
     let tests = vec![test];
-    let cells = cross_cells(&packs, 0..1, &tests, 0, &algos, &args.pose_error, args.shift);
+    // With the core's pose one cell per algorithm: the pose-error bounds do not apply.
+    let errs: &[f64] = match args.pose_source {
+        PoseSource::Given => &args.pose_error,
+        PoseSource::Core => &[0.0],
+    };
+    let mut cells = cross_cells(&packs, 0..1, &tests, 0, &algos, errs, args.shift);
+    for c in &mut cells {
+        c.pose_source = args.pose_source;
+        if args.pose_source == PoseSource::Core {
+            c.factors.pose_error = None;
+        }
+    }
     let size = format!(
         "{} classes x {} looks x {} runs",
         classes.len(),

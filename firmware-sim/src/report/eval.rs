@@ -9,7 +9,7 @@ use host_gen::io::atomic::write_atomic;
 use super::figures;
 use super::summary::{CellSummary, confusion_text, summarize, varying_factors};
 use crate::error::{Error, Result};
-use crate::eval::{EvalRecord, EvalSpec};
+use crate::eval::{EvalRecord, EvalSpec, PoseSource};
 use crate::factors::Factor;
 use crate::job::{Finished, Kind};
 
@@ -92,6 +92,9 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
             s.f1_std
         );
     }
+    if let Some(t) = pose_error_table(&spec, &records) {
+        md.push_str(&t);
+    }
     figures::eval_figures(out, &spec, &sums, &varying, &mut md)?;
     if let Some(anova) = figures::anova_section(&sums, &varying) {
         md.push_str(&anova);
@@ -126,6 +129,9 @@ pub fn print_eval(out: &Path, kind: Kind, r: &EvalReport, extra: Option<(&str, s
             );
         }
     }
+    if let Some(t) = pose_error_table(spec, &r.records) {
+        eprintln!("{}", t.trim_end());
+    }
     eprintln!("report: {}", out.join("report.md").display());
     if json {
         let mut v = serde_json::json!({ "kind": kind, "classes": spec.classes, "runs": spec.runs, "cells": sums,
@@ -148,3 +154,56 @@ pub fn eval_report(out: &Path, fin: &Finished, title: &str, notes: &str, json: b
 pub const EVAL_TITLE: &str = "Evaluation";
 /// The description of `firmware-sim eval`'s report.
 pub const EVAL_NOTES: &str = "The study's protocol on one pack.";
+
+/// `|est - true|` wrapped into `[0, 180]` degrees.
+pub fn wrapped_pose_error(est_deg: f64, true_deg: f64) -> f64 {
+    let d = (est_deg - true_deg).rem_euclid(360.0);
+    d.min(360.0 - d)
+}
+
+/// The `q`-quantile (0..=1) of sorted values, nearest rank.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[k - 1]
+}
+
+/// For the cells whose pose came from the core: the distribution of the pose error
+/// `|estimated - true|` (wrapped, degrees) as a markdown table, or `None` when no
+/// cell used the core's pose.
+pub fn pose_error_table(spec: &EvalSpec, records: &[EvalRecord]) -> Option<String> {
+    let core: Vec<usize> = (0..spec.cells.len())
+        .filter(|&c| spec.cells[c].pose_source == PoseSource::Core)
+        .collect();
+    if core.is_empty() {
+        return None;
+    }
+    let mut md = String::from(
+        "\n## Pose error of the core's estimate\n\n`|estimated - true|` wrapped into [0, 180] degrees, over every \
+         test image and run; \"flipped\": error above 90 degrees (the wrong end of the axis).\n\n\
+         | cell | images | median | p90 | mean | within 5 deg | flipped |\n|---|---|---|---|---|---|---|\n",
+    );
+    for c in core {
+        let mut e: Vec<f64> = records
+            .iter()
+            .filter(|r| r.cell == c)
+            .map(|r| wrapped_pose_error(r.est_pose_deg.0, r.az_deg.0))
+            .collect();
+        e.sort_by(f64::total_cmp);
+        let n = e.len().max(1) as f64;
+        let share = |f: &dyn Fn(f64) -> bool| e.iter().filter(|&&x| f(x)).count() as f64 / n;
+        let _ = writeln!(
+            md,
+            "| {c} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} |",
+            e.len(),
+            quantile(&e, 0.5),
+            quantile(&e, 0.9),
+            e.iter().sum::<f64>() / n,
+            share(&|x| x <= 5.0),
+            share(&|x| x > 90.0)
+        );
+    }
+    Some(md)
+}
