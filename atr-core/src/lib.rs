@@ -50,5 +50,5 @@ mod trig_table;
 pub use classify::{Algorithm, ClassScore, ClassifyError, Decision, MAX_SHIFT, Options, Scratch, classify};
 pub use pack::{FORMAT_VERSION, Header, MAX_CLASSES, Pack, PackError, PackView};
 pub use pose::Pose;
-pub use pose_estimate::{AutoDecision, Axis, classify_auto, estimate_axis};
+pub use pose_estimate::{AutoDecision, AutoOptions, Axis, classify_auto, estimate_axis};
 pub use shift::Shift;

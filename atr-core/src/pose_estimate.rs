@@ -23,6 +23,8 @@
 //! products), and `atan2` is a 27-step CORDIC in microdegrees, so every target
 //! computes the same axis. Cost: one pass over the image (a compare and, for the
 //! pixels above the floor, five additions), then a fixed 27-step loop.
+//! [`classify_auto`] then classifies a few poses around both ends of the axis
+//! ([`AutoOptions`]) and keeps the lowest score.
 
 use crate::classify::{ClassifyError, Decision, Options, Scratch, classify};
 use crate::pack::PackView;
@@ -124,7 +126,10 @@ impl Axis {
     /// The two poses the axis allows: the axis angle and its opposite.
     pub fn candidates(self) -> [Pose; 2] {
         let a = i64::from(self.mdeg);
-        [Pose::from_millidegrees(a), Pose::from_millidegrees(a.wrapping_add(180_000))]
+        [
+            Pose::from_millidegrees(a),
+            Pose::from_millidegrees(a.wrapping_add(180_000)),
+        ]
     }
 }
 
@@ -248,6 +253,46 @@ fn elongation(x: i128, y: i128, t: i128) -> u16 {
     lo as u16
 }
 
+/// How [`classify_auto`] searches around the axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct AutoOptions {
+    /// Refinement step, millidegrees.
+    pub step_mdeg: u32,
+    /// Steps on each side of each end of the axis (at most [`MAX_REFINE_STEPS`]):
+    /// each end is classified at `1 + 2 steps` poses.
+    pub steps: u8,
+}
+
+/// The largest [`AutoOptions::steps`] (more are clamped).
+pub const MAX_REFINE_STEPS: u8 = 8;
+
+impl AutoOptions {
+    /// Steps of 5 degrees, 2 on each side (10 classifications): on the built-ins'
+    /// SAL images at SA 20 this recovers the accuracy of the true pose with QMSE,
+    /// where the axis alone (`steps: 0`) loses 7 points.
+    pub const DEFAULT: AutoOptions = AutoOptions {
+        step_mdeg: 5_000,
+        steps: 2,
+    };
+
+    /// Poses classified per image.
+    pub const fn classifications(&self) -> u32 {
+        let s = if self.steps > MAX_REFINE_STEPS {
+            MAX_REFINE_STEPS
+        } else {
+            self.steps
+        } as u32;
+        2 * (1 + 2 * s)
+    }
+}
+
+impl Default for AutoOptions {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
 /// A classification at a pose estimated from the image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -256,8 +301,8 @@ pub struct AutoDecision {
     pub decision: Decision,
     /// The chosen pose: the candidate whose best class scored lowest.
     pub pose: Pose,
-    /// The axis the candidates came from (`None`: no axis, the candidates were 0
-    /// and 180 degrees).
+    /// The axis the candidates came from (`None`: no axis, the candidates were
+    /// around 0 and 180 degrees).
     pub axis: Option<Axis>,
 }
 
@@ -266,17 +311,21 @@ fn best_score(d: &Decision) -> i64 {
     d.scores().iter().map(|s| s.score).min().unwrap_or(i64::MAX)
 }
 
-/// Classifies `image` at a pose estimated from the image itself: the long axis of
-/// [`estimate_axis`] (with [`COL_SCALE_E3`]) gives two candidate poses 180 degrees apart; each is
-/// classified with [`classify`] and the one whose declared class scores lower is
-/// kept (ties to the axis angle itself). With no axis the candidates are 0 and
-/// 180 degrees. Costs one pass over the image plus two classifications.
+/// Classifies `image` at a pose estimated from the image itself. The long axis of
+/// [`estimate_axis`] (with [`COL_SCALE_E3`]) gives two ends 180 degrees apart;
+/// around each end the poses `end + k step` for `k = 0, -1, +1, .., -steps,
+/// +steps` are classified with [`classify`], and the pose whose declared class
+/// scores lowest is kept (ties: the axis angle's end, then the earlier `k`). With
+/// no axis the ends are 0 and 180 degrees. Cost: one pass over the image plus
+/// [`AutoOptions::classifications`] classifications.
 ///
-/// The errors are [`classify`]'s (checked before any work).
+/// The errors are [`classify`]'s (checked by the first classification, before any
+/// other work).
 pub fn classify_auto<const N: usize>(
     pack: &PackView<'_>,
     image: &[u16],
     opts: &Options,
+    auto: &AutoOptions,
     scratch: &mut Scratch<N>,
 ) -> Result<AutoDecision, ClassifyError> {
     let h = pack.header();
@@ -285,10 +334,32 @@ pub fn classify_auto<const N: usize>(
     } else {
         None
     };
-    let [p0, p1] = axis.map_or([Pose::from_millidegrees(0), Pose::from_millidegrees(180_000)], Axis::candidates);
-    let d0 = classify(pack, image, p0, opts, scratch)?;
-    let d1 = classify(pack, image, p1, opts, scratch)?;
-    let (decision, pose) = if best_score(&d1) < best_score(&d0) { (d1, p1) } else { (d0, p0) };
+    let ends = axis.map_or(
+        [Pose::from_millidegrees(0), Pose::from_millidegrees(180_000)],
+        Axis::candidates,
+    );
+    let steps = auto.steps.min(MAX_REFINE_STEPS);
+    let step = i64::from(auto.step_mdeg);
+    // The axis angle itself first: it holds the best until a strictly lower score.
+    let first = classify(pack, image, ends[0], opts, scratch)?;
+    let (mut best_s, mut decision, mut pose) = (best_score(&first), first, ends[0]);
+    for (e, end) in ends.into_iter().enumerate() {
+        let base = i64::from(end.millidegrees());
+        for m in 0..=u32::from(steps).wrapping_mul(2) {
+            if e == 0 && m == 0 {
+                continue;
+            }
+            // m = 0, 1, 2, 3, 4 .. -> k = 0, -1, +1, -2, +2 ..
+            let k = i64::from(m.div_ceil(2));
+            let k = if m % 2 == 1 { k.wrapping_neg() } else { k };
+            let p = Pose::from_millidegrees(base.wrapping_add(k.wrapping_mul(step)));
+            let d = classify(pack, image, p, opts, scratch)?;
+            let s = best_score(&d);
+            if s < best_s {
+                (best_s, decision, pose) = (s, d, p);
+            }
+        }
+    }
     Ok(AutoDecision { decision, pose, axis })
 }
 
@@ -372,7 +443,11 @@ mod tests {
             sum += e;
             assert!(axis.elongation_e3 > 600, "{deg}: {axis:?}");
         }
-        assert!(worst < 2.5 && sum / 360.0 < 0.8, "worst {worst}, mean {} degrees", sum / 360.0);
+        assert!(
+            worst < 2.5 && sum / 360.0 < 0.8,
+            "worst {worst}, mean {} degrees",
+            sum / 360.0
+        );
     }
 
     /// A rectangle squeezed to 0.68 of its size along the rows (as shadowing
@@ -394,8 +469,14 @@ mod tests {
                     }
                 }
             }
-            plain = plain.max(axis_error(estimate_axis(&img, n, n, 4, FLOOR_20DB, 1000).unwrap().mdeg, deg));
-            scaled = scaled.max(axis_error(estimate_axis(&img, n, n, 4, FLOOR_20DB, 680).unwrap().mdeg, deg));
+            plain = plain.max(axis_error(
+                estimate_axis(&img, n, n, 4, FLOOR_20DB, 1000).unwrap().mdeg,
+                deg,
+            ));
+            scaled = scaled.max(axis_error(
+                estimate_axis(&img, n, n, 4, FLOOR_20DB, 680).unwrap().mdeg,
+                deg,
+            ));
         }
         assert!(plain > 8.0 && scaled < 2.0, "plain {plain}, scaled {scaled}");
     }
@@ -404,7 +485,10 @@ mod tests {
     fn elongation_of_a_line_and_a_square() {
         let mut img = vec![0u16; 21 * 21];
         img[10 * 21..11 * 21].fill(9);
-        assert_eq!(estimate_axis(&img, 21, 21, 4, FLOOR_20DB, 1000).unwrap().elongation_e3, 1000);
+        assert_eq!(
+            estimate_axis(&img, 21, 21, 4, FLOOR_20DB, 1000).unwrap().elongation_e3,
+            1000
+        );
         let sq = rectangle(21, 0.0, 7.0, 7.0);
         // A square centred on the grid is isotropic: no axis.
         assert_eq!(estimate_axis(&sq, 21, 21, 4, FLOOR_20DB, 1000), None);

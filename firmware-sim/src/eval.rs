@@ -9,7 +9,7 @@
 //! the curves of F1 against pose error differ only through `e`). Nothing depends on
 //! which shard or thread ran the unit.
 
-use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify, classify_auto};
+use atr_core::{Algorithm, AutoOptions, Options, Pack, PackView, Pose, Scratch, classify, classify_auto};
 use atr_model::units::PoseDegrees;
 use host_gen::geometry::Look;
 use host_gen::sensor::{Gain, to_u16};
@@ -330,10 +330,14 @@ impl Job for EvalJob<'_> {
                         let est = az + cell.pose_error * draw;
                         let pose = Pose::from_degrees(est)
                             .ok_or_else(|| bad(format!("{}: non-finite pose {est}", target.name)))?;
-                        (est, classify(view, &frame.pixels, pose, &opts, &mut scratch).map_err(failed)?)
+                        (
+                            est,
+                            classify(view, &frame.pixels, pose, &opts, &mut scratch).map_err(failed)?,
+                        )
                     }
                     PoseSource::Core => {
-                        let a = classify_auto(view, &frame.pixels, &opts, &mut scratch).map_err(failed)?;
+                        let a = classify_auto(view, &frame.pixels, &opts, &AutoOptions::DEFAULT, &mut scratch)
+                            .map_err(failed)?;
                         (a.pose.degrees(), a.decision)
                     }
                 };

@@ -7,7 +7,7 @@
 
 use std::path::PathBuf;
 
-use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify, classify_auto};
+use atr_core::{Algorithm, AutoOptions, Options, Pack, Pose, Scratch, classify, classify_auto};
 use atr_model::units::PoseDegrees;
 use host_gen::io::npy::read_amplitude_image;
 use host_gen::sensor::{Gain, to_u16};
@@ -134,7 +134,7 @@ pub fn run(args: &Args) -> Result<()> {
             )
         }
         PoseArg::Auto => {
-            let a = classify_auto(&pack, &frame.pixels, &opts, &mut scratch).map_err(failed)?;
+            let a = classify_auto(&pack, &frame.pixels, &opts, &AutoOptions::DEFAULT, &mut scratch).map_err(failed)?;
             if a.axis.is_none() {
                 eprintln!(
                     "warning: {}: no long axis above the floor; the pose candidates were 0 and 180 degrees",
