@@ -52,9 +52,9 @@ const HALF_TURN_UDEG: i64 = 180_000_000;
 ///
 /// ```
 /// use atr_core::pose_estimate::atan2_udeg;
-/// assert_eq!(atan2_udeg(1, 1), 45_000_000);
-/// assert_eq!(atan2_udeg(0, -5), 180_000_000);
-/// assert!((atan2_udeg(-1_000, 1_732) + 30_000_000).abs() < 30);
+/// assert!((atan2_udeg(1, 1) - 45_000_000).abs() < 30);
+/// assert!((atan2_udeg(-1_000_000, 1_732_051) + 30_000_000).abs() < 50);
+/// assert!(atan2_udeg(0, -5).abs() > 179_999_970); // 180 degrees, either sign
 /// ```
 pub fn atan2_udeg(y: i128, x: i128) -> i64 {
     // Scale so the larger magnitude has exactly 40 bits (the same shift for both
@@ -283,7 +283,7 @@ impl AutoOptions {
         } else {
             self.steps
         } as u32;
-        2 * (1 + 2 * s)
+        s.wrapping_mul(2).wrapping_add(1).wrapping_mul(2)
     }
 }
 

@@ -56,7 +56,11 @@ fn pose_auto_recovers_the_azimuth_of_sal_images() {
         assert_eq!(v["pose_source"], "core");
         let pose = v["pose_deg"].as_f64().unwrap();
         let axis = v["axis_deg"].as_f64().unwrap();
-        assert!(wrapped(pose, az) <= 8.0, "{} az {az}: pose {pose} (axis {axis})", names[t]);
+        assert!(
+            wrapped(pose, az) <= 8.0,
+            "{} az {az}: pose {pose} (axis {axis})",
+            names[t]
+        );
         assert!(wrapped(axis, az).min(wrapped(axis + 180.0, az)) <= 10.0, "axis {axis}");
         assert_eq!(v["class"], names[t], "{} az {az}: {v}", names[t]);
         // The given pose is still the default path and says so.
