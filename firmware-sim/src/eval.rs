@@ -405,6 +405,12 @@ mod tests {
             untyped.spec::<EvalSpec>(std::path::Path::new("job.json")).unwrap(),
             meta.spec
         );
+        // A job.json from before pose sources reads as the given pose.
+        assert!(text.contains(r#""pose_source": "given""#), "{text}");
+        let old = text.replace(r#""pose_source": "given","#, "");
+        assert!(!old.contains("pose_source"), "{old}");
+        let back_old: JobMeta<EvalSpec> = serde_json::from_str(&old).unwrap();
+        assert_eq!(back_old, meta);
         assert_eq!(
             meta.header.join(","),
             "unit,cell,run,true_class,az_deg,est_pose_deg,declared_class,bin,zero_image,saturated,scores,shifts"
