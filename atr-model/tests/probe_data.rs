@@ -9,7 +9,7 @@
 
 mod common;
 
-use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use atr_core::{Algorithm, AutoOptions, Options, Pack, Pose, Scratch, classify, classify_auto};
 use atr_model::train::FrontEnd;
 use common::*;
 use rand::SeedableRng;
@@ -72,6 +72,28 @@ fn probe_data_matches_the_host() {
         }
         text.push('\n');
         assert_eq!(d.class, 1, "{algorithm} s={max_shift}");
+    }
+    // The core's own pose (classify_auto, default refinement), shift radius 0.
+    for algorithm in [Algorithm::Qmse, Algorithm::Mpm] {
+        let opts = Options {
+            algorithm,
+            max_shift: 0,
+        };
+        let a = classify_auto(&view, &image, &opts, &AutoOptions::DEFAULT, &mut scratch).unwrap();
+        let axis = a.axis.map(|x| x.mdeg);
+        write!(
+            text,
+            "auto {algorithm} s=0: pose_mdeg={} axis_mdeg={} class={} bin={} scores=",
+            a.pose.millidegrees(),
+            axis.unwrap_or(u32::MAX),
+            a.decision.class,
+            a.decision.bin
+        )
+        .unwrap();
+        for s in a.decision.scores() {
+            write!(text, " {}@{},{}", s.score, s.shift.dr, s.shift.dc).unwrap();
+        }
+        text.push('\n');
     }
     check_or_bless("probe.atrpack", &pack);
     check_or_bless("probe_image.u16le", &image_bytes);

@@ -3,7 +3,8 @@
 //!
 //! The image embeds `probe/data/probe.atrpack` (in flash, `.rodata`) and
 //! `probe/data/probe_image.u16le`, runs the probe's four classifications (QMSE and
-//! MPM, shift radius 0 and 2, pose 127.5 deg) and writes the decisions to the
+//! MPM, shift radius 0 and 2, pose 127.5 deg) and the probe's two classifications at
+//! the core's own pose estimate (`classify_auto`, QMSE and MPM), and writes the decisions to the
 //! host's stdout over semihosting in the probe's format, so `.ci/run` can diff
 //! them with `probe/data/expected.txt` (written by atr-model's `probe_data` test on
 //! the host). Then it replays one golden case (`tests/golden/nq8_15x15`: nQ = 8,
@@ -21,7 +22,7 @@
 #![no_std]
 #![no_main]
 
-use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use atr_core::{Algorithm, AutoOptions, Options, Pack, Pose, Scratch, classify, classify_auto};
 use core::fmt::Write;
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
@@ -124,6 +125,42 @@ fn run(out: &mut Buf, timing: &mut Buf) -> Result<(), ()> {
                 let _ = writeln!(
                     timing,
                     "{algorithm} s={max_shift}: {dt} SysTick ticks = ~{} instructions (under -icount shift=0)",
+                    dt * INSNS_PER_TICK
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(out, "classify error: {e}");
+                return Err(());
+            }
+        }
+    }
+    // The core's own pose estimate (default refinement), shift radius 0.
+    for algorithm in [Algorithm::Qmse, Algorithm::Mpm] {
+        let opts = Options {
+            algorithm,
+            max_shift: 0,
+        };
+        let t0 = SYST::get_current();
+        let result = classify_auto(&pack, &image, &opts, &AutoOptions::DEFAULT, &mut scratch);
+        let dt = ticks(t0, SYST::get_current());
+        match result {
+            Ok(a) => {
+                let axis = a.axis.map_or(u32::MAX, |x| x.mdeg);
+                let _ = write!(
+                    out,
+                    "auto {algorithm} s=0: pose_mdeg={} axis_mdeg={axis} class={} bin={} scores=",
+                    a.pose.millidegrees(),
+                    a.decision.class,
+                    a.decision.bin
+                );
+                for s in a.decision.scores() {
+                    let _ = write!(out, " {}@{},{}", s.score, s.shift.dr, s.shift.dc);
+                }
+                let _ = writeln!(out);
+                let _ = writeln!(
+                    timing,
+                    "auto {algorithm} s=0 ({} classifications): {dt} SysTick ticks = ~{} instructions (under -icount shift=0)",
+                    AutoOptions::DEFAULT.classifications(),
                     dt * INSNS_PER_TICK
                 );
             }

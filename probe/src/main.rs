@@ -7,7 +7,7 @@
 #![no_main]
 #![no_builtins]
 
-use atr_core::{Algorithm, Options, Pack, Pose, Scratch, classify};
+use atr_core::{Algorithm, AutoOptions, Options, Pack, Pose, Scratch, classify, classify_auto};
 use core::fmt::Write;
 
 static PACK: &[u8] = include_bytes!("../data/probe.atrpack");
@@ -69,6 +69,33 @@ fn run(out: &mut Buf) -> Result<(), ()> {
                     d.class, d.bin
                 );
                 for s in d.scores() {
+                    let _ = write!(out, " {}@{},{}", s.score, s.shift.dr, s.shift.dc);
+                }
+                let _ = writeln!(out);
+            }
+            Err(e) => {
+                let _ = writeln!(out, "classify error: {e}");
+                return Err(());
+            }
+        }
+    }
+    // The core's own pose estimate (default refinement), shift radius 0.
+    for algorithm in [Algorithm::Qmse, Algorithm::Mpm] {
+        let opts = Options {
+            algorithm,
+            max_shift: 0,
+        };
+        match classify_auto(&pack, &image, &opts, &AutoOptions::DEFAULT, &mut scratch) {
+            Ok(a) => {
+                let axis = a.axis.map_or(u32::MAX, |x| x.mdeg);
+                let _ = write!(
+                    out,
+                    "auto {algorithm} s=0: pose_mdeg={} axis_mdeg={axis} class={} bin={} scores=",
+                    a.pose.millidegrees(),
+                    a.decision.class,
+                    a.decision.bin
+                );
+                for s in a.decision.scores() {
                     let _ = write!(out, " {}@{},{}", s.score, s.shift.dr, s.shift.dc);
                 }
                 let _ = writeln!(out);
