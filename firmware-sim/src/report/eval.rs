@@ -219,7 +219,10 @@ mod tests {
         assert_eq!(wrapped_pose_error(190.0, 10.0), 180.0);
         assert_eq!(wrapped_pose_error(-725.0, 0.0), 5.0);
         let v: Vec<f64> = (1..=10).map(f64::from).collect();
-        assert_eq!((quantile(&v, 0.5), quantile(&v, 0.9), quantile(&v, 1.0)), (5.0, 9.0, 10.0));
+        assert_eq!(
+            (quantile(&v, 0.5), quantile(&v, 0.9), quantile(&v, 1.0)),
+            (5.0, 9.0, 10.0)
+        );
         assert!(quantile(&[], 0.5).is_nan());
     }
 }
