@@ -193,13 +193,43 @@ fn psf_row(u: f64, table: &[(f64, f64)], out: &mut [f64]) {
     let num = (pi * f).sin();
     let num2 = num * num / (nf * nf);
     let (sf, cf) = (pi * f / nf).sin_cos();
-    for (k, o) in out.iter_mut().enumerate() {
-        // Distance from pixel k to the point, in samples, is (k - shift) - f; h has
-        // period n in |h|^2, so index the table by (k - shift) mod n.
-        let kk = (k + n - shift) % n;
-        let (sk, ck) = table[kk];
+    // Distance from pixel k to the point, in samples, is (k - shift) - f; h has
+    // period n in |h|^2, so pixel k reads the table at (k - shift) mod n: pixels
+    // `shift..n` read `0..n - shift`, pixels `0..shift` read `n - shift..n`.
+    let (low, high) = out.split_at_mut(shift);
+    let (head, tail) = table.split_at(n - shift);
+    for (o, &(sk, ck)) in high.iter_mut().zip(head) {
         let den = sk * cf - ck * sf; // sin(pi (kk - f) / n)
         *o = num2 / (den * den);
+    }
+    for (o, &(sk, ck)) in low.iter_mut().zip(tail) {
+        let den = sk * cf - ck * sf;
+        *o = num2 / (den * den);
+    }
+}
+
+/// Hits accumulated at once by [`accumulate`]: each image element is loaded and
+/// stored once per block instead of once per hit.
+const BLOCK: usize = 8;
+
+/// `img[i][j] += wa_h[i] hc_h[j]` for the first `M` hits `h` of a block, in order, so
+/// every element sees exactly the additions of a hit-by-hit loop. `wa` holds the
+/// hits' weighted `rows`-vectors `w_h hr_h` every `stride` values, `hc` their
+/// `cols`-vectors back to back.
+fn accumulate<const M: usize>(img: &mut [f64], cols: usize, stride: usize, wa: &[f64], hc: &[f64]) {
+    let rows = img.len() / cols.max(1);
+    let h: [&[f64]; M] = std::array::from_fn(|b| &hc[b * cols..(b + 1) * cols]);
+    let a: [&[f64]; M] = std::array::from_fn(|b| &wa[b * stride..b * stride + rows]);
+    for (i, row) in img.chunks_exact_mut(cols).enumerate() {
+        let w: [f64; M] = std::array::from_fn(|b| a[b][i]);
+        let row = &mut row[..cols];
+        for (j, o) in row.iter_mut().enumerate() {
+            let mut x = *o;
+            for b in 0..M {
+                x += w[b] * h[b][j];
+            }
+            *o = x;
+        }
     }
 }
 
@@ -313,21 +343,29 @@ pub fn image_from_hits(
         }
         Value::Amplitude => {
             let (trow, tcol) = (trig_table(g.rows), trig_table(g.cols));
-            let (mut hr, mut hc) = (vec![0.0; g.rows], vec![0.0; g.cols]);
+            // Blocks of `BLOCK` hits: their weighted row vectors and column vectors
+            // side by side.
+            let mut n = 0;
+            let (mut hr, mut hc) = (vec![0.0; BLOCK * g.rows], vec![0.0; BLOCK * g.cols]);
             for &(r, c, f) in inside {
                 let w = f * f * a_ray;
                 if w == 0.0 {
                     continue;
                 }
                 // Offsets from pixel 0 in pixels: pixel i sits at (i - ic) pitch.
-                psf_row(r / g.pitch + g.ic(), &trow, &mut hr);
-                psf_row(c / g.pitch + g.jc(), &tcol, &mut hc);
-                for (row, &a) in img.data.chunks_exact_mut(g.cols).zip(&hr) {
-                    let wa = w * a;
-                    for (o, &b) in row.iter_mut().zip(&hc) {
-                        *o += wa * b;
-                    }
+                let wa = &mut hr[n * g.rows..(n + 1) * g.rows];
+                psf_row(r / g.pitch + g.ic(), &trow, wa);
+                wa.iter_mut().for_each(|a| *a *= w);
+                psf_row(c / g.pitch + g.jc(), &tcol, &mut hc[n * g.cols..(n + 1) * g.cols]);
+                n += 1;
+                if n == BLOCK {
+                    accumulate::<BLOCK>(&mut img.data, g.cols, g.rows, &hr, &hc);
+                    n = 0;
                 }
+            }
+            // The last partial block, hit by hit in the same order.
+            for b in 0..n {
+                accumulate::<1>(&mut img.data, g.cols, g.rows, &hr[b * g.rows..], &hc[b * g.cols..]);
             }
             img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
         }

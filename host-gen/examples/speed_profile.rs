@@ -1,0 +1,55 @@
+//! A fixed, small workload for instruction-count comparisons under
+//! `valgrind --tool=callgrind` (wall clocks on a shared machine are noisy).
+//!
+//! `cargo run --release -p host-gen --example speed_profile -- MODE [TARGET] [LOOKS]`:
+//! `ig` forms LOOKS (default 18) amplitude IG images of TARGET (default avalon) at el 17,
+//! az 0, 20, ...; `cast` only casts their ray grids; `sal` forms LOOKS SA = 1 SAL images;
+//! `salcast` only casts their refine-2 grids. Prints a checksum of the results, so two
+//! builds can also be compared for identical output, and the loop's wall time (without
+//! the scene build).
+
+use host_gen::geometry::Look;
+use host_gen::ig::{IgParams, ig_image};
+use host_gen::raycast::GridSpec;
+use host_gen::sim::{SalParams, Simulator};
+use host_gen::targets::builtin;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mode = args.first().map_or("ig", String::as_str);
+    let name = args.get(1).map_or("avalon", String::as_str);
+    let looks: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(18);
+    let mesh = builtin(name).expect("built-in target");
+    let sim = Simulator::new(&mesh);
+    let (mut sum, mut n) = (0u64, 0usize);
+    let mut fold = |x: f64| sum = sum.rotate_left(5) ^ x.to_bits();
+    let t = std::time::Instant::now();
+    for k in 0..looks {
+        let look = Look::new((20 * k) as f64 % 360.0, 17.0);
+        match mode {
+            "ig" => {
+                let img = ig_image(sim.scene(), &mesh, look, &IgParams::default()).expect("ig");
+                img.data.iter().for_each(|&x| fold(x));
+            }
+            "cast" | "salcast" => {
+                let spec = if mode == "cast" {
+                    GridSpec::ig()
+                } else {
+                    SalParams::sal().grid_spec()
+                };
+                let g = sim.scene().cast_grid(look, &spec);
+                n += g.hits.len();
+                for h in &g.hits {
+                    fold(h.point.x + h.point.y + h.point.z + f64::from(h.tri));
+                }
+            }
+            "sal" => {
+                let img = sim.image(look, &SalParams::sal()).expect("sal");
+                img.data.iter().for_each(|&x| fold(x));
+            }
+            _ => panic!("mode: ig, cast, sal or salcast"),
+        }
+    }
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    println!("{mode} {name} {looks} looks: {n} hits, checksum {sum:016x}, {ms:.2} ms");
+}
