@@ -18,9 +18,14 @@
 //!
 //! Depths are interpolated in `f64` from the edge functions (barycentric weights), so a
 //! depth comparison only goes the other way than the ray caster's `f32` one where the two
-//! depths agree to about `f32` precision. Exact depth ties keep the earlier triangle.
+//! depths agree to about `f32` precision. Exact depth ties keep the triangle drawn first.
 //! Cells within a small distance of an edge, or with two depths that close, are marked
 //! [`TIE`] so that the caller can settle them as the ray caster does.
+//!
+//! Triangles are drawn in clusters of [`CLUSTER`], nearest cluster first, and a cluster
+//! whose bounding box lies more than the tie distance behind everything already drawn
+//! where it could land is skipped (an occlusion cull: on a closed mesh about a third of
+//! the clusters at the IG grid).
 
 use glam::DVec3;
 use obvhs::triangle::Triangle;
@@ -75,12 +80,24 @@ impl OrthoGrid {
 }
 
 /// Triangles as indices into shared vertices (each vertex projected once per grid),
-/// in the order of the triangle list they were built from.
+/// in the order of the triangle list they were built from, grouped into clusters of
+/// [`CLUSTER`] consecutive triangles with their bounding boxes (a mesh in BVH order
+/// gives compact clusters).
 #[derive(Clone, Debug, Default)]
 pub struct RasterMesh {
     verts: Vec<DVec3>,
     tris: Vec<[u32; 3]>,
+    /// Per cluster: centre and half extent of its triangles' bounding box.
+    boxes: Vec<(DVec3, DVec3)>,
 }
+
+/// Triangles per cluster of a [`RasterMesh`]: a cluster wholly behind the z-buffer
+/// filled so far is skipped.
+pub const CLUSTER: usize = 16;
+
+/// Clusters whose projected box spans more lattice points than this are rasterized
+/// without an occlusion test.
+const CULL_MAX_CELLS: usize = 256;
 
 impl RasterMesh {
     /// Indexes `tris`, merging vertices with the same `f32` coordinates (bit for bit).
@@ -98,7 +115,22 @@ impl RasterMesh {
                 })
             }));
         }
-        RasterMesh { verts, tris: out }
+        let boxes = out
+            .chunks(CLUSTER)
+            .map(|c| {
+                let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+                for &k in c.iter().flatten() {
+                    lo = lo.min(verts[k as usize]);
+                    hi = hi.max(verts[k as usize]);
+                }
+                ((lo + hi) / 2.0, (hi - lo) / 2.0)
+            })
+            .collect();
+        RasterMesh {
+            verts,
+            tris: out,
+            boxes,
+        }
     }
 
     /// Number of triangles.
@@ -107,19 +139,21 @@ impl RasterMesh {
     }
 }
 
-/// Reusable buffers of [`rasterize_into`]: the z-buffer and the projected vertices.
+/// Reusable buffers of [`rasterize_into`]: the z-buffer, the projected vertices and
+/// the cluster order.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     /// Per cell: the triangle index and [`TIE`] bit (the output).
     pub ids: Vec<u32>,
     depth: Vec<f64>,
-    xy: Vec<(f64, f64)>,
+    xyz: Vec<(f64, f64, f64)>,
+    order: Vec<(f64, u32)>,
 }
 
 impl Scratch {
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.xy.capacity() * 16
+        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.xyz.capacity() * 24 + self.order.capacity() * 16
     }
 }
 
@@ -174,10 +208,18 @@ impl Edge {
 /// Per cell of `grid` (row by row along `n`, then along `v`), the index into `tris` of
 /// the nearest triangle covering the cell's lattice point, or [`NO_TRIANGLE`], with the
 /// [`TIE`] bit for a cell within `tie` metres of an edge or of a depth tie. Triangles
-/// edge-on to the grid (zero projected area) and non-finite ones cover nothing. `depth`
+/// edge-on to the grid (zero projected area) and non-finite ones cover nothing.
 /// The result is `scratch.ids`.
+///
+/// Clusters are drawn nearest first (by the nearest point of their boxes), and a
+/// cluster whose box is more than `tie` behind every lattice point it may reach is
+/// skipped: each of its triangles would lose every cell to the triangle already there
+/// by more than `tie`, so the ray caster could not choose it either. Which triangle a
+/// cell ends with, and whether it is a tie, depends on the order only where a tie
+/// sends the cell to the ray caster anyway; a tie mark a skipped triangle would have
+/// left next to its edge is one the ray caster never needs.
 pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
-    let Scratch { ids, depth, xy } = scratch;
+    let Scratch { ids, depth, xyz, order } = scratch;
     let cells = grid.cells();
     ids.clear();
     ids.resize(cells, NO_TRIANGLE);
@@ -189,21 +231,40 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
     let (xmax, ymax) = ((grid.nv - 1) as f64, (grid.nn - 1) as f64);
     // The tie distance in lattice units (the finer spacing, so never less than `tie`).
     let tie_lat = tie / grid.g_v.min(grid.g_n);
-    // Every vertex in lattice units, once: cell (i, k) at (i, k).
+    // Every vertex in lattice units, once: cell (i, k) at (i, k), with its depth
+    // `z = p . s` (larger is nearer the sensor).
     let (av, an) = (grid.v / grid.g_v, grid.n / grid.g_n);
     let (ov, on) = (grid.v0 + 0.5, grid.n0 + 0.5);
-    xy.clear();
-    xy.extend(mesh.verts.iter().map(|p| (p.dot(av) - ov, p.dot(an) - on)));
-    for (t, idx) in mesh.tris.iter().enumerate() {
-        let [q0, q1, q2] = idx.map(|k| xy[k as usize]);
-        // Most triangles are smaller than a cell: skip those around no lattice point
-        // before anything else.
-        let lo_x = (q0.0.min(q1.0).min(q2.0) - tie_lat).max(0.0);
-        let hi_x = (q0.0.max(q1.0).max(q2.0) + tie_lat).min(xmax);
-        let lo_y = (q0.1.min(q1.1).min(q2.1) - tie_lat).max(0.0);
-        let hi_y = (q0.1.max(q1.1).max(q2.1) + tie_lat).min(ymax);
-        // Past this test 0 <= lo <= hi <= max, so truncation is `floor`; a NaN vertex
-        // (never in a `Scene`) fails the area test below.
+    xyz.clear();
+    xyz.extend(
+        mesh.verts
+            .iter()
+            .map(|p| (p.dot(av) - ov, p.dot(an) - on, p.dot(grid.s))),
+    );
+    // Clusters nearest first; ties in depth keep the mesh order.
+    order.clear();
+    order.extend(
+        mesh.boxes
+            .iter()
+            .enumerate()
+            .map(|(c, &(m, h))| (-(m.dot(grid.s) + h.dot(grid.s.abs())), c as u32)),
+    );
+    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let (aav, aan) = (av.abs(), an.abs());
+    let pad = 2.0 * tie_lat + 1e-9;
+    for &(neg_zmax, c) in order.iter() {
+        let c = c as usize;
+        let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
+        // The lattice points the cluster's box may reach, grown by the tie distance.
+        let (mx, my) = (m.dot(av) - ov, m.dot(an) - on);
+        // (Twice the tie distance and a little more, against rounding of the box.)
+        let (hx, hy) = (h.dot(aav) + pad, h.dot(aan) + pad);
+        let (lo_x, hi_x, lo_y, hi_y) = (
+            (mx - hx).max(0.0),
+            (mx + hx).min(xmax),
+            (my - hy).max(0.0),
+            (my + hy).min(ymax),
+        );
         if !(lo_x <= hi_x && lo_y <= hi_y) {
             continue;
         }
@@ -211,63 +272,111 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
         if i0 > i1 || k0 > k1 {
             continue;
         }
-        // Projected vertex and depth `z = p . s` (larger is nearer the sensor).
-        let with_z = |q: (f64, f64), k: u32| (q.0, q.1, mesh.verts[k as usize].dot(grid.s));
-        let p0 = with_z(q0, idx[0]);
-        let mut p1 = with_z(q1, idx[1]);
-        let mut p2 = with_z(q2, idx[2]);
-        let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
-        if !area.is_finite() || area == 0.0 {
+        // Behind every reachable cell by more than `tie` (an empty cell has depth
+        // -inf, so it is never behind): nothing of the cluster can be seen.
+        let zmax = -neg_zmax;
+        if (i1 - i0 + 1) * (k1 - k0 + 1) <= CULL_MAX_CELLS
+            && (k0..=k1).all(|k| {
+                depth[k * grid.nv + i0..=k * grid.nv + i1]
+                    .iter()
+                    .all(|&d| d > zmax + tie)
+            })
+        {
             continue;
         }
-        if area < 0.0 {
-            std::mem::swap(&mut p1, &mut p2);
+        let first = c * CLUSTER;
+        let last = (first + CLUSTER).min(mesh.tris.len());
+        for (t, idx) in mesh.tris[first..last]
+            .iter()
+            .enumerate()
+            .map(|(k, idx)| (first + k, idx))
+        {
+            draw(t, idx, xyz, grid, tie, tie_lat, (xmax, ymax), ids, depth);
         }
-        // Edge k is opposite vertex k, so its edge function is vertex k's weight.
-        let e = [
-            Edge::new((p1.0, p1.1), (p2.0, p2.1)),
-            Edge::new((p2.0, p2.1), (p0.0, p0.1)),
-            Edge::new((p0.0, p0.1), (p1.0, p1.1)),
-        ];
-        // `|E| / |d|` is the distance to the edge's line, lattice units; `|dx| + |dy|`
-        // bounds `|d|` from above (without a square root), so `near` errs towards ties.
-        let near = e.map(|e| tie_lat * (e.dx.abs() + e.dy.abs()));
-        let inv = 1.0 / area.abs();
-        let (z0, z1, z2) = (p0.2 * inv, p1.2 * inv, p2.2 * inv);
-        for k in k0..=k1 {
-            let y = k as f64;
-            let r = [e[0].row(y), e[1].row(y), e[2].row(y)];
-            let base = k * grid.nv;
-            for i in i0..=i1 {
-                let x = i as f64;
-                let w0 = e[0].eval(r[0], x);
-                let w1 = e[1].eval(r[1], x);
-                let w2 = e[2].eval(r[2], x);
-                // Outside the triangle grown by the tie distance: nothing to do.
-                if w0 < -near[0] || w1 < -near[1] || w2 < -near[2] {
-                    continue;
-                }
-                let c = base + i;
-                let edge = w0 < near[0] || w1 < near[1] || w2 < near[2];
-                if !(e[0].inside(w0) && e[1].inside(w1) && e[2].inside(w2)) {
-                    // Just outside an edge: the caster may still hit this triangle.
-                    ids[c] |= TIE;
-                    continue;
-                }
-                let z = w0 * z0 + w1 * z1 + w2 * z2;
-                let d = depth[c];
-                // A tie mark stays: a nearer triangle just missed may still be hit.
-                if z > d + tie {
+    }
+}
+
+/// Draws triangle `t` (vertex indices `idx` into the projected `xyz`) into the z-buffer.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn draw(
+    t: usize,
+    idx: &[u32; 3],
+    xyz: &[(f64, f64, f64)],
+    grid: &OrthoGrid,
+    tie: f64,
+    tie_lat: f64,
+    (xmax, ymax): (f64, f64),
+    ids: &mut [u32],
+    depth: &mut [f64],
+) {
+    let [p0, mut p1, mut p2] = idx.map(|k| xyz[k as usize]);
+    // Most triangles are smaller than a cell: skip those around no lattice point
+    // before anything else.
+    let lo_x = (p0.0.min(p1.0).min(p2.0) - tie_lat).max(0.0);
+    let hi_x = (p0.0.max(p1.0).max(p2.0) + tie_lat).min(xmax);
+    let lo_y = (p0.1.min(p1.1).min(p2.1) - tie_lat).max(0.0);
+    let hi_y = (p0.1.max(p1.1).max(p2.1) + tie_lat).min(ymax);
+    // Past this test 0 <= lo <= hi <= max, so truncation is `floor`; a NaN vertex
+    // (never in a `Scene`) fails the area test below.
+    if !(lo_x <= hi_x && lo_y <= hi_y) {
+        return;
+    }
+    let (i0, i1, k0, k1) = (ceil(lo_x), hi_x as usize, ceil(lo_y), hi_y as usize);
+    if i0 > i1 || k0 > k1 {
+        return;
+    }
+    let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
+    if !area.is_finite() || area == 0.0 {
+        return;
+    }
+    if area < 0.0 {
+        std::mem::swap(&mut p1, &mut p2);
+    }
+    // Edge k is opposite vertex k, so its edge function is vertex k's weight.
+    let e = [
+        Edge::new((p1.0, p1.1), (p2.0, p2.1)),
+        Edge::new((p2.0, p2.1), (p0.0, p0.1)),
+        Edge::new((p0.0, p0.1), (p1.0, p1.1)),
+    ];
+    // `|E| / |d|` is the distance to the edge's line, lattice units; `|dx| + |dy|`
+    // bounds `|d|` from above (without a square root), so `near` errs towards ties.
+    let near = e.map(|e| tie_lat * (e.dx.abs() + e.dy.abs()));
+    let inv = 1.0 / area.abs();
+    let (z0, z1, z2) = (p0.2 * inv, p1.2 * inv, p2.2 * inv);
+    for k in k0..=k1 {
+        let y = k as f64;
+        let r = [e[0].row(y), e[1].row(y), e[2].row(y)];
+        let base = k * grid.nv;
+        for i in i0..=i1 {
+            let x = i as f64;
+            let w0 = e[0].eval(r[0], x);
+            let w1 = e[1].eval(r[1], x);
+            let w2 = e[2].eval(r[2], x);
+            // Outside the triangle grown by the tie distance: nothing to do.
+            if w0 < -near[0] || w1 < -near[1] || w2 < -near[2] {
+                continue;
+            }
+            let c = base + i;
+            let edge = w0 < near[0] || w1 < near[1] || w2 < near[2];
+            if !(e[0].inside(w0) && e[1].inside(w1) && e[2].inside(w2)) {
+                // Just outside an edge: the caster may still hit this triangle.
+                ids[c] |= TIE;
+                continue;
+            }
+            let z = w0 * z0 + w1 * z1 + w2 * z2;
+            let d = depth[c];
+            // A tie mark stays: a nearer triangle just missed may still be hit.
+            if z > d + tie {
+                depth[c] = z;
+                ids[c] = (ids[c] & TIE) | t as u32 | if edge { TIE } else { 0 };
+            } else if z >= d - tie {
+                // A depth tie with the nearest so far: keep the nearer, mark the cell.
+                if z > d {
                     depth[c] = z;
-                    ids[c] = (ids[c] & TIE) | t as u32 | if edge { TIE } else { 0 };
-                } else if z >= d - tie {
-                    // A depth tie with the nearest so far: keep the nearer, mark the cell.
-                    if z > d {
-                        depth[c] = z;
-                        ids[c] = t as u32 | TIE;
-                    }
-                    ids[c] |= TIE;
+                    ids[c] = t as u32 | TIE;
                 }
+                ids[c] |= TIE;
             }
         }
     }
