@@ -147,7 +147,7 @@ pub struct Scratch {
     pub ids: Vec<u32>,
     depth: Vec<f64>,
     xyz: Vec<(f64, f64, f64)>,
-    order: Vec<(f64, u32)>,
+    order: Vec<(u64, u32)>,
 }
 
 impl Scratch {
@@ -247,12 +247,12 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
         mesh.boxes
             .iter()
             .enumerate()
-            .map(|(c, &(m, h))| (-(m.dot(grid.s) + h.dot(grid.s.abs())), c as u32)),
+            .map(|(c, &(m, h))| (order_key(-(m.dot(grid.s) + h.dot(grid.s.abs()))), c as u32)),
     );
-    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    order.sort_unstable();
     let (aav, aan) = (av.abs(), an.abs());
     let pad = 2.0 * tie_lat + 1e-9;
-    for &(neg_zmax, c) in order.iter() {
+    for &(key, c) in order.iter() {
         let c = c as usize;
         let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
         // The lattice points the cluster's box may reach, grown by the tie distance.
@@ -274,7 +274,7 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
         }
         // Behind every reachable cell by more than `tie` (an empty cell has depth
         // -inf, so it is never behind): nothing of the cluster can be seen.
-        let zmax = -neg_zmax;
+        let zmax = -f64_of_key(key);
         if (i1 - i0 + 1) * (k1 - k0 + 1) <= CULL_MAX_CELLS
             && (k0..=k1).all(|k| {
                 depth[k * grid.nv + i0..=k * grid.nv + i1]
@@ -294,6 +294,19 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
             draw(t, idx, xyz, grid, tie, tie_lat, (xmax, ymax), ids, depth);
         }
     }
+}
+
+/// A `u64` whose unsigned order is [`f64::total_cmp`]'s order of `x`.
+#[inline(always)]
+fn order_key(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 { !b } else { b | 1 << 63 }
+}
+
+/// The inverse of [`order_key`].
+#[inline(always)]
+fn f64_of_key(k: u64) -> f64 {
+    f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
 }
 
 /// Draws triangle `t` (vertex indices `idx` into the projected `xyz`) into the z-buffer.
@@ -421,6 +434,17 @@ mod tests {
             n0: 0.0,
             nv,
             nn,
+        }
+    }
+
+    #[test]
+    fn order_keys_sort_as_total_cmp_and_invert() {
+        let xs = [f64::NEG_INFINITY, -3.5, -1e-300, -0.0, 0.0, 1e-300, 2.0, f64::INFINITY];
+        for w in xs.windows(2) {
+            assert!(order_key(w[0]) < order_key(w[1]), "{w:?}");
+        }
+        for x in xs {
+            assert_eq!(f64_of_key(order_key(x)).to_bits(), x.to_bits());
         }
     }
 
