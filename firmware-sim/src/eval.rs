@@ -13,7 +13,7 @@ use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
 use atr_model::units::PoseDegrees;
 use host_gen::geometry::Look;
 use host_gen::sensor::{Gain, to_u16};
-use host_gen::sim::{Mode, speckle::derive_seed};
+use host_gen::sim::speckle::derive_seed;
 use host_gen::source::{ImageSource, TargetModel, azimuths};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -133,8 +133,9 @@ crate::csv_record! {
 
 /// Where a unit's test frames come from.
 enum Frames {
-    /// A prepared SAL look and its SA: a new speckle draw per run.
-    Speckled(Box<host_gen::sim::PreparedLook>, usize),
+    /// A prepared random look (SAL geometry, or an IG prepared for speckle): a new
+    /// draw per run.
+    Speckled(host_gen::source::PreparedImage),
     /// A deterministic (IG or SAR) frame, the same for every run.
     Fixed(host_gen::sensor::SensorFrame),
 }
@@ -270,31 +271,22 @@ impl Job for EvalJob<'_> {
             .enumerate()
             .filter(|(_, cell)| cell.test == t)
             .collect();
-        // SAL geometry is prepared once per look and only the speckle differs per run;
-        // IG and SAR images have no speckle, so one frame serves every run.
-        let source = match &test.source {
-            ImageSource::Simulated(p) if p.mode == Mode::Sal => {
-                let pl = target
-                    .simulator()
-                    .prepare(look, p)
-                    .map_err(|source| host_gen::Error::Sim {
-                        target: target.name.clone(),
-                        source,
-                    })?;
-                Frames::Speckled(Box::new(pl), p.sa)
-            }
-            other => Frames::Fixed(to_u16(
-                &target.image(other, look, test_seed(self.spec.seed, c, k, 0))?,
-                self.gain,
-            )),
+        // What does not depend on the seed (SAL geometry, the IG under ig-speckle) is
+        // prepared once per look and only the speckle differs per run; IG and SAR
+        // images have no speckle, so one frame serves every run.
+        let prepared = target.prepare(&test.source, look)?;
+        let source = if prepared.is_random() {
+            Frames::Speckled(prepared)
+        } else {
+            Frames::Fixed(to_u16(&prepared.image(test_seed(self.spec.seed, c, k, 0))?, self.gain))
         };
         let mut scratch = Box::new(Scratch::<MAX_PIXELS>::new());
         let mut out = Vec::new();
         for run in 0..self.spec.runs {
             let speckled;
             let frame = match &source {
-                Frames::Speckled(pl, sa) => {
-                    speckled = to_u16(&pl.image(*sa, test_seed(self.spec.seed, c, k, run)), self.gain);
+                Frames::Speckled(prep) => {
+                    speckled = to_u16(&prep.image(test_seed(self.spec.seed, c, k, run))?, self.gain);
                     &speckled
                 }
                 Frames::Fixed(f) => f,

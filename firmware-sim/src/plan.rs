@@ -7,8 +7,8 @@ use atr_core::Algorithm;
 use host_gen::geometry::Plane;
 use host_gen::ig::{IgParams, Point, Value};
 use host_gen::mesh::spec::MeshSpec;
-use host_gen::sim::{Mode, SalParams};
-use host_gen::source::{ImageSource, TargetModel};
+use host_gen::sim::{Autofocus, Mode, SalParams};
+use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
 use host_gen::train::{TrainSpec, pack_templates, train_from_set, training_set};
 
 use crate::error::{Error, Result};
@@ -86,12 +86,34 @@ impl Plan {
     }
 }
 
-/// A SAL (or SAR) source with `sa` looks and `qpe` radians.
+/// A SAL (or SAR) source with `sa` looks and `qpe` radians, no autofocus.
 pub fn sal_source(mode: Mode, sa: usize, qpe: f64) -> ImageSource {
+    sal_source_af(mode, sa, qpe, Autofocus::None)
+}
+
+/// [`sal_source`] with `autofocus` applied to every SAL speckle look's phase history.
+pub fn sal_source_af(mode: Mode, sa: usize, qpe: f64, autofocus: Autofocus) -> ImageSource {
     ImageSource::Simulated(SalParams {
         sa: sa.max(1),
         qpe,
+        autofocus,
         ..SalParams::for_mode(mode)
+    })
+}
+
+/// The ig-speckle source (DESIGN 5a): the default IG, blurred by the PSF of `qpe`
+/// radians, speckled by the first-order model with `sa` looks.
+pub fn ig_speckle_source(sa: usize, qpe: f64) -> ImageSource {
+    ig_speckle_source_model(sa, qpe, SpeckleModel::FirstOrder)
+}
+
+/// [`ig_speckle_source`] with the speckle model `model`.
+pub fn ig_speckle_source_model(sa: usize, qpe: f64, model: SpeckleModel) -> ImageSource {
+    ImageSource::IgSpeckle(IgSpeckleParams {
+        sa: sa.max(1),
+        qpe,
+        model,
+        ..IgSpeckleParams::default()
     })
 }
 

@@ -17,6 +17,7 @@ use crate::io::png::PngWriteError;
 use crate::mesh::MeshError;
 use crate::mesh::spec::MeshSpecError;
 use crate::sim::SimError;
+use crate::sim::ig_speckle::IgSpeckleError;
 
 /// A host-gen failure.
 #[derive(Debug)]
@@ -48,6 +49,13 @@ pub enum Error {
         target: String,
         /// Why.
         source: IgError,
+    },
+    /// An ig-speckle image of a target could not be formed.
+    IgSpeckle {
+        /// The target: class name, built-in name or mesh file.
+        target: String,
+        /// Why.
+        source: IgSpeckleError,
     },
     /// A simulated SAL/SAR image of a target could not be formed.
     Sim {
@@ -85,6 +93,7 @@ impl fmt::Display for Error {
             Error::NpyWrite(e) => e.fmt(f),
             Error::Png(e) => e.fmt(f),
             Error::Ig { target, source } => write!(f, "{target}: {source}"),
+            Error::IgSpeckle { target, source } => write!(f, "{target}: {source}"),
             Error::Sim { target, source } => write!(f, "{target}: {source}"),
             Error::Train { class: Some(c), source } => write!(f, "{c}: {source}"),
             Error::Train { class: None, source } => source.fmt(f),
@@ -105,6 +114,7 @@ impl std::error::Error for Error {
             Error::NpyWrite(e) => Some(e),
             Error::Png(e) => Some(e),
             Error::Ig { source, .. } => Some(source),
+            Error::IgSpeckle { source, .. } => Some(source),
             Error::Sim { source, .. } => Some(source),
             Error::Train { source, .. } => Some(source),
             Error::PackWrite(e) => Some(e),

@@ -1,6 +1,7 @@
 //! Where training and test images come from: a class's prepared mesh
-//! ([`TargetModel`]), the kind of image formed of it ([`ImageSource`]: IG, or a
-//! simulated SAL or SAR image), and the azimuth grid looks are taken on
+//! ([`TargetModel`]), the kind of image formed of it ([`ImageSource`]: IG, IG with
+//! the sensor's speckle, or a simulated SAL or SAR image), one look of it prepared
+//! for many seeded draws ([`PreparedImage`]), and the azimuth grid looks are taken on
 //! ([`azimuths`]). Training (the `train` module) and firmware-sim's tests share these.
 
 use crate::error::Error;
@@ -9,13 +10,19 @@ use crate::ig::{IgParams, ig_image};
 use crate::image::Image;
 use crate::mesh::Mesh;
 use crate::raycast::Scene;
-use crate::sim::{Mode, SalParams, Simulator};
+use crate::sim::ig_speckle::PreparedIgSpeckle;
+pub use crate::sim::ig_speckle::{IgSpeckleParams, SpeckleModel};
+use crate::sim::{Mode, PreparedLook, SalParams, Simulator};
 
 /// The kind of image formed of a target.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ImageSource {
     /// IG images (deterministic; repeated copies are identical).
     Ig(IgParams),
+    /// IG images with the sensor's statistics (`DESIGN.md` section 5a): QPE blur,
+    /// then speckle of `sa` looks by the chosen model, a new draw per seed (training
+    /// copies are seeded like SAL copies).
+    IgSpeckle(IgSpeckleParams),
     /// Simulated images: SAL (diffuse, speckled) or SAR (specular physical optics),
     /// as `SalParams::mode` says. Copy `d` of look `k` of class `c` in a training set
     /// uses the speckle seed `train::image_seed(seed, c, k, d)`.
@@ -23,10 +30,11 @@ pub enum ImageSource {
 }
 
 impl ImageSource {
-    /// "ig", "sal" or "sar", for the pack header.
+    /// "ig", "ig-speckle", "sal" or "sar", for the pack header.
     pub fn name(&self) -> &'static str {
         match self {
             ImageSource::Ig(_) => "ig",
+            ImageSource::IgSpeckle(_) => "ig-speckle",
             ImageSource::Simulated(p) => match p.mode {
                 Mode::Sal => "sal",
                 Mode::Sar => "sar",
@@ -38,6 +46,7 @@ impl ImageSource {
     pub fn grid(&self) -> ImageGrid {
         match self {
             ImageSource::Ig(p) => p.grid,
+            ImageSource::IgSpeckle(p) => p.ig.grid,
             ImageSource::Simulated(p) => p.grid,
         }
     }
@@ -71,21 +80,86 @@ impl TargetModel {
         &self.sim
     }
 
-    /// One image of `look` from `source`, with speckle seed `seed` for SAL/SAR.
-    /// Errors name the class ([`Error::Ig`], [`Error::Sim`]).
+    /// One image of `look` from `source`, with speckle seed `seed` for SAL and
+    /// ig-speckle (IG and SAR ignore it). Errors name the class ([`Error::Ig`],
+    /// [`Error::IgSpeckle`], [`Error::Sim`]).
     pub fn image(&self, source: &ImageSource, look: Look, seed: u64) -> Result<Image, Error> {
-        match source {
-            ImageSource::Ig(p) => ig_image(self.scene(), self.mesh(), look, p).map_err(|source| Error::Ig {
-                target: self.name.clone(),
-                source,
-            }),
-            ImageSource::Simulated(p) => {
-                let p = SalParams { seed, ..p.clone() };
-                self.sim.image(look, &p).map_err(|source| Error::Sim {
+        self.prepare(source, look)?.image(seed)
+    }
+
+    /// Prepares `look` from `source` for many seeded draws: what does not depend on
+    /// the seed (the IG, the SAL scatterers and their geometry, the SAR image) is
+    /// formed once. `prepare(s, l)?.image(seed)` is [`TargetModel::image`]`(s, l, seed)`
+    /// bit for bit.
+    pub fn prepare(&self, source: &ImageSource, look: Look) -> Result<PreparedImage, Error> {
+        let ig_err = |source| Error::Ig {
+            target: self.name.clone(),
+            source,
+        };
+        let sim_err = |source| Error::Sim {
+            target: self.name.clone(),
+            source,
+        };
+        let kind = match source {
+            ImageSource::Ig(p) => Prepared::Fixed(ig_image(self.scene(), self.mesh(), look, p).map_err(ig_err)?),
+            ImageSource::IgSpeckle(p) => {
+                p.validate().map_err(|source| Error::IgSpeckle {
                     target: self.name.clone(),
                     source,
-                })
+                })?;
+                let ig = ig_image(self.scene(), self.mesh(), look, &p.ig).map_err(ig_err)?;
+                Prepared::IgSpeckle(Box::new(PreparedIgSpeckle::new(&ig, p).map_err(|source| {
+                    Error::IgSpeckle {
+                        target: self.name.clone(),
+                        source,
+                    }
+                })?))
             }
+            ImageSource::Simulated(p) => match p.mode {
+                Mode::Sal => Prepared::Sal(Box::new(self.sim.prepare(look, p).map_err(sim_err)?), p.sa),
+                Mode::Sar => Prepared::Fixed(self.sim.image(look, p).map_err(sim_err)?),
+            },
+        };
+        Ok(PreparedImage {
+            target: self.name.clone(),
+            kind,
+        })
+    }
+}
+
+/// One look of one class from one source, prepared for many seeded draws
+/// ([`TargetModel::prepare`]).
+#[derive(Debug)]
+pub struct PreparedImage {
+    target: String,
+    kind: Prepared,
+}
+
+#[derive(Debug)]
+enum Prepared {
+    /// IG or SAR: the same image whatever the seed.
+    Fixed(Image),
+    /// SAL geometry and its SA.
+    Sal(Box<PreparedLook>, usize),
+    /// An IG image prepared for speckle.
+    IgSpeckle(Box<PreparedIgSpeckle>),
+}
+
+impl PreparedImage {
+    /// Whether draws differ by seed (SAL, ig-speckle); IG and SAR images do not.
+    pub fn is_random(&self) -> bool {
+        !matches!(self.kind, Prepared::Fixed(_))
+    }
+
+    /// The image of seed `seed` (a function of the seed only).
+    pub fn image(&self, seed: u64) -> Result<Image, Error> {
+        match &self.kind {
+            Prepared::Fixed(img) => Ok(img.clone()),
+            Prepared::Sal(pl, sa) => Ok(pl.image(*sa, seed)),
+            Prepared::IgSpeckle(m) => m.image(seed).map_err(|source| Error::IgSpeckle {
+                target: self.target.clone(),
+                source,
+            }),
         }
     }
 }
@@ -111,6 +185,7 @@ mod tests {
     #[test]
     fn names_say_the_mode() {
         assert_eq!(ImageSource::Ig(IgParams::default()).name(), "ig");
+        assert_eq!(ImageSource::IgSpeckle(IgSpeckleParams::default()).name(), "ig-speckle");
         assert_eq!(ImageSource::Simulated(SalParams::sal()).name(), "sal");
         assert_eq!(ImageSource::Simulated(SalParams::sar()).name(), "sar");
     }

@@ -81,8 +81,8 @@ pub struct TrainImage {
 }
 
 /// The training images of `targets` from `source`: every training azimuth of
-/// `spec`, `n_dups` copies each (a new speckle draw per copy for SAL/SAR; IG copies
-/// are identical), in class-major, azimuth, copy order. Formed in parallel; the
+/// `spec`, `n_dups` copies each (a new speckle draw per copy, seeded [`image_seed`],
+/// for SAL and ig-speckle; IG and SAR copies are identical), in class-major, azimuth, copy order. Formed in parallel; the
 /// result does not depend on the thread count. Independent of nQ and bin size, so
 /// one set can train many packs.
 pub fn training_set(
@@ -92,7 +92,6 @@ pub fn training_set(
     progress: bool,
 ) -> Result<Vec<TrainImage>, Error> {
     let az = spec.azimuths();
-    let noisy = !matches!(source, ImageSource::Ig(_));
     let dups = spec.n_dups.max(1);
     let bar = crate::io::progress::bar(progress, (targets.len() * az.len()) as u64, "training images");
     let jobs: Vec<(usize, usize)> = (0..targets.len())
@@ -102,26 +101,22 @@ pub fn training_set(
         .par_iter()
         .map(|&(c, k)| {
             let look = Look::new(az[k], spec.el_deg);
-            let r = if noisy {
-                (0..dups)
-                    .map(|d| {
-                        let img = targets[c].image(source, look, image_seed(spec.seed, c, k, d))?;
-                        Ok(TrainImage {
-                            class: c,
-                            az_deg: az[k],
-                            pixels: to_u16(&img, Gain::Peak).pixels,
-                        })
+            // What does not depend on the seed (IG, SAL geometry, SAR image) is formed
+            // once per look; random sources then draw each copy from its own seed.
+            let r = targets[c].prepare(source, look).and_then(|prep| {
+                let train_image = |seed| {
+                    Ok(TrainImage {
+                        class: c,
+                        az_deg: az[k],
+                        pixels: to_u16(&prep.image(seed)?, Gain::Peak).pixels,
                     })
-                    .collect()
-            } else {
-                let img = targets[c].image(source, look, 0)?;
-                let one = TrainImage {
-                    class: c,
-                    az_deg: az[k],
-                    pixels: to_u16(&img, Gain::Peak).pixels,
                 };
-                Ok(vec![one; dups])
-            };
+                if prep.is_random() {
+                    (0..dups).map(|d| train_image(image_seed(spec.seed, c, k, d))).collect()
+                } else {
+                    Ok(vec![train_image(0)?; dups])
+                }
+            });
             bar.inc(1);
             r
         })

@@ -1,10 +1,14 @@
 //! `firmware-sim eval`: the study's protocol on one pack.
 //!
 //! ```text
-//! firmware-sim eval --pack F --test-source sal|ig|sar [--el 15] [--pose-error E[,E..]] [--runs R]
-//!                   [--sa N] [--qpe Q] [--seed S] [--algo qmse,mpm] [--shift S] [--mesh NAME=F ..]
-//!                   [--out DIR] [--shard i/N] [--json]
+//! firmware-sim eval --pack F --test-source sal|ig|ig-speckle|sar [--el 15] [--pose-error E[,E..]]
+//!                   [--runs R] [--sa N] [--qpe Q] [--autofocus none|pga]
+//!                   [--speckle-model first-order|correlated] [--seed S] [--algo qmse,mpm]
+//!                   [--shift S] [--mesh NAME=F ..] [--out DIR] [--shard i/N] [--json]
 //! ```
+//!
+//! The test set's label (the `test` factor) is the source's name ("sal", "ig",
+//! "ig-speckle", "sar"), with "-pga" appended for autofocused SAL tests.
 
 use std::path::PathBuf;
 
@@ -14,7 +18,9 @@ use crate::error::{Error, Result};
 use crate::eval::PackEntry;
 use crate::factors::Factors;
 use crate::job::{Kind, Shard};
-use crate::plan::{Plan, cross_cells, ig_source, load_targets, sal_source, test_set};
+use crate::plan::{Plan, cross_cells, ig_source, ig_speckle_source_model, load_targets, sal_source_af, test_set};
+use host_gen::sim::Autofocus;
+use host_gen::source::SpeckleModel;
 
 /// `--test-source`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -23,6 +29,8 @@ pub enum TestSourceArg {
     Sal,
     /// IG images.
     Ig,
+    /// IG images with the sensor's speckle (SA looks, QPE blur; DESIGN 5a).
+    IgSpeckle,
     /// Simulated SAR images.
     Sar,
 }
@@ -48,12 +56,19 @@ pub struct Args {
     /// Seeded runs.
     #[arg(long, default_value_t = 10)]
     pub runs: usize,
-    /// Speckle looks averaged per SAL test image.
+    /// Speckle looks averaged per SAL or ig-speckle test image (1..=100000).
     #[arg(long, default_value_t = 80)]
     pub sa: usize,
-    /// Quadratic phase error of SAL test images, radians.
-    #[arg(long, default_value_t = 0.0)]
+    /// Quadratic phase error of SAL test images (ig-speckle: the blur of the expected
+    /// intensity), radians.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub qpe: f64,
+    /// Autofocus of SAL test images (each speckle look's phase history).
+    #[arg(long, value_enum, default_value_t)]
+    pub autofocus: Autofocus,
+    /// Speckle model of ig-speckle test images.
+    #[arg(long = "speckle-model", value_enum, default_value_t)]
+    pub speckle_model: SpeckleModel,
     /// Base seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -112,13 +127,29 @@ pub fn run(args: &Args) -> Result<()> {
         factors: pack_factors,
         bytes: bytes.clone(),
     }];
+    if !(1..=100_000).contains(&args.sa) {
+        return Err(Error::Usage(format!(
+            "--sa {}: expected 1..=100000 speckle looks",
+            args.sa
+        )));
+    }
+    if !args.qpe.is_finite() {
+        return Err(Error::Usage(format!(
+            "--qpe {}: expected a finite phase in radians",
+            args.qpe
+        )));
+    }
     let targets = load_targets(&classes, &args.mesh)?;
     let source = match args.test_source {
         TestSourceArg::Ig => ig_source(),
-        TestSourceArg::Sal => sal_source(host_gen::sim::Mode::Sal, args.sa, args.qpe),
-        TestSourceArg::Sar => sal_source(host_gen::sim::Mode::Sar, 1, args.qpe),
+        TestSourceArg::IgSpeckle => ig_speckle_source_model(args.sa, args.qpe, args.speckle_model),
+        TestSourceArg::Sal => sal_source_af(host_gen::sim::Mode::Sal, args.sa, args.qpe, args.autofocus),
+        TestSourceArg::Sar => sal_source_af(host_gen::sim::Mode::Sar, 1, args.qpe, args.autofocus),
     };
-    let label = format!("{:?}", args.test_source).to_lowercase();
+    let mut label = source.name().to_string();
+    if args.test_source == TestSourceArg::Sal && args.autofocus == Autofocus::Pga {
+        label.push_str("-pga");
+    }
     let test_factors = Factors {
         sa: Some(args.sa),
         qpe: Some(args.qpe),

@@ -5,7 +5,11 @@
 //! host-gen ig (--target NAME | --mesh F [--units U] [--up A] [--forward A]) --az D --el D
 //!             --out F.npy [--value amplitude|sum] [--plane slant|ground] [--point hit|center]
 //!             [--one-sided] [--png F.png] [--allow-outside]
+//!             [--speckle-sa N [--seed S] [--qpe RAD] [--speckle-model first-order|correlated]]
 //! ```
+//!
+//! With `--speckle-sa` the image is the `ig-speckle` source's (`DESIGN.md` section
+//! 5a): the IG blurred by the QPE's PSF, then speckled with N looks from `--seed`.
 
 use std::path::PathBuf;
 
@@ -17,6 +21,7 @@ use crate::ig::{IgError, IgParams, Point, Value, ig_image_report};
 use crate::io::npy::{self, Dtype};
 use crate::io::png::{PngScale, write_png};
 use crate::raycast::Scene;
+use crate::sim::ig_speckle::{IgSpeckleParams, SpeckleModel, ig_speckle};
 
 /// `--value`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -81,6 +86,24 @@ pub struct Args {
     /// Drop and count points outside the 10.2 m scene instead of failing.
     #[arg(long)]
     pub allow_outside: bool,
+    /// Speckle the IG with this many looks (the ig-speckle source; 1..=100000).
+    #[arg(long = "speckle-sa", value_name = "N")]
+    pub speckle_sa: Option<usize>,
+    /// Speckle seed (with --speckle-sa).
+    #[arg(long, value_name = "S", default_value_t = 0, requires = "speckle_sa")]
+    pub seed: u64,
+    /// Quadratic phase error whose PSF blurs the expected intensity, radians (with --speckle-sa).
+    #[arg(
+        long,
+        value_name = "RAD",
+        default_value_t = 0.0,
+        allow_hyphen_values = true,
+        requires = "speckle_sa"
+    )]
+    pub qpe: f64,
+    /// Speckle model (with --speckle-sa).
+    #[arg(long = "speckle-model", value_enum, default_value_t, requires = "speckle_sa")]
+    pub speckle_model: SpeckleModel,
 }
 
 impl Args {
@@ -113,6 +136,28 @@ impl Args {
 /// Runs the command.
 pub fn run(args: &Args) -> Result<(), CliError> {
     check_extension("--out", &args.out, ".npy", false)?;
+    let speckle = args.speckle_sa.map(|sa| IgSpeckleParams {
+        sa,
+        qpe: args.qpe,
+        model: args.speckle_model,
+        ig: args.params(),
+    });
+    if let Some(sp) = &speckle {
+        if !(1..=100_000).contains(&sp.sa) {
+            return Err(CliError::OutOfRange {
+                flag: "--speckle-sa",
+                value: sp.sa.to_string(),
+                expected: "1..=100000 speckle looks",
+            });
+        }
+        if !sp.qpe.is_finite() {
+            return Err(CliError::OutOfRange {
+                flag: "--qpe",
+                value: sp.qpe.to_string(),
+                expected: "a finite phase in radians",
+            });
+        }
+    }
     let mesh = args.source.load()?;
     let label = args.source.display_name();
     let t0 = std::time::Instant::now();
@@ -142,19 +187,33 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     if out.hits == 0 {
         eprintln!("warning: {label}: no ray hit the mesh; the image is all zero");
     }
-    npy::write(&args.out, &out.image, Dtype::F32)?;
+    let image = match &speckle {
+        Some(sp) => ig_speckle(&out.image, sp, args.seed).map_err(|source| crate::Error::IgSpeckle {
+            target: label.clone(),
+            source,
+        })?,
+        None => out.image.clone(),
+    };
+    npy::write(&args.out, &image, Dtype::F32)?;
     if let Some(png) = &args.png {
-        write_png(png, &out.image, PngScale::default())?;
+        write_png(png, &image, PngScale::default())?;
     }
+    let what = match &speckle {
+        Some(sp) => format!(
+            ", ig-speckle {:?} SA {} QPE {} rad seed {}",
+            sp.model, sp.sa, sp.qpe, args.seed
+        ),
+        None => String::new(),
+    };
     eprintln!(
-        "{label}: az {} el {}: {} triangles, {} rays, {} hits (A_ray {:.3e} m^2), max {:.4e}, {:.1} ms -> {}",
+        "{label}: az {} el {}: {} triangles, {} rays, {} hits (A_ray {:.3e} m^2){what}, max {:.4e}, {:.1} ms -> {}",
         args.az,
         args.el,
         scene.triangles(),
         out.rays,
         out.hits,
         out.a_ray,
-        out.image.max(),
+        image.max(),
         t0.elapsed().as_secs_f64() * 1e3,
         args.out.display()
     );

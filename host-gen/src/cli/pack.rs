@@ -2,9 +2,10 @@
 //! template pack (`DESIGN.md` section 8).
 //!
 //! ```text
-//! host-gen pack --targets A,B,.. | --mesh NAME=F ..  --source ig|sal|sar --nq N --bin D
+//! host-gen pack --targets A,B,.. | --mesh NAME=F ..  --source ig|ig-speckle|sal|sar --nq N --bin D
 //!               [--ndups N] [--el 17] [--az-step 2] [--seed S] [--tau 20]
-//!               [--algorithms qmse,mpm] [--sa N] [--qpe RAD] [--json] --out F.atrpack
+//!               [--algorithms qmse,mpm] [--sa N] [--qpe RAD] [--autofocus none|pga]
+//!               [--speckle-model first-order|correlated] [--json] --out F.atrpack
 //! ```
 
 use std::path::PathBuf;
@@ -15,8 +16,8 @@ use crate::cli::mesh_source::MeshSource;
 use crate::ig::IgParams;
 use crate::mesh::spec::MeshSpec;
 use crate::mesh::{Forward, NormalizeOptions, Units, UpAxis};
-use crate::sim::{Mode, SalParams};
-use crate::source::{ImageSource, TargetModel};
+use crate::sim::{Autofocus, Mode, SalParams};
+use crate::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
 use crate::train::{TrainSpec, pack_templates, train_templates};
 
 /// `--source`.
@@ -24,6 +25,8 @@ use crate::train::{TrainSpec, pack_templates, train_templates};
 pub enum SourceArg {
     /// IG images from the mesh (one ray per cell, cos gamma per hit).
     Ig,
+    /// IG images with the sensor's speckle (SA looks, QPE blur; DESIGN 5a).
+    IgSpeckle,
     /// Simulated SAL images (speckle, SA looks, QPE).
     Sal,
     /// Simulated SAR images (specular physical optics).
@@ -57,7 +60,7 @@ pub struct Args {
     /// Pose-bin size, degrees.
     #[arg(long, value_name = "DEG")]
     pub bin: f64,
-    /// Copies per training aspect (a new speckle draw per copy for sal/sar).
+    /// Copies per training aspect (a new speckle draw per copy for sal and ig-speckle).
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub ndups: usize,
     /// Training elevation, degrees.
@@ -75,12 +78,19 @@ pub struct Args {
     /// Algorithms to include.
     #[arg(long, value_delimiter = ',', default_value = "qmse,mpm", value_name = "qmse,mpm")]
     pub algorithms: Vec<String>,
-    /// Speckle looks averaged per SAL training image.
+    /// Speckle looks averaged per SAL or ig-speckle training image (1..=100000).
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub sa: usize,
-    /// Quadratic phase error of SAL training images, radians.
-    #[arg(long, default_value_t = 0.0, value_name = "RAD")]
+    /// Quadratic phase error of SAL training images (ig-speckle: the blur of the
+    /// expected intensity), radians.
+    #[arg(long, default_value_t = 0.0, value_name = "RAD", allow_hyphen_values = true)]
     pub qpe: f64,
+    /// Autofocus of SAL training images.
+    #[arg(long, value_enum, default_value_t)]
+    pub autofocus: Autofocus,
+    /// Speckle model of ig-speckle training images.
+    #[arg(long = "speckle-model", value_enum, default_value_t)]
+    pub speckle_model: SpeckleModel,
     /// Print the pack summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -148,10 +158,30 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             expected: "(0, 360] degrees",
         });
     }
+    if !(1..=100_000).contains(&args.sa) {
+        return Err(CliError::OutOfRange {
+            flag: "--sa",
+            value: args.sa.to_string(),
+            expected: "1..=100000 speckle looks",
+        });
+    }
+    if !args.qpe.is_finite() {
+        return Err(CliError::OutOfRange {
+            flag: "--qpe",
+            value: args.qpe.to_string(),
+            expected: "a finite phase in radians",
+        });
+    }
     check_extension("--out", &args.out, ".atrpack", false)?;
     let targets = load_targets(args)?;
     let source = match args.source {
         SourceArg::Ig => ImageSource::Ig(IgParams::default()),
+        SourceArg::IgSpeckle => ImageSource::IgSpeckle(IgSpeckleParams {
+            sa: args.sa,
+            qpe: args.qpe,
+            model: args.speckle_model,
+            ..IgSpeckleParams::default()
+        }),
         SourceArg::Sal | SourceArg::Sar => {
             let mode = if args.source == SourceArg::Sal {
                 Mode::Sal
@@ -159,8 +189,9 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                 Mode::Sar
             };
             ImageSource::Simulated(SalParams {
-                sa: args.sa.max(1),
+                sa: args.sa,
                 qpe: args.qpe,
+                autofocus: args.autofocus,
                 ..SalParams::for_mode(mode)
             })
         }

@@ -4,7 +4,7 @@
 //! ```text
 //! host-gen sal (--target NAME | --mesh F [--units U] [--up A] [--forward A]) --az D --el D
 //!              --out F.npy [--sa N] [--qpe RAD] [--seed S] [--mode sal|sar] [--png F.png]
-//!              [--refine 2] [--one-sided] [--allow-outside]
+//!              [--refine 2] [--one-sided] [--allow-outside] [--autofocus none|pga]
 //! ```
 //!
 //! The image is a function of the mesh, the look, the parameters and `--seed`: the
@@ -18,7 +18,7 @@ use crate::cli::mesh_source::MeshSource;
 use crate::geometry::{ExtentPolicy, Look};
 use crate::io::npy::{self, Dtype};
 use crate::io::png::{PngScale, write_png};
-use crate::sim::{Mode, PreparedLook, SalParams, SimError, Simulator};
+use crate::sim::{Autofocus, Mode, PreparedLook, SalParams, SimError, Simulator};
 
 /// Arguments of `host-gen sal`.
 #[derive(clap::Args, Debug)]
@@ -59,6 +59,9 @@ pub struct Args {
     /// Drop and count points outside the 10.2 m scene instead of failing.
     #[arg(long)]
     pub allow_outside: bool,
+    /// Autofocus of each speckle look's phase history before imaging (SAL).
+    #[arg(long, value_enum, default_value_t)]
+    pub autofocus: Autofocus,
 }
 
 impl Args {
@@ -70,6 +73,7 @@ impl Args {
             seed: self.seed,
             refine: self.refine,
             one_sided: self.one_sided,
+            autofocus: self.autofocus,
             extent: if self.allow_outside {
                 ExtentPolicy::Warn
             } else {
@@ -132,7 +136,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         write_png(png, &img, PngScale::default())?;
     }
     let what = match (p.mode, scat) {
-        (Mode::Sal, Some(n)) => format!("SAL, {n} scatterers, SA {}, QPE {} rad, seed {}", p.sa, p.qpe, p.seed),
+        (Mode::Sal, Some(n)) => format!(
+            "SAL, {n} scatterers, SA {}, QPE {} rad, autofocus {:?}, seed {}",
+            p.sa, p.qpe, p.autofocus, p.seed
+        ),
         _ => "SAR (physical optics, no speckle)".to_string(),
     };
     eprintln!(

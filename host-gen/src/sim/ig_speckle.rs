@@ -41,8 +41,117 @@ use rustfft::num_complex::{Complex, Complex32, Complex64};
 use rustfft::{Fft, FftPlanner};
 
 use super::speckle::{derive_seed, fill_cn01, look_rng};
-use crate::ig::dirichlet_power;
+use crate::ig::{IgParams, dirichlet_power};
 use crate::image::Image;
+
+/// Which speckle model the `ig-speckle` source applies to the IG image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpeckleModel {
+    /// Independent per-pixel Gamma(SA) intensity ([`first_order`]).
+    #[default]
+    FirstOrder,
+    /// A complex Gaussian field shaped by the point-spread function ([`Correlated`]).
+    Correlated,
+}
+
+/// The `ig-speckle` source (`DESIGN.md` section 5a): an IG amplitude image, blurred
+/// by the QPE's intensity PSF when `qpe != 0`, then speckled by `model` with `sa`
+/// looks. Seeded per image; the IG itself is deterministic.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IgSpeckleParams {
+    /// The IG image the speckle is applied to (its grid is the source's grid).
+    pub ig: IgParams,
+    /// Speckle looks averaged in intensity (1..=100000).
+    pub sa: usize,
+    /// Quadratic phase error the expected intensity is blurred by, radians.
+    pub qpe: f64,
+    /// The speckle model.
+    pub model: SpeckleModel,
+}
+
+impl Default for IgSpeckleParams {
+    fn default() -> Self {
+        Self {
+            ig: IgParams::default(),
+            sa: 1,
+            qpe: 0.0,
+            model: SpeckleModel::FirstOrder,
+        }
+    }
+}
+
+impl IgSpeckleParams {
+    /// Checks `sa` and `qpe` (the IG parameters are checked when the IG is formed).
+    pub fn validate(&self) -> Result<(), IgSpeckleError> {
+        check_sa(self.sa)?;
+        if !self.qpe.is_finite() {
+            return bad(format!("qpe {}: expected a finite phase in radians", self.qpe));
+        }
+        Ok(())
+    }
+}
+
+/// One IG image prepared for many speckle draws under [`IgSpeckleParams`]: the
+/// QPE-blurred expected amplitude (first-order) or the deconvolved field model
+/// (correlated), built once; [`PreparedIgSpeckle::image`] then draws one copy.
+#[derive(Debug)]
+pub struct PreparedIgSpeckle {
+    sa: usize,
+    model: Prepared,
+}
+
+#[derive(Debug)]
+enum Prepared {
+    FirstOrder(Image),
+    Correlated(Box<Correlated>),
+}
+
+impl PreparedIgSpeckle {
+    /// Prepares the IG amplitude image `ig` under `p` (`p.ig` is not used here: `ig`
+    /// is already formed).
+    pub fn new(ig: &Image, p: &IgSpeckleParams) -> Result<Self, IgSpeckleError> {
+        p.validate()?;
+        let model = match p.model {
+            SpeckleModel::FirstOrder => Prepared::FirstOrder(if p.qpe == 0.0 {
+                check_image(ig)?;
+                ig.clone()
+            } else {
+                qpe_blur(ig, p.qpe)?
+            }),
+            SpeckleModel::Correlated => Prepared::Correlated(Box::new(Correlated::new(
+                ig,
+                &CorrelatedOptions {
+                    qpe: p.qpe,
+                    ..CorrelatedOptions::default()
+                },
+            )?)),
+        };
+        Ok(Self { sa: p.sa, model })
+    }
+
+    /// The expected intensity every copy has on average (`qpe_blur(IG)^2`), row-major.
+    pub fn expected_intensity(&self) -> Vec<f64> {
+        match &self.model {
+            Prepared::FirstOrder(e) => e.data.iter().map(|a| a * a).collect(),
+            Prepared::Correlated(c) => c.expected_intensity().to_vec(),
+        }
+    }
+
+    /// The speckled copy of seed `seed` (a function of the seed only).
+    pub fn image(&self, seed: u64) -> Result<Image, IgSpeckleError> {
+        match &self.model {
+            Prepared::FirstOrder(e) => first_order(e, self.sa, seed),
+            Prepared::Correlated(c) => c.image(self.sa, seed),
+        }
+    }
+}
+
+/// One `ig-speckle` image of the IG amplitude image `ig`:
+/// [`PreparedIgSpeckle::new`] then [`PreparedIgSpeckle::image`].
+pub fn ig_speckle(ig: &Image, p: &IgSpeckleParams, seed: u64) -> Result<Image, IgSpeckleError> {
+    PreparedIgSpeckle::new(ig, p)?.image(seed)
+}
 
 /// Why a speckle model could not be built or evaluated.
 #[derive(Clone, Debug, PartialEq)]

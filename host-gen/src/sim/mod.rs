@@ -10,7 +10,9 @@
 //!    approximation beyond 1e-8 rad); for scattered point sets the separable product
 //!    `S = R^T diag(w) Z` ([`phase_history::Separable`], cross term below 1.5e-4 rad);
 //!    QPE folded into the slow-time factor;
-//! 3. image formation by 2-D DFT ([`pfa`]), intensity accumulated over the `sa`
+//! 3. with [`Autofocus::Pga`], phase-gradient autofocus ([`pga`]) of each look's
+//!    history (after the QPE);
+//! 4. image formation by 2-D DFT ([`pfa`]), intensity accumulated over the `sa`
 //!    looks in look order; the stored image is `sqrt(mean intensity)`.
 //!
 //! The geometry factors depend on the look only, so they are built once and reused by
@@ -60,6 +62,18 @@ pub enum Mode {
     Sar,
 }
 
+/// Autofocus applied to each SAL phase history before image formation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Autofocus {
+    /// None: the image shows whatever phase error the history carries.
+    #[default]
+    None,
+    /// Phase-gradient autofocus ([`pga::pga`] with [`pga::PgaOptions::default`]) on
+    /// every speckle look's history, after the QPE is applied.
+    Pga,
+}
+
 /// Simulation parameters. [`SalParams::sal`] (= `Default`) and [`SalParams::sar`] are
 /// the DESIGN defaults (Tables 4.1-4.3).
 #[derive(Clone, Debug, PartialEq)]
@@ -88,6 +102,9 @@ pub struct SalParams {
     pub one_sided: bool,
     /// BRDF per mesh group, as in IG.
     pub materials: MaterialTable,
+    /// Autofocus of each SAL speckle look's phase history (none by default; SAR
+    /// ignores it).
+    pub autofocus: Autofocus,
 }
 
 impl Default for SalParams {
@@ -111,6 +128,7 @@ impl SalParams {
             extent: ExtentPolicy::Error,
             one_sided: false,
             materials: MaterialTable::default(),
+            autofocus: Autofocus::None,
         }
     }
 
@@ -167,6 +185,12 @@ impl SalParams {
         }
         if !self.qpe.is_finite() {
             return bad(format!("qpe {}: expected a finite phase in radians", self.qpe));
+        }
+        if self.autofocus == Autofocus::Pga && g.cols < 3 {
+            return bad(format!(
+                "autofocus pga on {} slow-time samples: expected at least 3",
+                g.cols
+            ));
         }
         if self.refine == 0 || self.refine > 64 || !(self.grid_scale.is_finite() && self.grid_scale > 0.0) {
             return bad(format!(
@@ -249,6 +273,7 @@ pub struct PreparedLook {
     pfa: Arc<Pfa>,
     grid: ImageGrid,
     wf: Waveform,
+    autofocus: Autofocus,
 }
 
 impl PreparedLook {
@@ -277,7 +302,21 @@ impl PreparedLook {
             pfa,
             grid: p.grid,
             wf,
+            autofocus: p.autofocus,
         }
+    }
+
+    /// Forms the image of one speckle look's synthesized history, autofocused first
+    /// when the parameters ask for it.
+    fn form(&self, s: &[Complex32]) -> Vec<Complex64> {
+        let mut ph = to_history(s, &self.grid);
+        if self.autofocus == Autofocus::Pga {
+            // `validate` guarantees at least 3 slow-time samples, so PGA can refuse
+            // only a non-finite history; its image is then non-finite with or without
+            // the correction, and is formed uncorrected.
+            let _ = pga::pga(&mut ph, &pga::PgaOptions::default());
+        }
+        self.pfa.form(&ph)
     }
 
     /// Scatterers in the look.
@@ -299,7 +338,7 @@ impl PreparedLook {
         }
         let mut s = vec![Complex::new(0.0f32, 0.0); self.grid.rows * self.grid.cols];
         self.sep.synth_into(&w, &mut Vec::new(), &mut s);
-        self.pfa.form(&to_history(&s, &self.grid))
+        self.form(&s)
     }
 
     /// The SAL amplitude image: `sqrt` of the mean intensity of `sa` speckle looks
@@ -319,7 +358,7 @@ impl PreparedLook {
                 for k in ch * LOOKS_PER_CHUNK..((ch + 1) * LOOKS_PER_CHUNK).min(sa) {
                     speckle::fill_cn01(&mut speckle::look_rng(seed, k as u64), &mut w);
                     self.sep.synth_into(&w, &mut scratch, &mut s);
-                    let img = self.pfa.form(&to_history(&s, &self.grid));
+                    let img = self.form(&s);
                     for (a, z) in acc.iter_mut().zip(&img) {
                         *a += z.norm_sqr();
                     }
