@@ -5,7 +5,7 @@
 //! models here add the sensor's randomness without a phase history:
 //!
 //! - [`first_order`]: `I = IG^2 G`, `G ~ Gamma(SA, 1/SA)` independently per pixel
-//!   (Marsaglia-Tsang, ChaCha8 stream 0 of the copy's seed); the image is `sqrt(I)`.
+//!   ([`gamma_variate`], ChaCha8 stream 0 of the copy's seed); the image is `sqrt(I)`.
 //! - [`Correlated`]: per look a circular complex Gaussian field shaped by the PSF. The
 //!   IG intensity is deconvolved (Richardson-Lucy, non-negative) onto scatterer
 //!   densities on the half-pixel lattice (the SAL simulator's scatterers are sub-pixel
@@ -210,8 +210,23 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// One `Gamma(shape, 1)` variate, `shape >= 1`, by Marsaglia and Tsang (2000).
+/// Integer shapes up to this are drawn as a sum of exponentials ([`gamma_variate`]).
+pub const EXP_SUM_MAX_SHAPE: f64 = 16.0;
+
+/// One `Gamma(shape, 1)` variate, `shape >= 1`: for an integer shape up to
+/// [`EXP_SUM_MAX_SHAPE`] the sum of `shape` unit exponentials, `-ln(U_1 ... U_shape)`
+/// (one logarithm, exact in distribution, several times cheaper at the SA of a
+/// single-look sensor); otherwise Marsaglia and Tsang (2000).
 pub fn gamma_variate(rng: &mut ChaCha8Rng, shape: f64) -> f64 {
+    if shape.fract() == 0.0 && (1.0..=EXP_SUM_MAX_SHAPE).contains(&shape) {
+        // Each uniform is at least 2^-54, so 16 of them stay far above the smallest
+        // normal f64 (2^-1022).
+        let mut p = 1.0;
+        for _ in 0..shape as usize {
+            p *= uniform(rng);
+        }
+        return -p.ln();
+    }
     let d = shape.max(1.0) - 1.0 / 3.0;
     let c = 1.0 / (9.0 * d).sqrt();
     loop {
@@ -918,7 +933,8 @@ mod tests {
     #[test]
     fn gamma_variates_have_the_right_moments() {
         let mut rng = look_rng(3, 0);
-        for a in [1.0, 5.0, 80.0] {
+        // Sums of exponentials (1, 5, 16) and Marsaglia-Tsang (17, 80).
+        for a in [1.0, 5.0, 16.0, 17.0, 80.0] {
             let v: Vec<f64> = (0..100_000).map(|_| gamma_variate(&mut rng, a)).collect();
             let n = v.len() as f64;
             let m = v.iter().sum::<f64>() / n;

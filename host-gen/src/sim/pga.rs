@@ -4,7 +4,7 @@
 //! A phase error `phi(m)` common to every frequency multiplies slow-time sample `m`
 //! (the section 5 QPE is `qpe ((m - mc)/mc)^2`). Per iteration:
 //! 1. range-compress (inverse DFT over frequency, as [`super::pfa`]) and form the
-//!    cross-range image of every range bin (forward DFT over slow time);
+//!    cross-range image of every range bin (forward DFT over slow time, by FFT);
 //! 2. circularly shift the brightest pixel of each range bin to the centre column;
 //! 3. window the shifted bins about the centre: the first iteration keeps the whole
 //!    row, later ones `min(shrink x previous, 2 x` the -10 dB width of the bins'
@@ -23,6 +23,7 @@
 use std::f64::consts::TAU;
 use std::fmt;
 
+use rustfft::FftPlanner;
 use rustfft::num_complex::Complex64;
 
 use super::phase_history::PhaseHistory;
@@ -158,13 +159,13 @@ pub fn pga(ph: &mut PhaseHistory, opts: &PgaOptions) -> Result<PgaReport, PgaErr
             }
         }
     }
-    // Cross-range transform: X(q) = sum_m g(m) exp(-j 2 pi (m - mc)(q - mc)/nm).
-    let tw_m: Vec<Complex64> = (0..nm * nm)
-        .map(|k| {
-            let (m, q) = (k / nm, k % nm);
-            Complex64::from_polar(1.0, -TAU * (m as f64 - mc as f64) * (q as f64 - mc as f64) / nm as f64)
-        })
-        .collect();
+    // Cross-range transform X(q) = sum_m g(m) exp(-j 2 pi (m - mc)(q - mc)/nm) by FFT:
+    // with a[k] = g[(k + mc) mod nm], X(q) = FFT(a)[(q - mc) mod nm]; the way back
+    // (exp(+j ...)) is the unnormalised inverse FFT with the same index shifts.
+    let mut planner = FftPlanner::<f64>::new();
+    let (fwd, inv) = (planner.plan_fft_forward(nm), planner.plan_fft_inverse(nm));
+    let mut scratch = vec![Complex64::new(0.0, 0.0); fwd.get_inplace_scratch_len().max(inv.get_inplace_scratch_len())];
+    let mut buf = vec![Complex64::new(0.0, 0.0); nm];
     let mut total = vec![0.0; nm];
     let mut window = nm;
     let mut report = PgaReport {
@@ -180,8 +181,12 @@ pub fn pga(ph: &mut PhaseHistory, opts: &PgaOptions) -> Result<PgaReport, PgaErr
         let mut peaks = vec![0.0f64; nf];
         for p in 0..nf {
             let grow = &g[p * nm..(p + 1) * nm];
+            for (k, b) in buf.iter_mut().enumerate() {
+                *b = grow[(k + mc) % nm];
+            }
+            fwd.process_with_scratch(&mut buf, &mut scratch);
             for (q, xq) in x.iter_mut().enumerate() {
-                *xq = grow.iter().enumerate().map(|(m, v)| v * tw_m[m * nm + q]).sum();
+                *xq = buf[(q + nm - mc) % nm];
             }
             let (qmax, pk) = x
                 .iter()
@@ -220,14 +225,21 @@ pub fn pga(ph: &mut PhaseHistory, opts: &PgaOptions) -> Result<PgaReport, PgaErr
         // 4: back to slow time, ML phase-difference kernel.
         let mut acc = vec![Complex64::new(0.0, 0.0); nm];
         let mut gm = vec![Complex64::new(0.0, 0.0); nm];
+        let (q_lo, q_hi) = (mc - half_w.min(mc), (mc + half_w).min(nm - 1));
         for &p in &used {
             let row = &shifted[p * nm..(p + 1) * nm];
+            // gm(m) = sum over the window of row(q) exp(+j 2 pi (m - mc)(q - mc)/nm).
+            for (k, b) in buf.iter_mut().enumerate() {
+                let q = (k + mc) % nm;
+                *b = if (q_lo..=q_hi).contains(&q) {
+                    row[q]
+                } else {
+                    Complex64::new(0.0, 0.0)
+                };
+            }
+            inv.process_with_scratch(&mut buf, &mut scratch);
             for (m, o) in gm.iter_mut().enumerate() {
-                let mut s = Complex64::new(0.0, 0.0);
-                for q in mc - half_w.min(mc)..=(mc + half_w).min(nm - 1) {
-                    s += row[q] * tw_m[m * nm + q].conj();
-                }
-                *o = s;
+                *o = buf[(m + nm - mc) % nm];
             }
             for m in 1..nm {
                 acc[m] += gm[m] * gm[m - 1].conj();
