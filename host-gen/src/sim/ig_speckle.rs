@@ -5,7 +5,7 @@
 //! models here add the sensor's randomness without a phase history:
 //!
 //! - [`first_order`]: `I = IG^2 G`, `G ~ Gamma(SA, 1/SA)` independently per pixel
-//!   (Marsaglia-Tsang, ChaCha8 stream 0 of the copy's seed); the image is `sqrt(I)`.
+//!   ([`gamma_variate`], ChaCha8 stream 0 of the copy's seed); the image is `sqrt(I)`.
 //! - [`Correlated`]: per look a circular complex Gaussian field shaped by the PSF. The
 //!   IG intensity is deconvolved (Richardson-Lucy, non-negative) onto scatterer
 //!   densities on the half-pixel lattice (the SAL simulator's scatterers are sub-pixel
@@ -41,8 +41,117 @@ use rustfft::num_complex::{Complex, Complex32, Complex64};
 use rustfft::{Fft, FftPlanner};
 
 use super::speckle::{derive_seed, fill_cn01, look_rng};
-use crate::ig::dirichlet_power;
+use crate::ig::{IgParams, dirichlet_power};
 use crate::image::Image;
+
+/// Which speckle model the `ig-speckle` source applies to the IG image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpeckleModel {
+    /// Independent per-pixel Gamma(SA) intensity ([`first_order`]).
+    #[default]
+    FirstOrder,
+    /// A complex Gaussian field shaped by the point-spread function ([`Correlated`]).
+    Correlated,
+}
+
+/// The `ig-speckle` source (`DESIGN.md` section 5a): an IG amplitude image, blurred
+/// by the QPE's intensity PSF when `qpe != 0`, then speckled by `model` with `sa`
+/// looks. Seeded per image; the IG itself is deterministic.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IgSpeckleParams {
+    /// The IG image the speckle is applied to (its grid is the source's grid).
+    pub ig: IgParams,
+    /// Speckle looks averaged in intensity (1..=100000).
+    pub sa: usize,
+    /// Quadratic phase error the expected intensity is blurred by, radians.
+    pub qpe: f64,
+    /// The speckle model.
+    pub model: SpeckleModel,
+}
+
+impl Default for IgSpeckleParams {
+    fn default() -> Self {
+        Self {
+            ig: IgParams::default(),
+            sa: 1,
+            qpe: 0.0,
+            model: SpeckleModel::FirstOrder,
+        }
+    }
+}
+
+impl IgSpeckleParams {
+    /// Checks `sa` and `qpe` (the IG parameters are checked when the IG is formed).
+    pub fn validate(&self) -> Result<(), IgSpeckleError> {
+        check_sa(self.sa)?;
+        if !self.qpe.is_finite() {
+            return bad(format!("qpe {}: expected a finite phase in radians", self.qpe));
+        }
+        Ok(())
+    }
+}
+
+/// One IG image prepared for many speckle draws under [`IgSpeckleParams`]: the
+/// QPE-blurred expected amplitude (first-order) or the deconvolved field model
+/// (correlated), built once; [`PreparedIgSpeckle::image`] then draws one copy.
+#[derive(Debug)]
+pub struct PreparedIgSpeckle {
+    sa: usize,
+    model: Prepared,
+}
+
+#[derive(Debug)]
+enum Prepared {
+    FirstOrder(Image),
+    Correlated(Box<Correlated>),
+}
+
+impl PreparedIgSpeckle {
+    /// Prepares the IG amplitude image `ig` under `p` (`p.ig` is not used here: `ig`
+    /// is already formed).
+    pub fn new(ig: &Image, p: &IgSpeckleParams) -> Result<Self, IgSpeckleError> {
+        p.validate()?;
+        let model = match p.model {
+            SpeckleModel::FirstOrder => Prepared::FirstOrder(if p.qpe == 0.0 {
+                check_image(ig)?;
+                ig.clone()
+            } else {
+                qpe_blur(ig, p.qpe)?
+            }),
+            SpeckleModel::Correlated => Prepared::Correlated(Box::new(Correlated::new(
+                ig,
+                &CorrelatedOptions {
+                    qpe: p.qpe,
+                    ..CorrelatedOptions::default()
+                },
+            )?)),
+        };
+        Ok(Self { sa: p.sa, model })
+    }
+
+    /// The expected intensity every copy has on average (`qpe_blur(IG)^2`), row-major.
+    pub fn expected_intensity(&self) -> Vec<f64> {
+        match &self.model {
+            Prepared::FirstOrder(e) => e.data.iter().map(|a| a * a).collect(),
+            Prepared::Correlated(c) => c.expected_intensity().to_vec(),
+        }
+    }
+
+    /// The speckled copy of seed `seed` (a function of the seed only).
+    pub fn image(&self, seed: u64) -> Result<Image, IgSpeckleError> {
+        match &self.model {
+            Prepared::FirstOrder(e) => first_order(e, self.sa, seed),
+            Prepared::Correlated(c) => c.image(self.sa, seed),
+        }
+    }
+}
+
+/// One `ig-speckle` image of the IG amplitude image `ig`:
+/// [`PreparedIgSpeckle::new`] then [`PreparedIgSpeckle::image`].
+pub fn ig_speckle(ig: &Image, p: &IgSpeckleParams, seed: u64) -> Result<Image, IgSpeckleError> {
+    PreparedIgSpeckle::new(ig, p)?.image(seed)
+}
 
 /// Why a speckle model could not be built or evaluated.
 #[derive(Clone, Debug, PartialEq)]
@@ -101,8 +210,23 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// One `Gamma(shape, 1)` variate, `shape >= 1`, by Marsaglia and Tsang (2000).
+/// Integer shapes up to this are drawn as a sum of exponentials ([`gamma_variate`]).
+pub const EXP_SUM_MAX_SHAPE: f64 = 16.0;
+
+/// One `Gamma(shape, 1)` variate, `shape >= 1`: for an integer shape up to
+/// [`EXP_SUM_MAX_SHAPE`] the sum of `shape` unit exponentials, `-ln(U_1 ... U_shape)`
+/// (one logarithm, exact in distribution, several times cheaper at the SA of a
+/// single-look sensor); otherwise Marsaglia and Tsang (2000).
 pub fn gamma_variate(rng: &mut ChaCha8Rng, shape: f64) -> f64 {
+    if shape.fract() == 0.0 && (1.0..=EXP_SUM_MAX_SHAPE).contains(&shape) {
+        // Each uniform is at least 2^-54, so 16 of them stay far above the smallest
+        // normal f64 (2^-1022).
+        let mut p = 1.0;
+        for _ in 0..shape as usize {
+            p *= uniform(rng);
+        }
+        return -p.ln();
+    }
     let d = shape.max(1.0) - 1.0 / 3.0;
     let c = 1.0 / (9.0 * d).sqrt();
     loop {
@@ -809,7 +933,8 @@ mod tests {
     #[test]
     fn gamma_variates_have_the_right_moments() {
         let mut rng = look_rng(3, 0);
-        for a in [1.0, 5.0, 80.0] {
+        // Sums of exponentials (1, 5, 16) and Marsaglia-Tsang (17, 80).
+        for a in [1.0, 5.0, 16.0, 17.0, 80.0] {
             let v: Vec<f64> = (0..100_000).map(|_| gamma_variate(&mut rng, a)).collect();
             let n = v.len() as f64;
             let m = v.iter().sum::<f64>() / n;
