@@ -1,6 +1,7 @@
 //! `firmware-sim demo [--out DIR]`: the demo study ([`crate::studies::demo`]) with
-//! its own defaults: IG templates of the built-in targets against simulated SAL
-//! images through the fixed-point core, then the IG / SAL correlation.
+//! its own defaults: IG, ig-speckle and SAL templates of the built-in targets
+//! against simulated SAL images (SA 5) through the fixed-point core, side by side,
+//! then the IG / SAL correlation.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -16,7 +17,7 @@ pub struct Args {
     /// Output directory.
     #[arg(long, default_value = "demo-out")]
     pub out: PathBuf,
-    /// Speckle looks averaged per SAL test image (80: the study's benign case).
+    /// Speckle looks averaged per SAL test image and per ig-speckle / SAL training image (5: a realistic sensor).
     #[arg(long, default_value_t = demo::DEFAULT_SA)]
     pub sa: usize,
     /// Seeded runs.

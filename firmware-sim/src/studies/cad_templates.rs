@@ -1,12 +1,18 @@
-//! CAD-based template formation (the study's Section 4.4): train on IG and test on
-//! SAL, against train and test on SAL. The plan and the domain comparison are the
-//! prediction study's ([`super::prediction`]) with SAL as the CAD domain's test.
+//! CAD-based template formation (the study's Section 4.4, issue 10): templates from
+//! three sources tested on SAL images: plain IG, ig-speckle (IG with the sensor's
+//! speckle, K = 10 draws per training look; the correlated model, and the
+//! first-order one as `ig-speckle-fo`) and SAL with the same 10 draws, at SA 1, 5,
+//! 20 and 80 ([`super::sources`]). The report adds the gap table
+//! |F1(ig-speckle -> SAL) - F1(SAL -> SAL)| per SA, nQ and algorithm
+//! ([`super::gap`]), its plot of F1 against SA per source, and the prediction
+//! study's cell-by-cell comparison ([`super::prediction`]).
 
 use std::path::Path;
 
 use host_gen::source::TargetModel;
 
-use super::prediction::{CadTest, domains_plan, domains_report};
+use super::prediction::{MODELS, domains_report};
+use super::sources::{CadTest, Size, plan};
 use super::study::{Planned, Study};
 use crate::error::Result;
 use crate::job::{Finished, Kind};
@@ -25,11 +31,11 @@ impl Study for CadTemplates {
     }
 
     fn notes(&self) -> &'static str {
-        "Train on IG and test on SAL, against train and test on SAL."
+        "Templates from IG, from ig-speckle (K = 10 draws per look) and from SAL (10 draws per look), all tested on SAL images at each SA."
     }
 
     fn plan<'a>(&self, t: &'a [TargetModel], o: &StudyOptions) -> Result<Planned<'a>> {
-        Ok(Planned::Eval(domains_plan(t, o, CadTest::Sal)?))
+        Ok(Planned::Eval(plan(t, o, &Size::of(o, &MODELS), CadTest::Sal)?))
     }
 
     fn report(&self, out: &Path, fin: &Finished, json: bool) -> Result<()> {

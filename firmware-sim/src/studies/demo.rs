@@ -1,30 +1,39 @@
 //! The demo: the main job on the built-in targets.
 //!
-//! 1. Builds IG template packs from the five built-in targets (nQ 4 and nQ 2,
-//!    10-degree bins, training elevation 17 degrees, azimuths 0:2:358) and writes
-//!    them beside the results.
-//! 2. Simulates SAL test images at 15 degrees (SA looks, seeded speckle) for every
-//!    azimuth 0:2:358, for R runs.
-//! 3. Classifies every image through atr-core's fixed-point core (MPM at nQ 4, QMSE
-//!    at nQ 4 and at nQ 2, the study's best settings) at pose errors 0 and 4
-//!    degrees: the eval report (macro F1, confusion matrices).
+//! 1. Builds template packs from the five built-in targets (nQ 4 and nQ 2,
+//!    10-degree bins, training elevation 17 degrees, azimuths 0:2:358) from three
+//!    sources: plain IG, ig-speckle (IG with the sensor's speckle at the test SA,
+//!    K = 10 draws per look, DESIGN section 5a) and SAL with 10 draws per look, and
+//!    writes them beside the results.
+//! 2. Simulates SAL test images at 15 degrees (SA looks, 5 by default, seeded
+//!    speckle) for every azimuth 0:2:358, for R runs.
+//! 3. Classifies every image through atr-core's fixed-point core with each source's
+//!    templates (MPM at nQ 4, QMSE at nQ 4 and at nQ 2, the study's best settings)
+//!    at pose errors 0 and 4 degrees: the eval report (macro F1, confusion
+//!    matrices) and the three sources side by side ([`super::gap`]).
 //! 4. Measures the IG / SAL correlation (Pearson per look) of the test looks with
 //!    the correlation study's code ([`super::correlation`]), on the same speckle as
 //!    run 0 of the eval, so the report is rewritten identically from job.json.
 
 use std::fmt::Write as _;
 use std::path::Path;
+use std::time::Instant;
 
 use host_gen::geometry::Look;
 use host_gen::io::atomic::write_atomic;
 use host_gen::sim::Mode;
 use host_gen::source::{TargetModel, azimuths};
 
+use host_gen::source::SpeckleModel;
+
 use super::correlation::{LookSeed, VARIANTS, form_images, pearsons, variant_source};
+use super::gap::{Domain, GapSpec, write_gap};
+use super::prediction::GAP_TOLERANCE;
+use super::sources::{K_DRAWS, ig_speckle};
 use super::study::{Planned, Study};
 use crate::error::{Error, Result};
 use crate::eval::test_seed;
-use crate::factors::Factors;
+use crate::factors::{Factor, Factors};
 use crate::job::{Finished, Kind};
 use crate::plan::{Plan, StudyOptions, build_packs, cross_cells, ig_source, load_targets, sal_source, test_set};
 use crate::report::{append_report, print_eval, write_eval_report};
@@ -32,9 +41,12 @@ use crate::stats::mean_std;
 
 use atr_core::Algorithm;
 
-/// Speckle looks of the demo's SAL test images unless `--sa` says otherwise (the
-/// study's benign case).
-pub const DEFAULT_SA: usize = 80;
+/// Speckle looks of the demo's SAL test images (and of its ig-speckle and SAL
+/// templates) unless `--sa` says otherwise: a realistic sensor, where plain IG
+/// templates fall short.
+pub const DEFAULT_SA: usize = 5;
+/// Pose-error bounds, degrees.
+const ERRS: [f64; 2] = [0.0, 4.0];
 /// Seeded runs unless `--runs` says otherwise.
 pub const DEFAULT_RUNS: usize = 3;
 /// Test elevation, degrees.
@@ -49,11 +61,11 @@ impl Study for Demo {
     }
 
     fn title(&self) -> &'static str {
-        "salatr demo: IG templates, simulated SAL tests, fixed-point core"
+        "salatr demo: IG, ig-speckle and SAL templates, simulated SAL tests, fixed-point core"
     }
 
     fn notes(&self) -> &'static str {
-        "Templates from IG images of the built-in targets; SAL test images; atr-core's fixed-point classifier."
+        "Templates from IG images of the built-in targets, from IG with the sensor's speckle (ig-speckle, 10 draws per look) and from SAL images (10 draws per look); SAL test images; atr-core's fixed-point classifier."
     }
 
     fn plan<'a>(&self, targets: &'a [TargetModel], o: &StudyOptions) -> Result<Planned<'a>> {
@@ -64,42 +76,73 @@ impl Study for Demo {
             targets.len(),
             targets.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
         );
-        eprintln!("step 1/4: IG template packs (nQ 4 and 2, 10-degree bins, el 17, az 0:2:358)");
-        let packs = build_packs(targets, &ig_source(), "ig", &[4, 2], &[10.0], 1, o.seed, o.progress)?;
+        let mut plan = Plan::empty(runs, o.seed);
+        let sources = [
+            ("ig", ig_source(), 1),
+            ("ig-speckle", ig_speckle(sa, 0.0, SpeckleModel::Correlated), K_DRAWS),
+            ("sal", sal_source(Mode::Sal, sa, 0.0), K_DRAWS),
+        ];
+        let mut ranges = Vec::new();
+        for (k, (label, src, ndups)) in sources.iter().enumerate() {
+            eprintln!(
+                "step 1/4 ({}/3): {label} template packs (nQ 4 and 2, 10-degree bins, el 17, az 0:2:358, {ndups} per look)",
+                k + 1
+            );
+            let t0 = Instant::now();
+            ranges.push(plan.add_packs(build_packs(targets, src, label, &[4, 2], &[10.0], *ndups, o.seed, o.progress)?));
+            eprintln!("  {label} packs in {:.1} s", t0.elapsed().as_secs_f64());
+        }
         let factors = Factors {
             sa: Some(sa),
             ..Factors::default()
         };
-        let tests = vec![test_set("sal", sal_source(Mode::Sal, sa, 0.0), factors)];
-        let mut cells = cross_cells(
-            &packs,
-            0..1,
-            &tests,
-            0,
-            &[Algorithm::Mpm, Algorithm::Qmse],
-            &[0.0, 4.0],
-            0,
+        plan.tests.push(test_set("sal", sal_source(Mode::Sal, sa, 0.0), factors));
+        for r in ranges {
+            // MPM and QMSE at nQ 4, QMSE at nQ 2 (the study's best settings).
+            let cells = cross_cells(&plan.packs, r.start..r.start + 1, &plan.tests, 0, &[Algorithm::Mpm, Algorithm::Qmse], &ERRS, 0);
+            plan.cells.extend(cells);
+            let cells = cross_cells(&plan.packs, r.start + 1..r.end, &plan.tests, 0, &[Algorithm::Qmse], &ERRS, 0);
+            plan.cells.extend(cells);
+        }
+        plan.size = format!(
+            "5 targets x 180 looks x {runs} runs, SAL SA {sa} at el 15; IG, ig-speckle (K = {K_DRAWS}) and SAL ({K_DRAWS} draws) templates"
         );
-        cells.extend(cross_cells(&packs, 1..2, &tests, 0, &[Algorithm::Qmse], &[0.0, 4.0], 0));
-        let size = format!("5 targets x 180 looks x {runs} runs, SAL SA {sa} at el 15");
+        plan.save_packs = true;
         eprintln!(
             "step 2-3/4: {} SAL test images through the fixed-point core",
             targets.len() * azimuths(2.0).len() * runs
         );
-        Ok(Planned::Eval(Plan {
-            packs,
-            tests,
-            cells,
-            runs,
-            seed: o.seed,
-            size,
-            save_packs: true,
-        }))
+        Ok(Planned::Eval(plan))
     }
 
     fn report(&self, out: &Path, fin: &Finished, json: bool) -> Result<()> {
         let r = write_eval_report(out, fin, self.title(), self.notes())?;
         print_eval(out, fin.meta.kind, &r, None, false);
+        let gs = GapSpec {
+            domains: vec![Domain::new("ig", "sal"), Domain::new("ig-speckle", "sal"), Domain::new("sal", "sal")],
+            candidate: 1,
+            reference: 2,
+            tolerance: GAP_TOLERANCE,
+        };
+        let (md, rows, _) = write_gap(
+            out,
+            "sources",
+            "Templates side by side: IG, ig-speckle and SAL-trained, on the same SAL test images",
+            Factor::Sa,
+            &gs,
+            &r.sums,
+            r.spec.classes.len(),
+        )?;
+        append_report(out, &md)?;
+        eprintln!("\nmacro F1 on SAL tests (templates: IG | ig-speckle | SAL, {K_DRAWS} draws per look for the last two):");
+        for row in &rows {
+            let f: Vec<String> = row.f1.iter().map(|f| f.map(|f| format!("{f:.4}")).unwrap_or_default()).collect();
+            eprintln!(
+                "  {:<34} {}",
+                row.key.label(&[Factor::Algorithm, Factor::Nq, Factor::PoseError]),
+                f.join(" | ")
+            );
+        }
         let sa =
             r.spec.cells.first().and_then(|c| c.factors.sa).ok_or_else(|| {
                 Error::Study(format!("{}: demo cells name no SA", fin.dir.join("job.json").display()))
@@ -111,7 +154,7 @@ impl Study for Demo {
                 "cells": r.sums, "out": out.display().to_string() });
             println!(
                 "{}",
-                serde_json::json!({ "summary": summary, "ig_sal_pearson_mean": corr.0,
+                serde_json::json!({ "summary": summary, "sources": rows, "ig_sal_pearson_mean": corr.0,
                 "ig_sal_pearson_min": corr.1, "ig_sum_sal_pearson_mean": corr.2 })
             );
         }

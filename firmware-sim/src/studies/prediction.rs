@@ -1,28 +1,33 @@
-//! CAD-based performance prediction (the study's Section 4.3): train and test on
-//! IG (the CAD domain) against train and test on SAL (the image domain). Besides the
-//! eval report, the report pairs each image-domain cell with its CAD-domain cell
-//! (same nQ, bin, algorithm and pose error) and gives the F1 absolute error, the
-//! confusion-matrix mean absolute error and the Spearman correlation of each class
-//! template's scores over the test samples. The CAD-templates study
-//! ([`super::cad_templates`]) is the same comparison with IG -> SAL as the CAD domain.
+//! CAD-based performance prediction (the study's Section 4.3, issue 10): does the
+//! CAD domain predict the image domain? Three template sources, each trained and
+//! tested on its own images: IG -> IG, ig-speckle -> ig-speckle (IG with the
+//! sensor's speckle, K = 10 draws per training look; the correlated model, and the
+//! first-order one as `ig-speckle-fo`) and SAL -> SAL with 10 draws, at SA 1, 5,
+//! 20 and 80 ([`super::sources`]). The report adds the gap table
+//! ([`super::gap`]: |F1(ig-speckle -> ig-speckle) - F1(SAL -> SAL)| and the
+//! confusion matrices' mean absolute difference per SA), its plot against SA, and
+//! cell by cell the Spearman correlation of each class template's scores. The
+//! CAD-templates study ([`super::cad_templates`]) is the same comparison with every
+//! source tested on SAL.
 
 use std::collections::BTreeMap;
-
+use std::fmt::Write as _;
 use std::path::Path;
 
 use host_gen::io::atomic::write_atomic;
-use host_gen::sim::Mode;
-use host_gen::source::TargetModel;
+use host_gen::source::{SpeckleModel, TargetModel};
 use serde::Serialize;
 
+use super::gap::{Domain, GapRow, GapSpec, write_gap};
+use super::sources::{CadTest, Size, plan};
 use super::study::{Planned, Study};
 use crate::error::Result;
-use crate::eval::{EvalRecord, EvalSpec};
+use crate::eval::EvalRecord;
 use crate::factors::{Factor, Factors};
 use crate::job::{Finished, Kind};
-use crate::plan::{ALGOS, Plan, StudyOptions, build_packs, cross_cells, ig_source, sal_source, test_set};
+use crate::plan::StudyOptions;
 use crate::report::{CellSummary, append_report, print_eval, write_eval_report};
-use crate::stats::{Confusion, confusion_mae, mean_std, spearman};
+use crate::stats::{mean_std, spearman};
 
 /// The prediction study.
 pub struct Prediction;
@@ -37,96 +42,81 @@ impl Study for Prediction {
     }
 
     fn notes(&self) -> &'static str {
-        "Train and test on IG (CAD domain) against train and test on SAL (image domain)."
+        "Each template source trained and tested on its own images: IG -> IG, ig-speckle -> ig-speckle (K = 10 draws per look) and SAL -> SAL (10 draws per look), at each SA; the gap table says how well the CAD domain predicts the image domain."
     }
 
     fn plan<'a>(&self, t: &'a [TargetModel], o: &StudyOptions) -> Result<Planned<'a>> {
-        Ok(Planned::Eval(domains_plan(t, o, CadTest::Ig)?))
+        Ok(Planned::Eval(plan(t, o, &Size::of(o, &MODELS), CadTest::Own)?))
     }
 
     fn report(&self, out: &Path, fin: &Finished, json: bool) -> Result<()> {
-        domains_report(out, fin, self.title(), self.notes(), CadTest::Ig, json)
+        domains_report(out, fin, self.title(), self.notes(), CadTest::Own, json)
     }
 }
 
-/// What the CAD domain (IG templates) is tested on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CadTest {
-    /// IG test images (prediction: IG -> IG).
-    Ig,
-    /// SAL test images (CAD templates: IG -> SAL).
-    Sal,
-}
+/// The `ig-speckle` models the template-source studies compare by default: the
+/// correlated model (the `ig-speckle` label) and the first-order one
+/// (`ig-speckle-fo`).
+pub const MODELS: [SpeckleModel; 2] = [SpeckleModel::Correlated, SpeckleModel::FirstOrder];
 
-impl CadTest {
-    fn label(self) -> &'static str {
-        match self {
-            CadTest::Ig => "ig",
-            CadTest::Sal => "sal",
-        }
+/// The gap-table domains of a finished three-source run: every source tested on SAL
+/// (`cad = Sal`) or on its own domain (`cad = Own`), the candidate `ig-speckle` and
+/// the reference `sal -> sal`. Only the sources the run has are listed.
+pub fn gap_spec(sums: &[CellSummary], cad: CadTest) -> GapSpec {
+    let trains = ["ig", "ig-speckle", "ig-speckle-fo", "sal"];
+    let domains: Vec<Domain> = trains
+        .iter()
+        .filter(|&&t| sums.iter().any(|s| s.factors.train.as_deref() == Some(t)))
+        .map(|&t| match cad {
+            CadTest::Sal => Domain::new(t, "sal"),
+            CadTest::Own => Domain::new(t, t),
+        })
+        .collect();
+    let at = |t: &str| domains.iter().position(|d| d.train == t).unwrap_or(0);
+    GapSpec {
+        candidate: at("ig-speckle"),
+        reference: at("sal"),
+        tolerance: GAP_TOLERANCE,
+        domains,
     }
 }
 
-/// Train on IG or SAL, test on IG or SAL: the image domain SAL -> SAL against the
-/// CAD domain IG -> `cad_test`.
-pub fn domains_plan(t: &[TargetModel], o: &StudyOptions, cad_test: CadTest) -> Result<Plan> {
-    let (nqs, bins, errs, sa): (&[u8], &[f64], &[f64], usize) = if o.full {
-        (&[2, 4, 8], &[10.0, 20.0, 40.0], &[0.0, 2.0, 4.0, 6.0, 8.0, 10.0], 80)
-    } else {
-        (&[2, 4, 8], &[10.0, 40.0], &[0.0, 4.0], 20)
-    };
-    let sal = sal_source(Mode::Sal, sa, 0.0);
-    let mut packs = build_packs(t, &ig_source(), "ig", nqs, bins, 1, o.seed, o.progress)?;
-    let n_ig = packs.len();
-    packs.extend(build_packs(t, &sal, "sal", nqs, bins, 1, o.seed, o.progress)?);
-    let sal_factors = Factors {
-        sa: Some(sa),
-        ..Factors::default()
-    };
-    let tests = vec![
-        test_set("ig", ig_source(), Factors::default()),
-        test_set("sal", sal, sal_factors),
-    ];
-    let mut cells = Vec::new();
-    cells.extend(cross_cells(&packs, n_ig..packs.len(), &tests, 1, &ALGOS, errs, 0));
-    let cad = match cad_test {
-        CadTest::Ig => 0,
-        CadTest::Sal => 1,
-    };
-    cells.extend(cross_cells(&packs, 0..n_ig, &tests, cad, &ALGOS, errs, 0));
-    let size = if o.full {
-        "full (nQ 2,4,8 x bin 10,20,40 x pose error 0:2:10, SA 80)"
-    } else {
-        "default (nQ 2,4,8 x bin 10,40 x pose error 0,4, SA 20)"
-    };
-    Ok(Plan {
-        packs,
-        tests,
-        cells,
-        runs: o.runs(2),
-        seed: o.seed,
-        size: size.into(),
-        save_packs: false,
-    })
-}
+/// The issue's figure: the gap a template source must stay within.
+pub const GAP_TOLERANCE: f64 = 0.02;
 
-/// The eval report, then the CAD-domain against image-domain section and
-/// `domains.csv`.
-pub fn domains_report(
-    out: &Path,
-    fin: &Finished,
-    title: &str,
-    notes: &str,
-    cad_test: CadTest,
-    json: bool,
-) -> Result<()> {
+/// The eval report, then the gap table (`gap.csv`, `gap_ALGORITHM.png`), the
+/// candidate against the reference cell by cell with template-score Spearman
+/// (`domains.csv`), and the headline figures.
+pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad: CadTest, json: bool) -> Result<()> {
     let r = write_eval_report(out, fin, title, notes)?;
-    let pairs = pairs(&r.spec, &r.sums, &r.records, cad_test)?;
-    let (md, csv, mae, rho) = tables(&r.spec.classes, &pairs);
+    let gs = gap_spec(&r.sums, cad);
+    let n = r.spec.classes.len();
+    let heading = match cad {
+        CadTest::Sal => "Gap table: templates from each source tested on SAL",
+        CadTest::Own => "Gap table: CAD-domain prediction (each source tested on its own images)",
+    };
+    let (md, rows, summary) = write_gap(out, "gap", heading, Factor::Sa, &gs, &r.sums, n)?;
+    append_report(out, &md)?;
+    let pairs = pairs(&r.records, &rows, &gs, n);
+    let (md, csv, mae, rho) = tables(&r.spec.classes, &gs, &pairs);
     write_atomic(&out.join("domains.csv"), csv.as_bytes())?;
     append_report(out, &md)?;
-    eprintln!("CAD vs image domain: mean F1 absolute error {mae:.4}, mean template-score Spearman {rho:.4}");
-    let extra = serde_json::json!({ "f1_mean_abs_error": mae, "template_score_spearman": rho, "pairs": pairs });
+    for row in &rows {
+        if let (Some(g), Some(m)) = (row.gap, row.confusion_mae) {
+            eprintln!(
+                "gap {}: |F1({}) - F1({})| = {g:.4}, confusion MAE {m:.4}",
+                row.key.label(&[Factor::Algorithm, Factor::Nq, Factor::Bin, Factor::PoseError, Factor::Sa]),
+                gs.domains[gs.candidate].name(),
+                gs.domains[gs.reference].name()
+            );
+        }
+    }
+    eprintln!(
+        "gap <= {GAP_TOLERANCE} in {} of {} rows (largest {:.4}); mean F1 abs error {mae:.4}, mean template-score Spearman {rho:.4}",
+        summary.met, summary.rows, summary.max_gap
+    );
+    let extra = serde_json::json!({ "gap_spec": gs, "gap": rows, "gap_summary": summary,
+        "f1_mean_abs_error": mae, "template_score_spearman": rho, "pairs": pairs });
     print_eval(out, fin.meta.kind, &r, Some(("domains", extra)), json);
     Ok(())
 }
@@ -134,15 +124,15 @@ pub fn domains_report(
 /// Scores per test sample (true class, azimuth in millidegrees, run).
 type SampleScores = BTreeMap<(usize, i64, usize), Vec<i64>>;
 
-/// One matched pair of cells: the same nQ, bin, algorithm and pose error, one in the
-/// image domain (SAL templates, SAL tests) and one in the CAD domain.
+/// One matched pair of cells: a gap-table row's reference (image-domain) cell and
+/// its candidate (CAD-domain) cell.
 #[derive(Clone, Debug, Serialize)]
 pub struct DomainPair {
-    /// The shared factors (algorithm, nq, bin, pose_error, shift).
+    /// The row's factors (algorithm, nq, bin, pose_error, sa, qpe).
     pub key: Factors,
-    /// Image-domain cell.
+    /// Image-domain (reference) cell.
     pub image_cell: usize,
-    /// CAD-domain cell.
+    /// CAD-domain (candidate) cell.
     pub cad_cell: usize,
     /// Mean F1 in the image domain.
     pub f1_image: f64,
@@ -156,25 +146,10 @@ pub struct DomainPair {
     pub spearman: Vec<f64>,
 }
 
-fn key(f: &Factors) -> Factors {
-    Factors {
-        algorithm: f.algorithm,
-        nq: f.nq,
-        bin: f.bin,
-        pose_error: f.pose_error,
-        shift: f.shift,
-        ..Factors::default()
-    }
-}
-
-/// Pairs image-domain cells (train "sal", test "sal") with CAD-domain cells (train
-/// "ig", test `cad_test`).
-pub fn pairs(spec: &EvalSpec, sums: &[CellSummary], ds: &[EvalRecord], cad_test: CadTest) -> Result<Vec<DomainPair>> {
-    let n = spec.classes.len();
-    let is = |s: &CellSummary, train: &str, test: &str| {
-        s.factors.train.as_deref() == Some(train) && s.factors.test.as_deref() == Some(test)
-    };
-    let cad_test = cad_test.label();
+/// The pairs of the gap rows that have both a candidate and a reference cell, with
+/// the Spearman correlation of each class template's scores over the test samples
+/// (true class, azimuth, run) both cells scored.
+pub fn pairs(ds: &[EvalRecord], rows: &[GapRow], gs: &GapSpec, n: usize) -> Vec<DomainPair> {
     // Scores per cell keyed by (true class, azimuth, run), in a fixed order.
     let mut scores: BTreeMap<usize, SampleScores> = BTreeMap::new();
     for d in ds {
@@ -184,101 +159,96 @@ pub fn pairs(spec: &EvalSpec, sums: &[CellSummary], ds: &[EvalRecord], cad_test:
         );
     }
     let mut out = Vec::new();
-    for img in sums.iter().filter(|s| is(s, "sal", "sal")) {
-        let k = key(&img.factors);
-        let Some(cad) = sums.iter().find(|s| is(s, "ig", cad_test) && key(&s.factors) == k) else {
+    for row in rows {
+        let (Some(img), Some(cad)) = (row.cells[gs.reference], row.cells[gs.candidate]) else {
             continue;
         };
-        let (ci, cc) = (
-            Confusion {
-                n,
-                counts: img.confusion.clone(),
-            },
-            Confusion {
-                n,
-                counts: cad.confusion.clone(),
-            },
-        );
-        let (si, sc) = (scores.get(&img.cell), scores.get(&cad.cell));
+        let (Some(fi), Some(fc), Some(mae)) = (row.f1[gs.reference], row.f1[gs.candidate], row.confusion_mae) else {
+            continue;
+        };
         let mut rho = Vec::new();
-        if let (Some(si), Some(sc)) = (si, sc) {
+        if let (Some(si), Some(sc)) = (scores.get(&img), scores.get(&cad)) {
             for class in 0..n {
                 let (mut a, mut b) = (Vec::new(), Vec::new());
                 for (sample, v) in si {
-                    if let Some(w) = sc.get(sample) {
-                        a.push(v[class] as f64);
-                        b.push(w[class] as f64);
+                    if let (Some(w), Some(x)) = (sc.get(sample), v.get(class)) {
+                        if let Some(y) = w.get(class) {
+                            a.push(*x as f64);
+                            b.push(*y as f64);
+                        }
                     }
                 }
                 rho.push(spearman(&a, &b).unwrap_or(0.0));
             }
         }
         out.push(DomainPair {
-            key: k,
-            image_cell: img.cell,
-            cad_cell: cad.cell,
-            f1_image: img.f1_mean,
-            f1_cad: cad.f1_mean,
-            f1_abs_error: (img.f1_mean - cad.f1_mean).abs(),
-            confusion_mae: confusion_mae(&ci, &cc)?,
+            key: row.key.clone(),
+            image_cell: img,
+            cad_cell: cad,
+            f1_image: fi,
+            f1_cad: fc,
+            f1_abs_error: (fi - fc).abs(),
+            confusion_mae: mae,
             spearman: rho,
         });
     }
-    Ok(out)
+    out
 }
 
 /// Markdown and CSV of the pairs; returns (markdown, csv, mean F1 abs error, mean Spearman).
-pub fn tables(classes: &[String], pairs: &[DomainPair]) -> (String, String, f64, f64) {
-    let mut md = String::from(
-        "\n## CAD domain against image domain\n\n| algorithm | nQ | bin | pose error | F1 image | F1 CAD | abs error | confusion MAE |",
+pub fn tables(classes: &[String], gs: &GapSpec, pairs: &[DomainPair]) -> (String, String, f64, f64) {
+    let keys: Vec<Factor> = [Factor::Algorithm, Factor::Nq, Factor::Bin, Factor::PoseError, Factor::Sa, Factor::Qpe]
+        .into_iter()
+        .filter(|&k| pairs.iter().any(|p| p.key.value(k).is_some()))
+        .collect();
+    let (cad, img) = (gs.domains[gs.candidate].name(), gs.domains[gs.reference].name());
+    let mut md = format!(
+        "\n## CAD domain ({cad}) against image domain ({img})\n\nPer class template, rho is the Spearman correlation of its scores over the test samples both cells scored.\n\n|"
     );
-    for c in classes {
-        md.push_str(&format!(" rho {c} |"));
+    for k in &keys {
+        let _ = write!(md, " {k} |");
     }
-    md.push('\n');
-    md.push_str(&format!("|{}\n", "---|".repeat(8 + classes.len())));
-    let mut csv = format!(
-        "algorithm,nq,bin,pose_error,f1_image,f1_cad,f1_abs_error,confusion_mae,{}\n",
-        classes
-            .iter()
-            .map(|c| format!("spearman_{c}"))
-            .collect::<Vec<_>>()
-            .join(",")
-    );
-    let g = |p: &DomainPair, k: Factor| p.key.text(k);
+    md.push_str(" F1 image | F1 CAD | abs error | confusion MAE |");
+    for c in classes {
+        let _ = write!(md, " rho {c} |");
+    }
+    let _ = writeln!(md, "\n|{}", "---|".repeat(keys.len() + 4 + classes.len()));
+    let mut csv = keys.iter().map(|k| k.name().to_string()).collect::<Vec<_>>();
+    csv.extend(["f1_image", "f1_cad", "f1_abs_error", "confusion_mae"].map(String::from));
+    csv.extend(classes.iter().map(|c| format!("spearman_{c}")));
+    let mut csv = csv.join(",");
+    csv.push('\n');
     for p in pairs {
+        let vals: Vec<String> = keys.iter().map(|&k| p.key.text(k)).collect();
         let rho: Vec<String> = p.spearman.iter().map(|r| format!("{r:.4}")).collect();
-        md.push_str(&format!(
-            "| {} | {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {} |\n",
-            g(p, Factor::Algorithm),
-            g(p, Factor::Nq),
-            g(p, Factor::Bin),
-            g(p, Factor::PoseError),
+        let _ = writeln!(
+            md,
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {} |",
+            vals.join(" | "),
             p.f1_image,
             p.f1_cad,
             p.f1_abs_error,
             p.confusion_mae,
             rho.join(" | ")
-        ));
-        csv.push_str(&format!(
-            "{},{},{},{},{:.6},{:.6},{:.6},{:.6},{}\n",
-            g(p, Factor::Algorithm),
-            g(p, Factor::Nq),
-            g(p, Factor::Bin),
-            g(p, Factor::PoseError),
+        );
+        let _ = writeln!(
+            csv,
+            "{},{:.6},{:.6},{:.6},{:.6},{}",
+            vals.join(","),
             p.f1_image,
             p.f1_cad,
             p.f1_abs_error,
             p.confusion_mae,
             rho.join(",")
-        ));
+        );
     }
     let (mae, _) = mean_std(&pairs.iter().map(|p| p.f1_abs_error).collect::<Vec<_>>());
     let all_rho: Vec<f64> = pairs.iter().flat_map(|p| p.spearman.clone()).collect();
     let (rho, _) = mean_std(&all_rho);
-    md.push_str(&format!(
-        "\nMean F1 absolute error {mae:.4}; mean template-score Spearman {rho:.4} over {} cell pairs.\n",
+    let _ = writeln!(
+        md,
+        "\nMean F1 absolute error {mae:.4}; mean template-score Spearman {rho:.4} over {} cell pairs.",
         pairs.len()
-    ));
+    );
     (md, csv, mae, rho)
 }

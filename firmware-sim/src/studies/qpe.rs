@@ -1,17 +1,54 @@
-//! Quadratic phase error (the study's Figs 4.12-4.13): SAL test images with QPE,
-//! templates from clean SAL images. The report is the eval report.
+//! Quadratic phase error (the study's Figs 4.12-4.13, issue 10): SAL test images
+//! with QPE 0, pi/2, pi and 2 pi, classified with
+//! - plain templates: IG (`ig`), ig-speckle at QPE 0 (`ig-speckle`) and SAL at QPE 0
+//!   (`sal`), K = 10 draws per look for the last two;
+//! - QPE-aware templates: ig-speckle made for the test's QPE (`ig-speckle-qpe`: the
+//!   expected intensity blurred by the QPE's point-spread function before speckle,
+//!   DESIGN section 5a), against SAL templates trained at the test's QPE
+//!   (`sal-qpe`, the reference);
+//! - PGA-focused tests: the same SAL test images with phase-gradient autofocus on
+//!   their phase history (`sal-pga`), classified with the plain templates.
+//!
+//! The report adds two gap tables ([`super::gap`]): QPE-aware ig-speckle against
+//! SAL-at-QPE templates (the issue's figure: within 0.02 at QPE pi), and PGA-focused
+//! tests against the unfocused tests at QPE 0 (within 0.03 at QPE 2 pi), each with
+//! its plot of F1 against QPE.
 
-use host_gen::sim::Mode;
-use host_gen::source::TargetModel;
+use std::path::Path;
 
+use host_gen::sim::{Autofocus, Mode, SalParams};
+use host_gen::source::{ImageSource, SpeckleModel, TargetModel};
+
+use super::gap::{Domain, GapSpec, GapSummary, write_gap};
+use super::sources::{K_DRAWS, Size, cross, ig_speckle, packs, push, tests};
 use super::study::{Planned, Study};
 use crate::error::Result;
-use crate::factors::{Factors, num};
-use crate::job::Kind;
-use crate::plan::{Plan, StudyOptions, build_packs, sal_source, test_set};
+use crate::factors::{Factor, num};
+use crate::job::{Finished, Kind};
+use crate::plan::{Plan, StudyOptions, ig_source, sal_source};
+use crate::report::{CellSummary, append_report, print_eval, write_eval_report};
+
+/// Speckle looks of the default run's images (`--full`: 80).
+pub const DEFAULT_SA: usize = 20;
+
+/// The QPE-aware figure's tolerance (issue 10).
+pub const AWARE_TOLERANCE: f64 = 0.02;
+/// The PGA figure's tolerance (issue 10).
+pub const PGA_TOLERANCE: f64 = 0.03;
 
 /// The QPE study.
 pub struct Qpe;
+
+/// A SAL source at `sa` looks and QPE `qpe`, with PGA autofocus if `pga`.
+fn sal(sa: usize, qpe: f64, pga: bool) -> ImageSource {
+    match sal_source(Mode::Sal, sa, qpe) {
+        ImageSource::Simulated(p) => ImageSource::Simulated(SalParams {
+            autofocus: if pga { Autofocus::Pga } else { Autofocus::None },
+            ..p
+        }),
+        other => other,
+    }
+}
 
 impl Study for Qpe {
     fn kind(&self) -> Kind {
@@ -23,40 +60,152 @@ impl Study for Qpe {
     }
 
     fn notes(&self) -> &'static str {
-        "Templates from clean SAL images; test images with QPE."
+        "SAL test images with QPE, unfocused and PGA-focused; plain templates (IG, ig-speckle and SAL at QPE 0), QPE-aware ig-speckle templates and SAL templates trained at the test's QPE."
     }
 
     fn plan<'a>(&self, t: &'a [TargetModel], o: &StudyOptions) -> Result<Planned<'a>> {
+        let base = Size::of(o, &[SpeckleModel::Correlated]);
+        let sa = o.sa.unwrap_or(if o.full { 80 } else { DEFAULT_SA });
         let pi = std::f64::consts::PI;
-        let (nqs, bins, errs, qpes, sa): (&[u8], &[f64], &[f64], Vec<f64>, usize) = if o.full {
-            (
-                &[2, 4, 8, 16],
-                &[10.0, 20.0, 40.0],
-                &[0.0, 2.0, 4.0, 6.0, 8.0, 10.0],
-                vec![0.0, pi / 2.0, pi, 2.0 * pi],
-                80,
-            )
-        } else {
-            (&[2, 4, 8], &[10.0], &[0.0, 4.0], vec![0.0, pi / 2.0, pi, 2.0 * pi], 20)
+        let size = Size {
+            sas: vec![sa],
+            qpes: vec![0.0, pi / 2.0, pi, 2.0 * pi],
+            nqs: if o.full { vec![2, 4, 8, 16] } else { vec![2, 4, 8] },
+            ..base
         };
-        let train = sal_source(Mode::Sal, sa, 0.0);
-        let mut plan = Plan::empty(o.runs(2), o.seed);
-        let range = plan.add_packs(build_packs(t, &train, "sal", nqs, bins, 1, o.seed, o.progress)?);
-        for q in qpes {
-            let factors = Factors {
-                qpe: Some(q),
-                sa: Some(sa),
-                ..Factors::default()
-            };
-            let set = test_set(&format!("sal-qpe{}", num(q)), sal_source(Mode::Sal, sa, q), factors);
-            plan.add_test(set, range.clone(), errs);
+        let mut plan = Plan::empty(size.runs, o.seed);
+        let ig = plan.add_packs(packs(t, &ig_source(), "ig", "ig", 1, &size, o)?);
+        let mut plain = None;
+        let mut tests_at = Vec::new();
+        for &q in &size.qpes {
+            let tag = format!("qpe{}", num(q));
+            let aware = plan.add_packs(packs(
+                t,
+                &ig_speckle(sa, q, SpeckleModel::Correlated),
+                &format!("ig-speckle-{tag}"),
+                "ig-speckle-qpe",
+                K_DRAWS,
+                &size,
+                o,
+            )?);
+            let at_q = plan.add_packs(packs(t, &sal(sa, q, false), &format!("sal-{tag}"), "sal-qpe", K_DRAWS, &size, o)?);
+            if q == 0.0 {
+                // The QPE-0 packs are also the plain templates every test is crossed with.
+                let again = |r: std::ops::Range<usize>, train: &str| {
+                    let mut v: Vec<_> = plan.packs[r].to_vec();
+                    for p in &mut v {
+                        p.label = p.label.replacen("-qpe0", "-plain", 1);
+                        p.factors.train = Some(train.to_string());
+                    }
+                    v
+                };
+                let (a, b) = (again(aware.clone(), "ig-speckle"), again(at_q.clone(), "sal"));
+                plain = Some((plan.add_packs(a), plan.add_packs(b)));
+            }
+            tests_at.push((q, tag, aware, at_q));
         }
-        let size = if o.full {
-            "full (QPE 0, pi/2, pi, 2 pi x nQ 2,4,8,16 x bin 10,20,40 x pose error 0:2:10, SA 80)"
-        } else {
-            "default (QPE 0, pi/2, pi, 2 pi x nQ 2,4,8 x bin 10 x pose error 0,4, SA 20)"
+        let Some((plain_speckle, plain_sal)) = plain else {
+            return Err(crate::Error::Study("qpe: the plan has no QPE 0".into()));
         };
-        plan.size = size.into();
+        for (q, tag, aware, at_q) in tests_at {
+            let unfocused = push(&mut plan, tests(&format!("sal-{tag}"), "sal", sal(sa, q, false), Some(sa), Some(q), &size));
+            for r in [ig.clone(), plain_speckle.clone(), aware, plain_sal.clone(), at_q] {
+                cross(&mut plan, r, unfocused, &size.errs);
+            }
+            let focused = push(
+                &mut plan,
+                tests(&format!("sal-pga-{tag}"), "sal-pga", sal(sa, q, true), Some(sa), Some(q), &size),
+            );
+            for r in [ig.clone(), plain_speckle.clone(), plain_sal.clone()] {
+                cross(&mut plan, r, focused, &size.errs);
+            }
+        }
+        plan.size = format!("{}; unfocused and PGA-focused SAL tests", size.describe(o.full));
         Ok(Planned::Eval(plan))
     }
+
+    fn report(&self, out: &Path, fin: &Finished, json: bool) -> Result<()> {
+        let r = write_eval_report(out, fin, self.title(), self.notes())?;
+        let n = r.spec.classes.len();
+        let aware = GapSpec {
+            domains: vec![
+                Domain::new("ig", "sal"),
+                Domain::new("ig-speckle", "sal"),
+                Domain::new("ig-speckle-qpe", "sal"),
+                Domain::new("sal", "sal"),
+                Domain::new("sal-qpe", "sal"),
+            ],
+            candidate: 2,
+            reference: 4,
+            tolerance: AWARE_TOLERANCE,
+        };
+        let (md, aware_rows, aware_sum) = write_gap(
+            out,
+            "gap_qpe_aware",
+            "QPE-aware ig-speckle templates against SAL templates trained at the test's QPE",
+            Factor::Qpe,
+            &aware,
+            &r.sums,
+            n,
+        )?;
+        append_report(out, &md)?;
+        let pga = GapSpec {
+            domains: vec![
+                Domain::new("ig", "sal-pga"),
+                Domain::new("ig-speckle", "sal-pga"),
+                Domain::new("sal", "sal"),
+                Domain::new("sal", "sal-pga"),
+                Domain::new("sal", QPE0),
+            ],
+            candidate: 3,
+            reference: 4,
+            tolerance: PGA_TOLERANCE,
+        };
+        let (md, pga_rows, pga_sum) = write_gap(
+            out,
+            "gap_pga",
+            "PGA-focused SAL tests against unfocused SAL tests at QPE 0 (plain SAL templates)",
+            Factor::Qpe,
+            &pga,
+            &with_qpe0_reference(&r.sums),
+            n,
+        )?;
+        append_report(out, &md)?;
+        headline("QPE-aware ig-speckle vs sal-qpe", &aware_sum, AWARE_TOLERANCE);
+        headline("sal -> sal-pga vs sal -> sal at QPE 0", &pga_sum, PGA_TOLERANCE);
+        let extra = serde_json::json!({ "qpe_aware": { "spec": aware, "rows": aware_rows, "summary": aware_sum },
+            "pga": { "spec": pga, "rows": pga_rows, "summary": pga_sum } });
+        print_eval(out, fin.meta.kind, &r, Some(("gaps", extra)), json);
+        Ok(())
+    }
+}
+
+/// The test label of the QPE-0 reference rows of the PGA table.
+const QPE0: &str = "sal-at-qpe0";
+
+/// `sums` and, for every QPE the unfocused SAL tests have, a copy of each
+/// `sal -> sal` cell at QPE 0 keyed to that QPE with test label [`QPE0`]: the PGA
+/// table's reference (F1 without QPE), one row per QPE.
+fn with_qpe0_reference(sums: &[CellSummary]) -> Vec<CellSummary> {
+    let is_sal = |s: &CellSummary| s.factors.train.as_deref() == Some("sal") && s.factors.test.as_deref() == Some("sal");
+    let mut qpes: Vec<f64> = sums.iter().filter(|s| is_sal(s)).filter_map(|s| s.factors.qpe).collect();
+    qpes.sort_by(f64::total_cmp);
+    qpes.dedup();
+    let mut out = sums.to_vec();
+    for s in sums.iter().filter(|s| is_sal(s) && s.factors.qpe == Some(0.0)) {
+        for &q in &qpes {
+            let mut c = s.clone();
+            c.factors.qpe = Some(q);
+            c.factors.test = Some(QPE0.into());
+            out.push(c);
+        }
+    }
+    out
+}
+
+fn headline(what: &str, s: &GapSummary, tol: f64) {
+    eprintln!(
+        "{what}: gap <= {tol} in {} of {} rows (largest {:.4}, mean confusion MAE {:.4})",
+        s.met, s.rows, s.max_gap, s.mean_confusion_mae
+    );
 }

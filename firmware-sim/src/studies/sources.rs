@@ -1,0 +1,252 @@
+//! The template-source comparison the CAD-templates, prediction and demo studies
+//! share (issue 10): templates from plain IG, from `ig-speckle` (IG with the
+//! sensor's speckle, K = [`K_DRAWS`] draws per training look, DESIGN section 5a) and
+//! from SAL with the same number of draws, at several SA levels.
+//!
+//! Labels the cells carry (what [`super::gap`] matches on): training sources
+//! `ig`, `ig-speckle` (and `ig-speckle-fo` for the first-order model when it is
+//! compared), `sal`; test sets `sal`, `ig-speckle`, `ig`. SA and QPE are factors of
+//! the test sets (packs and tests at one SA share it), so a row of the gap table is
+//! one SA (and QPE).
+
+use std::ops::Range;
+
+use host_gen::ig::IgParams;
+use host_gen::sim::Mode;
+use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
+
+use crate::eval::{PackEntry, TestSet};
+use crate::error::Result;
+use crate::factors::{Factors, num};
+use crate::plan::{Plan, StudyOptions, build_packs_step, cross_cells, ig_source, sal_source, test_set, ALGOS};
+
+/// Speckle draws per training look of the `ig-speckle` and `sal` templates.
+pub const K_DRAWS: usize = 10;
+
+/// The SA levels every template-source study sweeps.
+pub const SAS: [usize; 4] = [1, 5, 20, 80];
+
+/// The `ig-speckle` source with `sa` looks, QPE `qpe` and speckle model `model`.
+pub fn ig_speckle(sa: usize, qpe: f64, model: SpeckleModel) -> ImageSource {
+    ImageSource::IgSpeckle(IgSpeckleParams {
+        ig: IgParams::default(),
+        sa: sa.max(1),
+        qpe,
+        model,
+    })
+}
+
+/// The `train` label of the `ig-speckle` templates of `model`.
+pub fn ig_speckle_label(model: SpeckleModel) -> &'static str {
+    match model {
+        SpeckleModel::Correlated => "ig-speckle",
+        SpeckleModel::FirstOrder => "ig-speckle-fo",
+    }
+}
+
+/// The size of a template-source study.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Size {
+    /// SA levels.
+    pub sas: Vec<usize>,
+    /// QPE levels of the test images (and of the QPE-aware templates).
+    pub qpes: Vec<f64>,
+    /// Quantization levels.
+    pub nqs: Vec<u8>,
+    /// Pose-bin sizes, degrees.
+    pub bins: Vec<f64>,
+    /// Pose-error bounds, degrees.
+    pub errs: Vec<f64>,
+    /// Training azimuth step, degrees.
+    pub train_az_step: f64,
+    /// Test azimuth step, degrees.
+    pub test_az_step: f64,
+    /// Seeded runs.
+    pub runs: usize,
+    /// The `ig-speckle` models compared (the first is the `ig-speckle` label).
+    pub models: Vec<SpeckleModel>,
+}
+
+impl Size {
+    /// The default size (minutes on 2 cores) or, with `--full`, the full factorial:
+    /// nQ 2/4/8, bins 10/20/40, pose errors 0:2:10 and QPE 0, pi/2, pi, 2 pi, 10 runs.
+    pub fn of(o: &StudyOptions, models: &[SpeckleModel]) -> Size {
+        let pi = std::f64::consts::PI;
+        if o.full {
+            Size {
+                sas: SAS.to_vec(),
+                qpes: vec![0.0, pi / 2.0, pi, 2.0 * pi],
+                nqs: vec![2, 4, 8],
+                bins: vec![10.0, 20.0, 40.0],
+                errs: vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0],
+                train_az_step: 2.0,
+                test_az_step: 2.0,
+                runs: o.runs(10),
+                models: models.to_vec(),
+            }
+        } else {
+            Size {
+                sas: SAS.to_vec(),
+                qpes: vec![0.0],
+                nqs: vec![2, 4, 8],
+                bins: vec![10.0],
+                errs: vec![0.0],
+                train_az_step: 2.0,
+                test_az_step: 4.0,
+                runs: o.runs(2),
+                models: models.to_vec(),
+            }
+        }
+    }
+
+    /// One line for the report.
+    pub fn describe(&self, full: bool) -> String {
+        let list = |v: Vec<String>| v.join(",");
+        format!(
+            "{} (SA {} x QPE {} x nQ {} x bin {} x pose error {}; templates from azimuths 0:{}:358 at el 17, K = {K_DRAWS} draws per look for ig-speckle and sal; SAL/ig-speckle test images at el 15, azimuths 0:{}:358, {} runs)",
+            if full { "full" } else { "default" },
+            list(self.sas.iter().map(|s| s.to_string()).collect()),
+            list(self.qpes.iter().map(|&q| num(q)).collect()),
+            list(self.nqs.iter().map(|s| s.to_string()).collect()),
+            list(self.bins.iter().map(|&b| num(b)).collect()),
+            list(self.errs.iter().map(|&e| num(e)).collect()),
+            num(self.train_az_step),
+            num(self.test_az_step),
+            self.runs,
+        )
+    }
+}
+
+/// Trains the packs of `source` (every nQ x bin of `size`, `ndups` copies per look)
+/// as `label` (unique: the pack labels) with `train` as their training-source factor.
+pub fn packs(
+    t: &[TargetModel],
+    source: &ImageSource,
+    label: &str,
+    train: &str,
+    ndups: usize,
+    size: &Size,
+    o: &StudyOptions,
+) -> Result<Vec<PackEntry>> {
+    let t0 = std::time::Instant::now();
+    let mut v = build_packs_step(
+        t,
+        source,
+        label,
+        &size.nqs,
+        &size.bins,
+        ndups,
+        o.seed,
+        size.train_az_step,
+        o.progress,
+    )?;
+    for p in &mut v {
+        p.factors.train = Some(train.to_string());
+    }
+    eprintln!(
+        "  packs {label}: {} ({} draws per look) in {:.1} s",
+        v.len(),
+        ndups,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(v)
+}
+
+/// A test set labelled `label` (unique) whose `test` factor is `test`, at SA `sa` and
+/// QPE `qpe` (the QPE factor only where the study varies it).
+pub fn tests(label: &str, test: &str, source: ImageSource, sa: Option<usize>, qpe: Option<f64>, size: &Size) -> TestSet {
+    let mut set = test_set(
+        label,
+        source,
+        Factors {
+            sa,
+            qpe,
+            ..Factors::default()
+        },
+    );
+    set.factors.test = Some(test.to_string());
+    set.az_step_deg = size.test_az_step;
+    set
+}
+
+/// What the CAD-domain templates are tested on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CadTest {
+    /// Each source tested on its own domain (prediction: IG -> IG,
+    /// ig-speckle -> ig-speckle, SAL -> SAL).
+    Own,
+    /// Every source tested on SAL (CAD templates).
+    Sal,
+}
+
+/// The three-source plan: for each SA (and QPE) of `size`, IG, ig-speckle (each of
+/// `size.models`) and SAL templates with K draws, against SAL tests (`cad = Sal`) or
+/// each against its own domain (`cad = Own`; IG -> IG once, it has no SA).
+pub fn plan(t: &[TargetModel], o: &StudyOptions, size: &Size, cad: CadTest) -> Result<Plan> {
+    let mut plan = Plan::empty(size.runs, o.seed);
+    let with_qpe = size.qpes.len() > 1;
+    let ig = plan.add_packs(packs(t, &ig_source(), "ig", "ig", 1, size, o)?);
+    if cad == CadTest::Own {
+        let set = tests("ig", "ig", ig_source(), None, None, size);
+        plan.add_test(set, ig.clone(), &size.errs);
+    }
+    for &sa in &size.sas {
+        for &q in &size.qpes {
+            let tag = if with_qpe {
+                format!("sa{sa}-qpe{}", num(q))
+            } else {
+                format!("sa{sa}")
+            };
+            let qf = with_qpe.then_some(q);
+            let mut speckle: Vec<(Range<usize>, ImageSource)> = Vec::new();
+            for &m in &size.models {
+                let src = ig_speckle(sa, q, m);
+                let l = ig_speckle_label(m);
+                speckle.push((plan.add_packs(packs(t, &src, &format!("{l}-{tag}"), l, K_DRAWS, size, o)?), src));
+            }
+            let sal_src = sal_source(Mode::Sal, sa, q);
+            let sal = plan.add_packs(packs(t, &sal_src, &format!("sal-{tag}"), "sal", K_DRAWS, size, o)?);
+            let set = tests(&format!("sal-{tag}"), "sal", sal_src, Some(sa), qf, size);
+            match cad {
+                CadTest::Sal => {
+                    let ti = push(&mut plan, set);
+                    cross(&mut plan, ig.clone(), ti, &size.errs);
+                    for (r, _) in &speckle {
+                        cross(&mut plan, r.clone(), ti, &size.errs);
+                    }
+                    cross(&mut plan, sal, ti, &size.errs);
+                }
+                CadTest::Own => {
+                    plan.add_test(set, sal, &size.errs);
+                    for (r, src) in speckle {
+                        let label = ig_speckle_label_of(&src);
+                        let own = tests(&format!("{label}-{tag}"), label, src, Some(sa), qf, size);
+                        plan.add_test(own, r, &size.errs);
+                    }
+                }
+            }
+        }
+    }
+    plan.size = size.describe(o.full);
+    Ok(plan)
+}
+
+fn ig_speckle_label_of(src: &ImageSource) -> &'static str {
+    match src {
+        ImageSource::IgSpeckle(p) => ig_speckle_label(p.model),
+        _ => "ig-speckle",
+    }
+}
+
+/// Adds test set `set` and returns its index.
+pub fn push(plan: &mut Plan, set: TestSet) -> usize {
+    plan.tests.push(set);
+    plan.tests.len() - 1
+}
+
+/// Adds the cells crossing the packs `packs` with test `ti`, both algorithms and the
+/// pose errors `errs`.
+pub fn cross(plan: &mut Plan, packs: Range<usize>, ti: usize, errs: &[f64]) {
+    let cells = cross_cells(&plan.packs, packs, &plan.tests, ti, &ALGOS, errs, 0);
+    plan.cells.extend(cells);
+}
