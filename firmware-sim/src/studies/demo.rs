@@ -79,7 +79,7 @@ impl Study for Demo {
         let mut plan = Plan::empty(runs, o.seed);
         let sources = [
             ("ig", ig_source(), 1),
-            ("ig-speckle", ig_speckle(sa, 0.0, SpeckleModel::Correlated), K_DRAWS),
+            ("ig-speckle", ig_speckle(sa, 0.0, SpeckleModel::default()), K_DRAWS),
             ("sal", sal_source(Mode::Sal, sa, 0.0), K_DRAWS),
         ];
         let mut ranges = Vec::new();

@@ -370,7 +370,9 @@ pub fn gap_plots(out: &Path, stem: &str, title: &str, x: Factor, spec: &GapSpec,
             v.dedup();
             v
         };
-        let labels: Vec<(String, Vec<(f64, f64)>, usize, bool)> = series
+        // (legend label, points, colour, dashed)
+        type Line = (String, Vec<(f64, f64)>, usize, bool);
+        let labels: Vec<Line> = series
             .into_iter()
             .map(|((d, nq), mut pts)| {
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));

@@ -1,8 +1,8 @@
 //! CAD-based performance prediction (the study's Section 4.3, issue 10): does the
 //! CAD domain predict the image domain? Three template sources, each trained and
 //! tested on its own images: IG -> IG, ig-speckle -> ig-speckle (IG with the
-//! sensor's speckle, K = 10 draws per training look; the correlated model, and the
-//! first-order one as `ig-speckle-fo`) and SAL -> SAL with 10 draws, at SA 1, 5,
+//! sensor's speckle, K = 10 draws per training look, the source's default speckle
+//! model) and SAL -> SAL with 10 draws, at SA 1, 5,
 //! 20 and 80 ([`super::sources`]). The report adds the gap table
 //! ([`super::gap`]: |F1(ig-speckle -> ig-speckle) - F1(SAL -> SAL)| and the
 //! confusion matrices' mean absolute difference per SA), its plot against SA, and
@@ -54,16 +54,18 @@ impl Study for Prediction {
     }
 }
 
-/// The `ig-speckle` models the template-source studies compare by default: the
-/// correlated model (the `ig-speckle` label) and the first-order one
-/// (`ig-speckle-fo`).
-pub const MODELS: [SpeckleModel; 2] = [SpeckleModel::Correlated, SpeckleModel::FirstOrder];
+/// The `ig-speckle` model the prediction study uses: the source's default.
+pub const MODELS: [(SpeckleModel, usize); 1] = [(SpeckleModel::FirstOrder, usize::MAX)];
+
+/// The `ig-speckle` training labels a run may have, the default model's first.
+const SPECKLE_TRAINS: [&str; 3] = ["ig-speckle", "ig-speckle-fo", "ig-speckle-corr"];
 
 /// The gap-table domains of a finished three-source run: every source tested on SAL
-/// (`cad = Sal`) or on its own domain (`cad = Own`), the candidate `ig-speckle` and
-/// the reference `sal -> sal`. Only the sources the run has are listed.
-pub fn gap_spec(sums: &[CellSummary], cad: CadTest) -> GapSpec {
-    let trains = ["ig", "ig-speckle", "ig-speckle-fo", "sal"];
+/// (`cad = Sal`) or on its own domain (`cad = Own`), the candidate `candidate` (an
+/// ig-speckle label) and the reference `sal -> sal`. Only the sources the run has
+/// are listed.
+pub fn gap_spec(sums: &[CellSummary], cad: CadTest, candidate: &str) -> GapSpec {
+    let trains = ["ig", SPECKLE_TRAINS[0], SPECKLE_TRAINS[1], SPECKLE_TRAINS[2], "sal"];
     let domains: Vec<Domain> = trains
         .iter()
         .filter(|&&t| sums.iter().any(|s| s.factors.train.as_deref() == Some(t)))
@@ -74,7 +76,7 @@ pub fn gap_spec(sums: &[CellSummary], cad: CadTest) -> GapSpec {
         .collect();
     let at = |t: &str| domains.iter().position(|d| d.train == t).unwrap_or(0);
     GapSpec {
-        candidate: at("ig-speckle"),
+        candidate: at(candidate),
         reference: at("sal"),
         tolerance: GAP_TOLERANCE,
         domains,
@@ -89,7 +91,7 @@ pub const GAP_TOLERANCE: f64 = 0.02;
 /// (`domains.csv`), and the headline figures.
 pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad: CadTest, json: bool) -> Result<()> {
     let r = write_eval_report(out, fin, title, notes)?;
-    let gs = gap_spec(&r.sums, cad);
+    let gs = gap_spec(&r.sums, cad, SPECKLE_TRAINS[0]);
     let n = r.spec.classes.len();
     let heading = match cad {
         CadTest::Sal => "Gap table: templates from each source tested on SAL",
@@ -97,6 +99,22 @@ pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad:
     };
     let (md, rows, summary) = write_gap(out, "gap", heading, Factor::Sa, &gs, &r.sums, n)?;
     append_report(out, &md)?;
+    // The other speckle model, where the run compares it: its own gap table.
+    let mut others = serde_json::Map::new();
+    for other in SPECKLE_TRAINS[1..]
+        .iter()
+        .filter(|&&t| r.sums.iter().any(|s| s.factors.train.as_deref() == Some(t)))
+    {
+        let go = gap_spec(&r.sums, cad, other);
+        let title = format!("{heading}, candidate {}", go.domains[go.candidate].name());
+        let (md, orows, osum) = write_gap(out, &format!("gap_{other}"), &title, Factor::Sa, &go, &r.sums, n)?;
+        append_report(out, &md)?;
+        eprintln!(
+            "{other}: gap <= {GAP_TOLERANCE} in {} of {} rows (largest {:.4})",
+            osum.met, osum.rows, osum.max_gap
+        );
+        others.insert(other.to_string(), serde_json::json!({ "gap": orows, "gap_summary": osum }));
+    }
     let pairs = pairs(&r.records, &rows, &gs, n);
     let (md, csv, mae, rho) = tables(&r.spec.classes, &gs, &pairs);
     write_atomic(&out.join("domains.csv"), csv.as_bytes())?;
@@ -115,7 +133,7 @@ pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad:
         "gap <= {GAP_TOLERANCE} in {} of {} rows (largest {:.4}); mean F1 abs error {mae:.4}, mean template-score Spearman {rho:.4}",
         summary.met, summary.rows, summary.max_gap
     );
-    let extra = serde_json::json!({ "gap_spec": gs, "gap": rows, "gap_summary": summary,
+    let extra = serde_json::json!({ "gap_spec": gs, "gap": rows, "gap_summary": summary, "other_models": others,
         "f1_mean_abs_error": mae, "template_score_spearman": rho, "pairs": pairs });
     print_eval(out, fin.meta.kind, &r, Some(("domains", extra)), json);
     Ok(())
@@ -171,11 +189,9 @@ pub fn pairs(ds: &[EvalRecord], rows: &[GapRow], gs: &GapSpec, n: usize) -> Vec<
             for class in 0..n {
                 let (mut a, mut b) = (Vec::new(), Vec::new());
                 for (sample, v) in si {
-                    if let (Some(w), Some(x)) = (sc.get(sample), v.get(class)) {
-                        if let Some(y) = w.get(class) {
-                            a.push(*x as f64);
-                            b.push(*y as f64);
-                        }
+                    if let (Some(x), Some(y)) = (v.get(class), sc.get(sample).and_then(|w| w.get(class))) {
+                        a.push(*x as f64);
+                        b.push(*y as f64);
                     }
                 }
                 rho.push(spearman(&a, &b).unwrap_or(0.0));

@@ -29,7 +29,7 @@ use crate::plan::{Plan, StudyOptions, ig_source, sal_source};
 use crate::report::{CellSummary, append_report, print_eval, write_eval_report};
 
 /// Speckle looks of the default run's images (`--full`: 80).
-pub const DEFAULT_SA: usize = 20;
+pub const DEFAULT_SA: usize = 5;
 
 /// The QPE-aware figure's tolerance (issue 10).
 pub const AWARE_TOLERANCE: f64 = 0.02;
@@ -64,7 +64,7 @@ impl Study for Qpe {
     }
 
     fn plan<'a>(&self, t: &'a [TargetModel], o: &StudyOptions) -> Result<Planned<'a>> {
-        let base = Size::of(o, &[SpeckleModel::Correlated]);
+        let base = Size::of(o, &[(SpeckleModel::default(), usize::MAX)]);
         let sa = o.sa.unwrap_or(if o.full { 80 } else { DEFAULT_SA });
         let pi = std::f64::consts::PI;
         let size = Size {
@@ -81,7 +81,7 @@ impl Study for Qpe {
             let tag = format!("qpe{}", num(q));
             let aware = plan.add_packs(packs(
                 t,
-                &ig_speckle(sa, q, SpeckleModel::Correlated),
+                &ig_speckle(sa, q, SpeckleModel::default()),
                 &format!("ig-speckle-{tag}"),
                 "ig-speckle-qpe",
                 K_DRAWS,

@@ -4,8 +4,8 @@
 //! from SAL with the same number of draws, at several SA levels.
 //!
 //! Labels the cells carry (what [`super::gap`] matches on): training sources
-//! `ig`, `ig-speckle` (and `ig-speckle-fo` for the first-order model when it is
-//! compared), `sal`; test sets `sal`, `ig-speckle`, `ig`. SA and QPE are factors of
+//! `ig`, `ig-speckle` (the source's default speckle model; the other model, when it
+//! is compared, `ig-speckle-fo` or `ig-speckle-corr`, [`ig_speckle_label`]), `sal`; test sets `sal`, `ig-speckle`, `ig`. SA and QPE are factors of
 //! the test sets (packs and tests at one SA share it), so a row of the gap table is
 //! one SA (and QPE).
 
@@ -36,11 +36,15 @@ pub fn ig_speckle(sa: usize, qpe: f64, model: SpeckleModel) -> ImageSource {
     })
 }
 
-/// The `train` label of the `ig-speckle` templates of `model`.
+/// The `train` (and test) label of `ig-speckle` images of `model`: `ig-speckle` for
+/// the source's default model, `ig-speckle-fo` / `ig-speckle-corr` for another.
 pub fn ig_speckle_label(model: SpeckleModel) -> &'static str {
+    if model == SpeckleModel::default() {
+        return "ig-speckle";
+    }
     match model {
-        SpeckleModel::Correlated => "ig-speckle",
         SpeckleModel::FirstOrder => "ig-speckle-fo",
+        SpeckleModel::Correlated => "ig-speckle-corr",
     }
 }
 
@@ -63,14 +67,19 @@ pub struct Size {
     pub test_az_step: f64,
     /// Seeded runs.
     pub runs: usize,
-    /// The `ig-speckle` models compared (the first is the `ig-speckle` label).
-    pub models: Vec<SpeckleModel>,
+    /// The `ig-speckle` models compared, each up to an SA (the correlated model
+    /// costs one FFT per look and copy, more than SAL itself at high SA).
+    pub models: Vec<(SpeckleModel, usize)>,
 }
 
 impl Size {
-    /// The default size (minutes on 2 cores) or, with `--full`, the full factorial:
-    /// nQ 2/4/8, bins 10/20/40, pose errors 0:2:10 and QPE 0, pi/2, pi, 2 pi, 10 runs.
-    pub fn of(o: &StudyOptions, models: &[SpeckleModel]) -> Size {
+    /// The default size (minutes on 2 cores: training azimuths 0:4:356, test
+    /// azimuths 0:4:356, 2 runs, nQ 2/4/8, bin 10, pose error 0) or, with `--full`,
+    /// the full factorial: training and test azimuths 0:2:358, nQ 2/4/8, bins
+    /// 10/20/40, pose errors 0:2:10 and QPE 0, pi/2, pi, 2 pi, 10 runs, every model
+    /// at every SA. `models` are the speckle models and the largest SA each runs at
+    /// by default.
+    pub fn of(o: &StudyOptions, models: &[(SpeckleModel, usize)]) -> Size {
         let pi = std::f64::consts::PI;
         if o.full {
             Size {
@@ -82,7 +91,7 @@ impl Size {
                 train_az_step: 2.0,
                 test_az_step: 2.0,
                 runs: o.runs(10),
-                models: models.to_vec(),
+                models: models.iter().map(|&(m, _)| (m, usize::MAX)).collect(),
             }
         } else {
             Size {
@@ -91,7 +100,9 @@ impl Size {
                 nqs: vec![2, 4, 8],
                 bins: vec![10.0],
                 errs: vec![0.0],
-                train_az_step: 2.0,
+                // The SAL packs with 10 draws dominate the cost (SA 80: 720k speckle
+                // looks at 0:2:358); 0:4:356 halves it.
+                train_az_step: 4.0,
                 test_az_step: 4.0,
                 runs: o.runs(2),
                 models: models.to_vec(),
@@ -103,7 +114,7 @@ impl Size {
     pub fn describe(&self, full: bool) -> String {
         let list = |v: Vec<String>| v.join(",");
         format!(
-            "{} (SA {} x QPE {} x nQ {} x bin {} x pose error {}; templates from azimuths 0:{}:358 at el 17, K = {K_DRAWS} draws per look for ig-speckle and sal; SAL/ig-speckle test images at el 15, azimuths 0:{}:358, {} runs)",
+            "{} (SA {} x QPE {} x nQ {} x bin {} x pose error {}; templates from azimuths 0:{}:358 at el 17, K = {K_DRAWS} draws per look for ig-speckle and sal; speckle models {}; SAL/ig-speckle test images at el 15, azimuths 0:{}:358, {} runs)",
             if full { "full" } else { "default" },
             list(self.sas.iter().map(|s| s.to_string()).collect()),
             list(self.qpes.iter().map(|&q| num(q)).collect()),
@@ -111,6 +122,16 @@ impl Size {
             list(self.bins.iter().map(|&b| num(b)).collect()),
             list(self.errs.iter().map(|&e| num(e)).collect()),
             num(self.train_az_step),
+            list(
+                self.models
+                    .iter()
+                    .map(|&(m, max)| if max == usize::MAX {
+                        ig_speckle_label(m).to_string()
+                    } else {
+                        format!("{} up to SA {max}", ig_speckle_label(m))
+                    })
+                    .collect()
+            ),
             num(self.test_az_step),
             self.runs,
         )
@@ -199,7 +220,10 @@ pub fn plan(t: &[TargetModel], o: &StudyOptions, size: &Size, cad: CadTest) -> R
             };
             let qf = with_qpe.then_some(q);
             let mut speckle: Vec<(Range<usize>, ImageSource)> = Vec::new();
-            for &m in &size.models {
+            for &(m, max_sa) in &size.models {
+                if sa > max_sa {
+                    continue;
+                }
                 let src = ig_speckle(sa, q, m);
                 let l = ig_speckle_label(m);
                 speckle.push((plan.add_packs(packs(t, &src, &format!("{l}-{tag}"), l, K_DRAWS, size, o)?), src));
