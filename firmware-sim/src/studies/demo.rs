@@ -29,13 +29,16 @@ use host_gen::source::SpeckleModel;
 use super::correlation::{LookSeed, VARIANTS, form_images, pearsons, variant_source};
 use super::gap::{Domain, GapSpec, write_gap};
 use super::prediction::GAP_TOLERANCE;
-use super::sources::{K_DRAWS, ig_speckle};
+use super::sources::K_DRAWS;
 use super::study::{Planned, Study};
 use crate::error::{Error, Result};
 use crate::eval::test_seed;
 use crate::factors::{Factor, Factors};
 use crate::job::{Finished, Kind};
-use crate::plan::{Plan, StudyOptions, build_packs, cross_cells, ig_source, load_targets, sal_source, test_set};
+use crate::plan::{
+    Plan, StudyOptions, build_packs, cross_cells, ig_source, ig_speckle_source_model, load_targets, sal_source,
+    test_set,
+};
 use crate::report::{append_report, print_eval, write_eval_report};
 use crate::stats::mean_std;
 
@@ -79,7 +82,11 @@ impl Study for Demo {
         let mut plan = Plan::empty(runs, o.seed);
         let sources = [
             ("ig", ig_source(), 1),
-            ("ig-speckle", ig_speckle(sa, 0.0, SpeckleModel::default()), K_DRAWS),
+            (
+                "ig-speckle",
+                ig_speckle_source_model(sa, 0.0, SpeckleModel::default()),
+                K_DRAWS,
+            ),
             ("sal", sal_source(Mode::Sal, sa, 0.0), K_DRAWS),
         ];
         let mut ranges = Vec::new();
@@ -89,19 +96,45 @@ impl Study for Demo {
                 k + 1
             );
             let t0 = Instant::now();
-            ranges.push(plan.add_packs(build_packs(targets, src, label, &[4, 2], &[10.0], *ndups, o.seed, o.progress)?));
+            ranges.push(plan.add_packs(build_packs(
+                targets,
+                src,
+                label,
+                &[4, 2],
+                &[10.0],
+                *ndups,
+                o.seed,
+                o.progress,
+            )?));
             eprintln!("  {label} packs in {:.1} s", t0.elapsed().as_secs_f64());
         }
         let factors = Factors {
             sa: Some(sa),
             ..Factors::default()
         };
-        plan.tests.push(test_set("sal", sal_source(Mode::Sal, sa, 0.0), factors));
+        plan.tests
+            .push(test_set("sal", sal_source(Mode::Sal, sa, 0.0), factors));
         for r in ranges {
             // MPM and QMSE at nQ 4, QMSE at nQ 2 (the study's best settings).
-            let cells = cross_cells(&plan.packs, r.start..r.start + 1, &plan.tests, 0, &[Algorithm::Mpm, Algorithm::Qmse], &ERRS, 0);
+            let cells = cross_cells(
+                &plan.packs,
+                r.start..r.start + 1,
+                &plan.tests,
+                0,
+                &[Algorithm::Mpm, Algorithm::Qmse],
+                &ERRS,
+                0,
+            );
             plan.cells.extend(cells);
-            let cells = cross_cells(&plan.packs, r.start + 1..r.end, &plan.tests, 0, &[Algorithm::Qmse], &ERRS, 0);
+            let cells = cross_cells(
+                &plan.packs,
+                r.start + 1..r.end,
+                &plan.tests,
+                0,
+                &[Algorithm::Qmse],
+                &ERRS,
+                0,
+            );
             plan.cells.extend(cells);
         }
         plan.size = format!(
@@ -119,7 +152,11 @@ impl Study for Demo {
         let r = write_eval_report(out, fin, self.title(), self.notes())?;
         print_eval(out, fin.meta.kind, &r, None, false);
         let gs = GapSpec {
-            domains: vec![Domain::new("ig", "sal"), Domain::new("ig-speckle", "sal"), Domain::new("sal", "sal")],
+            domains: vec![
+                Domain::new("ig", "sal"),
+                Domain::new("ig-speckle", "sal"),
+                Domain::new("sal", "sal"),
+            ],
             candidate: 1,
             reference: 2,
             tolerance: GAP_TOLERANCE,
@@ -128,15 +165,22 @@ impl Study for Demo {
             out,
             "sources",
             "Templates side by side: IG, ig-speckle and SAL-trained, on the same SAL test images",
+            "F1 on SAL tests per template source",
             Factor::Sa,
             &gs,
             &r.sums,
             r.spec.classes.len(),
         )?;
         append_report(out, &md)?;
-        eprintln!("\nmacro F1 on SAL tests (templates: IG | ig-speckle | SAL, {K_DRAWS} draws per look for the last two):");
+        eprintln!(
+            "\nmacro F1 on SAL tests (templates: IG | ig-speckle | SAL, {K_DRAWS} draws per look for the last two):"
+        );
         for row in &rows {
-            let f: Vec<String> = row.f1.iter().map(|f| f.map(|f| format!("{f:.4}")).unwrap_or_default()).collect();
+            let f: Vec<String> = row
+                .f1
+                .iter()
+                .map(|f| f.map(|f| format!("{f:.4}")).unwrap_or_default())
+                .collect();
             eprintln!(
                 "  {:<34} {}",
                 row.key.label(&[Factor::Algorithm, Factor::Nq, Factor::PoseError]),

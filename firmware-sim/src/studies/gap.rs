@@ -258,10 +258,7 @@ pub struct GapSummary {
 
 /// The [`GapSummary`] of `rows` under `spec`.
 pub fn gap_summary(spec: &GapSpec, rows: &[GapRow]) -> GapSummary {
-    let gaps: Vec<(f64, f64)> = rows
-        .iter()
-        .filter_map(|r| r.gap.zip(r.confusion_mae))
-        .collect();
+    let gaps: Vec<(f64, f64)> = rows.iter().filter_map(|r| r.gap.zip(r.confusion_mae)).collect();
     let n = gaps.len();
     GapSummary {
         rows: n,
@@ -279,7 +276,12 @@ pub fn gap_summary(spec: &GapSpec, rows: &[GapRow]) -> GapSummary {
 pub fn gap_markdown(title: &str, spec: &GapSpec, rows: &[GapRow]) -> String {
     let keys = row_factors(rows);
     let (cand, refd) = (&spec.domains[spec.candidate], &spec.domains[spec.reference]);
-    let mut md = format!("\n## {title}\n\nMacro F1 (mean ± sd over runs) per domain (templates -> test images); gap = |F1({}) - F1({})|, confusion MAE = mean absolute difference of their row-normalised confusion matrices; met: gap <= {}.\n\n|", cand.name(), refd.name(), num(spec.tolerance));
+    let mut md = format!(
+        "\n## {title}\n\nMacro F1 (mean ± sd over runs) per domain (templates -> test images); gap = |F1({}) - F1({})|, confusion MAE = mean absolute difference of their row-normalised confusion matrices; met: gap <= {}.\n\n|",
+        cand.name(),
+        refd.name(),
+        num(spec.tolerance)
+    );
     for k in &keys {
         let _ = write!(md, " {k} |");
     }
@@ -324,10 +326,17 @@ pub fn gap_markdown(title: &str, spec: &GapSpec, rows: &[GapRow]) -> String {
 }
 
 /// Plots F1 against `x` (SA, on a log10 axis, or QPE) per domain, one PNG per
-/// algorithm, `STEM_ALGORITHM.png`, at the first bin and the smallest pose error of
-/// the rows (a series per domain and nQ; colour by domain, nQ after the first
-/// dashed). Returns the file names.
-pub fn gap_plots(out: &Path, stem: &str, title: &str, x: Factor, spec: &GapSpec, rows: &[GapRow]) -> Result<Vec<String>> {
+/// algorithm, `STEM_ALGORITHM.png` titled `title`, at nQ 4 (or the first nQ), the
+/// first bin and the smallest pose error of the rows: one line per domain. Returns
+/// the file names.
+pub fn gap_plots(
+    out: &Path,
+    stem: &str,
+    title: &str,
+    x: Factor,
+    spec: &GapSpec,
+    rows: &[GapRow],
+) -> Result<Vec<String>> {
     let first = |f: fn(&Factors) -> Option<f64>| {
         rows.iter()
             .filter_map(|r| f(&r.key))
@@ -335,6 +344,12 @@ pub fn gap_plots(out: &Path, stem: &str, title: &str, x: Factor, spec: &GapSpec,
     };
     let bin = rows.iter().find_map(|r| r.key.bin);
     let err = first(|k| k.pose_error);
+    // One nQ per plot (4, the study's best, where the rows have it): one line per domain.
+    let nq = if rows.iter().any(|r| r.key.nq == Some(4)) {
+        Some(4)
+    } else {
+        rows.iter().find_map(|r| r.key.nq)
+    };
     let xv = |k: &Factors| match x {
         Factor::Sa => k.sa.map(|s| (s as f64).log10()),
         Factor::Qpe => k.qpe,
@@ -343,7 +358,10 @@ pub fn gap_plots(out: &Path, stem: &str, title: &str, x: Factor, spec: &GapSpec,
     // algorithm -> (domain, nq) -> points
     type Series = BTreeMap<(usize, Option<u8>), Vec<(f64, f64)>>;
     let mut panels: BTreeMap<String, Series> = BTreeMap::new();
-    for r in rows.iter().filter(|r| r.key.bin == bin && r.key.pose_error == err) {
+    for r in rows
+        .iter()
+        .filter(|r| r.key.bin == bin && r.key.pose_error == err && r.key.nq == nq)
+    {
         let (Some(a), Some(xv)) = (r.key.algorithm, xv(&r.key)) else {
             continue;
         };
@@ -392,7 +410,8 @@ pub fn gap_plots(out: &Path, stem: &str, title: &str, x: Factor, spec: &GapSpec,
             .collect();
         let file = format!("{stem}_{algo}.png");
         let at = format!(
-            "bin {}, pose error {}",
+            "nQ {}, bin {}, pose error {}",
+            nq.map(|q| q.to_string()).unwrap_or_default(),
             bin.map(num).unwrap_or_default(),
             err.map(num).unwrap_or_default()
         );
@@ -409,12 +428,15 @@ pub fn gap_plots(out: &Path, stem: &str, title: &str, x: Factor, spec: &GapSpec,
     Ok(files)
 }
 
-/// Writes the gap table `stem.csv`, its plots against `x` and returns the Markdown
-/// section (with the plots linked), the rows and their summary.
+/// Writes the gap table `stem.csv`, its plots against `x` (titled `plot_title`) and
+/// returns the Markdown section headed `title` (with the plots linked), the rows and
+/// their summary.
+#[allow(clippy::too_many_arguments)]
 pub fn write_gap(
     out: &Path,
     stem: &str,
     title: &str,
+    plot_title: &str,
     x: Factor,
     spec: &GapSpec,
     sums: &[CellSummary],
@@ -423,7 +445,7 @@ pub fn write_gap(
     let rows = gap_rows(sums, n_classes, spec)?;
     write_atomic(&out.join(format!("{stem}.csv")), gap_csv(spec, &rows).as_bytes())?;
     let mut md = gap_markdown(title, spec, &rows);
-    for f in gap_plots(out, stem, title, x, spec, &rows)? {
+    for f in gap_plots(out, stem, plot_title, x, spec, &rows)? {
         let _ = writeln!(md, "\n![{f}]({f})");
     }
     let summary = gap_summary(spec, &rows);
@@ -435,7 +457,15 @@ mod tests {
     use super::*;
     use atr_core::Algorithm;
 
-    fn cell(cell: usize, train: &str, test: &str, algo: Algorithm, sa: Option<usize>, f1: f64, diag: u64) -> CellSummary {
+    fn cell(
+        cell: usize,
+        train: &str,
+        test: &str,
+        algo: Algorithm,
+        sa: Option<usize>,
+        f1: f64,
+        diag: u64,
+    ) -> CellSummary {
         CellSummary {
             cell,
             factors: Factors {
@@ -519,7 +549,9 @@ mod tests {
         );
         assert_eq!(lines.len(), 4);
         let md = gap_markdown("Gap", &s, &rows);
-        assert!(md.contains("| qmse | 4 | 10 | 0 | 5 | 1.0000 ± 0.0000 | 0.7900 ± 0.0000 | 0.8000 ± 0.0000 | 0.0100 | 0.0000 | yes |"));
+        assert!(md.contains(
+            "| qmse | 4 | 10 | 0 | 5 | 1.0000 ± 0.0000 | 0.7900 ± 0.0000 | 0.8000 ± 0.0000 | 0.0100 | 0.0000 | yes |"
+        ));
         assert!(md.contains("Gap <= 0.02 in 1 of 2 rows; largest gap 0.1000"));
     }
 
@@ -532,10 +564,7 @@ mod tests {
             cell(2, "ig", "ig", q, Some(5), 1.0, 10),
         ];
         assert!(gap_rows(&sums, 2, &spec()).is_err());
-        let bad = GapSpec {
-            candidate: 7,
-            ..spec()
-        };
+        let bad = GapSpec { candidate: 7, ..spec() };
         assert!(gap_rows(&sums[..1], 2, &bad).is_err());
     }
 
@@ -551,7 +580,7 @@ mod tests {
             cell(3, "sal", "sal", Algorithm::Mpm, Some(20), 0.90, 9),
         ];
         let s = spec();
-        let (md, rows, _) = write_gap(&dir, "gap", "F1 against SA", Factor::Sa, &s, &sums, 2).unwrap();
+        let (md, rows, _) = write_gap(&dir, "gap", "Gap", "F1 against SA", Factor::Sa, &s, &sums, 2).unwrap();
         assert_eq!(rows.len(), 3);
         assert!(dir.join("gap.csv").is_file());
         assert!(dir.join("gap_qmse.png").is_file() && dir.join("gap_mpm.png").is_file());

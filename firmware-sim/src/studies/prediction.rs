@@ -97,7 +97,11 @@ pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad:
         CadTest::Sal => "Gap table: templates from each source tested on SAL",
         CadTest::Own => "Gap table: CAD-domain prediction (each source tested on its own images)",
     };
-    let (md, rows, summary) = write_gap(out, "gap", heading, Factor::Sa, &gs, &r.sums, n)?;
+    let plot = match cad {
+        CadTest::Sal => "F1 on SAL tests against SA per template source",
+        CadTest::Own => "F1 of each source on its own images against SA",
+    };
+    let (md, rows, summary) = write_gap(out, "gap", heading, plot, Factor::Sa, &gs, &r.sums, n)?;
     append_report(out, &md)?;
     // The other speckle model, where the run compares it: its own gap table.
     let mut others = serde_json::Map::new();
@@ -107,13 +111,16 @@ pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad:
     {
         let go = gap_spec(&r.sums, cad, other);
         let title = format!("{heading}, candidate {}", go.domains[go.candidate].name());
-        let (md, orows, osum) = write_gap(out, &format!("gap_{other}"), &title, Factor::Sa, &go, &r.sums, n)?;
+        let (md, orows, osum) = write_gap(out, &format!("gap_{other}"), &title, plot, Factor::Sa, &go, &r.sums, n)?;
         append_report(out, &md)?;
         eprintln!(
             "{other}: gap <= {GAP_TOLERANCE} in {} of {} rows (largest {:.4})",
             osum.met, osum.rows, osum.max_gap
         );
-        others.insert(other.to_string(), serde_json::json!({ "gap": orows, "gap_summary": osum }));
+        others.insert(
+            other.to_string(),
+            serde_json::json!({ "gap": orows, "gap_summary": osum }),
+        );
     }
     let pairs = pairs(&r.records, &rows, &gs, n);
     let (md, csv, mae, rho) = tables(&r.spec.classes, &gs, &pairs);
@@ -123,7 +130,13 @@ pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad:
         if let (Some(g), Some(m)) = (row.gap, row.confusion_mae) {
             eprintln!(
                 "gap {}: |F1({}) - F1({})| = {g:.4}, confusion MAE {m:.4}",
-                row.key.label(&[Factor::Algorithm, Factor::Nq, Factor::Bin, Factor::PoseError, Factor::Sa]),
+                row.key.label(&[
+                    Factor::Algorithm,
+                    Factor::Nq,
+                    Factor::Bin,
+                    Factor::PoseError,
+                    Factor::Sa
+                ]),
                 gs.domains[gs.candidate].name(),
                 gs.domains[gs.reference].name()
             );
@@ -213,10 +226,17 @@ pub fn pairs(ds: &[EvalRecord], rows: &[GapRow], gs: &GapSpec, n: usize) -> Vec<
 
 /// Markdown and CSV of the pairs; returns (markdown, csv, mean F1 abs error, mean Spearman).
 pub fn tables(classes: &[String], gs: &GapSpec, pairs: &[DomainPair]) -> (String, String, f64, f64) {
-    let keys: Vec<Factor> = [Factor::Algorithm, Factor::Nq, Factor::Bin, Factor::PoseError, Factor::Sa, Factor::Qpe]
-        .into_iter()
-        .filter(|&k| pairs.iter().any(|p| p.key.value(k).is_some()))
-        .collect();
+    let keys: Vec<Factor> = [
+        Factor::Algorithm,
+        Factor::Nq,
+        Factor::Bin,
+        Factor::PoseError,
+        Factor::Sa,
+        Factor::Qpe,
+    ]
+    .into_iter()
+    .filter(|&k| pairs.iter().any(|p| p.key.value(k).is_some()))
+    .collect();
     let (cad, img) = (gs.domains[gs.candidate].name(), gs.domains[gs.reference].name());
     let mut md = format!(
         "\n## CAD domain ({cad}) against image domain ({img})\n\nPer class template, rho is the Spearman correlation of its scores over the test samples both cells scored.\n\n|"

@@ -20,12 +20,12 @@ use host_gen::sim::{Autofocus, Mode, SalParams};
 use host_gen::source::{ImageSource, SpeckleModel, TargetModel};
 
 use super::gap::{Domain, GapSpec, GapSummary, write_gap};
-use super::sources::{K_DRAWS, Size, cross, ig_speckle, packs, push, tests};
+use super::sources::{K_DRAWS, Size, cross, packs, push, tests};
 use super::study::{Planned, Study};
 use crate::error::Result;
 use crate::factors::{Factor, num};
 use crate::job::{Finished, Kind};
-use crate::plan::{Plan, StudyOptions, ig_source, sal_source};
+use crate::plan::{Plan, StudyOptions, ig_source, ig_speckle_source_model, sal_source};
 use crate::report::{CellSummary, append_report, print_eval, write_eval_report};
 
 /// Speckle looks of the default run's images (`--full`: 80).
@@ -81,14 +81,22 @@ impl Study for Qpe {
             let tag = format!("qpe{}", num(q));
             let aware = plan.add_packs(packs(
                 t,
-                &ig_speckle(sa, q, SpeckleModel::default()),
+                &ig_speckle_source_model(sa, q, SpeckleModel::default()),
                 &format!("ig-speckle-{tag}"),
                 "ig-speckle-qpe",
                 K_DRAWS,
                 &size,
                 o,
             )?);
-            let at_q = plan.add_packs(packs(t, &sal(sa, q, false), &format!("sal-{tag}"), "sal-qpe", K_DRAWS, &size, o)?);
+            let at_q = plan.add_packs(packs(
+                t,
+                &sal(sa, q, false),
+                &format!("sal-{tag}"),
+                "sal-qpe",
+                K_DRAWS,
+                &size,
+                o,
+            )?);
             if q == 0.0 {
                 // The QPE-0 packs are also the plain templates every test is crossed with.
                 let again = |r: std::ops::Range<usize>, train: &str| {
@@ -108,13 +116,30 @@ impl Study for Qpe {
             return Err(crate::Error::Study("qpe: the plan has no QPE 0".into()));
         };
         for (q, tag, aware, at_q) in tests_at {
-            let unfocused = push(&mut plan, tests(&format!("sal-{tag}"), "sal", sal(sa, q, false), Some(sa), Some(q), &size));
+            let unfocused = push(
+                &mut plan,
+                tests(
+                    &format!("sal-{tag}"),
+                    "sal",
+                    sal(sa, q, false),
+                    Some(sa),
+                    Some(q),
+                    &size,
+                ),
+            );
             for r in [ig.clone(), plain_speckle.clone(), aware, plain_sal.clone(), at_q] {
                 cross(&mut plan, r, unfocused, &size.errs);
             }
             let focused = push(
                 &mut plan,
-                tests(&format!("sal-pga-{tag}"), "sal-pga", sal(sa, q, true), Some(sa), Some(q), &size),
+                tests(
+                    &format!("sal-pga-{tag}"),
+                    "sal-pga",
+                    sal(sa, q, true),
+                    Some(sa),
+                    Some(q),
+                    &size,
+                ),
             );
             for r in [ig.clone(), plain_speckle.clone(), plain_sal.clone()] {
                 cross(&mut plan, r, focused, &size.errs);
@@ -143,6 +168,7 @@ impl Study for Qpe {
             out,
             "gap_qpe_aware",
             "QPE-aware ig-speckle templates against SAL templates trained at the test's QPE",
+            "F1 on SAL tests against QPE per template source",
             Factor::Qpe,
             &aware,
             &r.sums,
@@ -165,6 +191,7 @@ impl Study for Qpe {
             out,
             "gap_pga",
             "PGA-focused SAL tests against unfocused SAL tests at QPE 0 (plain SAL templates)",
+            "F1 against QPE with and without PGA",
             Factor::Qpe,
             &pga,
             &with_qpe0_reference(&r.sums),
@@ -187,8 +214,13 @@ const QPE0: &str = "sal-at-qpe0";
 /// `sal -> sal` cell at QPE 0 keyed to that QPE with test label [`QPE0`]: the PGA
 /// table's reference (F1 without QPE), one row per QPE.
 fn with_qpe0_reference(sums: &[CellSummary]) -> Vec<CellSummary> {
-    let is_sal = |s: &CellSummary| s.factors.train.as_deref() == Some("sal") && s.factors.test.as_deref() == Some("sal");
-    let mut qpes: Vec<f64> = sums.iter().filter(|s| is_sal(s)).filter_map(|s| s.factors.qpe).collect();
+    let is_sal =
+        |s: &CellSummary| s.factors.train.as_deref() == Some("sal") && s.factors.test.as_deref() == Some("sal");
+    let mut qpes: Vec<f64> = sums
+        .iter()
+        .filter(|s| is_sal(s))
+        .filter_map(|s| s.factors.qpe)
+        .collect();
     qpes.sort_by(f64::total_cmp);
     qpes.dedup();
     let mut out = sums.to_vec();

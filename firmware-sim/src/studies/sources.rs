@@ -5,36 +5,29 @@
 //!
 //! Labels the cells carry (what [`super::gap`] matches on): training sources
 //! `ig`, `ig-speckle` (the source's default speckle model; the other model, when it
-//! is compared, `ig-speckle-fo` or `ig-speckle-corr`, [`ig_speckle_label`]), `sal`; test sets `sal`, `ig-speckle`, `ig`. SA and QPE are factors of
-//! the test sets (packs and tests at one SA share it), so a row of the gap table is
-//! one SA (and QPE).
+//! is compared, `ig-speckle-fo` or `ig-speckle-corr`, [`ig_speckle_label`]), `sal`;
+//! test sets `sal`, `ig-speckle`, `ig`. SA and QPE are factors of the test sets
+//! (packs and tests at one SA share it), so a row of the gap table is one SA (and
+//! QPE).
 
 use std::ops::Range;
 
-use host_gen::ig::IgParams;
 use host_gen::sim::Mode;
-use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
+use host_gen::source::{ImageSource, SpeckleModel, TargetModel};
 
-use crate::eval::{PackEntry, TestSet};
 use crate::error::Result;
+use crate::eval::{PackEntry, TestSet};
 use crate::factors::{Factors, num};
-use crate::plan::{Plan, StudyOptions, build_packs_step, cross_cells, ig_source, sal_source, test_set, ALGOS};
+use crate::plan::{
+    ALGOS, Plan, StudyOptions, build_packs_step, cross_cells, ig_source, ig_speckle_source_model as ig_speckle,
+    sal_source, test_set,
+};
 
 /// Speckle draws per training look of the `ig-speckle` and `sal` templates.
 pub const K_DRAWS: usize = 10;
 
 /// The SA levels every template-source study sweeps.
 pub const SAS: [usize; 4] = [1, 5, 20, 80];
-
-/// The `ig-speckle` source with `sa` looks, QPE `qpe` and speckle model `model`.
-pub fn ig_speckle(sa: usize, qpe: f64, model: SpeckleModel) -> ImageSource {
-    ImageSource::IgSpeckle(IgSpeckleParams {
-        ig: IgParams::default(),
-        sa: sa.max(1),
-        qpe,
-        model,
-    })
-}
 
 /// The `train` (and test) label of `ig-speckle` images of `model`: `ig-speckle` for
 /// the source's default model, `ig-speckle-fo` / `ig-speckle-corr` for another.
@@ -175,7 +168,14 @@ pub fn packs(
 
 /// A test set labelled `label` (unique) whose `test` factor is `test`, at SA `sa` and
 /// QPE `qpe` (the QPE factor only where the study varies it).
-pub fn tests(label: &str, test: &str, source: ImageSource, sa: Option<usize>, qpe: Option<f64>, size: &Size) -> TestSet {
+pub fn tests(
+    label: &str,
+    test: &str,
+    source: ImageSource,
+    sa: Option<usize>,
+    qpe: Option<f64>,
+    size: &Size,
+) -> TestSet {
     let mut set = test_set(
         label,
         source,
@@ -226,7 +226,10 @@ pub fn plan(t: &[TargetModel], o: &StudyOptions, size: &Size, cad: CadTest) -> R
                 }
                 let src = ig_speckle(sa, q, m);
                 let l = ig_speckle_label(m);
-                speckle.push((plan.add_packs(packs(t, &src, &format!("{l}-{tag}"), l, K_DRAWS, size, o)?), src));
+                speckle.push((
+                    plan.add_packs(packs(t, &src, &format!("{l}-{tag}"), l, K_DRAWS, size, o)?),
+                    src,
+                ));
             }
             let sal_src = sal_source(Mode::Sal, sa, q);
             let sal = plan.add_packs(packs(t, &sal_src, &format!("sal-{tag}"), "sal", K_DRAWS, size, o)?);
