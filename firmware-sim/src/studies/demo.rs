@@ -165,7 +165,7 @@ impl Study for Demo {
             out,
             "sources",
             "Templates side by side: IG, ig-speckle and SAL-trained, on the same SAL test images",
-            "F1 on SAL tests per template source",
+            "F1 on SAL tests",
             Factor::Sa,
             &gs,
             &r.sums,

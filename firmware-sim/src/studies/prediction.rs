@@ -98,8 +98,8 @@ pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad:
         CadTest::Own => "Gap table: CAD-domain prediction (each source tested on its own images)",
     };
     let plot = match cad {
-        CadTest::Sal => "F1 on SAL tests against SA per template source",
-        CadTest::Own => "F1 of each source on its own images against SA",
+        CadTest::Sal => "F1 on SAL tests vs SA",
+        CadTest::Own => "F1 on own images vs SA",
     };
     let (md, rows, summary) = write_gap(out, "gap", heading, plot, Factor::Sa, &gs, &r.sums, n)?;
     append_report(out, &md)?;
