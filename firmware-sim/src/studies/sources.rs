@@ -277,3 +277,52 @@ pub fn cross(plan: &mut Plan, packs: Range<usize>, ti: usize, errs: &[f64]) {
     let cells = cross_cells(&plan.packs, packs, &plan.tests, ti, &ALGOS, errs, 0);
     plan.cells.extend(cells);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(full: bool) -> StudyOptions {
+        StudyOptions {
+            full,
+            runs: None,
+            seed: 1,
+            sa: None,
+            progress: false,
+        }
+    }
+
+    #[test]
+    fn default_and_full_sizes() {
+        let models = [(SpeckleModel::FirstOrder, usize::MAX), (SpeckleModel::Correlated, 5)];
+        let d = Size::of(&opts(false), &models);
+        assert_eq!(d.sas, [1, 5, 20, 80]);
+        assert_eq!(
+            (d.qpes.len(), d.nqs.as_slice(), d.bins.as_slice()),
+            (1, &[2, 4, 8][..], &[10.0][..])
+        );
+        assert_eq!((d.train_az_step, d.test_az_step, d.runs), (4.0, 4.0, 2));
+        assert_eq!(d.models, models);
+        let f = Size::of(&opts(true), &models);
+        let pi = std::f64::consts::PI;
+        assert_eq!(f.qpes, [0.0, pi / 2.0, pi, 2.0 * pi]);
+        assert_eq!(f.bins, [10.0, 20.0, 40.0]);
+        assert_eq!(f.errs, [0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
+        assert_eq!((f.train_az_step, f.test_az_step, f.runs), (2.0, 2.0, 10));
+        assert!(f.models.iter().all(|m| m.1 == usize::MAX));
+        assert!(
+            d.describe(false)
+                .starts_with("default (SA 1,5,20,80 x QPE 0 x nQ 2,4,8 x bin 10 x pose error 0;")
+        );
+        assert!(d.describe(false).contains("ig-speckle-corr up to SA 5"));
+    }
+
+    #[test]
+    fn speckle_labels() {
+        assert_eq!(ig_speckle_label(SpeckleModel::default()), "ig-speckle");
+        assert_ne!(
+            ig_speckle_label(SpeckleModel::FirstOrder),
+            ig_speckle_label(SpeckleModel::Correlated)
+        );
+    }
+}
