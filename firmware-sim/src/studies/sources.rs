@@ -13,7 +13,7 @@
 use std::ops::Range;
 
 use host_gen::sim::Mode;
-use host_gen::source::{ImageSource, SpeckleModel, TargetModel};
+use host_gen::source::{ImageSource, SpeckleModel, TargetModel, azimuths};
 
 use crate::error::Result;
 use crate::eval::{PackEntry, TestSet};
@@ -107,14 +107,14 @@ impl Size {
     pub fn describe(&self, full: bool) -> String {
         let list = |v: Vec<String>| v.join(",");
         format!(
-            "{} (SA {} x QPE {} x nQ {} x bin {} x pose error {}; templates from azimuths 0:{}:358 at el 17, K = {K_DRAWS} draws per look for ig-speckle and sal; speckle models {}; SAL/ig-speckle test images at el 15, azimuths 0:{}:358, {} runs)",
+            "{} (SA {} x QPE {} x nQ {} x bin {} x pose error {}; templates from azimuths {} at el 17, K = {K_DRAWS} draws per look for ig-speckle and sal; speckle models {}; SAL/ig-speckle test images at el 15, azimuths {}, {} runs)",
             if full { "full" } else { "default" },
             list(self.sas.iter().map(|s| s.to_string()).collect()),
             list(self.qpes.iter().map(|&q| num(q)).collect()),
             list(self.nqs.iter().map(|s| s.to_string()).collect()),
             list(self.bins.iter().map(|&b| num(b)).collect()),
             list(self.errs.iter().map(|&e| num(e)).collect()),
-            num(self.train_az_step),
+            az_range(self.train_az_step),
             list(
                 self.models
                     .iter()
@@ -125,10 +125,16 @@ impl Size {
                     })
                     .collect()
             ),
-            num(self.test_az_step),
+            az_range(self.test_az_step),
             self.runs,
         )
     }
+}
+
+/// `0:STEP:LAST`, the azimuths of [`azimuths`]`(step)`.
+fn az_range(step: f64) -> String {
+    let last = azimuths(step).last().copied().unwrap_or(0.0);
+    format!("0:{}:{}", num(step), num(last))
 }
 
 /// Trains the packs of `source` (every nQ x bin of `size`, `ndups` copies per look)
@@ -315,6 +321,11 @@ mod tests {
                 .starts_with("default (SA 1,5,20,80 x QPE 0 x nQ 2,4,8 x bin 10 x pose error 0;")
         );
         assert!(d.describe(false).contains("ig-speckle-corr up to SA 5"));
+        assert!(d.describe(false).contains("templates from azimuths 0:4:356 at el 17"));
+        assert!(
+            f.describe(true)
+                .contains("test images at el 15, azimuths 0:2:358, 10 runs")
+        );
     }
 
     #[test]
