@@ -50,6 +50,18 @@ pub enum CliError {
     Run(crate::Error),
 }
 
+impl CliError {
+    /// `e` as [`CliError::OutsideScene`] when `outside` (the scene-extent check
+    /// failed, so `--allow-outside` is the hint), else as [`CliError::Run`].
+    pub fn run_or_outside(outside: bool, e: crate::Error) -> CliError {
+        if outside {
+            CliError::OutsideScene(e)
+        } else {
+            CliError::Run(e)
+        }
+    }
+}
+
 impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

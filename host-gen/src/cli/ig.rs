@@ -166,15 +166,13 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let p = args.params();
     let out = ig_image_report(&scene, &mesh, look, &p).map_err(|source| {
         let outside = matches!(source, IgError::Extent(_));
-        let e = crate::Error::Ig {
-            target: label.clone(),
-            source,
-        };
-        if outside {
-            CliError::OutsideScene(e)
-        } else {
-            CliError::Run(e)
-        }
+        CliError::run_or_outside(
+            outside,
+            crate::Error::Ig {
+                target: label.clone(),
+                source,
+            },
+        )
     })?;
     if out.extent.outside > 0 {
         eprintln!(

@@ -102,15 +102,13 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let sim = Simulator::new(&mesh);
     let err = |source: SimError| {
         let outside = matches!(source, SimError::Extent(_));
-        let e = crate::Error::Sim {
-            target: label.clone(),
-            source,
-        };
-        if outside {
-            CliError::OutsideScene(e)
-        } else {
-            CliError::Run(e)
-        }
+        CliError::run_or_outside(
+            outside,
+            crate::Error::Sim {
+                target: label.clone(),
+                source,
+            },
+        )
     };
     // SAL: cast the scatterers once, report their extent, image them; SAR images the facets.
     let (img, scat) = if p.mode == Mode::Sal {
