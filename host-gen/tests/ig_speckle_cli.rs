@@ -179,8 +179,8 @@ fn bad_values_fail_in_one_line() {
     assert_one_error_line(&err, &["second-order"]);
     assert!(!out.exists());
     let npy = tmp("bad.npy");
-    let (ok, _, err) = host_gen(
-        &[
+    let ig = |extra: &[&str]| {
+        let mut args = vec![
             "ig",
             "--target",
             "avalon",
@@ -190,30 +190,15 @@ fn bad_values_fail_in_one_line() {
             "17",
             "--out",
             npy.to_str().unwrap(),
-            "--speckle-sa",
-            "0",
-        ],
-        2,
-    );
+        ];
+        args.extend_from_slice(extra);
+        host_gen(&args, 2)
+    };
+    let (ok, _, err) = ig(&["--speckle-sa", "0"]);
     assert!(!ok);
     assert_one_error_line(&err, &["--speckle-sa 0"]);
     // --seed without --speckle-sa is refused by the parser (it would do nothing).
-    let (ok, _, err) = host_gen(
-        &[
-            "ig",
-            "--target",
-            "avalon",
-            "--az",
-            "0",
-            "--el",
-            "17",
-            "--out",
-            npy.to_str().unwrap(),
-            "--seed",
-            "3",
-        ],
-        2,
-    );
+    let (ok, _, err) = ig(&["--seed", "3"]);
     assert!(!ok, "{err}");
     assert!(!npy.exists());
 }

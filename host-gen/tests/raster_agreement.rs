@@ -11,6 +11,9 @@
 
 use std::path::PathBuf;
 
+mod sim_common;
+use sim_common::pearson;
+
 use glam::DVec3;
 use host_gen::geometry::Look;
 use host_gen::ig::{IgParams, image_from_hits};
@@ -165,19 +168,6 @@ fn raster_and_bvh_agree_on_every_ray_but_edge_ties() {
         all_diff += diff;
     }
     assert!(all_diff as f64 <= 1e-3 * all_rays as f64);
-}
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    sab / (saa * sbb).sqrt()
 }
 
 #[test]
