@@ -97,7 +97,7 @@ impl GapRow {
 }
 
 /// The factors a row is keyed by.
-const KEYS: [Factor; 6] = [
+pub(crate) const KEYS: [Factor; 6] = [
     Factor::Algorithm,
     Factor::Nq,
     Factor::Bin,

@@ -18,7 +18,7 @@ use host_gen::io::atomic::write_atomic;
 use host_gen::source::{SpeckleModel, TargetModel};
 use serde::Serialize;
 
-use super::gap::{Domain, GapRow, GapSpec, write_gap};
+use super::gap::{self, Domain, GapRow, GapSpec, write_gap};
 use super::sources::{CadTest, Size, plan};
 use super::study::{Planned, Study};
 use crate::error::Result;
@@ -226,17 +226,10 @@ pub fn pairs(ds: &[EvalRecord], rows: &[GapRow], gs: &GapSpec, n: usize) -> Vec<
 
 /// Markdown and CSV of the pairs; returns (markdown, csv, mean F1 abs error, mean Spearman).
 pub fn tables(classes: &[String], gs: &GapSpec, pairs: &[DomainPair]) -> (String, String, f64, f64) {
-    let keys: Vec<Factor> = [
-        Factor::Algorithm,
-        Factor::Nq,
-        Factor::Bin,
-        Factor::PoseError,
-        Factor::Sa,
-        Factor::Qpe,
-    ]
-    .into_iter()
-    .filter(|&k| pairs.iter().any(|p| p.key.value(k).is_some()))
-    .collect();
+    let keys: Vec<Factor> = gap::KEYS
+        .into_iter()
+        .filter(|&k| pairs.iter().any(|p| p.key.value(k).is_some()))
+        .collect();
     let (cad, img) = (gs.domains[gs.candidate].name(), gs.domains[gs.reference].name());
     let mut md = format!(
         "\n## CAD domain ({cad}) against image domain ({img})\n\nPer class template, rho is the Spearman correlation of its scores over the test samples both cells scored.\n\n|"
