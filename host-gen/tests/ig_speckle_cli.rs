@@ -86,6 +86,13 @@ fn pack_is_seeded_thread_count_independent_and_says_its_source() {
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(v["source"], "ig-speckle", "{stdout}");
+    // The table is the result too: on stdout, nothing on stderr.
+    let (ok, stdout, err) = host_gen(&["inspect", tmp("a1.atrpack").to_str().unwrap()], 2);
+    assert!(ok && err.is_empty(), "{err}");
+    assert!(
+        stdout.contains("valid template pack") && stdout.contains("ig-speckle"),
+        "{stdout}"
+    );
 }
 
 #[test]

@@ -247,8 +247,9 @@ fn targets_command_json_and_table() {
         );
     }
     let out = host_gen(&["targets"]);
-    assert!(out.status.success() && out.stdout.is_empty());
-    let table = String::from_utf8_lossy(&out.stderr);
+    // The table is the command's result: stdout, nothing on stderr.
+    assert!(out.status.success() && out.stderr.is_empty());
+    let table = String::from_utf8_lossy(&out.stdout);
     assert!(builtin_names().iter().all(|n| table.contains(n)), "{table}");
 }
 

@@ -1,5 +1,5 @@
 //! `host-gen inspect F.atrpack [--json]`: validate a pack with atr-core's own
-//! checks and print its header.
+//! checks and print its header on stdout (a table, or one JSON object).
 
 use std::path::PathBuf;
 
@@ -76,9 +76,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     if args.json {
         println!("{j}");
     } else if let Some(obj) = j.as_object() {
-        eprintln!("{}: valid template pack (CRC-32 checked)", args.pack.display());
+        // The result goes to stdout (it is what the command is for); errors go to stderr.
+        println!("{}: valid template pack (CRC-32 checked)", args.pack.display());
         for (k, v) in obj {
-            eprintln!("  {k:<16} {v}");
+            println!("  {k:<16} {v}");
         }
     }
     Ok(())

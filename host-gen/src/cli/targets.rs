@@ -1,11 +1,12 @@
-//! `host-gen targets [--json]`: the built-in targets, their sizes and triangle counts.
+//! `host-gen targets [--json]`: the built-in targets, their sizes and triangle counts,
+//! printed on stdout (a table, or one JSON object).
 
 use serde_json::json;
 
 /// Arguments of `host-gen targets`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Print one JSON object on stdout instead of a table on stderr.
+    /// Print one JSON object on stdout instead of a table (also on stdout).
     #[arg(long)]
     pub json: bool,
 }
@@ -28,12 +29,12 @@ pub fn run(args: &Args) -> Result<(), super::CliError> {
             .collect();
         println!("{}", json!({ "targets": targets }));
     } else {
-        eprintln!(
+        println!(
             "{:<8} {:>8} {:>8} {:>8} {:>10}",
             "name", "length_m", "width_m", "height_m", "triangles"
         );
         for (name, e, n) in &rows {
-            eprintln!("{name:<8} {:>8.3} {:>8.3} {:>8.3} {n:>10}", e.x, e.y, e.z);
+            println!("{name:<8} {:>8.3} {:>8.3} {:>8.3} {n:>10}", e.x, e.y, e.z);
         }
     }
     Ok(())
