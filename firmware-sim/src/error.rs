@@ -51,7 +51,7 @@ pub enum Error {
     Csv {
         /// The file.
         path: PathBuf,
-        /// 1-based line number.
+        /// 1-based line number (0 when writing, or when no line is to blame).
         line: usize,
         /// What was wrong with it.
         what: String,
@@ -94,6 +94,7 @@ impl fmt::Display for Error {
             Error::Pack { pack, source } => write!(f, "{pack}: {source}"),
             Error::Classify { image, source } => write!(f, "{image}: {source}"),
             Error::Json { path, source } => write!(f, "{}: not a job description: {source}", path.display()),
+            Error::Csv { path, line: 0, what } => write!(f, "{}: {what}", path.display()),
             Error::Csv { path, line, what } => write!(f, "{}: line {line}: {what}", path.display()),
             Error::BadShard(s) => write!(
                 f,

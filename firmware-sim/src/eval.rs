@@ -127,12 +127,16 @@ crate::csv_record! {
         pub run: usize,
         /// True class.
         pub true_class: usize,
+        /// True class's name.
+        pub true_name: String,
         /// True azimuth, degrees.
         pub az_deg: Fixed<3>,
         /// Estimated pose handed to atr-core, degrees.
         pub est_pose_deg: Fixed<3>,
         /// Declared class.
         pub declared_class: usize,
+        /// Declared class's name.
+        pub declared_name: String,
         /// Pose bin atr-core used.
         pub bin: u16,
         /// 1 if the aligned image was all zero.
@@ -188,6 +192,9 @@ impl<'a> EvalJob<'a> {
         size: &str,
     ) -> Result<Self> {
         let classes: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
+        for c in &classes {
+            crate::record::check_name(c).map_err(|e| bad(format!("test targets: {e}")))?;
+        }
         let mut views = Vec::new();
         for p in packs {
             let v = Pack::from_bytes(&p.bytes).map_err(|source| Error::Pack {
@@ -337,9 +344,11 @@ impl Job for EvalJob<'_> {
                     cell: ci,
                     run,
                     true_class: c,
+                    true_name: self.spec.classes.get(c).cloned().unwrap_or_default(),
                     az_deg: Fixed(az),
                     est_pose_deg: Fixed(est),
                     declared_class: usize::from(d.class),
+                    declared_name: self.spec.classes.get(usize::from(d.class)).cloned().unwrap_or_default(),
                     bin: d.bin,
                     zero_image: u8::from(d.zero_image()),
                     saturated: frame.saturated,
@@ -405,7 +414,7 @@ mod tests {
         assert_eq!(back_old, meta);
         assert_eq!(
             meta.header.join(","),
-            "unit,cell,run,true_class,az_deg,est_pose_deg,declared_class,bin,zero_image,saturated,scores,shifts"
+            "unit,cell,run,true_class,true_name,az_deg,est_pose_deg,declared_class,declared_name,bin,zero_image,saturated,scores,shifts"
         );
     }
 }

@@ -19,7 +19,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::record::Record;
+use crate::record::{self, Record};
 
 /// Which job wrote a run: `eval` or one of the studies. It is the job's identity in
 /// `job.json`, and what `merge` and `report` resolve the report through.
@@ -189,47 +189,45 @@ impl<J: Job> AnyJob for J {
     }
 }
 
+/// One row of `results.csv`: the unit, then the record's fields.
+pub type Row = Vec<String>;
+
 /// Runs `shard` of `job` in parallel (the records come out in unit order, whatever
-/// the thread count) and returns the CSV lines, each starting with its unit.
-pub fn run_lines<J: Job>(job: &J, shard: Shard, progress: bool) -> Result<Vec<String>> {
+/// the thread count) and returns the CSV rows, each starting with its unit.
+pub fn run_lines<J: Job>(job: &J, shard: Shard, progress: bool) -> Result<Vec<Row>> {
     let meta = job.meta();
     let units = shard.units(meta.units);
     let bar = host_gen::io::progress::bar(progress, units.len() as u64, meta.kind.name());
     let one = |&u: &usize| {
         let r = job.run_unit(u).map(|recs| {
             recs.into_iter()
-                .map(|r| {
-                    let mut line = format!("{u},");
-                    r.write_fields(&mut line);
-                    line
-                })
-                .collect::<Vec<_>>()
+                .map(|r| std::iter::once(u.to_string()).chain(r.fields()).collect())
+                .collect::<Vec<Row>>()
         });
         bar.inc(1);
         r
     };
-    let out: Vec<Result<Vec<String>>> = if job.parallel() {
+    let out: Vec<Result<Vec<Row>>> = if job.parallel() {
         units.par_iter().map(one).collect()
     } else {
         units.iter().map(one).collect()
     };
     bar.finish_and_clear();
-    let mut lines = Vec::new();
+    let mut rows = Vec::new();
     for r in out {
-        lines.extend(r?);
+        rows.extend(r?);
     }
-    Ok(lines)
+    Ok(rows)
 }
 
-/// The CSV text of a complete job.
-pub fn csv_text(header: &[String], lines: &[String]) -> String {
-    let mut s = header.join(",");
-    s.push('\n');
-    for l in lines {
-        s.push_str(l);
-        s.push('\n');
-    }
-    s
+/// The CSV text of a complete job (written by the `csv` crate, see
+/// [`record::csv_string`]); `path` names the file in an error.
+pub fn csv_text(header: &[String], rows: &[Row], path: &Path) -> Result<String> {
+    record::csv_string(header, rows).map_err(|e| Error::Csv {
+        path: path.to_path_buf(),
+        line: 0,
+        what: e.to_string(),
+    })
 }
 
 /// What a finished (or merged) job wrote.
@@ -287,7 +285,7 @@ fn create_dir(out: &Path) -> Result<()> {
 pub fn run<J: Job>(job: &J, shard: Shard, out: &Path, progress: bool) -> Result<Option<Finished>> {
     create_dir(out)?;
     let typed = job.meta();
-    let lines = run_lines(job, shard, progress)?;
+    let rows = run_lines(job, shard, progress)?;
     // job.json is written from the JSON value, exactly as `merge` writes it back.
     let meta = JobMeta {
         kind: typed.kind,
@@ -299,16 +297,20 @@ pub fn run<J: Job>(job: &J, shard: Shard, out: &Path, progress: bool) -> Result<
         })?,
     };
     write_json(&out.join("job.json"), &meta)?;
-    let csv = csv_text(&meta.header, &lines);
+    let name = if shard.is_all() {
+        "results.csv".to_string()
+    } else {
+        format!("partial-{}-of-{}.csv", shard.index, shard.count)
+    };
+    let csv = csv_text(&meta.header, &rows, &out.join(&name))?;
     if shard.is_all() {
-        write_atomic(&out.join("results.csv"), csv.as_bytes())?;
+        write_atomic(&out.join(name), csv.as_bytes())?;
         Ok(Some(Finished {
             meta,
             csv,
             dir: out.to_path_buf(),
         }))
     } else {
-        let name = format!("partial-{}-of-{}.csv", shard.index, shard.count);
         write_atomic(&out.join(name), csv.as_bytes())?;
         Ok(None)
     }
@@ -338,7 +340,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
         return Err(Error::Merge("merge: no partial-*.csv files found".into()));
     };
     let mut meta: Option<JobMeta> = None;
-    let mut by_unit: BTreeMap<usize, Vec<String>> = BTreeMap::new();
+    let mut by_unit: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
     let mut seen_from: BTreeMap<usize, PathBuf> = BTreeMap::new();
     for f in &files {
         let dir = f.parent().unwrap_or(Path::new("."));
@@ -357,23 +359,23 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
             _ => {}
         }
         let text = std::fs::read_to_string(f).map_err(Error::io(f))?;
-        let mut lines = text.lines();
-        if lines.next() != Some(m.header.join(",").as_str()) {
+        let bad = |line: usize, what: String| Error::Csv {
+            path: f.clone(),
+            line,
+            what,
+        };
+        let (header, rows) = record::read_csv(&text).map_err(|(line, e)| bad(line, e.to_string()))?;
+        if header != m.header {
             return Err(Error::Merge(format!("{}: header does not match job.json", f.display())));
         }
-        let mut units_here: BTreeMap<usize, Vec<String>> = BTreeMap::new();
-        for (n, l) in lines.enumerate() {
-            let u: usize = l
-                .split(',')
-                .next()
+        let mut units_here: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
+        for (line, row) in rows {
+            let u: usize = row
+                .first()
                 .and_then(|x| x.parse().ok())
                 .filter(|&u| u < m.units)
-                .ok_or_else(|| Error::Csv {
-                    path: f.clone(),
-                    line: n + 2,
-                    what: "bad unit field".into(),
-                })?;
-            units_here.entry(u).or_default().push(l.to_string());
+                .ok_or_else(|| bad(line, "bad unit field".into()))?;
+            units_here.entry(u).or_default().push(row);
         }
         for (u, ls) in units_here {
             if let Some(prev) = seen_from.insert(u, f.clone()) {
@@ -395,9 +397,9 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
             meta.units
         )));
     }
-    let lines: Vec<String> = by_unit.into_values().flatten().collect();
+    let rows: Vec<Row> = by_unit.into_values().flatten().collect();
     create_dir(out)?;
-    let csv = csv_text(&meta.header, &lines);
+    let csv = csv_text(&meta.header, &rows, &out.join("results.csv"))?;
     write_atomic(&out.join("results.csv"), csv.as_bytes())?;
     write_json(&out.join("job.json"), &meta)?;
     Ok(Finished {
@@ -415,21 +417,19 @@ pub fn records<R: Record>(csv: &str, path: &Path) -> Result<Vec<(usize, R)>> {
         line,
         what,
     };
-    let mut lines = csv.lines();
-    let want = header::<R>().join(",");
-    if lines.next() != Some(want.as_str()) {
-        return Err(bad(1, format!("header is not {want:?}")));
+    let (got, rows) = record::read_csv(csv).map_err(|(line, e)| bad(line, e.to_string()))?;
+    let want = header::<R>();
+    if got != want {
+        return Err(bad(1, format!("header is not {:?}", want.join(","))));
     }
-    lines
-        .enumerate()
-        .map(|(n, l)| {
-            let mut fields: Vec<&str> = l.split(',').collect();
+    rows.into_iter()
+        .map(|(line, fields)| {
             let u = fields
                 .first()
                 .and_then(|f| f.parse().ok())
-                .ok_or_else(|| bad(n + 2, "bad unit field".into()))?;
-            fields.remove(0);
-            let r = R::parse_fields(&fields).map_err(|e| bad(n + 2, e.to_string()))?;
+                .ok_or_else(|| bad(line, "bad unit field".into()))?;
+            let rest: Vec<&str> = fields.iter().skip(1).map(String::as_str).collect();
+            let r = R::parse_fields(&rest).map_err(|e| bad(line, e.to_string()))?;
             Ok((u, r))
         })
         .collect()

@@ -5,7 +5,10 @@
 //!
 //! Field values are written with [`Field`]: integers and strings as they are,
 //! [`Fixed`] floats with a fixed number of decimals, [`Spaced`] lists joined by
-//! spaces. No field may contain a comma (class names and labels do not).
+//! spaces. Whole files are written and read by the `csv` crate ([`csv_string`],
+//! [`read_csv`]): a field holding a comma, a quote or a line break is quoted, so any
+//! text round-trips; [`check_name`] refuses the class names that would not survive the
+//! other places a name is shown (empty, surrounding spaces, control characters).
 
 use std::fmt::Write as _;
 
@@ -112,6 +115,8 @@ pub enum FieldError {
         /// Its text.
         text: String,
     },
+    /// The text is not CSV (the csv crate's reason, with the line where it knows it).
+    Csv(String),
 }
 
 impl std::fmt::Display for FieldError {
@@ -119,6 +124,7 @@ impl std::fmt::Display for FieldError {
         match self {
             FieldError::Count { got, expected } => write!(f, "{got} fields, expected {expected}"),
             FieldError::Value { field, text } => write!(f, "{field}: bad value {text:?}"),
+            FieldError::Csv(why) => write!(f, "not CSV: {why}"),
         }
     }
 }
@@ -129,8 +135,8 @@ impl std::error::Error for FieldError {}
 pub trait Record: Sized + Send {
     /// The field names, in column order: the CSV header.
     const FIELDS: &'static [&'static str];
-    /// Appends the record's fields, comma-separated, to `out`.
-    fn write_fields(&self, out: &mut String);
+    /// The record's fields as text, one per column (quoting is the writer's job).
+    fn fields(&self) -> Vec<String>;
     /// Parses the record from its fields; `Err` names the bad field.
     fn parse_fields(fields: &[&str]) -> Result<Self, FieldError>;
 }
@@ -146,16 +152,12 @@ macro_rules! csv_record {
 
         impl $crate::record::Record for $name {
             const FIELDS: &'static [&'static str] = &[$(stringify!($f)),*];
-            fn write_fields(&self, out: &mut String) {
-                let mut first = true;
-                $(
-                    if !first {
-                        out.push(',');
-                    }
-                    first = false;
-                    $crate::record::Field::write(&self.$f, out);
-                )*
-                let _ = first;
+            fn fields(&self) -> Vec<String> {
+                vec![$({
+                    let mut s = String::new();
+                    $crate::record::Field::write(&self.$f, &mut s);
+                    s
+                }),*]
             }
             fn parse_fields(fields: &[&str]) -> Result<Self, $crate::record::FieldError> {
                 if fields.len() != Self::FIELDS.len() {
@@ -172,6 +174,78 @@ macro_rules! csv_record {
             }
         }
     };
+}
+
+/// CSV text of `header` and `rows` (one `Vec` of fields per row), written by the
+/// `csv` crate: `\n` line ends, a field quoted only when it holds a comma, a
+/// quote or a line break, so plain files are byte for byte as before.
+pub fn csv_string<H: AsRef<str>>(header: &[H], rows: &[Vec<String>]) -> Result<String, FieldError> {
+    let mut w = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    let bad = |e: csv::Error| FieldError::Csv(e.to_string());
+    w.write_record(header.iter().map(AsRef::as_ref)).map_err(bad)?;
+    for r in rows {
+        w.write_record(r).map_err(bad)?;
+    }
+    let bytes = w.into_inner().map_err(|e| FieldError::Csv(e.to_string()))?;
+    String::from_utf8(bytes).map_err(|e| FieldError::Csv(e.to_string()))
+}
+
+/// One row of CSV text read back: its 1-based line and its fields.
+pub type CsvRow = (usize, Vec<String>);
+
+/// Reads CSV text into its header and rows (rows may have any number of fields;
+/// the caller checks them). `Err` holds the 1-based line and the reason.
+pub fn read_csv(text: &str) -> Result<(Vec<String>, Vec<CsvRow>), (usize, FieldError)> {
+    let mut r = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let mut header = None;
+    let mut rows = Vec::new();
+    for rec in r.records() {
+        let rec = rec.map_err(|e| {
+            let line = e.position().map_or(0, |p| p.line() as usize);
+            (line, FieldError::Csv(e.to_string()))
+        })?;
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let fields: Vec<String> = rec.iter().map(str::to_string).collect();
+        if header.is_none() {
+            header = Some(fields);
+        } else {
+            rows.push((line, fields));
+        }
+    }
+    Ok((header.unwrap_or_default(), rows))
+}
+
+/// Checks that `name` (a class name) can be written in results.csv, job.json,
+/// report tables and plot labels and read back as itself: not empty, no spaces at
+/// either end, no control characters (line breaks, tabs, ...). `Err` says why.
+///
+/// ```
+/// use firmware_sim::record::check_name;
+/// assert!(check_name("Avalon, 2004 \"XLE\"").is_ok());
+/// assert!(check_name(" avalon").unwrap_err().contains("space"));
+/// assert!(check_name("a\nb").is_err() && check_name("").is_err());
+/// ```
+pub fn check_name(name: &str) -> Result<(), String> {
+    if name.is_empty() {
+        return Err("class name is empty".into());
+    }
+    if let Some(c) = name.chars().find(|c| c.is_control()) {
+        return Err(format!("class name {name:?} holds the control character {c:?}"));
+    }
+    if name.trim() != name {
+        return Err(format!("class name {name:?} starts or ends with a space"));
+    }
+    // What the rules above promise: the name comes back from a CSV file as itself.
+    let text = csv_string(&[name], &[]).map_err(|e| e.to_string())?;
+    match read_csv(&text) {
+        Ok((h, _)) if h == [name] => Ok(()),
+        _ => Err(format!("class name {name:?} does not read back from CSV as itself")),
+    }
 }
 
 #[cfg(test)]
@@ -201,8 +275,7 @@ mod tests {
             c: Spaced(vec![-3, 12]),
             d: Spaced(vec![Shift { dr: -1, dc: 2 }]),
         };
-        let mut s = String::new();
-        r.write_fields(&mut s);
+        let s = r.fields().join(",");
         assert_eq!(s, "7,-0.260,-3 12,-1:2");
         let fields: Vec<&str> = s.split(',').collect();
         let back = Rec::parse_fields(&fields).unwrap();
@@ -215,5 +288,49 @@ mod tests {
                 .contains("a: bad value")
         );
         assert!(Rec::parse_fields(&["1"]).is_err());
+    }
+
+    #[test]
+    fn csv_quotes_what_needs_it_and_reads_it_back() {
+        let awkward = [
+            "plain",
+            "with,comma",
+            "with \"quotes\"",
+            "multi\nline",
+            " padded ",
+            "",
+            "Ünïcødé 東京",
+        ];
+        let rows: Vec<Vec<String>> = awkward.iter().map(|a| vec![a.to_string(), "1".into()]).collect();
+        let text = csv_string(&["name", "n"], &rows).unwrap();
+        assert!(
+            text.starts_with("name,n\nplain,1\n\"with,comma\",1\n\"with \"\"quotes\"\"\",1\n"),
+            "{text}"
+        );
+        let (h, back) = read_csv(&text).unwrap();
+        assert_eq!(h, ["name", "n"]);
+        let names: Vec<&str> = back.iter().map(|(_, f)| f[0].as_str()).collect();
+        assert_eq!(names, awkward);
+        // Line numbers count the physical lines (the quoted line break takes two).
+        assert_eq!(back.iter().map(|r| r.0).collect::<Vec<_>>(), [2, 3, 4, 5, 7, 8, 9]);
+    }
+
+    #[test]
+    fn class_names_that_would_not_round_trip_are_refused() {
+        for good in ["avalon", "T-72 (1985)", "a,b", "say \"hi\"", "東京"] {
+            assert_eq!(check_name(good), Ok(()), "{good}");
+        }
+        for (bad, why) in [
+            ("", "empty"),
+            ("tank ", "space"),
+            (" tank", "space"),
+            ("\ttank", "control"),
+            ("a\nb", "control"),
+            ("a\rb", "control"),
+            ("a\u{7}b", "control"),
+        ] {
+            let e = check_name(bad).unwrap_err();
+            assert!(e.contains(why), "{bad:?}: {e}");
+        }
     }
 }

@@ -1,5 +1,7 @@
-//! The eval report: `summary.csv`, `summary.json`, `confusion.csv`, plots and
-//! `report.md` of a finished eval-style job, and its headline figures.
+//! The eval report: `summary.csv`, `per_class.csv`, `summary.json`, `confusion.csv`,
+//! plots and `report.md` of a finished
+//! eval-style job, and its headline figures. Every CSV is written by the `csv` crate
+//! ([`crate::record::csv_string`]), so class names with commas or quotes stay one field.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -12,6 +14,7 @@ use crate::error::{Error, Result};
 use crate::eval::{EvalRecord, EvalSpec, PoseSource};
 use crate::factors::Factor;
 use crate::job::{Finished, Kind};
+use crate::record::{check_name, csv_string};
 
 /// Appends `md` to `out/report.md`.
 pub fn append_report(out: &Path, md: &str) -> Result<()> {
@@ -19,6 +22,20 @@ pub fn append_report(out: &Path, md: &str) -> Result<()> {
     let mut report = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
     report.push_str(md);
     Ok(write_atomic(&path, report.as_bytes())?)
+}
+
+/// How a cell's `confusion` reads in summary.json and `--json` output.
+pub const CONFUSION_LAYOUT: &str =
+    "confusion[t][d]: samples of true class classes[t] declared classes[d], summed over runs";
+
+/// Writes `rows` under `header` to `path` as CSV (the `csv` crate quotes what needs it).
+pub fn write_csv<H: AsRef<str>>(path: &Path, header: &[H], rows: &[Vec<String>]) -> Result<()> {
+    let text = csv_string(header, rows).map_err(|e| Error::Csv {
+        path: path.to_path_buf(),
+        line: 0,
+        what: e.to_string(),
+    })?;
+    Ok(write_atomic(path, text.as_bytes())?)
 }
 
 /// A finished eval-style job read back: its spec, its decisions and the cell summaries.
@@ -41,31 +58,75 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
         .into_iter()
         .filter(|&k| sums.iter().any(|s| s.factors.value(k).is_some()))
         .collect();
-    let names: Vec<&str> = keys.iter().map(|k| k.name()).collect();
-    let mut csv = format!("cell,{},f1_mean,f1_std,runs\n", names.join(","));
-    for s in &sums {
-        let vals: Vec<String> = keys.iter().map(|&k| s.factors.text(k)).collect();
-        let _ = writeln!(
-            csv,
-            "{},{},{:.6},{:.6},{}",
-            s.cell,
-            vals.join(","),
-            s.f1_mean,
-            s.f1_std,
-            s.f1_runs.len()
-        );
+    for c in &spec.classes {
+        check_name(c).map_err(|e| Error::Study(format!("{}: {e}", fin.dir.join("job.json").display())))?;
     }
-    write_atomic(&out.join("summary.csv"), csv.as_bytes())?;
-    let mut conf = String::from("cell,true_class,declared_class,count\n");
+    let names: Vec<&str> = keys.iter().map(|k| k.name()).collect();
+    let header: Vec<&str> = std::iter::once("cell")
+        .chain(names.iter().copied())
+        .chain(["f1_mean", "f1_std", "runs"])
+        .collect();
+    let rows: Vec<Vec<String>> = sums
+        .iter()
+        .map(|s| {
+            std::iter::once(s.cell.to_string())
+                .chain(keys.iter().map(|&k| s.factors.text(k)))
+                .chain([
+                    format!("{:.6}", s.f1_mean),
+                    format!("{:.6}", s.f1_std),
+                    s.f1_runs.len().to_string(),
+                ])
+                .collect()
+        })
+        .collect();
+    write_csv(&out.join("summary.csv"), &header, &rows)?;
+    // Per class: precision, recall and F1 from the confusion matrix summed over runs
+    // (empty where undefined: precision of a class never declared, recall of a class
+    // with no test sample).
+    let header: Vec<&str> = std::iter::once("cell")
+        .chain(names.iter().copied())
+        .chain(["class", "support", "declared", "precision", "recall", "f1"])
+        .collect();
+    let opt = |v: Option<f64>| v.map(|v| format!("{v:.6}")).unwrap_or_default();
+    let keys = &keys;
+    let rows: Vec<Vec<String>> = sums
+        .iter()
+        .flat_map(|s| {
+            s.per_class.iter().map(move |c| {
+                std::iter::once(s.cell.to_string())
+                    .chain(keys.iter().map(|&k| s.factors.text(k)))
+                    .chain([
+                        c.class.clone(),
+                        c.scores.support.to_string(),
+                        c.scores.declared.to_string(),
+                        opt(c.scores.precision),
+                        opt(c.scores.recall),
+                        opt(c.scores.f1),
+                    ])
+                    .collect()
+            })
+        })
+        .collect();
+    write_csv(&out.join("per_class.csv"), &header, &rows)?;
     let n = spec.classes.len();
+    let mut rows = Vec::new();
     for s in &sums {
         for (i, &c) in s.confusion.iter().enumerate() {
-            let _ = writeln!(conf, "{},{},{},{c}", s.cell, spec.classes[i / n], spec.classes[i % n]);
+            rows.push(vec![
+                s.cell.to_string(),
+                spec.classes[i / n].clone(),
+                spec.classes[i % n].clone(),
+                c.to_string(),
+            ]);
         }
     }
-    write_atomic(&out.join("confusion.csv"), conf.as_bytes())?;
+    write_csv(
+        &out.join("confusion.csv"),
+        &["cell", "true_class", "declared_class", "count"],
+        &rows,
+    )?;
     let json = serde_json::json!({ "kind": fin.meta.kind, "classes": spec.classes, "runs": spec.runs, "seed": spec.seed,
-        "size": spec.size, "cells": sums });
+        "size": spec.size, "confusion_layout": CONFUSION_LAYOUT, "cells": sums });
     let path = out.join("summary.json");
     let text = serde_json::to_string_pretty(&json).map_err(|source| Error::Json {
         path: path.clone(),
@@ -134,8 +195,8 @@ pub fn print_eval(out: &Path, kind: Kind, r: &EvalReport, extra: Option<(&str, s
     }
     eprintln!("report: {}", out.join("report.md").display());
     if json {
-        let mut v = serde_json::json!({ "kind": kind, "classes": spec.classes, "runs": spec.runs, "cells": sums,
-            "out": out.display().to_string() });
+        let mut v = serde_json::json!({ "kind": kind, "classes": spec.classes, "runs": spec.runs,
+            "confusion_layout": CONFUSION_LAYOUT, "cells": sums, "out": out.display().to_string() });
         if let (Some((name, value)), Some(map)) = (extra, v.as_object_mut()) {
             map.insert(name.to_string(), value);
         }

@@ -1,14 +1,14 @@
-//! Per-cell summaries of an eval job's decisions: macro F1 over runs, confusion
-//! matrices, and which factors vary.
+//! Per-cell summaries of an eval job's decisions: macro F1 over runs, per-class
+//! precision, recall and F1, confusion matrices, and which factors vary.
 
 use std::fmt::Write as _;
 
-use serde::Serialize;
+use serde::{Serialize, Serializer};
 
 use crate::error::{Error, Result};
 use crate::eval::{EvalRecord, EvalSpec};
 use crate::factors::{Factor, Factors};
-use crate::stats::{Confusion, macro_f1, mean_std};
+use crate::stats::{ClassScores, Confusion, macro_f1, mean_std};
 
 /// One cell's results.
 #[derive(Clone, Debug, Serialize)]
@@ -23,8 +23,30 @@ pub struct CellSummary {
     pub f1_mean: f64,
     /// Sample standard deviation over runs.
     pub f1_std: f64,
-    /// Confusion matrix summed over runs (rows true, columns declared).
+    /// Precision, recall and F1 per class, from the confusion matrix summed over
+    /// runs, in class order.
+    pub per_class: Vec<ClassSummary>,
+    /// Confusion matrix summed over runs (rows true, columns declared), row-major;
+    /// in JSON a nested array, `confusion[true][declared]`.
+    #[serde(serialize_with = "nested_rows")]
     pub confusion: Vec<u64>,
+}
+
+/// One class's scores in a cell, with its name.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ClassSummary {
+    /// The class name.
+    pub class: String,
+    /// Its support, precision, recall and F1.
+    #[serde(flatten)]
+    pub scores: ClassScores,
+}
+
+/// A square row-major matrix as nested rows.
+fn nested_rows<S: Serializer>(counts: &[u64], s: S) -> std::result::Result<S::Ok, S::Error> {
+    let n = counts.len().isqrt();
+    let rows: Vec<&[u64]> = if n == 0 { Vec::new() } else { counts.chunks(n).collect() };
+    rows.serialize(s)
 }
 
 /// Summaries of every cell.
@@ -49,12 +71,22 @@ pub fn summarize(spec: &EvalSpec, ds: &[EvalRecord]) -> Result<Vec<CellSummary>>
             for r in &runs {
                 total.merge(r)?;
             }
+            let per_class = total
+                .per_class()
+                .into_iter()
+                .zip(&spec.classes)
+                .map(|(scores, class)| ClassSummary {
+                    class: class.clone(),
+                    scores,
+                })
+                .collect();
             Ok(CellSummary {
                 cell,
                 factors: spec.cells[cell].factors.clone(),
                 f1_runs,
                 f1_mean,
                 f1_std,
+                per_class,
                 confusion: total.counts,
             })
         })

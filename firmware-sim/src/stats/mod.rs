@@ -117,6 +117,26 @@ impl Confusion {
         Ok(())
     }
 
+    /// Precision, recall and F1 of each class, with its support (true samples) and
+    /// the samples declared as it. Precision is `None` for a class never declared,
+    /// recall `None` for a class with no true sample, F1 as [`Confusion::per_class_f1`].
+    pub fn per_class(&self) -> Vec<ClassScores> {
+        let f1 = self.per_class_f1();
+        (0..self.n)
+            .map(|c| {
+                let tp = self.get(c, c) as f64;
+                let (support, declared) = (self.row_total(c), self.col_total(c));
+                ClassScores {
+                    support,
+                    declared,
+                    precision: (declared > 0).then(|| tp / declared as f64),
+                    recall: (support > 0).then(|| tp / support as f64),
+                    f1: f1.get(c).copied().flatten(),
+                }
+            })
+            .collect()
+    }
+
     /// F1 score of each class, or `None` for a class that is neither a true label nor
     /// a declared one (no row and no column samples).
     ///
@@ -137,6 +157,21 @@ impl Confusion {
             })
             .collect()
     }
+}
+
+/// One class's scores in a confusion matrix ([`Confusion::per_class`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ClassScores {
+    /// Samples whose true class it is (its row's total).
+    pub support: u64,
+    /// Samples declared as it (its column's total).
+    pub declared: u64,
+    /// tp / declared; `None` if never declared.
+    pub precision: Option<f64>,
+    /// tp / support; `None` if it has no true sample.
+    pub recall: Option<f64>,
+    /// 2 tp / (support + declared); `None` if neither true nor declared.
+    pub f1: Option<f64>,
 }
 
 /// Macro-averaged F1: the unweighted mean of the per-class F1 scores.
@@ -311,6 +346,41 @@ mod tests {
         assert!(close(macro_f1(&declared_only), 1.0 / 3.0, 1e-12));
         assert_eq!(macro_f1(&Confusion::new(4)), 0.0);
         assert_eq!(macro_f1(&Confusion::new(0)), 0.0);
+    }
+
+    #[test]
+    fn per_class_precision_recall_f1_by_hand() {
+        // Rows true, columns declared:
+        //        a  b  c
+        //   a [  5  1  0 ]   support 6
+        //   b [  2  3  1 ]   support 6
+        //   c [  0  0  0 ]   support 0, declared 1
+        let mut c = Confusion::new(3);
+        for (t, d, k) in [(0, 0, 5), (0, 1, 1), (1, 0, 2), (1, 1, 3), (1, 2, 1)] {
+            for _ in 0..k {
+                c.add(t, d).unwrap();
+            }
+        }
+        let s = c.per_class();
+        // a: P = 5/7, R = 5/6, F1 = 10/13.
+        assert_eq!((s[0].support, s[0].declared), (6, 7));
+        assert!(close(s[0].precision.unwrap(), 5.0 / 7.0, 1e-15));
+        assert!(close(s[0].recall.unwrap(), 5.0 / 6.0, 1e-15));
+        assert!(close(s[0].f1.unwrap(), 10.0 / 13.0, 1e-15));
+        // F1 is the harmonic mean of P and R.
+        let (p, r) = (s[0].precision.unwrap(), s[0].recall.unwrap());
+        assert!(close(s[0].f1.unwrap(), 2.0 * p * r / (p + r), 1e-15));
+        // b: P = 3/4, R = 1/2, F1 = 3/5.
+        assert!(close(s[1].precision.unwrap(), 0.75, 1e-15));
+        assert!(close(s[1].recall.unwrap(), 0.5, 1e-15));
+        assert!(close(s[1].f1.unwrap(), 0.6, 1e-15));
+        // c: declared once, never true: P = 0, R undefined, F1 = 0.
+        assert_eq!((s[2].precision, s[2].recall, s[2].f1), (Some(0.0), None, Some(0.0)));
+        // Macro F1 is their mean.
+        assert!(close(macro_f1(&c), (10.0 / 13.0 + 0.6 + 0.0) / 3.0, 1e-15));
+        // A class neither true nor declared has nothing defined.
+        let e = Confusion::new(1).per_class();
+        assert_eq!((e[0].precision, e[0].recall, e[0].f1), (None, None, None));
     }
 
     #[test]

@@ -195,7 +195,8 @@ impl Study for Demo {
         let corr = correlation_section(out, &targets, sa, r.spec.seed)?;
         if json {
             let summary = serde_json::json!({ "kind": fin.meta.kind, "classes": r.spec.classes, "runs": r.spec.runs,
-                "cells": r.sums, "out": out.display().to_string() });
+                "confusion_layout": crate::report::eval::CONFUSION_LAYOUT, "cells": r.sums,
+                "out": out.display().to_string() });
             println!(
                 "{}",
                 serde_json::json!({ "summary": summary, "sources": rows, "ig_sal_pearson_mean": corr.0,

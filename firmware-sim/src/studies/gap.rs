@@ -481,6 +481,7 @@ mod tests {
             f1_runs: vec![f1, f1],
             f1_mean: f1,
             f1_std: 0.0,
+            per_class: Vec::new(),
             // 2 classes, 10 samples per class, `diag` right.
             confusion: vec![diag, 10 - diag, 10 - diag, diag],
         }

@@ -241,9 +241,10 @@ mod tests {
             sal_all_s: Fixed(1.0),
             threads: 2,
         };
-        let mut line = String::from("0,");
-        crate::record::Record::write_fields(&rec, &mut line);
-        assert_eq!(line, "0,avalon,180,1.0000,0.5000,2.0000,1.0000,2");
+        let row: Vec<String> = std::iter::once("0".to_string())
+            .chain(crate::record::Record::fields(&rec))
+            .collect();
+        assert_eq!(row.join(","), "0,avalon,180,1.0000,0.5000,2.0000,1.0000,2");
         let spec = TimingSpec {
             el_deg: 17.0,
             looks: 180,
@@ -252,7 +253,7 @@ mod tests {
         };
         let fin = Finished {
             meta: JobMeta::new::<TimingRecord>(Kind::Timing, 1, serde_json::to_value(&spec).unwrap()),
-            csv: csv_text(&header::<TimingRecord>(), &[line]),
+            csv: csv_text(&header::<TimingRecord>(), &[row], &dir.join("results.csv")).unwrap(),
             dir: dir.clone(),
         };
         Timing.report(&dir, &fin, false).unwrap();
