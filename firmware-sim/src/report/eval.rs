@@ -1,5 +1,5 @@
 //! The eval report: `summary.csv`, `per_class.csv`, `summary.json`, `confusion.csv`,
-//! plots and `report.md` of a finished
+//! the ANOVA (`anova.csv`, `anova.json`), plots and `report.md` of a finished
 //! eval-style job, and its headline figures. Every CSV is written by the `csv` crate
 //! ([`crate::record::csv_string`]), so class names with commas or quotes stay one field.
 
@@ -157,9 +157,7 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
         md.push_str(&t);
     }
     figures::eval_figures(out, &spec, &sums, &varying, &mut md)?;
-    if let Some(anova) = figures::anova_section(&sums, &varying) {
-        md.push_str(&anova);
-    }
+    md.push_str(&figures::anova_section(out, &sums, &varying)?);
     write_atomic(&out.join("report.md"), md.as_bytes())?;
     Ok(EvalReport { spec, records, sums })
 }

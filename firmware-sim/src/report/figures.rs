@@ -149,45 +149,168 @@ pub fn eval_figures(
     Ok(())
 }
 
+/// Why the ANOVA of per-run macro F1 cannot be computed at all, or `None` when it can
+/// (each algorithm's table may still fail on its own, e.g. a factor with one level
+/// among that algorithm's cells).
+pub fn anova_blocker(sums: &[CellSummary], factors: &[Factor]) -> Option<String> {
+    let runs = sums.first().map_or(0, |s| s.f1_runs.len());
+    if factors.is_empty() {
+        Some(
+            "no factor other than the algorithm and the train/test domain takes two levels \
+             (every factor has one level)"
+                .into(),
+        )
+    } else if runs < 2 {
+        Some(format!(
+            "{runs} run per cell: the response has no replicates to estimate the error from \
+             (use --runs 2 or more)"
+        ))
+    } else {
+        None
+    }
+}
+
 /// The ANOVA of per-run macro F1 over the varying factors, per algorithm (as the
-/// study's Tables A.1-A.4). `None` when no factor but the algorithm and the domain
-/// varies, or there are fewer than two runs.
-pub fn anova_section(sums: &[CellSummary], varying: &[Factor]) -> Option<String> {
+/// study's Tables A.1-A.4): writes `anova.csv` (one row per algorithm and source)
+/// and `anova.json` into `out` and returns the report section. When it cannot be
+/// computed (one run, one level), the section, the CSV (header only) and the JSON
+/// (`"not_computed"`) say why.
+pub fn anova_section(out: &Path, sums: &[CellSummary], varying: &[Factor]) -> Result<String> {
     let factors: Vec<Factor> = varying
         .iter()
         .filter(|k| ![Factor::Algorithm, Factor::Test, Factor::Train].contains(k))
         .copied()
         .collect();
-    if factors.is_empty() || sums.first().is_none_or(|s| s.f1_runs.len() < 2) {
-        return None;
-    }
     let names: Vec<&str> = factors.iter().map(|k| k.name()).collect();
     let mut md = String::from("\n## ANOVA of per-run macro F1\n\n");
-    let mut algos: Vec<Algorithm> = sums.iter().filter_map(|s| s.factors.algorithm).collect();
-    algos.sort_by_key(|a| a.to_string());
-    algos.dedup();
-    for a in algos {
-        let mut rows = Vec::new();
-        for s in sums.iter().filter(|s| s.factors.algorithm == Some(a)) {
-            let levels: Vec<String> = factors.iter().map(|&k| s.factors.text(k)).collect();
-            for &f in &s.f1_runs {
-                rows.push((levels.clone(), f));
-            }
-        }
+    let header: Vec<&str> = std::iter::once("algorithm").chain(anova::CSV_HEADER).collect();
+    let mut csv_rows: Vec<Vec<String>> = Vec::new();
+    let mut tables = Vec::new();
+    let blocker = anova_blocker(sums, &factors);
+    if let Some(why) = &blocker {
+        let _ = writeln!(md, "ANOVA not computed: {why}.");
+    } else {
         let model = if factors.len() >= 2 {
             anova::Model::TwoWay
         } else {
             anova::Model::MainEffects
         };
-        let name = a.to_string().to_uppercase();
-        match anova::anova(&names, &rows, model) {
-            Ok(t) => {
-                let _ = writeln!(md, "### {name}\n\n{}", anova::to_markdown(&t));
+        let mut algos: Vec<Option<Algorithm>> = sums.iter().map(|s| s.factors.algorithm).collect();
+        algos.sort_by_key(|a| a.map(|a| a.to_string()));
+        algos.dedup();
+        for a in algos {
+            let mut rows = Vec::new();
+            for s in sums.iter().filter(|s| s.factors.algorithm == a) {
+                let levels: Vec<String> = factors.iter().map(|&k| s.factors.text(k)).collect();
+                for &f in &s.f1_runs {
+                    rows.push((levels.clone(), f));
+                }
             }
-            Err(e) => {
-                let _ = writeln!(md, "### {name}\n\nANOVA not computed: {e}\n");
+            let (label, key) = match a {
+                Some(a) => (a.to_string().to_uppercase(), a.to_string()),
+                None => ("All cells".to_string(), String::new()),
+            };
+            match anova::anova(&names, &rows, model) {
+                Ok(t) => {
+                    let _ = writeln!(md, "### {label}\n\n{}", anova::to_markdown(&t));
+                    csv_rows.extend(anova::csv_rows(&t).into_iter().map(|r| {
+                        let mut row = vec![key.clone()];
+                        row.extend(r);
+                        row
+                    }));
+                    tables.push(serde_json::json!({ "algorithm": a, "table": t }));
+                }
+                Err(e) => {
+                    let _ = writeln!(md, "### {label}\n\nANOVA not computed: {e}.\n");
+                    tables.push(serde_json::json!({ "algorithm": a, "not_computed": e.to_string() }));
+                }
             }
         }
     }
-    Some(md)
+    super::eval::write_csv(&out.join("anova.csv"), &header, &csv_rows)?;
+    let json = serde_json::json!({
+        "response": "per-run macro F1",
+        "factors": names,
+        "model": if factors.len() >= 2 { "main effects and two-way interactions" } else { "main effects" },
+        "not_computed": blocker,
+        "tables": tables,
+    });
+    let path = out.join("anova.json");
+    let text = serde_json::to_string_pretty(&json).map_err(|source| crate::error::Error::Json {
+        path: path.clone(),
+        source,
+    })?;
+    host_gen::io::atomic::write_atomic(&path, text.as_bytes())?;
+    Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::factors::Factors;
+
+    fn cell(cell: usize, nq: u8, f1_runs: Vec<f64>) -> CellSummary {
+        CellSummary {
+            cell,
+            factors: Factors {
+                algorithm: Some(Algorithm::Qmse),
+                nq: Some(nq),
+                ..Factors::default()
+            },
+            f1_mean: f1_runs.iter().sum::<f64>() / f1_runs.len() as f64,
+            f1_runs,
+            f1_std: 0.0,
+            per_class: Vec::new(),
+            confusion: vec![1, 0, 0, 1],
+        }
+    }
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("fs-anova-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn anova_says_why_it_cannot_be_computed() {
+        // One run per cell: no replicates.
+        let d = dir("one-run");
+        let sums = [cell(0, 2, vec![0.5]), cell(1, 4, vec![0.7])];
+        let md = anova_section(&d, &sums, &[Factor::Nq]).unwrap();
+        assert!(md.contains("## ANOVA of per-run macro F1"), "{md}");
+        assert!(md.contains("ANOVA not computed: 1 run per cell"), "{md}");
+        assert!(md.contains("--runs 2"), "{md}");
+        assert_eq!(
+            std::fs::read_to_string(d.join("anova.csv")).unwrap(),
+            "algorithm,source,sum_sq,df,mean_sq,f,p\n"
+        );
+        let j: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("anova.json")).unwrap()).unwrap();
+        assert!(j["not_computed"].as_str().unwrap().contains("1 run per cell"), "{j}");
+        // Nothing varies but the algorithm: one level of every factor.
+        let md = anova_section(&d, &sums, &[Factor::Algorithm]).unwrap();
+        assert!(
+            md.contains("ANOVA not computed: no factor") && md.contains("one level"),
+            "{md}"
+        );
+        // A factor with one level among one algorithm's cells: that table says so.
+        let mut mpm = cell(2, 2, vec![0.4, 0.45]);
+        mpm.factors.algorithm = Some(Algorithm::Mpm);
+        let sums = [cell(0, 2, vec![0.5, 0.52]), cell(1, 4, vec![0.7, 0.66]), mpm];
+        let md = anova_section(&d, &sums, &[Factor::Algorithm, Factor::Nq]).unwrap();
+        assert!(md.contains("### QMSE\n\n| Source |"), "{md}");
+        assert!(
+            md.contains("### MPM\n\nANOVA not computed: anova: factor nq has 1 level(s)"),
+            "{md}"
+        );
+        let csv = std::fs::read_to_string(d.join("anova.csv")).unwrap();
+        assert!(csv.lines().nth(1).unwrap().starts_with("qmse,nq,"), "{csv}");
+        let j: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("anova.json")).unwrap()).unwrap();
+        assert!(j["not_computed"].is_null());
+        // Algorithms in name order: MPM, then QMSE.
+        assert!(j["tables"][0]["not_computed"].as_str().unwrap().contains("1 level"));
+        assert_eq!(j["tables"][1]["algorithm"], "qmse");
+        assert_eq!(j["tables"][1]["table"]["rows"][0]["df"], 1);
+        assert_eq!(j["tables"][1]["table"]["method"], "balanced");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
 }

@@ -24,14 +24,21 @@
 //!   unbalanced data.
 //!
 //! # p-values
-//! Upper tail of the F distribution, P(F(d1, d2) > f) = I_{d2/(d2 + d1 f)}(d2/2, d1/2),
-//! with the regularised incomplete beta function computed here by the continued fraction
-//! of Numerical Recipes (`betacf`, modified Lentz) and a Lanczos log-gamma
-//! (no external statistics crate needed; tested against closed forms and F tables).
+//! Upper tail of the F distribution, P(F(d1, d2) > f), from `statrs`'
+//! `FisherSnedecor::sf` (its regularised incomplete beta). The numbers are checked
+//! against statsmodels' `anova_lm` on a committed dataset
+//! (`firmware-sim/tests/fixtures/anova/`, test `anova_statsmodels`).
 //! F and p are `None` when the Error mean square is zero or Error has no d.f.
+//!
+//! # Output
+//! [`to_markdown`] (the study's table layout), [`to_csv`] (full precision, through the
+//! `csv` crate) and the table itself is `Serialize` (JSON, `null` for undefined values).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+
+use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 use super::error::StatsError;
 
@@ -45,7 +52,8 @@ pub enum Model {
 }
 
 /// How the sums of squares were computed (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum SsMethod {
     /// Balanced full factorial: marginal and cell-mean formulas.
     Balanced,
@@ -54,7 +62,7 @@ pub enum SsMethod {
 }
 
 /// One row of an ANOVA table.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AnovaRow {
     /// Term name: a factor name, `"a*b"` for an interaction, `"Error"` or `"Total"`.
     pub source: String,
@@ -72,7 +80,7 @@ pub struct AnovaRow {
 }
 
 /// An ANOVA table: the model's terms, then `Error`, then `Total`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AnovaTable {
     /// Rows: model terms in model order, then Error, then Total.
     pub rows: Vec<AnovaRow>,
@@ -445,120 +453,18 @@ pub fn anova<S: AsRef<str>, L: ToString>(
     d.anova(model)
 }
 
-/// ln Γ(x) for x > 0 (Lanczos approximation, g = 7, 9 terms; relative error ~1e-15).
-pub fn ln_gamma(x: f64) -> f64 {
-    const G: f64 = 7.0;
-    const C: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        // Reflection: Γ(x) Γ(1-x) = π / sin(πx).
-        let s = (std::f64::consts::PI * x).sin().abs();
-        return std::f64::consts::PI.ln() - s.ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let mut a = C[0];
-    let t = x + G + 0.5;
-    for (i, c) in C.iter().enumerate().skip(1) {
-        a += c / (x + i as f64);
-    }
-    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
-}
-
-/// Continued fraction for the incomplete beta function (Numerical Recipes `betacf`,
-/// modified Lentz).
-fn betacf(a: f64, b: f64, x: f64) -> f64 {
-    const MAX_IT: usize = 10_000;
-    const EPS: f64 = 1e-16;
-    const FPMIN: f64 = 1e-300;
-    let qab = a + b;
-    let qap = a + 1.0;
-    let qam = a - 1.0;
-    let mut c = 1.0;
-    let mut d = 1.0 - qab * x / qap;
-    if d.abs() < FPMIN {
-        d = FPMIN;
-    }
-    d = 1.0 / d;
-    let mut h = d;
-    for m in 1..=MAX_IT {
-        let m = m as f64;
-        let m2 = 2.0 * m;
-        let aa = m * (b - m) * x / ((qam + m2) * (a + m2));
-        d = 1.0 + aa * d;
-        if d.abs() < FPMIN {
-            d = FPMIN;
-        }
-        c = 1.0 + aa / c;
-        if c.abs() < FPMIN {
-            c = FPMIN;
-        }
-        d = 1.0 / d;
-        h *= d * c;
-        let aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
-        d = 1.0 + aa * d;
-        if d.abs() < FPMIN {
-            d = FPMIN;
-        }
-        c = 1.0 + aa / c;
-        if c.abs() < FPMIN {
-            c = FPMIN;
-        }
-        d = 1.0 / d;
-        let del = d * c;
-        h *= del;
-        if (del - 1.0).abs() < EPS {
-            break;
-        }
-    }
-    h
-}
-
-/// Regularised incomplete beta function I_x(a, b) for a, b > 0, x in [0, 1]
-/// (x is clamped into [0, 1]; NaN for a or b not positive).
-pub fn inc_beta(a: f64, b: f64, x: f64) -> f64 {
-    if !(a > 0.0 && b > 0.0) || x.is_nan() {
-        return f64::NAN;
-    }
-    if x <= 0.0 {
-        return 0.0;
-    }
-    if x >= 1.0 {
-        return 1.0;
-    }
-    let ln_bt = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln();
-    let bt = ln_bt.exp();
-    // The continued fraction converges fast for x < (a+1)/(a+b+2); otherwise use the
-    // symmetry I_x(a, b) = 1 - I_{1-x}(b, a).
-    if x < (a + 1.0) / (a + b + 2.0) {
-        bt * betacf(a, b, x) / a
-    } else {
-        1.0 - bt * betacf(b, a, 1.0 - x) / b
-    }
-}
-
-/// Upper-tail probability P(F(d1, d2) > f) of the F distribution; 1 for f <= 0, NaN for
-/// non-positive degrees of freedom.
+/// Upper-tail probability P(F(d1, d2) > f) of the F distribution (`statrs`); 1 for
+/// f <= 0, 0 for f = infinity, NaN for non-positive degrees of freedom or NaN f.
 pub fn f_upper_tail(f: f64, d1: f64, d2: f64) -> f64 {
-    if !(d1 > 0.0 && d2 > 0.0) || f.is_nan() {
+    if f.is_nan() {
         return f64::NAN;
     }
-    if f <= 0.0 {
-        return 1.0;
+    match FisherSnedecor::new(d1, d2) {
+        Ok(_) if f <= 0.0 => 1.0,
+        Ok(_) if f.is_infinite() => 0.0,
+        Ok(dist) => dist.sf(f).clamp(0.0, 1.0),
+        Err(_) => f64::NAN,
     }
-    if f.is_infinite() {
-        return 0.0;
-    }
-    let x = d2 / (d2 + d1 * f);
-    inc_beta(d2 / 2.0, d1 / 2.0, x).clamp(0.0, 1.0)
 }
 
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
@@ -576,32 +482,33 @@ fn fmt_p(p: Option<f64>) -> String {
     }
 }
 
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
+/// The CSV header of [`to_csv`] and [`csv_rows`].
+pub const CSV_HEADER: [&str; 6] = ["source", "sum_sq", "df", "mean_sq", "f", "p"];
+
+/// The table's rows as CSV fields under [`CSV_HEADER`]: full precision (Rust's
+/// shortest round-trip formatting), empty fields for undefined values.
+pub fn csv_rows(table: &AnovaTable) -> Vec<Vec<String>> {
+    let opt = |v: Option<f64>| v.map(|v| format!("{v:e}")).unwrap_or_default();
+    table
+        .rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.source.clone(),
+                format!("{:e}", r.ss),
+                r.df.to_string(),
+                opt(r.ms),
+                opt(r.f),
+                opt(r.p),
+            ]
+        })
+        .collect()
 }
 
-/// The table as CSV with header `source,sum_sq,df,mean_sq,f,p`; full precision
-/// (Rust's shortest round-trip formatting), empty fields for undefined values.
-pub fn to_csv(table: &AnovaTable) -> String {
-    let mut out = String::from("source,sum_sq,df,mean_sq,f,p\n");
-    let opt = |v: Option<f64>| v.map(|v| format!("{v:e}")).unwrap_or_default();
-    for r in &table.rows {
-        let _ = writeln!(
-            out,
-            "{},{:e},{},{},{},{}",
-            csv_field(&r.source),
-            r.ss,
-            r.df,
-            opt(r.ms),
-            opt(r.f),
-            opt(r.p)
-        );
-    }
-    out
+/// The table as CSV with header `source,sum_sq,df,mean_sq,f,p` ([`csv_rows`], written
+/// by the `csv` crate, which quotes a source name holding a comma or a quote).
+pub fn to_csv(table: &AnovaTable) -> Result<String, StatsError> {
+    crate::record::csv_string(&CSV_HEADER, &csv_rows(table)).map_err(|e| StatsError::from(e.to_string()))
 }
 
 /// The table as a Markdown table in the layout of the study's Appendix A
@@ -630,38 +537,6 @@ mod tests {
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol * (1.0 + b.abs())
-    }
-
-    #[test]
-    fn ln_gamma_known() {
-        assert!(close(ln_gamma(1.0), 0.0, 1e-14));
-        assert!(close(ln_gamma(2.0), 0.0, 1e-14));
-        assert!(close(ln_gamma(0.5), std::f64::consts::PI.sqrt().ln(), 1e-14));
-        assert!(close(ln_gamma(10.0), 362_880.0f64.ln(), 1e-14));
-        assert!(close(ln_gamma(0.1), 2.252_712_651_734_206, 1e-13));
-        assert!(close(ln_gamma(100.5), 361.435_540_467_777_6, 1e-13));
-    }
-
-    #[test]
-    fn inc_beta_closed_forms() {
-        for &x in &[0.01, 0.2, 0.5, 0.77, 0.999] {
-            for &a in &[0.5, 1.0, 2.5, 7.0, 40.0] {
-                // I_x(a, 1) = x^a ; I_x(1, b) = 1 - (1 - x)^b
-                assert!(close(inc_beta(a, 1.0, x), x.powf(a), 1e-12), "a={a} x={x}");
-                assert!(
-                    close(inc_beta(1.0, a, x), 1.0 - (1.0 - x).powf(a), 1e-12),
-                    "b={a} x={x}"
-                );
-            }
-            // I_x(1/2, 1/2) = 2/pi asin(sqrt x)
-            let arcsine = 2.0 / std::f64::consts::PI * x.sqrt().asin();
-            assert!(close(inc_beta(0.5, 0.5, x), arcsine, 1e-12), "x={x}");
-        }
-        // Symmetry I_x(a,b) = 1 - I_{1-x}(b,a)
-        assert!(close(inc_beta(3.3, 8.1, 0.3) + inc_beta(8.1, 3.3, 0.7), 1.0, 1e-13));
-        assert_eq!(inc_beta(2.0, 3.0, 0.0), 0.0);
-        assert_eq!(inc_beta(2.0, 3.0, 1.0), 1.0);
-        assert!(inc_beta(0.0, 3.0, 0.5).is_nan());
     }
 
     #[test]
@@ -1024,7 +899,7 @@ mod tests {
     fn renders_csv_and_markdown() {
         let rows = three_factor_rows(2);
         let t = anova(&["nQ", "bin,size", "poseError"], &rows, Model::MainEffects).unwrap();
-        let csv = to_csv(&t);
+        let csv = to_csv(&t).unwrap();
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines[0], "source,sum_sq,df,mean_sq,f,p");
         assert_eq!(lines.len(), 1 + 3 + 2);
