@@ -13,6 +13,9 @@ use firmware_sim::cli;
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
+    /// Plots: F1 and Pearson axes span the whole 0-1 range instead of fitting the data.
+    #[arg(long, global = true)]
+    y01: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -33,6 +36,7 @@ enum Cmd {
 
 fn main() {
     let cli = Cli::parse();
+    firmware_sim::plot::set_unit_axes_full(cli.y01);
     let result = match &cli.cmd {
         Cmd::Classify(a) => cli::classify::run(a),
         Cmd::Eval(a) => cli::eval::run(a),

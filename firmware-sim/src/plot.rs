@@ -1,12 +1,20 @@
-//! PNG figures for the study's reports: line charts (F1 vs pose error), grouped bar
-//! charts, heatmaps (confusion and similarity matrices), image grids and scatter plots.
+//! Figures for the study's reports: line charts (F1 vs pose error, one panel per
+//! algorithm side by side), grouped bar charts, heatmaps (confusion and similarity
+//! matrices), image grids and scatter plots, each as a PNG and an SVG beside it.
 //!
 //! # Rendering
-//! Every figure is drawn by plotters into an in-memory RGB buffer
-//! (`BitMapBackend::with_buffer`), encoded by the `png` crate and written atomically
-//! (temporary file + rename, [`host_gen::io::atomic::write_atomic`]). Nothing depends on
-//! the clock, the environment or hash-map order, so the same inputs give byte-identical
-//! PNGs.
+//! Every figure is drawn twice by the same code: by plotters into an in-memory RGB
+//! buffer (`BitMapBackend::with_buffer`), encoded by the `png` crate, and into an SVG
+//! string (`SVGBackend::with_string`, written as `F.svg` beside `F.png`); both are
+//! written atomically (temporary file + rename, [`host_gen::io::atomic::write_atomic`]).
+//! Nothing depends on the clock, the environment or hash-map order, so the same inputs
+//! give byte-identical files.
+//!
+//! # Axes and titles
+//! A y axis is a [`YRange`]: fitted to the data, fixed, or a score in [0, 1] (F1,
+//! Pearson) that is fitted to the data unless [`set_unit_axes_full`] (the command
+//! line's `--y01`) asks for the whole 0-1 range. A title too long for the figure's
+//! width is set smaller, and if it would get too small, on two lines.
 //!
 //! # Fonts
 //! plotters' `ab_glyph` text backend only draws fonts registered with
@@ -19,6 +27,7 @@
 
 use std::path::Path;
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -54,7 +63,8 @@ pub const CHART_SIZE: (u32, u32) = (1100, 700);
 const LEGEND_WIDTH: u32 = 260;
 const FONT: &str = "sans-serif";
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// A drawing area of any backend (the bitmap for PNG, the SVG string).
+type Area<DB> = DrawingArea<DB, Shift>;
 
 fn err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError(format!("plot: {e}"))
@@ -71,24 +81,94 @@ fn ensure_font() -> Result<(), PlotError> {
         .clone()
 }
 
-/// Draws with `draw` on a white `size` canvas and returns the PNG bytes.
-fn render_png<F>(size: (u32, u32), draw: F) -> Result<Vec<u8>, PlotError>
-where
-    F: FnOnce(&Area) -> Result<(), PlotError>,
-{
-    ensure_font()?;
-    let (w, h) = size;
+static UNIT_AXES_FULL: AtomicBool = AtomicBool::new(false);
+
+/// The plot setting behind `--y01`: when on, every [`YRange::Unit`] axis (F1,
+/// Pearson) spans the whole 0-1 range (widened to any value outside it) instead of
+/// fitting the data. Off by default.
+pub fn set_unit_axes_full(on: bool) {
+    UNIT_AXES_FULL.store(on, Ordering::Relaxed);
+}
+
+/// Whether [`set_unit_axes_full`] is on.
+pub fn unit_axes_full() -> bool {
+    UNIT_AXES_FULL.load(Ordering::Relaxed)
+}
+
+/// How a chart's y axis is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum YRange {
+    /// Fitted to the data (5% padding).
+    Fit,
+    /// A score that lives in [0, 1] (F1, Pearson): fitted to the data, at least 0.1
+    /// tall so rounding noise does not look like a trend; the whole 0-1 range under
+    /// [`set_unit_axes_full`].
+    Unit,
+    /// Exactly this range.
+    Fixed(f64, f64),
+}
+
+impl YRange {
+    /// The axis range for data `values`; `None` when there is no finite value, `Err`
+    /// for a fixed range that is not increasing and finite.
+    fn resolve(self, values: impl Iterator<Item = f64> + Clone) -> Result<Option<(f64, f64)>, PlotError> {
+        match self {
+            YRange::Fixed(lo, hi) => check_range(Some((lo, hi))),
+            YRange::Fit => Ok(padded_range(values)),
+            YRange::Unit => Ok(unit_range(values, unit_axes_full())),
+        }
+    }
+}
+
+/// The [`YRange::Unit`] axis of `values`: `full` gives 0-1 (widened to any value
+/// outside it), otherwise the padded data range, at least 0.1 tall.
+fn unit_range(values: impl Iterator<Item = f64> + Clone, full: bool) -> Option<(f64, f64)> {
+    let (lo, hi) = padded_range(values.clone())?;
+    if full {
+        let (dlo, dhi) = finite_extent(values)?;
+        return Some((dlo.min(0.0), dhi.max(1.0)));
+    }
+    let (c, half) = ((lo + hi) / 2.0, ((hi - lo) / 2.0).max(0.05));
+    Some((c - half, c + half))
+}
+
+/// Checks a figure's size.
+fn check_size((w, h): (u32, u32)) -> Result<(), PlotError> {
     if w == 0 || h == 0 || w > 20_000 || h > 20_000 {
         return Err(format!("plot: image size {w}x{h} out of range").into());
     }
-    let mut buf = vec![0u8; w as usize * h as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        draw(&root)?;
-        root.present().map_err(err)?;
-    }
-    encode_png(w, h, &buf)
+    Ok(())
+}
+
+/// Draws `$body` (with `$root` a `&DrawingArea` of a white `$size` canvas, returning
+/// `Result<(), PlotError>`) twice, on the bitmap and on the SVG backend, and writes
+/// `$path` (PNG) and the SVG beside it.
+macro_rules! figure {
+    ($path:expr, $size:expr, |$root:ident| $body:block) => {{
+        let path: &Path = $path;
+        let size: (u32, u32) = $size;
+        ensure_font()?;
+        check_size(size)?;
+        let mut buf = vec![0u8; size.0 as usize * size.1 as usize * 3];
+        {
+            let area = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+            area.fill(&WHITE).map_err(err)?;
+            let draw = |$root: &Area<BitMapBackend>| -> Result<(), PlotError> { $body };
+            draw(&area)?;
+            area.present().map_err(err)?;
+        }
+        let png = encode_png(size.0, size.1, &buf)?;
+        let mut svg = String::new();
+        {
+            let area = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+            area.fill(&WHITE).map_err(err)?;
+            let draw = |$root: &Area<SVGBackend>| -> Result<(), PlotError> { $body };
+            draw(&area)?;
+            area.present().map_err(err)?;
+        }
+        write_file(path, &png)?;
+        write_file(&path.with_extension("svg"), svg.as_bytes())
+    }};
 }
 
 /// Encodes an 8-bit RGB buffer as PNG.
@@ -105,9 +185,57 @@ fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Result<Vec<u8>, PlotError> {
     Ok(out)
 }
 
-fn write_png(path: &Path, png: &[u8]) -> Result<(), PlotError> {
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
     // A write failure is reported as a plot error naming the file.
-    host_gen::io::atomic::write_atomic(path, png).map_err(|e| PlotError(e.to_string()))
+    host_gen::io::atomic::write_atomic(path, bytes).map_err(|e| PlotError(e.to_string()))
+}
+
+/// The lines and font size of a title that fits `width` pixels: one line at up to
+/// `max` points, or, when one line would need less than 15 points, two lines split
+/// at the space nearest the middle.
+fn title_lines(title: &str, width: u32, max: u32) -> (Vec<String>, u32) {
+    let one = fit_font(title, width, max);
+    if one >= 15 || !title.contains(' ') {
+        return (vec![title.to_string()], one);
+    }
+    let mid = title.len() / 2;
+    let cut = title
+        .match_indices(' ')
+        .map(|(i, _)| i)
+        .min_by_key(|&i| i.abs_diff(mid))
+        .unwrap_or(mid);
+    let (a, b) = (title[..cut].trim_end(), title[cut..].trim_start());
+    let size = fit_font(a, width, max).min(fit_font(b, width, max));
+    (vec![a.to_string(), b.to_string()], size)
+}
+
+/// The height [`draw_title`] takes for `title` in a figure `width` pixels wide.
+fn title_height(title: &str, width: u32, max: u32) -> u32 {
+    if title.is_empty() {
+        return 0;
+    }
+    let (lines, size) = title_lines(title, width.saturating_sub(24), max);
+    12 + (size + 8) * lines.len() as u32
+}
+
+/// Draws `title` centred at the top of `area`, fitted to its width (see
+/// [`title_lines`]); returns the height it took ([`title_height`]).
+fn draw_title<DB: DrawingBackend>(area: &Area<DB>, title: &str, max: u32) -> Result<u32, PlotError> {
+    if title.is_empty() {
+        return Ok(0);
+    }
+    let (w, _) = area.dim_in_pixel();
+    let (lines, size) = title_lines(title, w.saturating_sub(24), max);
+    let line_h = size as i32 + 8;
+    for (i, l) in lines.iter().enumerate() {
+        area.draw(&Text::new(
+            l.clone(),
+            (w as i32 / 2, 10 + line_h * i as i32 + line_h / 2),
+            text_style(size, &BLACK).pos(Pos::new(HPos::Center, VPos::Center)),
+        ))
+        .map_err(err)?;
+    }
+    Ok(12 + line_h as u32 * lines.len() as u32)
 }
 
 /// Colour of series `i` (a fixed, distinguishable palette).
@@ -152,7 +280,7 @@ struct LegendEntry {
 }
 
 /// Draws a legend panel of `entries` into `area`.
-fn draw_legend(area: &Area, entries: &[LegendEntry]) -> Result<(), PlotError> {
+fn draw_legend<DB: DrawingBackend>(area: &Area<DB>, entries: &[LegendEntry]) -> Result<(), PlotError> {
     let mut y = 60;
     for e in entries {
         if e.label.is_empty() {
@@ -187,6 +315,16 @@ fn draw_legend(area: &Area, entries: &[LegendEntry]) -> Result<(), PlotError> {
     Ok(())
 }
 
+/// The smallest and largest finite value of `values`.
+fn finite_extent(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
 /// The finite range of `values`, widened by 5% (or by 0.5 if it is a single value).
 fn padded_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -215,7 +353,7 @@ fn check_range(r: Option<(f64, f64)>) -> Result<Option<(f64, f64)>, PlotError> {
 }
 
 /// Splits off a legend panel at the right if any entry has a label.
-fn split_legend<'a>(root: &Area<'a>, entries: &[LegendEntry]) -> (Area<'a>, Option<Area<'a>>) {
+fn split_legend<DB: DrawingBackend>(root: &Area<DB>, entries: &[LegendEntry]) -> (Area<DB>, Option<Area<DB>>) {
     if entries.iter().any(|e| !e.label.is_empty()) {
         let (w, _) = root.dim_in_pixel();
         let (l, r) = root.split_horizontally(w.saturating_sub(LEGEND_WIDTH));
@@ -228,15 +366,15 @@ fn split_legend<'a>(root: &Area<'a>, entries: &[LegendEntry]) -> (Area<'a>, Opti
 /// A line chart with markers, one line per series, and a legend at the right (e.g. F1
 /// vs pose error, one series per nQ / bin-size combination).
 ///
-/// `y_range` fixes the y axis (e.g. `Some((0.0, 1.0))` for F1); `None` fits the data.
-/// Errors if there is no finite point, a range is invalid, or the file cannot be written.
+/// `y` chooses the y axis ([`YRange`]). Errors if there is no finite point, a range
+/// is invalid, or a file cannot be written. Writes `path` and the SVG beside it.
 pub fn line_chart(
     path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
-    y_range: Option<(f64, f64)>,
+    y: YRange,
 ) -> Result<(), PlotError> {
     let styled: Vec<StyledSeries> = series
         .iter()
@@ -248,7 +386,7 @@ pub fn line_chart(
             dashed: false,
         })
         .collect();
-    line_chart_styled(path, title, x_label, y_label, &styled, y_range)
+    line_chart_styled(path, title, x_label, y_label, &styled, y)
 }
 
 /// [`line_chart`] with a chosen colour and solid/dashed line per series.
@@ -258,80 +396,127 @@ pub fn line_chart_styled(
     x_label: &str,
     y_label: &str,
     series: &[StyledSeries],
-    y_range: Option<(f64, f64)>,
+    y: YRange,
 ) -> Result<(), PlotError> {
-    let png = render_line_chart(title, x_label, y_label, series, y_range)?;
-    write_png(path, &png)
+    let panel = LinePanel {
+        title: String::new(),
+        series: series.to_vec(),
+    };
+    line_panels(path, title, x_label, y_label, &[panel], y)
 }
 
-fn render_line_chart(
+/// One panel of [`line_panels`]: its title and its series.
+#[derive(Debug, Clone)]
+pub struct LinePanel<'a> {
+    /// The panel's title (e.g. "QMSE"); empty for none.
+    pub title: String,
+    /// Its lines.
+    pub series: Vec<StyledSeries<'a>>,
+}
+
+/// Width of one panel of a [`line_panels`] figure with more than one panel.
+const PANEL_WIDTH: u32 = 640;
+
+/// Line charts side by side in one figure under one `title` (e.g. QMSE and MPM), on
+/// the same x and y ranges so they compare at a glance, with one legend at the right
+/// holding every distinct (label, colour, dash) of the panels. One panel is
+/// [`CHART_SIZE`]; more are [`PANEL_WIDTH`] each plus the legend.
+///
+/// Errors if there is no panel or no finite point, a range is invalid, or a file
+/// cannot be written. Writes `path` and the SVG beside it.
+pub fn line_panels(
+    path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[StyledSeries],
-    y_range: Option<(f64, f64)>,
-) -> Result<Vec<u8>, PlotError> {
+    panels: &[LinePanel],
+    y: YRange,
+) -> Result<(), PlotError> {
+    if panels.is_empty() {
+        return Err("plot: line chart has no panel".into());
+    }
     let all = || {
-        series
+        panels
             .iter()
+            .flat_map(|p| p.series.iter())
             .flat_map(|s| s.points.iter())
             .filter(|p| p.0.is_finite() && p.1.is_finite())
     };
     let (x0, x1) = padded_range(all().map(|p| p.0)).ok_or("plot: line chart has no finite point")?;
-    let (y0, y1) = match check_range(y_range)? {
-        Some(r) => r,
-        None => padded_range(all().map(|p| p.1)).ok_or("plot: line chart has no finite point")?,
-    };
-    let entries: Vec<LegendEntry> = series
-        .iter()
-        .map(|s| LegendEntry {
+    let (y0, y1) = y
+        .resolve(all().map(|p| p.1))?
+        .ok_or("plot: line chart has no finite point")?;
+    let mut entries: Vec<LegendEntry> = Vec::new();
+    for s in panels.iter().flat_map(|p| p.series.iter()) {
+        let e = LegendEntry {
             label: s.label.to_string(),
             color: series_color(s.color),
             dashed: s.dashed,
             line: true,
-        })
-        .collect();
-    render_png(CHART_SIZE, |root| {
-        let (plot_area, legend) = split_legend(root, &entries);
-        let mut chart = ChartBuilder::on(&plot_area)
-            .caption(title, (FONT, 26))
-            .margin(15)
-            .x_label_area_size(55)
-            .y_label_area_size(75)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .label_style((FONT, 15))
-            .axis_desc_style((FONT, 18))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(err)?;
-        for s in series {
-            let color = series_color(s.color);
-            let style = ShapeStyle {
-                color: color.to_rgba(),
-                filled: false,
-                stroke_width: 2,
-            };
-            let pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .collect();
-            if s.dashed {
-                chart
-                    .draw_series(DashedLineSeries::new(pts.clone(), 10, 6, style))
-                    .map_err(err)?;
-            } else {
-                chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(err)?;
+        };
+        if !entries
+            .iter()
+            .any(|o| o.label == e.label && o.color == e.color && o.dashed == e.dashed)
+        {
+            entries.push(e);
+        }
+    }
+    let n = panels.len() as u32;
+    let size = if n == 1 {
+        CHART_SIZE
+    } else {
+        (PANEL_WIDTH * n + LEGEND_WIDTH, CHART_SIZE.1)
+    };
+    figure!(path, size, |root| {
+        let head = draw_title(root, title, 26)?;
+        let (_, body) = root.split_vertically(head);
+        let (plot_area, legend) = split_legend(&body, &entries);
+        let areas = plot_area.split_evenly((1, panels.len()));
+        for (area, panel) in areas.iter().zip(panels) {
+            let mut builder = ChartBuilder::on(area);
+            if !panel.title.is_empty() {
+                let size = fit_font(&panel.title, area.dim_in_pixel().0.saturating_sub(20), 22);
+                builder.caption(&panel.title, (FONT, size));
             }
-            chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            let mut chart = builder
+                .margin(15)
+                .x_label_area_size(55)
+                .y_label_area_size(75)
+                .build_cartesian_2d(x0..x1, y0..y1)
                 .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc(x_label)
+                .y_desc(y_label)
+                .label_style((FONT, 15))
+                .axis_desc_style((FONT, 18))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(err)?;
+            for s in &panel.series {
+                let color = series_color(s.color);
+                let style = ShapeStyle {
+                    color: color.to_rgba(),
+                    filled: false,
+                    stroke_width: 2,
+                };
+                let pts: Vec<(f64, f64)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .collect();
+                if s.dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), 10, 6, style))
+                        .map_err(err)?;
+                } else {
+                    chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(err)?;
+                }
+                chart
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                    .map_err(err)?;
+            }
         }
         if let Some(legend) = legend {
             draw_legend(&legend, &entries)?;
@@ -355,18 +540,18 @@ pub fn bar_chart(
     series: &[(String, Vec<f64>)],
     y_range: Option<(f64, f64)>,
 ) -> Result<(), PlotError> {
-    let png = render_bar_chart(title, x_label, y_label, categories, series, y_range)?;
-    write_png(path, &png)
+    render_bar_chart(path, title, x_label, y_label, categories, series, y_range)
 }
 
 fn render_bar_chart(
+    path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     categories: &[String],
     series: &[(String, Vec<f64>)],
     y_range: Option<(f64, f64)>,
-) -> Result<Vec<u8>, PlotError> {
+) -> Result<(), PlotError> {
     if categories.is_empty() || series.is_empty() {
         return Err("plot: bar chart needs at least one category and one series".into());
     }
@@ -406,10 +591,11 @@ fn render_bar_chart(
         .collect();
     let n_cat = categories.len();
     let n_ser = series.len();
-    render_png(CHART_SIZE, |root| {
-        let (plot_area, legend) = split_legend(root, &entries);
+    figure!(path, CHART_SIZE, |root| {
+        let head = draw_title(root, title, 26)?;
+        let (_, body) = root.split_vertically(head);
+        let (plot_area, legend) = split_legend(&body, &entries);
         let mut chart = ChartBuilder::on(&plot_area)
-            .caption(title, (FONT, 26))
             .margin(15)
             .x_label_area_size(55)
             .y_label_area_size(75)
@@ -433,7 +619,7 @@ fn render_bar_chart(
         let group_px = ((px1 - px0) / n_cat as i32).max(1) as u32;
         for (i, name) in categories.iter().enumerate() {
             let (x, _) = chart.backend_coord(&(i as f64, y0));
-            let size = fit_font(root, name, group_px.saturating_sub(4), 15);
+            let size = fit_font(name, group_px.saturating_sub(4), 15);
             root.draw(&Text::new(
                 name.clone(),
                 (x, py + 14),
@@ -471,8 +657,7 @@ pub fn scatter(
     series: &[(String, Vec<(f64, f64)>)],
     fit_line: bool,
 ) -> Result<(), PlotError> {
-    let png = render_scatter(title, x_label, y_label, series, fit_line)?;
-    write_png(path, &png)
+    render_scatter(path, title, x_label, y_label, series, fit_line)
 }
 
 /// Least-squares line (slope, intercept) of finite points; `None` if x has no spread.
@@ -494,12 +679,13 @@ fn fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
 }
 
 fn render_scatter(
+    path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
     fit_line: bool,
-) -> Result<Vec<u8>, PlotError> {
+) -> Result<(), PlotError> {
     let all = || {
         series
             .iter()
@@ -529,10 +715,11 @@ fn render_scatter(
             }
         })
         .collect();
-    render_png(CHART_SIZE, |root| {
-        let (plot_area, legend) = split_legend(root, &entries);
+    figure!(path, CHART_SIZE, |root| {
+        let head = draw_title(root, title, 26)?;
+        let (_, body) = root.split_vertically(head);
+        let (plot_area, legend) = split_legend(&body, &entries);
         let mut chart = ChartBuilder::on(&plot_area)
-            .caption(title, (FONT, 26))
             .margin(15)
             .x_label_area_size(55)
             .y_label_area_size(75)
@@ -590,10 +777,14 @@ fn viridis(t: f64) -> RGBColor {
 }
 
 /// Largest font size (at most `max`, at least 9) at which `text` fits in `width` pixels.
-fn fit_font(area: &Area, text: &str, width: u32, max: u32) -> u32 {
+fn fit_font(text: &str, width: u32, max: u32) -> u32 {
+    // Measuring needs the font (a figure computes its layout before drawing); if it
+    // does not load, drawing the figure reports it.
+    let _ = ensure_font();
     let mut size = max;
     while size > 9 {
-        match area.estimate_text_size(text, &text_style(size, &BLACK)) {
+        // The font's own layout: what either backend measures.
+        match (FONT, size).into_font().box_size(text) {
             Ok((w, _)) if w <= width => break,
             _ => size -= 1,
         }
@@ -606,27 +797,33 @@ fn fit_font(area: &Area, text: &str, width: u32, max: u32) -> u32 {
 /// finite values' range, with a colour bar (e.g. a row-normalised confusion matrix:
 /// rows true class, columns declared; or a similarity matrix). Non-finite cells are grey.
 ///
+/// `axes` are the titles of the row axis (written upwards at the left, e.g. "true
+/// class") and of the column axis (above the column labels, e.g. "declared class");
+/// an empty title is left out.
+///
 /// Errors if `values.len()` is not rows x cols, the matrix is empty, or the file cannot
-/// be written.
+/// be written. Writes `path` and the SVG beside it.
 pub fn heatmap(
     path: &Path,
     title: &str,
+    axes: (&str, &str),
     row_labels: &[String],
     col_labels: &[String],
     values: &[f64],
     decimals: usize,
 ) -> Result<(), PlotError> {
-    let png = render_heatmap(title, row_labels, col_labels, values, decimals)?;
-    write_png(path, &png)
+    render_heatmap(path, title, axes, row_labels, col_labels, values, decimals)
 }
 
 fn render_heatmap(
+    path: &Path,
     title: &str,
+    (row_axis, col_axis): (&str, &str),
     row_labels: &[String],
     col_labels: &[String],
     values: &[f64],
     decimals: usize,
-) -> Result<Vec<u8>, PlotError> {
+) -> Result<(), PlotError> {
     let (nr, nc) = (row_labels.len(), col_labels.len());
     if nr == 0 || nc == 0 {
         return Err("plot: heatmap needs at least one row and one column".into());
@@ -643,22 +840,40 @@ fn render_heatmap(
     };
     let cell = (640 / nr.max(nc) as u32).clamp(24, 110);
     let max_label = row_labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as u32;
-    let left = (max_label * 9 + 24).clamp(60, 260);
-    let top = 70 + 34;
+    let axis_w = if row_axis.is_empty() { 0 } else { 30 };
+    let left = axis_w + (max_label * 9 + 24).clamp(60, 260);
     let bar_w = 110;
-    let w = left + cell * nc as u32 + 30 + bar_w;
+    let w = (left + cell * nc as u32 + 30 + bar_w).max(420);
+    let axis_h = if col_axis.is_empty() { 0 } else { 28 };
+    let head = title_height(title, w, 24).max(40);
+    let top = head + axis_h + 34;
     let h = top + cell * nr as u32 + 30;
-    render_png((w.max(420), h.max(220)), |root| {
-        let (rw, _) = root.dim_in_pixel();
-        root.draw(&Text::new(
-            title.to_string(),
-            (rw as i32 / 2, 24),
-            text_style(24, &BLACK).pos(Pos::new(HPos::Center, VPos::Center)),
-        ))
-        .map_err(err)?;
+    figure!(path, (w, h.max(220)), |root| {
+        draw_title(root, title, 24)?;
         let cell_i = cell as i32;
+        let grid_w = (cell * nc as u32) as i32;
+        if !col_axis.is_empty() {
+            root.draw(&Text::new(
+                col_axis.to_string(),
+                (left as i32 + grid_w / 2, head as i32 + axis_h as i32 / 2),
+                text_style(fit_font(col_axis, grid_w.max(60) as u32, 17), &BLACK)
+                    .pos(Pos::new(HPos::Center, VPos::Center)),
+            ))
+            .map_err(err)?;
+        }
+        if !row_axis.is_empty() {
+            let grid_h = cell * nr as u32;
+            root.draw(&Text::new(
+                row_axis.to_string(),
+                (axis_w as i32 / 2 + 2, top as i32 + grid_h as i32 / 2),
+                text_style(fit_font(row_axis, grid_h.max(60), 17), &BLACK)
+                    .transform(FontTransform::Rotate270)
+                    .pos(Pos::new(HPos::Center, VPos::Center)),
+            ))
+            .map_err(err)?;
+        }
         let (left, top) = (left as i32, top as i32);
-        let value_font = fit_font(root, &format!("{:.*}", decimals, -hi.abs().max(lo.abs())), cell - 4, 18);
+        let value_font = fit_font(&format!("{:.*}", decimals, -hi.abs().max(lo.abs())), cell - 4, 18);
         for r in 0..nr {
             for c in 0..nc {
                 let v = values[r * nc + c];
@@ -692,7 +907,7 @@ fn render_heatmap(
         ))
         .map_err(err)?;
         for (r, label) in row_labels.iter().enumerate() {
-            let size = fit_font(root, label, left as u32 - 12, 16);
+            let size = fit_font(label, (left - axis_w as i32) as u32 - 12, 16);
             root.draw(&Text::new(
                 label.clone(),
                 (left - 8, top + r as i32 * cell_i + cell_i / 2),
@@ -701,7 +916,7 @@ fn render_heatmap(
             .map_err(err)?;
         }
         for (c, label) in col_labels.iter().enumerate() {
-            let size = fit_font(root, label, cell - 2, 16);
+            let size = fit_font(label, cell - 2, 16);
             root.draw(&Text::new(
                 label.clone(),
                 (left + c as i32 * cell_i + cell_i / 2, top - 14),
@@ -759,8 +974,7 @@ pub fn image_grid(
     cols_per_row: usize,
     scale: ImageScale,
 ) -> Result<(), PlotError> {
-    let png = render_image_grid(title, images, cols_per_row, scale)?;
-    write_png(path, &png)
+    render_image_grid(path, title, images, cols_per_row, scale)
 }
 
 /// Grey level (0-255) of every pixel of one image.
@@ -796,11 +1010,12 @@ fn grey_levels(data: &[f64], scale: ImageScale) -> Vec<u8> {
 }
 
 fn render_image_grid(
+    path: &Path,
     title: &str,
     images: &[(String, usize, usize, &[f64])],
     cols_per_row: usize,
     scale: ImageScale,
-) -> Result<Vec<u8>, PlotError> {
+) -> Result<(), PlotError> {
     if images.is_empty() {
         return Err("plot: image grid has no images".into());
     }
@@ -818,18 +1033,14 @@ fn render_image_grid(
     let tile_h = images.iter().map(|i| i.1).max().unwrap_or(1) as u32 * factor;
     let grid_cols = cols_per_row.min(images.len()) as u32;
     let grid_rows = images.len().div_ceil(cols_per_row) as u32;
-    let (pad, caption_h, title_h) = (14u32, 26u32, 50u32);
+    let (pad, caption_h) = (14u32, 26u32);
     let cell_w = tile_w.max(120) + pad;
     let cell_h = tile_h + caption_h + pad;
     let w = (pad + grid_cols * cell_w).max(300);
+    let title_h = title_height(title, w, 22).max(50);
     let h = title_h + grid_rows * cell_h + pad;
-    render_png((w, h), |root| {
-        root.draw(&Text::new(
-            title.to_string(),
-            (w as i32 / 2, 24),
-            text_style(22, &BLACK).pos(Pos::new(HPos::Center, VPos::Center)),
-        ))
-        .map_err(err)?;
+    figure!(path, (w, h), |root| {
+        draw_title(root, title, 22)?;
         for (k, (caption, rows, cols, data)) in images.iter().enumerate() {
             let gx = (k % cols_per_row) as u32;
             let gy = (k / cols_per_row) as u32;
@@ -845,7 +1056,7 @@ fn render_image_grid(
                         .map_err(err)?;
                 }
             }
-            let size = fit_font(root, caption, cell_w - 6, 15);
+            let size = fit_font(caption, cell_w - 6, 15);
             root.draw(&Text::new(
                 caption.clone(),
                 (
@@ -951,7 +1162,7 @@ mod tests {
                 "pose error (deg)",
                 "F1",
                 &series,
-                Some((0.0, 1.0)),
+                YRange::Fixed(0.0, 1.0),
             )
         });
         let styled: Vec<StyledSeries> = series
@@ -965,7 +1176,7 @@ mod tests {
             })
             .collect();
         check("line-styled", Some(CHART_SIZE), |p| {
-            line_chart_styled(p, "CAD vs SAL", "x", "y", &styled, None)
+            line_chart_styled(p, "CAD vs SAL", "x", "y", &styled, YRange::Fit)
         });
     }
 
@@ -973,12 +1184,12 @@ mod tests {
     fn line_chart_data_changes_pixels() {
         let series = curves();
         let a = check("line-data-a", None, |p| {
-            line_chart(p, "t", "x", "y", &series, Some((0.0, 1.0)))
+            line_chart(p, "t", "x", "y", &series, YRange::Fixed(0.0, 1.0))
         });
         let mut other = series.clone();
         other[0].1[3].1 = 0.1;
         let b = check("line-data-b", None, |p| {
-            line_chart(p, "t", "x", "y", &other, Some((0.0, 1.0)))
+            line_chart(p, "t", "x", "y", &other, YRange::Fixed(0.0, 1.0))
         });
         assert_ne!(a, b);
     }
@@ -987,18 +1198,18 @@ mod tests {
     fn line_chart_rejects_bad_input() {
         let p = out_dir().join("bad-line.png");
         let empty: Vec<(String, Vec<(f64, f64)>)> = vec![("x".into(), vec![])];
-        assert!(line_chart(&p, "t", "x", "y", &empty, None).is_err());
+        assert!(line_chart(&p, "t", "x", "y", &empty, YRange::Fit).is_err());
         let nan = vec![("x".to_string(), vec![(f64::NAN, 1.0)])];
-        assert!(line_chart(&p, "t", "x", "y", &nan, None).is_err());
-        assert!(line_chart(&p, "t", "x", "y", &curves(), Some((1.0, 0.0))).is_err());
-        assert!(line_chart(&p, "t", "x", "y", &curves(), Some((0.0, f64::NAN))).is_err());
+        assert!(line_chart(&p, "t", "x", "y", &nan, YRange::Fit).is_err());
+        assert!(line_chart(&p, "t", "x", "y", &curves(), YRange::Fixed(1.0, 0.0)).is_err());
+        assert!(line_chart(&p, "t", "x", "y", &curves(), YRange::Fixed(0.0, f64::NAN)).is_err());
         assert!(!p.exists());
         // A single point still gets a usable (padded) range.
         let one = vec![("only".to_string(), vec![(3.0, 0.5)])];
-        check("line-one", None, |p| line_chart(p, "t", "x", "y", &one, None));
+        check("line-one", None, |p| line_chart(p, "t", "x", "y", &one, YRange::Fit));
         // Missing directory: an error, not a panic.
         let missing = out_dir().join("no-such-dir").join("x.png");
-        assert!(line_chart(&missing, "t", "x", "y", &curves(), None).is_err());
+        assert!(line_chart(&missing, "t", "x", "y", &curves(), YRange::Fit).is_err());
     }
 
     #[test]
@@ -1034,7 +1245,15 @@ mod tests {
             }
         }
         let rgb = check("heatmap", None, |p| {
-            heatmap(p, "Confusion (row-normalised)", &labels, &labels, &values, 2)
+            heatmap(
+                p,
+                "Confusion (row-normalised)",
+                ("true class", "declared class"),
+                &labels,
+                &labels,
+                &values,
+                2,
+            )
         });
         // Both ends of the colour map appear (the diagonal is the maximum: yellow).
         let px: Vec<&[u8]> = rgb.chunks_exact(3).collect();
@@ -1043,10 +1262,12 @@ mod tests {
         // Non-finite and constant matrices are fine.
         let odd = vec![f64::NAN, 1.0, 1.0, 1.0];
         let two: Vec<String> = vec!["a".into(), "b".into()];
-        check("heatmap-odd", None, |p| heatmap(p, "odd", &two, &two, &odd, 3));
+        check("heatmap-odd", None, |p| {
+            heatmap(p, "odd", ("", ""), &two, &two, &odd, 3)
+        });
         let p = out_dir().join("bad-heat.png");
-        assert!(heatmap(&p, "t", &two, &two, &[1.0, 2.0, 3.0], 2).is_err());
-        assert!(heatmap(&p, "t", &[], &two, &[], 2).is_err());
+        assert!(heatmap(&p, "t", ("", ""), &two, &two, &[1.0, 2.0, 3.0], 2).is_err());
+        assert!(heatmap(&p, "t", ("", ""), &[], &two, &[], 2).is_err());
     }
 
     #[test]
@@ -1120,5 +1341,109 @@ mod tests {
         assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
         assert_eq!(viridis(f64::NAN), RGBColor(68, 1, 84));
         assert_eq!(viridis(2.0), RGBColor(253, 231, 37));
+    }
+
+    #[test]
+    fn every_figure_writes_an_svg_beside_its_png() {
+        let dir = out_dir().join("svg");
+        std::fs::create_dir_all(&dir).unwrap();
+        let two: Vec<String> = vec!["a, \"x\"".into(), "b".into()];
+        let png = dir.join("conf.png");
+        heatmap(
+            &png,
+            "cell 0 (macro F1 0.750)",
+            ("true class", "declared class"),
+            &two,
+            &two,
+            &[3.0, 1.0, 0.0, 4.0],
+            0,
+        )
+        .unwrap();
+        let line = dir.join("line.png");
+        line_chart(&line, "t", "x", "y", &curves(), YRange::Unit).unwrap();
+        for p in [&png, &line] {
+            let svg = std::fs::read_to_string(p.with_extension("svg")).unwrap();
+            assert!(
+                svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+                "{}",
+                p.display()
+            );
+            assert!(decode(p).0 > 0);
+        }
+        let svg = std::fs::read_to_string(png.with_extension("svg")).unwrap();
+        // The axis titles and the title are text in the SVG (the name escaped).
+        for t in ["true class", "declared class", "macro F1 0.750", "a, &quot;x&quot;"] {
+            assert!(svg.contains(t), "{t} missing");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn unit_axes_fit_the_data_or_span_0_to_1() {
+        let v = [0.62, 0.70, 0.81];
+        let (lo, hi) = unit_range(v.iter().copied(), false).unwrap();
+        assert!(lo > 0.55 && lo < 0.62 && hi > 0.81 && hi < 0.85, "{lo} {hi}");
+        // Nearly flat data: at least 0.1 tall, centred.
+        let (lo, hi) = unit_range([0.9, 0.9001].into_iter(), false).unwrap();
+        assert!((hi - lo - 0.1).abs() < 1e-12 && (lo + hi - 1.8001).abs() < 1e-9);
+        assert_eq!(unit_range(v.iter().copied(), true), Some((0.0, 1.0)));
+        // A negative Pearson widens the full range rather than being cut off.
+        assert_eq!(unit_range([-0.2, 0.5].into_iter(), true), Some((-0.2, 1.0)));
+        assert_eq!(unit_range([f64::NAN].into_iter(), true), None);
+        assert!(YRange::Fixed(1.0, 0.0).resolve(v.iter().copied()).is_err());
+    }
+
+    #[test]
+    fn long_titles_shrink_then_wrap_to_fit() {
+        let short = "macro F1 against pose error";
+        assert_eq!(title_lines(short, 1000, 26), (vec![short.to_string()], 26));
+        let long =
+            "macro F1 against pose error: modality sal, train ig-speckle-sa5-qpe0, test sal-sa5-qpe3.1416 and more";
+        let (lines, size) = title_lines(long, 480, 26);
+        assert_eq!(lines.len(), 2);
+        assert!(size >= 15, "{size}");
+        assert_eq!(lines.join(" "), long);
+        for l in &lines {
+            let (w, _) = (FONT, size).into_font().box_size(l).unwrap();
+            assert!(w <= 480, "{l}: {w}");
+        }
+        assert!(title_height(long, 480, 26) > title_height(short, 480, 26));
+    }
+
+    #[test]
+    fn panels_share_one_figure() {
+        let series = curves();
+        let styled: Vec<StyledSeries> = series
+            .iter()
+            .enumerate()
+            .map(|(i, (l, p))| StyledSeries {
+                label: l,
+                points: p,
+                color: i,
+                dashed: false,
+            })
+            .collect();
+        let panels = [
+            LinePanel {
+                title: "QMSE".into(),
+                series: styled.clone(),
+            },
+            LinePanel {
+                title: "MPM".into(),
+                series: styled[..3].to_vec(),
+            },
+        ];
+        let rgb = check("panels", Some((2 * PANEL_WIDTH + LEGEND_WIDTH, CHART_SIZE.1)), |p| {
+            line_panels(
+                p,
+                "F1 vs pose error",
+                "pose error (deg)",
+                "macro F1",
+                &panels,
+                YRange::Unit,
+            )
+        });
+        assert!(!rgb.is_empty());
+        assert!(line_panels(&out_dir().join("none.png"), "t", "x", "y", &[], YRange::Fit).is_err());
     }
 }

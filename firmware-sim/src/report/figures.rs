@@ -15,6 +15,8 @@ use crate::stats::anova;
 
 /// Series of one plot panel: label -> (pose error, F1) points.
 type Panel = BTreeMap<String, Vec<(f64, f64)>>;
+/// A panel's series in drawing order: (label, points sorted by pose error).
+type Series = Vec<(String, Vec<(f64, f64)>)>;
 
 /// F1-against-pose-error plots (one per algorithm, a series per combination of the
 /// other varying factors) and confusion heatmaps; appends their links to `md`.
@@ -75,50 +77,93 @@ pub fn eval_figures(
         .collect();
     if varying.contains(&Factor::PoseError) {
         md.push_str("\n## F1 against pose error\n\n");
-        let mut panels: BTreeMap<Vec<String>, Panel> = BTreeMap::new();
+        // One figure per domain, one panel per algorithm (QMSE and MPM side by side on
+        // the same axes), one series per combination of the other factors.
+        let domain_keys: Vec<Factor> = panel_keys.iter().copied().filter(|k| *k != Factor::Algorithm).collect();
+        let mut figures: BTreeMap<Vec<String>, BTreeMap<String, Panel>> = BTreeMap::new();
         for s in sums {
-            let panel: Vec<String> = panel_keys.iter().map(|&k| s.factors.text(k)).collect();
+            let fig: Vec<String> = domain_keys.iter().map(|&k| s.factors.text(k)).collect();
             let e = s.factors.pose_error.unwrap_or(0.0);
-            panels
-                .entry(panel)
+            figures
+                .entry(fig)
+                .or_default()
+                .entry(s.factors.text(Factor::Algorithm))
                 .or_default()
                 .entry(s.factors.label(&others))
                 .or_default()
                 .push((e, s.f1_mean));
         }
-        for (panel, series) in panels {
-            let name = panel.join(" ");
-            let series: Vec<(String, Vec<(f64, f64)>)> = series
-                .into_iter()
-                .map(|(k, mut v)| {
-                    v.sort_by(|x, y| x.0.total_cmp(&y.0));
-                    (if k.is_empty() { name.clone() } else { k }, v)
+        for (fig, algos) in figures {
+            // QMSE first, as the study's figures.
+            let mut algos: Vec<(String, Panel)> = algos.into_iter().collect();
+            algos.sort_by_key(|(a, _)| (a != "qmse", a.clone()));
+            let labels: Vec<String> = {
+                let mut l: Vec<String> = algos.iter().flat_map(|(_, p)| p.keys().cloned()).collect();
+                l.sort();
+                l.dedup();
+                l
+            };
+            let mut points: Vec<Series> = Vec::new();
+            for (_, panel) in &algos {
+                points.push(
+                    panel
+                        .iter()
+                        .map(|(k, v)| {
+                            let mut v = v.clone();
+                            v.sort_by(|x, y| x.0.total_cmp(&y.0));
+                            (k.clone(), v)
+                        })
+                        .collect(),
+                );
+            }
+            let panels: Vec<crate::plot::LinePanel> = algos
+                .iter()
+                .map(|(a, _)| a)
+                .zip(&points)
+                .map(|(algo, series)| crate::plot::LinePanel {
+                    title: algo.to_uppercase(),
+                    series: series
+                        .iter()
+                        .map(|(label, pts)| crate::plot::StyledSeries {
+                            label,
+                            points: pts,
+                            color: labels.iter().position(|l| l == label).unwrap_or(0),
+                            dashed: false,
+                        })
+                        .collect(),
                 })
                 .collect();
-            let file = format!(
-                "f1_vs_pose_error_{}.png",
-                panel
-                    .iter()
-                    .filter(|p| !p.is_empty())
-                    .cloned()
-                    .collect::<Vec<_>>()
-                    .join("_")
-            );
-            let title = panel_keys
+            let stem: Vec<String> = fig.iter().filter(|p| !p.is_empty()).cloned().collect();
+            let file = if stem.is_empty() {
+                "f1_vs_pose_error.png".to_string()
+            } else {
+                format!("f1_vs_pose_error_{}.png", stem.join("_"))
+            };
+            let title = domain_keys
                 .iter()
-                .zip(&panel)
+                .zip(&fig)
                 .map(|(k, v)| format!("{k} {v}"))
                 .collect::<Vec<_>>()
                 .join(", ");
-            crate::plot::line_chart(
+            let heading = if title.is_empty() {
+                "macro F1 against pose error".to_string()
+            } else {
+                format!("macro F1 against pose error: {title}")
+            };
+            crate::plot::line_panels(
                 &out.join(&file),
-                &format!("macro F1 against pose error: {title}"),
+                &heading,
                 "pose error bound (deg)",
                 "macro F1",
-                &series,
-                Some((0.0, 1.0)),
+                &panels,
+                crate::plot::YRange::Unit,
             )?;
-            let _ = writeln!(md, "![{title}]({file})\n");
+            let alt = if title.is_empty() {
+                "F1 against pose error"
+            } else {
+                &title
+            };
+            let _ = writeln!(md, "![{alt}]({file})\n");
         }
     }
     md.push_str("\n## Confusion matrices (rows true, columns declared, summed over runs)\n\n");
@@ -127,7 +172,13 @@ pub fn eval_figures(
         let vals: Vec<f64> = s.confusion.iter().map(|&c| c as f64).collect();
         crate::plot::heatmap(
             &out.join(&file),
-            &format!("cell {}: {}", s.cell, s.factors.label(varying)),
+            &format!(
+                "cell {}: {} (macro F1 {:.3})",
+                s.cell,
+                s.factors.label(varying),
+                s.f1_mean
+            ),
+            ("true class", "declared class"),
             &spec.classes,
             &spec.classes,
             &vals,

@@ -1,7 +1,7 @@
 //! The factorial behind the ANOVA (the study's Appendix A): SAL with nQ x bin x
 //! nDups x pose error x SA x QPE; per-run macro F1 is the response. The report is
-//! the eval report, whose ANOVA section ([`crate::report::figures::anova_section`])
-//! is this study's result.
+//! the eval report, whose ANOVA section ([`crate::report::figures::anova_section`]:
+//! the tables in report.md, `anova.csv` and `anova.json`) is this study's result.
 
 use host_gen::sim::Mode;
 use host_gen::source::TargetModel;

@@ -407,7 +407,7 @@ pub fn correlation_report(out: &Path, fin: &Finished, title: &str, json: bool) -
             "azimuth (deg)",
             "Pearson",
             &series,
-            Some((0.0, 1.0)),
+            crate::plot::YRange::Unit,
         )?;
         let _ = writeln!(md, "![{name}]({file})\n");
     }
@@ -431,6 +431,10 @@ pub fn correlation_report(out: &Path, fin: &Finished, title: &str, json: bool) -
                     domain.to_uppercase(),
                     classes[0],
                     classes[other]
+                ),
+                (
+                    &format!("{} look azimuth (deg)", classes[0]),
+                    &format!("{} look azimuth (deg)", classes[other]),
                 ),
                 &labels,
                 &labels,

@@ -249,7 +249,7 @@ fn correlation_section(out: &Path, targets: &[TargetModel], sa: usize, seed: u64
         "azimuth (deg)",
         "Pearson",
         &series,
-        Some((0.0, 1.0)),
+        crate::plot::YRange::Unit,
     )?;
     let all_amp: Vec<f64> = amp.iter().flatten().map(|x| x.1).collect();
     let all_sum: Vec<f64> = sum.iter().flatten().map(|x| x.1).collect();

@@ -421,7 +421,7 @@ pub fn gap_plots(
             x_label,
             "macro F1",
             &styled,
-            Some((0.0, 1.0)),
+            crate::plot::YRange::Unit,
         )?;
         files.push(file);
     }

@@ -158,7 +158,7 @@ pub fn pixel_cv_section(out: &Path, spec: &EvalSpec, sums: &[CellSummary]) -> Re
         "SA (looks averaged)",
         "mean sd/mean over on-target pixels",
         &series,
-        None,
+        crate::plot::YRange::Fit,
     )?;
     let mut md = String::from(
         "\n## Pixel variation against SA (Fig 4.10)\n\nMean coefficient of variation (sd / mean) of an on-target pixel's quantized level over 10 speckle realisations, 5 targets x 8 looks at el 15.\n\n| SA |",
