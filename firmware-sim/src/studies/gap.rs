@@ -421,7 +421,7 @@ pub fn gap_plots(
             x_label,
             "macro F1",
             &styled,
-            Some((0.0, 1.0)),
+            crate::plot::YRange::Unit,
         )?;
         files.push(file);
     }
@@ -481,6 +481,7 @@ mod tests {
             f1_runs: vec![f1, f1],
             f1_mean: f1,
             f1_std: 0.0,
+            per_class: Vec::new(),
             // 2 classes, 10 samples per class, `diag` right.
             confusion: vec![diag, 10 - diag, 10 - diag, diag],
         }
