@@ -110,6 +110,9 @@ pub struct Decision {
     /// The maximum of the aligned image (0: the image was all zero, every pixel
     /// quantized to level 1; the decision is still made, and the host warns).
     pub aligned_max: u16,
+    /// The pack's rejection threshold for (`bin`, `class`) and the algorithm
+    /// (`None`: never reject). See [`Decision::accepted`].
+    pub threshold: Option<i64>,
     n_classes: u8,
     scores: [ClassScore; MAX_CLASSES],
 }
@@ -122,6 +125,17 @@ impl Decision {
     /// Whether the aligned image was all zero.
     pub fn zero_image(&self) -> bool {
         self.aligned_max == 0
+    }
+    /// The declared class's score (the lowest).
+    pub fn best_score(&self) -> i64 {
+        self.scores.get(usize::from(self.class)).map_or(i64::MAX, |s| s.score)
+    }
+    /// Whether the declared class is accepted: its score is at most the pack's
+    /// threshold for (`bin`, `class`), or the pack never rejects there. When false
+    /// the decision is "unknown" (a target outside the library); `class` still
+    /// names the best class.
+    pub fn accepted(&self) -> bool {
+        self.threshold.is_none_or(|t| self.best_score() <= t)
     }
 }
 
@@ -209,11 +223,7 @@ pub fn classify<const N: usize>(
             capacity: N,
         });
     }
-    let available = match opts.algorithm {
-        Algorithm::Qmse => pack.has_qmse(),
-        Algorithm::Mpm => pack.has_mpm(),
-    };
-    if !available {
+    if !pack.has(opts.algorithm) {
         return Err(ClassifyError::AlgorithmNotInPack {
             algorithm: opts.algorithm,
         });
@@ -250,28 +260,25 @@ pub fn classify<const N: usize>(
         );
     } else {
         let fg = foreground(levels, rows, cols, opts.max_shift, positions);
+        let rows_in_use = h.palette_rows as usize;
         let mpm_lower = match opts.algorithm {
-            Algorithm::Mpm => mpm::lower_bounds(pack.mpm_palette(), h.mpm_palette_rows as usize, h.n_levels),
+            Algorithm::Mpm => mpm::lower_bounds(pack.mpm_palette(), rows_in_use, h.n_levels),
             Algorithm::Qmse => [0; 17],
         };
-        let rows_in_use = h.mpm_palette_rows as usize;
+        // The change table's 256-entry blocks serve 1-byte rows only.
         let table = (opts.algorithm == Algorithm::Mpm
+            && h.index_width == 1
             && mpm::delta_table(pack.mpm_palette(), rows_in_use, h.n_levels, &mut scratch.deltas))
         .then_some(&scratch.deltas);
         for (class, slot) in scores.iter_mut().enumerate().take(n_classes) {
+            let template = pack.template(bin, class);
             let (score, shift) = match opts.algorithm {
                 Algorithm::Qmse => {
-                    let d = qmse::QmseDeltas::new(pack.qmse_template(bin, class), h.qmse_frac_bits, h.n_levels);
+                    let d = qmse::QmseDeltas::new(template, pack.qmse_palette(), h.qmse_frac_bits, h.n_levels);
                     best_shift(&fg, levels, opts.max_shift, pack.qmse_base(bin, class), &d)
                 }
                 Algorithm::Mpm => {
-                    let d = mpm::MpmDeltas::new(
-                        pack.mpm_indices(bin, class),
-                        h.mpm_index_width,
-                        pack.mpm_palette(),
-                        &mpm_lower,
-                        table,
-                    );
+                    let d = mpm::MpmDeltas::new(template, pack.mpm_palette(), &mpm_lower, table);
                     best_shift(&fg, levels, opts.max_shift, i64::from(pack.mpm_base(bin, class)), &d)
                 }
             };
@@ -290,14 +297,14 @@ pub fn classify<const N: usize>(
         bin: bin as u16,
         algorithm: opts.algorithm,
         aligned_max: info.max,
+        threshold: pack.threshold(opts.algorithm, bin, declared),
         n_classes: n_classes as u8,
         scores,
     })
 }
 
 /// Scores every class of `bin` at shift (0, 0) into `scores`: from the
-/// all-background base plus the few pixels above level 1, unless they are the
-/// majority (then densely).
+/// all-background base plus the pixels above level 1.
 fn score_unshifted(
     pack: &PackView<'_>,
     algorithm: Algorithm,
@@ -314,30 +321,24 @@ fn score_unshifted(
         }
         n_fg = n_fg.wrapping_add(usize::from(l > 1));
     }
-    let sparse = positions.get(..n_fg).filter(|_| n_fg <= levels.len() / 2);
+    let fg = positions.get(..n_fg).unwrap_or(&[]);
     for (class, slot) in scores.iter_mut().enumerate() {
-        let score = match (algorithm, sparse) {
-            (Algorithm::Qmse, Some(fg)) => qmse::score_sparse(
-                pack.qmse_template(bin, class),
+        let template = pack.template(bin, class);
+        let score = match algorithm {
+            Algorithm::Qmse => qmse::score_sparse(
+                &template,
+                pack.qmse_palette(),
                 pack.qmse_base(bin, class),
                 levels,
                 fg,
                 h.qmse_frac_bits,
             ),
-            (Algorithm::Qmse, None) => qmse::score(pack.qmse_template(bin, class), levels, h.qmse_frac_bits),
-            (Algorithm::Mpm, Some(fg)) => i64::from(mpm::score_sparse(
-                pack.mpm_indices(bin, class),
-                h.mpm_index_width,
+            Algorithm::Mpm => i64::from(mpm::score_sparse(
+                &template,
                 pack.mpm_palette(),
                 pack.mpm_base(bin, class),
                 levels,
                 fg,
-            )),
-            (Algorithm::Mpm, None) => i64::from(mpm::score(
-                pack.mpm_indices(bin, class),
-                h.mpm_index_width,
-                pack.mpm_palette(),
-                levels,
             )),
         };
         *slot = ClassScore {

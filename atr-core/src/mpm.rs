@@ -5,53 +5,20 @@
 //! pack stores a palette of distinct rows (16 signed `i16` penalties per row with
 //! `f = mpm_frac_bits` fraction bits, Q(15-f).f; levels above nQ hold 0) and one
 //! palette index per pixel (1 or 2 bytes). The score is `sum_p penalty(p, L_p)`, a
-//! signed integer in units of `2^-f`; lowest wins.
+//! signed integer in units of `2^-f`; lowest wins. The pack stores the palette row
+//! of each template's background and of its foreground pixels only ([`crate::pack`]).
 //!
 //! Overflow: at most `2^16` terms of `|x| <= 2^15` sum to within `i32`
 //! (`65536 * -32768 = i32::MIN`), so the accumulator is an `i32` that cannot wrap.
 
-use crate::pack::PALETTE_STRIDE;
+use crate::pack::{PALETTE_STRIDE, Template};
 
-/// Entries of a full 1-byte-index palette.
-const FULL_PALETTE: usize = 256 * PALETTE_STRIDE;
-
-/// The MPM score of `levels` against one template whose palette indices are
-/// `indices` (`levels.len()` entries of `index_width` bytes).
-pub(crate) fn score(indices: &[u8], index_width: u8, palette: &[u8], levels: &[u8]) -> i32 {
-    let (words, _) = palette.as_chunks::<2>();
-    let mut acc: i32 = 0;
-    if index_width == 1 {
-        // A validated 1-byte-index pack holds exactly 256 rows: as a fixed-size
-        // array every `idx << 4 | level` is provably in bounds, so the lookup
-        // compiles without a bounds check.
-        let Ok(pal) = <&[[u8; 2]; FULL_PALETTE]>::try_from(words) else {
-            return 0;
-        };
-        for (&idx, &l) in indices.iter().zip(levels) {
-            let k = (usize::from(idx) << 4) | usize::from(l.wrapping_sub(1) & 15);
-            if let Some(v) = pal.get(k) {
-                acc = acc.wrapping_add(i32::from(i16::from_le_bytes(*v)));
-            }
-        }
-    } else {
-        let (idx2, _) = indices.as_chunks::<2>();
-        for (idx, &l) in idx2.iter().zip(levels) {
-            let k = (usize::from(u16::from_le_bytes(*idx)) << 4) | usize::from(l.wrapping_sub(1) & 15);
-            if let Some(v) = words.get(k) {
-                acc = acc.wrapping_add(i32::from(i16::from_le_bytes(*v)));
-            }
-        }
-    }
-    acc
-}
-
-/// The same score from the pixels whose level is above 1 (`positions`, into
-/// `levels`) and the template's all-level-1 score `base`:
-/// `base + sum_k (penalty(p_k, L_k) - penalty(p_k, 1))`. Bit-identical to
-/// [`score`]; cheaper when most pixels are background.
+/// The MPM score of the pixels whose level is above 1 (`positions`, into
+/// `levels`) against `template` (rows into `palette`) whose all-level-1 score is
+/// `base`: `base + sum_k (penalty(p_k, L_k) - penalty(p_k, 1))`, the same integer
+/// as summing every pixel's penalty.
 pub(crate) fn score_sparse(
-    indices: &[u8],
-    index_width: u8,
+    template: &Template<'_>,
     palette: &[u8],
     base: i32,
     levels: &[u8],
@@ -62,17 +29,8 @@ pub(crate) fn score_sparse(
     let pen = |k: usize| words.get(k).map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
     for &p in positions {
         let p = usize::from(p);
-        let row = if index_width == 1 {
-            usize::from(indices.get(p).copied().unwrap_or(0))
-        } else {
-            let o = p.wrapping_mul(2);
-            indices
-                .get(o..o.wrapping_add(2))
-                .and_then(|b| b.first_chunk::<2>())
-                .map_or(0, |b| usize::from(u16::from_le_bytes(*b)))
-        };
         let l = levels.get(p).copied().unwrap_or(1);
-        let k = row << 4;
+        let k = template.row(p) << 4;
         // Both penalties lie in i16, so their difference and the running sum
         // (bounded by the dense sum's range) stay inside i32.
         acc = acc.wrapping_add(pen(k | usize::from(l.wrapping_sub(1) & 15)).wrapping_sub(pen(k)));
@@ -81,12 +39,12 @@ pub(crate) fn score_sparse(
 }
 
 /// One MPM template's side of the registration search ([`crate::shift::best_shift`]).
+/// A pixel's change is `penalty(row, l) - penalty(row, 1)`; over `n` pixels that is
+/// `n` times the background row's change plus, per foreground pixel, its row's
+/// change minus the background's.
 pub(crate) struct MpmDeltas<'a> {
-    indices: &'a [u8],
-    index_width: u8,
+    template: Template<'a>,
     words: &'a [[u8; 2]],
-    /// The full 256-row palette of a 1-byte-index pack, as a fixed-size array.
-    full: Option<&'a [[u8; 2]; FULL_PALETTE]>,
     lower: &'a [i64; 17],
     /// The change table of [`delta_table`], if it was built.
     table: Option<&'a DeltaTable>,
@@ -192,108 +150,77 @@ pub(crate) fn lower_bounds(palette: &[u8], rows: usize, n_levels: u8) -> [i64; 1
 }
 
 impl<'a> MpmDeltas<'a> {
-    /// The template whose palette indices are `indices`, with `lower` from
+    /// The template `template` (rows into `palette`), with `lower` from
     /// [`lower_bounds`] of the same palette.
     /// `table`, if given, must come from [`delta_table`] of the same palette.
     pub(crate) fn new(
-        indices: &'a [u8],
-        index_width: u8,
+        template: Template<'a>,
         palette: &'a [u8],
         lower: &'a [i64; 17],
         table: Option<&'a DeltaTable>,
     ) -> Self {
         let (words, _) = palette.as_chunks::<2>();
-        let full = if index_width == 1 {
-            <&[[u8; 2]; FULL_PALETTE]>::try_from(words).ok()
-        } else {
-            None
-        };
         Self {
-            indices,
-            index_width,
+            template,
             words,
-            full,
             lower,
             table,
         }
+    }
+    /// `penalty(row, l) - penalty(row, 1)` from the palette.
+    #[inline]
+    fn change(&self, row: usize, l: u8) -> i32 {
+        let pen = |k: usize| self.words.get(k).map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
+        let k = row << 4;
+        pen(k | usize::from(l.wrapping_sub(1) & 15)).wrapping_sub(pen(k))
+    }
+    /// The sums of [`crate::shift::Deltas::sum_row`] with `change(row)` the change
+    /// of a pixel of palette row `row` at the call's level.
+    #[inline]
+    fn sums<const W: usize>(&self, positions: &[u16], off: usize, change: impl Fn(usize) -> i32) -> [i64; W] {
+        let bg = change(self.template.background);
+        // At most 2^15 positions per call: i32 sums of i16 differences.
+        let mut acc = [(positions.len() as i32).wrapping_mul(bg); W];
+        for &p in positions {
+            let q = usize::from(p).wrapping_sub(off);
+            let mut bits = self.template.window::<W>(q);
+            if bits == 0 {
+                continue;
+            }
+            let mut r = self.template.rank(q);
+            while bits != 0 {
+                let w = bits.trailing_zeros() as usize;
+                let v = change(self.template.entry(r)).wrapping_sub(bg);
+                if let Some(a) = acc.get_mut(w) {
+                    *a = a.wrapping_add(v);
+                }
+                r = r.wrapping_add(1);
+                bits &= bits.wrapping_sub(1);
+            }
+        }
+        acc.map(i64::from)
     }
 }
 
 impl crate::shift::Deltas for MpmDeltas<'_> {
     #[inline]
     fn sum(&self, positions: &[u16], off: usize, l: u8) -> i64 {
-        let lv = usize::from(l.wrapping_sub(1) & 15);
-        let pen = |v: Option<&[u8; 2]>| v.map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
         // At most 2^15 positions per call (a chunk): differences of two i16 sum
         // inside i32.
         let mut acc: i32 = 0;
-        match (self.table.and_then(|t| t.block(l)), self.full) {
-            (Some(block), Some(_)) => {
-                for &p in positions {
-                    let q = usize::from(p).wrapping_sub(off);
-                    let row = usize::from(self.indices.get(q).copied().unwrap_or(0));
-                    acc = acc.wrapping_add(block.get(row).copied().unwrap_or(0));
-                }
-            }
-            (_, Some(pal)) => {
-                for &p in positions {
-                    let q = usize::from(p).wrapping_sub(off);
-                    let k = usize::from(self.indices.get(q).copied().unwrap_or(0)) << 4;
-                    // k | lv < 256 * 16: in bounds of the fixed-size palette.
-                    acc = acc.wrapping_add(pen(pal.get(k | lv)).wrapping_sub(pen(pal.get(k))));
-                }
-            }
-            (_, None) => {
-                let (idx2, _) = self.indices.as_chunks::<2>();
-                let width = self.index_width;
-                for &p in positions {
-                    let q = usize::from(p).wrapping_sub(off);
-                    let row = if width == 1 {
-                        self.indices.get(q).map_or(0, |&i| usize::from(i))
-                    } else {
-                        idx2.get(q).map_or(0, |b| usize::from(u16::from_le_bytes(*b)))
-                    };
-                    let k = row << 4;
-                    acc = acc.wrapping_add(pen(self.words.get(k | lv)).wrapping_sub(pen(self.words.get(k))));
-                }
-            }
+        for &p in positions {
+            let q = usize::from(p).wrapping_sub(off);
+            acc = acc.wrapping_add(self.change(self.template.row(q), l));
         }
         i64::from(acc)
     }
     #[inline]
     fn sum_row<const W: usize>(&self, positions: &[u16], off: usize, l: u8) -> [i64; W] {
-        // At most 2^15 positions per call: i32 sums of i16 differences.
-        let mut acc = [0i32; W];
-        let window = |p: u16| {
-            let q = usize::from(p).wrapping_sub(off);
-            self.indices.get(q..).and_then(|r| r.first_chunk::<W>())
-        };
-        match (self.table.and_then(|t| t.block(l)), self.full) {
-            (Some(block), Some(_)) => {
-                for &p in positions {
-                    if let Some(win) = window(p) {
-                        for (a, &r) in acc.iter_mut().zip(win) {
-                            // A u8 row indexes a 256-entry block: no bounds check.
-                            *a = a.wrapping_add(block.get(usize::from(r)).copied().unwrap_or(0));
-                        }
-                    }
-                }
-            }
-            (None, Some(pal)) => {
-                let lv = usize::from(l.wrapping_sub(1) & 15);
-                let pen = |v: Option<&[u8; 2]>| v.map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
-                for &p in positions {
-                    if let Some(win) = window(p) {
-                        for (a, &r) in acc.iter_mut().zip(win) {
-                            let k = usize::from(r) << 4;
-                            *a = a.wrapping_add(pen(pal.get(k | lv)).wrapping_sub(pen(pal.get(k))));
-                        }
-                    }
-                }
-            }
-            (_, None) => return core::array::from_fn(|w| self.sum(positions, off.wrapping_sub(w), l)),
+        match self.table.and_then(|t| t.block(l)) {
+            // A row below 256 indexes the 256-entry block without a check.
+            Some(block) => self.sums::<W>(positions, off, |row| block.get(row).copied().unwrap_or(0)),
+            None => self.sums::<W>(positions, off, |row| self.change(row, l)),
         }
-        acc.map(i64::from)
     }
     fn lower(&self, l: u8) -> i64 {
         self.lower.get(usize::from(l)).copied().unwrap_or(i64::MIN / 4)
@@ -301,8 +228,20 @@ impl crate::shift::Deltas for MpmDeltas<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use crate::pack::template::build::Owned;
+
+    /// The dense score: every pixel's penalty, the palette row given per pixel.
+    pub(crate) fn dense(rows: &[usize], palette: &[u8], levels: &[u8]) -> i32 {
+        rows.iter()
+            .zip(levels)
+            .map(|(&r, &l)| {
+                let k = (r * PALETTE_STRIDE + usize::from(l - 1)) * 2;
+                i32::from(i16::from_le_bytes([palette[k], palette[k + 1]]))
+            })
+            .sum()
+    }
 
     #[test]
     fn sparse_equals_dense_for_both_index_widths() {
@@ -314,9 +253,12 @@ mod tests {
             x ^= x << 5;
             x
         };
-        let palette: Vec<u8> = (0..FULL_PALETTE).flat_map(|_| (next() as i16).to_le_bytes()).collect();
-        let idx1: Vec<u8> = (0..px).map(|_| (next() % 256) as u8).collect();
-        let idx2: Vec<u8> = idx1.iter().flat_map(|&i| u16::from(i).to_le_bytes()).collect();
+        let palette: Vec<u8> = (0..256 * PALETTE_STRIDE)
+            .flat_map(|_| (next() as i16).to_le_bytes())
+            .collect();
+        let rows: Vec<usize> = (0..px)
+            .map(|_| if next() % 2 == 0 { (next() % 256) as usize } else { 3 })
+            .collect();
         let all_one = vec![1u8; px];
         for density in [0u32, 5, 50, 100] {
             let levels: Vec<u8> = (0..px)
@@ -329,13 +271,13 @@ mod tests {
                 })
                 .collect();
             let pos: Vec<u16> = (0..px as u16).filter(|&p| levels[p as usize] > 1).collect();
-            for (idx, w) in [(&idx1, 1u8), (&idx2, 2)] {
-                let base = score(idx, w, &palette, &all_one);
-                let dense = score(idx, w, &palette, &levels);
+            for wide in [false, true] {
+                let t = Owned::new(&rows, 3, wide);
+                let base = dense(&rows, &palette, &all_one);
                 assert_eq!(
-                    score_sparse(idx, w, &palette, base, &levels, &pos),
-                    dense,
-                    "width {w} density {density}"
+                    score_sparse(&t.view(), &palette, base, &levels, &pos),
+                    dense(&rows, &palette, &levels),
+                    "wide {wide} density {density}"
                 );
             }
         }

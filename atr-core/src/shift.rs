@@ -434,23 +434,28 @@ mod tests {
             // Pixels of the blob take rows that favour their level: a matched shift exists.
             let b = blob(&mut rng, rows, cols, nq);
             let rows_of: Vec<usize> = (0..px).map(|_| rng.random_range(0..n_rows)).collect();
-            let indices: Vec<u8> = if wide {
-                rows_of.iter().flat_map(|&r| (r as u16).to_le_bytes()).collect()
+            // The background: a random row, or the most common one (the writer's choice).
+            let background = if rng.random_bool(0.5) {
+                rng.random_range(0..n_rows)
             } else {
-                rows_of.iter().map(|&r| r as u8).collect()
+                let mut counts = std::collections::HashMap::new();
+                for &r in &rows_of {
+                    *counts.entry(r).or_insert(0usize) += 1;
+                }
+                counts.into_iter().max_by_key(|&(r, c)| (c, std::cmp::Reverse(r))).map_or(0, |(r, _)| r)
             };
-            let w = if wide { 2 } else { 1 };
+            let compact = crate::pack::template::build::Owned::new(&rows_of, background, wide);
             let lv = image(&mut rng, rows, cols, nq, &b);
-            let base = i64::from(crate::mpm::score(&indices, w, &palette, &vec![1u8; px]));
+            let base = i64::from(crate::mpm::tests::dense(&rows_of, &palette, &vec![1u8; px]));
             let lower = crate::mpm::lower_bounds(&palette, n_rows, nq);
             let mut table = crate::mpm::DeltaTable::new();
-            let has_table = crate::mpm::delta_table(&palette, n_rows, nq, &mut table);
+            let has_table = !wide && crate::mpm::delta_table(&palette, n_rows, nq, &mut table);
             let mut pos = vec![0u16; px];
             let fg = foreground(&lv, rows, cols, s, &mut pos);
-            let want = exhaustive(&lv, rows, cols, s, |t| i64::from(crate::mpm::score(&indices, w, &palette, t)));
+            let want = exhaustive(&lv, rows, cols, s, |t| i64::from(crate::mpm::tests::dense(&rows_of, &palette, t)));
             // With the change table where it fits, and with the two-lookup path.
             for t in [has_table.then_some(&table), None] {
-                let d = crate::mpm::MpmDeltas::new(&indices, w, &palette, &lower, t);
+                let d = crate::mpm::MpmDeltas::new(compact.view(), &palette, &lower, t);
                 prop_assert_eq!(best_shift(&fg, &lv, s, base, &d), want);
             }
         }
@@ -465,25 +470,34 @@ mod tests {
             // Template values in the validated range [1 << f, nQ << f]: near the
             // blob's levels, or anywhere, or exactly integer levels (ties).
             let mode = rng.random_range(0..3);
-            let template: Vec<u8> = b
+            let means: Vec<u16> = b
                 .iter()
-                .flat_map(|&l| {
+                .map(|&l| {
                     let (lo, hi) = (1u32 << f, u32::from(nq) << f);
                     let t = match mode {
                         0 => (u32::from(l) << f).saturating_add(rng.random_range(0..=(1u32 << f) / 2)).min(hi),
                         1 => rng.random_range(lo..=hi),
                         _ => u32::from(rng.random_range(1..=nq)) << f,
                     };
-                    (t as u16).to_le_bytes()
+                    t as u16
                 })
                 .collect();
+            // One palette row per distinct mean; the background is the row of the
+            // first pixel, whether or not it is the most common.
+            let mut palette: Vec<u16> = means.clone();
+            palette.sort_unstable();
+            palette.dedup();
+            let rows_of: Vec<usize> = means.iter().map(|m| palette.binary_search(m).unwrap()).collect();
+            let bytes: Vec<u8> = palette.iter().flat_map(|v| v.to_le_bytes()).collect();
+            let wide = palette.len() > 256 || rng.random_bool(0.3);
+            let compact = crate::pack::template::build::Owned::new(&rows_of, rows_of[0], wide);
             let lv = image(&mut rng, rows, cols, nq, &b);
-            let base = crate::qmse::score(&template, &vec![1u8; px], f);
-            let d = crate::qmse::QmseDeltas::new(&template, f, nq);
+            let base = crate::qmse::tests::dense(&means, &vec![1u8; px], f);
+            let d = crate::qmse::QmseDeltas::new(compact.view(), &bytes, f, nq);
             let mut pos = vec![0u16; px];
             let fg = foreground(&lv, rows, cols, s, &mut pos);
             let got = best_shift(&fg, &lv, s, base, &d);
-            let want = exhaustive(&lv, rows, cols, s, |t| crate::qmse::score(&template, t, f));
+            let want = exhaustive(&lv, rows, cols, s, |t| crate::qmse::tests::dense(&means, t, f));
             prop_assert_eq!(got, want);
         }
     }
@@ -492,12 +506,16 @@ mod tests {
     fn all_background_image_keeps_the_zero_shift() {
         // Every shift scores the base: the tie goes to (0, 0).
         let (rows, cols) = (6, 7);
-        let template: Vec<u8> = (0..42u16).flat_map(|k| ((k % 4 + 1) << 11).to_le_bytes()).collect();
+        let means: Vec<u16> = (0..42u16).map(|k| (k % 4 + 1) << 11).collect();
+        let palette: Vec<u8> = [1u16, 2, 3, 4].iter().flat_map(|v| (v << 11).to_le_bytes()).collect();
+        let rows_of: Vec<usize> = (0..42).map(|k| k % 4).collect();
+        let compact = crate::pack::template::build::Owned::new(&rows_of, 0, false);
         let lv = vec![1u8; 42];
         let mut pos = vec![0u16; 42];
         let fg = foreground(&lv, rows, cols, 2, &mut pos);
-        let base = crate::qmse::score(&template, &lv, 11);
-        let got = best_shift(&fg, &lv, 2, base, &crate::qmse::QmseDeltas::new(&template, 11, 4));
+        let base = crate::qmse::tests::dense(&means, &lv, 11);
+        let d = crate::qmse::QmseDeltas::new(compact.view(), &palette, 11, 4);
+        let got = best_shift(&fg, &lv, 2, base, &d);
         assert_eq!(got, (base, Shift::default()));
     }
 

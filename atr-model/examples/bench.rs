@@ -119,9 +119,9 @@ fn timing(json: bool) {
             pack.len() as f64 / 1048576.0
         );
         println!(
-            "MPM palette: {} rows, {}-byte indices, Q{}.{}",
-            h.mpm_palette_rows,
-            h.mpm_index_width,
+            "palette: {} rows, {}-byte indices, MPM Q{}.{}",
+            h.palette_rows,
+            h.index_width,
             15 - h.mpm_frac_bits,
             h.mpm_frac_bits
         );

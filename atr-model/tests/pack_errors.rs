@@ -5,7 +5,7 @@ mod common;
 
 use atr_core::pack::{ALGO_MPM, ALGO_QMSE, CRC_LEN, Header, Table};
 use atr_core::{Algorithm, FORMAT_VERSION, Options, Pack, PackError, Pose, Scratch, classify};
-use atr_model::pack_write::{assemble, reseal};
+use atr_model::pack_write::{assemble, blobs_of, reseal};
 use atr_model::train::FrontEnd;
 use common::*;
 use proptest::prelude::*;
@@ -14,7 +14,12 @@ use std::sync::OnceLock;
 /// A small valid pack: 3 classes, 9 x 7 images, nQ 4, 90-degree bins.
 fn small_pack() -> &'static [u8] {
     static P: OnceLock<Vec<u8>> = OnceLock::new();
-    P.get_or_init(|| {
+    P.get_or_init(|| pack_bytes(&small_templates()))
+}
+
+/// The templates of [`small_pack`].
+fn small_templates() -> atr_model::templates::Templates {
+    {
         let mut cfg = config(3, 4, 90.0);
         cfg.rows = 9;
         cfg.cols = 7;
@@ -25,8 +30,8 @@ fn small_pack() -> &'static [u8] {
                 t.add(class, az as f64, &img).unwrap();
             }
         }
-        pack_bytes(&t.finish().unwrap())
-    })
+        t.finish().unwrap()
+    }
 }
 
 fn header_of(bytes: &[u8]) -> Header<'_> {
@@ -37,14 +42,7 @@ fn header_of(bytes: &[u8]) -> Header<'_> {
 fn rebuild(bytes: &[u8], f: impl FnOnce(&mut Header<'_>)) -> Vec<u8> {
     let v = Pack::from_bytes(bytes).unwrap();
     let h = v.header().clone();
-    let blob = |b: atr_core::pack::Blob| &bytes[b.offset as usize..(b.offset + b.len) as usize];
-    let blobs = [
-        blob(h.qmse),
-        blob(h.mpm_index),
-        blob(h.mpm_palette),
-        blob(h.qmse_base),
-        blob(h.mpm_base),
-    ];
+    let blobs = blobs_of(bytes, &h);
     let mut h2 = h.clone();
     f(&mut h2);
     assemble(h2, &blobs).unwrap()
@@ -125,27 +123,58 @@ fn trailing_bytes_and_take_from_bytes() {
 }
 
 #[test]
+fn older_version_is_refused_with_a_rebuild_hint() {
+    let mut m = small_pack().to_vec();
+    m[4..6].copy_from_slice(&1u16.to_le_bytes());
+    reseal(&mut m);
+    let e = Pack::from_bytes(&m).unwrap_err();
+    assert_eq!(e, PackError::UnsupportedVersion { found: 1, supported: 2 });
+    assert_eq!(
+        e.to_string(),
+        "pack format version 1, this build reads version 2; rebuild it with host-gen pack"
+    );
+}
+
+#[test]
 fn inconsistent_dimensions() {
     let b = small_pack();
+    // 10 x 7 pixels need 3 mask words per template, 9 x 7 need 2.
     let m = rebuild(b, |h| h.rows = 10);
     assert!(matches!(
         Pack::from_bytes(&m).unwrap_err(),
-        PackError::BlobLength { table: Table::Qmse, .. }
+        PackError::BlobLength { table: Table::Mask, .. }
     ));
     let m = rebuild(b, |h| h.algorithms = ALGO_MPM);
     assert!(matches!(
         Pack::from_bytes(&m).unwrap_err(),
         PackError::BlobLength {
-            table: Table::Qmse,
+            table: Table::QmsePalette,
             expected: 0,
             ..
         }
     ));
-    let m = rebuild(b, |h| h.mpm_index_width = 2);
+    let m = rebuild(b, |h| h.algorithms = ALGO_QMSE);
     assert!(matches!(
         Pack::from_bytes(&m).unwrap_err(),
         PackError::BlobLength {
             table: Table::MpmPalette,
+            expected: 0,
+            ..
+        }
+    ));
+    let m = rebuild(b, |h| h.index_width = 2);
+    assert!(matches!(
+        Pack::from_bytes(&m).unwrap_err(),
+        PackError::BlobLength {
+            table: Table::FgIndex,
+            ..
+        }
+    ));
+    let m = rebuild(b, |h| h.palette_rows += 1);
+    assert!(matches!(
+        Pack::from_bytes(&m).unwrap_err(),
+        PackError::BlobLength {
+            table: Table::QmsePalette,
             ..
         }
     ));
@@ -181,60 +210,117 @@ fn class_count_zero_and_other_header_errors() {
     assert_eq!(Pack::from_bytes(&m).unwrap_err(), PackError::BadAlgorithms { flags: 7 });
     let m = rebuild(b, |h| h.floor_q32 = (1 << 32) + 1);
     assert_eq!(Pack::from_bytes(&m).unwrap_err(), PackError::BadFloor);
-    let m = rebuild(b, |h| h.mpm_index_width = 3);
+    let m = rebuild(b, |h| h.index_width = 3);
     assert_eq!(
         Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadQFormat { table: Table::MpmIndex }
+        PackError::BadQFormat { table: Table::FgIndex }
+    );
+    let m = rebuild(b, |h| h.palette_rows = 0);
+    assert_eq!(
+        Pack::from_bytes(&m).unwrap_err(),
+        PackError::BadQFormat { table: Table::FgIndex }
     );
     let m = rebuild(b, |h| h.qmse_frac_bits = 12);
     assert_eq!(
         Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadQFormat { table: Table::Qmse }
+        PackError::BadQFormat {
+            table: Table::QmsePalette
+        }
     );
+    let m = rebuild(b, |h| h.mpm_frac_bits = 16);
+    assert_eq!(
+        Pack::from_bytes(&m).unwrap_err(),
+        PackError::BadQFormat {
+            table: Table::MpmPalette
+        }
+    );
+}
+
+/// `b` with `f` applied to a copy and the CRC rewritten.
+fn patched(b: &[u8], f: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
+    let mut m = b.to_vec();
+    f(&mut m);
+    reseal(&mut m);
+    m
 }
 
 #[test]
 fn blob_out_of_bounds_and_bad_entries() {
     let b = small_pack();
     let h = header_of(b);
-    // Point the QMSE blob into the header.
-    let mut m = b.to_vec();
-    let pos = find_fixint(&m, h.qmse.offset).unwrap();
-    m[pos..pos + 4].copy_from_slice(&10u32.to_le_bytes());
-    reseal(&mut m);
+    let v = Pack::from_bytes(b).unwrap();
+    assert!(h.palette_rows > 3 && h.palette_rows < 255 && h.index_width == 1);
+    assert!(v.foreground_pixels(0, 0) > 5, "the test needs foreground pixels");
+    // Point the mask blob into the header.
+    let m = patched(b, |m| {
+        let pos = find_fixint(m, h.mask.offset).unwrap();
+        m[pos..pos + 4].copy_from_slice(&10u32.to_le_bytes());
+    });
     assert_eq!(
         Pack::from_bytes(&m).unwrap_err(),
-        PackError::BlobOutOfBounds { table: Table::Qmse }
+        PackError::BlobOutOfBounds { table: Table::Mask }
     );
+    let entry = |table, index| PackError::BadTableEntry { table, index };
+    let at = |blob: atr_core::pack::Blob, k: usize| blob.offset as usize + k;
+    // 63 pixels: bit 31 of word 1 lies past the last pixel.
+    let m = patched(b, |m| m[at(h.mask, 7)] |= 0x80);
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::Mask, 1));
+    // A rank entry that does not count the bits before it.
+    let m = patched(b, |m| m[at(h.rank, 2)] ^= 1);
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::Rank, 1));
+    // A start that is not the running count.
+    let m = patched(b, |m| m[at(h.fg_start, 4)] ^= 1);
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::FgStart, 1));
+    let m = patched(b, |m| m[at(h.fg_start, 0)] = 1);
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::FgStart, 0));
+    // A background row past the palette.
+    let m = patched(b, |m| {
+        m[at(h.background, 2)..at(h.background, 4)].copy_from_slice(&300u16.to_le_bytes())
+    });
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::Background, 1));
+    // A foreground row past the palette.
+    let m = patched(b, |m| m[at(h.fg_index, 5)] = 255);
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::FgIndex, 5));
     // A QMSE mean of 0 (below level 1).
-    let mut m = b.to_vec();
-    let at = h.qmse.offset as usize + 6;
-    m[at..at + 2].copy_from_slice(&0u16.to_le_bytes());
-    reseal(&mut m);
-    assert_eq!(
-        Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadTableEntry {
-            table: Table::Qmse,
-            index: 3
-        }
-    );
-    // A palette index past the palette.
-    let mut m = b.to_vec();
-    let at = h.mpm_index.offset as usize + 5;
-    m[at] = 255;
-    reseal(&mut m);
-    assert_eq!(
-        Pack::from_bytes(&m).unwrap_err(),
-        PackError::BadTableEntry {
-            table: Table::MpmIndex,
-            index: 5
-        }
-    );
+    let m = patched(b, |m| {
+        m[at(h.qmse_palette, 6)..at(h.qmse_palette, 8)].copy_from_slice(&0u16.to_le_bytes())
+    });
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::QmsePalette, 3));
+    // Base scores that are not the sums.
+    let m = patched(b, |m| m[at(h.qmse_base, 8)] ^= 1);
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::QmseBase, 1));
+    let m = patched(b, |m| m[at(h.mpm_base, 8)] ^= 1);
+    assert_eq!(Pack::from_bytes(&m).unwrap_err(), entry(Table::MpmBase, 2));
     // A bad CRC names both values.
     let mut m = b.to_vec();
     let n = m.len();
     m[n - CRC_LEN] ^= 1;
     assert!(Pack::from_bytes(&m).unwrap_err().to_string().contains("corrupted"));
+}
+
+#[test]
+fn provenance_must_be_utf8() {
+    let b = small_pack();
+    let v = Pack::from_bytes(b).unwrap();
+    assert_eq!(v.provenance(), "");
+    let mut meta = atr_model::pack_write::PackMeta {
+        provenance: "{\"tool\":\"test\",\"é\":1}".into(),
+        ..meta()
+    };
+    let with = atr_model::pack_write::write_pack(&small_templates(), &meta).unwrap().0;
+    let v = Pack::from_bytes(&with).unwrap();
+    assert_eq!(v.provenance(), meta.provenance);
+    let h = v.header().clone();
+    let m = patched(&with, |m| m[h.provenance.offset as usize + 1] = 0xff);
+    assert_eq!(
+        Pack::from_bytes(&m).unwrap_err(),
+        PackError::BadProvenance { valid_up_to: 1 }
+    );
+    meta.provenance.clear();
+    assert_eq!(
+        atr_model::pack_write::write_pack(&small_templates(), &meta).unwrap().0,
+        b
+    );
 }
 
 fn find_fixint(hay: &[u8], v: u32) -> Option<usize> {

@@ -186,7 +186,9 @@ pub fn build_packs_step(
                 ..base.clone()
             };
             let t = train_from_set(&set, &names, &source.grid(), &spec)?;
-            let (bytes, rep) = pack_templates(&t, source, &spec, true, true)?;
+            let command: Vec<String> = std::env::args().collect();
+            let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &names);
+            let (bytes, rep) = pack_templates(&t, source, &spec, true, true, &provenance)?;
             if rep.saturated > 0 {
                 eprintln!(
                     "warning: pack {label} nQ {nq} bin {bin}: {} MPM penalties saturated",

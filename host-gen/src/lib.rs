@@ -16,7 +16,7 @@
 //!   they came from.
 //! - [`source`]: what training and tests image (a class's prepared mesh, IG or
 //!   simulated SAL/SAR, the azimuth grid); [`train`]: training sets, templates and
-//!   template packs.
+//!   template packs; [`provenance`]: the pack's record of how it was made.
 //! - [`cli`]: the `host-gen` subcommands (clap arguments and their `run`).
 
 pub mod cli;
@@ -26,6 +26,7 @@ pub mod ig;
 pub mod image;
 pub mod io;
 pub mod mesh;
+pub mod provenance;
 pub mod raster;
 pub mod raycast;
 pub mod sensor;

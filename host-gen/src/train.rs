@@ -169,25 +169,45 @@ pub fn train_templates(
     train_from_set(&set, &names, &source.grid(), spec)
 }
 
-/// Rounds `templates` into a pack.
+/// Rounds `templates` into a pack whose provenance text is `provenance` (see
+/// [`crate::provenance::pack_provenance`]).
 pub fn pack_templates(
     templates: &Templates,
     source: &ImageSource,
     spec: &TrainSpec,
     qmse: bool,
     mpm: bool,
+    provenance: &str,
 ) -> Result<(Vec<u8>, WriteReport), Error> {
     let pitch = source.grid().pitch;
+    let (sa, qpe_rad, seed) = source_params(source, spec);
     let meta = PackMeta {
         pitch_m: pitch,
         train_el_deg: spec.el_deg,
         az_step_deg: spec.az_step_deg,
         n_dups: u16::try_from(spec.n_dups).unwrap_or(u16::MAX),
+        sa,
+        qpe_rad,
+        seed,
         source: source.name().to_string(),
         qmse,
         mpm,
+        thresholds: None,
+        provenance: provenance.to_string(),
     };
     write_pack(templates, &meta).map_err(Error::PackWrite)
+}
+
+/// The pack header's source parameters of `source` trained with `spec`: speckle
+/// looks, QPE in radians and the base seed; all 0 for IG, which has no speckle and
+/// does not depend on the seed.
+pub fn source_params(source: &ImageSource, spec: &TrainSpec) -> (u32, f64, u64) {
+    let sa = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+    match source {
+        ImageSource::Ig(_) => (0, 0.0, 0),
+        ImageSource::IgSpeckle(p) => (sa(p.sa), p.qpe, spec.seed),
+        ImageSource::Simulated(p) => (sa(p.sa), p.qpe, spec.seed),
+    }
 }
 
 #[cfg(test)]

@@ -152,11 +152,11 @@ fn bad_packs_fail_in_one_line_for_inspect() {
             "version.atrpack",
             {
                 let mut b = good.clone();
-                b[4] = 2;
+                b[4] = 1;
                 atr_model::pack_write::reseal(&mut b);
                 b
             },
-            "version 2",
+            "version.atrpack: pack format version 1, this build reads version 2; rebuild it with host-gen pack",
         ),
         (
             "magic.atrpack",
@@ -175,19 +175,8 @@ fn bad_packs_fail_in_one_line_for_inspect() {
     let v = atr_core::Pack::from_bytes(&good).unwrap();
     let mut h = v.header().clone();
     h.rows = 49;
-    let blob = |b: atr_core::pack::Blob| &good[b.offset as usize..(b.offset + b.len) as usize];
-    let hh = v.header();
-    let bytes = atr_model::pack_write::assemble(
-        h,
-        &[
-            blob(hh.qmse),
-            blob(hh.mpm_index),
-            blob(hh.mpm_palette),
-            blob(hh.qmse_base),
-            blob(hh.mpm_base),
-        ],
-    )
-    .unwrap();
+    let blobs = atr_model::pack_write::blobs_of(&good, v.header());
+    let bytes = atr_model::pack_write::assemble(h, &blobs).unwrap();
     let p = d.join("geometry.atrpack");
     std::fs::write(&p, bytes).unwrap();
     let (ok, e) = run(&["inspect", p.to_str().unwrap()]);

@@ -69,8 +69,9 @@ fn pack(out: &PathBuf, seed: &str, threads: usize, extra: &[&str]) -> Vec<u8> {
 
 #[test]
 fn pack_is_seeded_thread_count_independent_and_says_its_source() {
+    // The same command line (the provenance records it) with 1 and 2 threads.
     let a = pack(&tmp("a1.atrpack"), "5", 1, &[]);
-    let b = pack(&tmp("a2.atrpack"), "5", 2, &[]);
+    let b = pack(&tmp("a1.atrpack"), "5", 2, &[]);
     assert!(a == b, "1 and 2 threads gave different packs");
     let c = pack(&tmp("c.atrpack"), "6", 2, &[]);
     assert!(a != c, "seeds 5 and 6 gave the same pack");
@@ -86,6 +87,19 @@ fn pack_is_seeded_thread_count_independent_and_says_its_source() {
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(v["source"], "ig-speckle", "{stdout}");
+    // The source's parameters in the header and the provenance.
+    assert_eq!(
+        (&v["sa"], &v["seed"], &v["n_dups"]),
+        (&2.into(), &5.into(), &3.into()),
+        "{stdout}"
+    );
+    assert_eq!(v["qpe_rad"], 0.0, "{stdout}");
+    assert_eq!(v["provenance"]["source"]["name"], "ig-speckle", "{stdout}");
+    assert_eq!(v["provenance"]["command"][1], "pack", "{stdout}");
+    let (ok, stdout, err) = host_gen(&["inspect", tmp("d.atrpack").to_str().unwrap(), "--json"], 2);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(v["qpe_rad"].as_f64(), Some(3142.0 / 1000.0), "{stdout}");
 }
 
 #[test]

@@ -38,7 +38,7 @@ fn builtin_ig_pack_classifies_its_training_images() {
     let source = ImageSource::Ig(IgParams::default());
     let spec = TrainSpec::default();
     let templates = train_templates(&targets, &source, &spec, false).unwrap();
-    let (bytes, report) = pack_templates(&templates, &source, &spec, true, true).unwrap();
+    let (bytes, report) = pack_templates(&templates, &source, &spec, true, true, "").unwrap();
     assert_eq!(report.saturated, 0);
     let pack = Pack::from_bytes(&bytes).unwrap();
     assert_eq!((pack.n_classes(), pack.n_bins(), pack.n_levels()), (5, 36, 4));

@@ -228,8 +228,7 @@ fn build(case: &Case) -> Built {
         az_step_deg: case.az_step,
         n_dups: case.dups as u16,
         source: "golden".into(),
-        qmse: true,
-        mpm: true,
+        ..PackMeta::default()
     };
     let (pack, report) = write_pack(&templates, &meta).unwrap();
     assert!(
@@ -403,7 +402,7 @@ fn bless_all() {
                 case.n_levels,
                 case.bin_deg,
                 case.n_classes,
-                view.header().mpm_index_width
+                view.header().index_width
             );
             for line in run_all(&view, &images, &queries, 1) {
                 text.push_str(&line);
@@ -426,7 +425,7 @@ fn golden_vectors_match() {
     for case in CASES {
         let pack_bytes = read(&format!("{}.atrpack", case.name));
         let pack = Pack::from_bytes(&pack_bytes).unwrap_or_else(|e| panic!("{}: {e}", case.name));
-        assert!(!case.wide_index || pack.header().mpm_index_width == 2, "{}", case.name);
+        assert!(!case.wide_index || pack.header().index_width == 2, "{}", case.name);
         assert_eq!(pack.n_levels(), case.n_levels, "{}", case.name);
         let images = images_from_bytes(&read(&format!("{}.images.u16le", case.name)), pack.pixels());
         let expected_text = String::from_utf8(read(&format!("{}.expected.txt", case.name))).unwrap();
@@ -485,7 +484,7 @@ fn golden_queries_cover_the_brief() {
     assert_eq!(seen_levels, [2, 4, 8, 16]);
     assert!(CASES.iter().any(|c| c.wide_index));
     for case in CASES {
-        let pack = Pack::from_bytes(&read(&format!("{}.atrpack", case.name))).map(|p| p.header().mpm_index_width);
+        let pack = Pack::from_bytes(&read(&format!("{}.atrpack", case.name))).map(|p| p.header().index_width);
         widths.push(pack.unwrap_or(0));
     }
     assert!(widths.contains(&1) && widths.contains(&2), "index widths {widths:?}");

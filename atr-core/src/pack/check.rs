@@ -1,7 +1,7 @@
 //! The checks [`Pack::take_from_bytes`](super::Pack::take_from_bytes) runs, one
 //! function per part of the pack, in the order `PACK_FORMAT.md` lists them: the
-//! preamble, the CRC, the header bytes, the header's fields, the QMSE tables, the
-//! MPM tables. Each returns the first failure as its [`PackError`] variant.
+//! preamble, the CRC, the header bytes, the header's fields, the compact
+//! templates, the QMSE tables, the MPM tables, the provenance. Each returns the first failure as its [`PackError`] variant.
 
 use core::ops::Range;
 
@@ -13,10 +13,10 @@ use super::{MAX_QMSE_FRAC_BITS, PackError, Table};
 pub(super) struct Dims {
     /// Pixels per template.
     pub pixels: usize,
+    /// Foreground-mask words per template.
+    pub mask_words: usize,
     /// Templates: bins x classes.
     pub templates: usize,
-    /// Table cells, templates x pixels (`None` if it overflows `usize`).
-    pub cells: Option<usize>,
 }
 
 /// Where blobs may lie: after the header, before the CRC.
@@ -27,22 +27,38 @@ pub(super) struct Body<'a> {
     pub blobs: Range<usize>,
 }
 
+/// The compact-template tables of a checked pack.
+pub(super) struct Foreground<'a> {
+    /// The foreground bitmaps.
+    pub mask: &'a [u8],
+    /// The rank directories.
+    pub rank: &'a [u8],
+    /// Where each template's foreground entries start.
+    pub start: &'a [u8],
+    /// The foreground entries' palette rows.
+    pub index: &'a [u8],
+    /// The templates' background rows.
+    pub background: &'a [u8],
+}
+
 /// The QMSE tables of a checked pack (empty when absent).
 pub(super) struct QmseTables<'a> {
-    /// The means.
-    pub means: &'a [u8],
+    /// The means per palette row.
+    pub palette: &'a [u8],
     /// The all-background scores.
     pub bases: &'a [u8],
+    /// The rejection thresholds.
+    pub thresholds: &'a [u8],
 }
 
 /// The MPM tables of a checked pack (empty when absent).
 pub(super) struct MpmTables<'a> {
-    /// The palette indices.
-    pub index: &'a [u8],
     /// The penalty palette.
     pub palette: &'a [u8],
     /// The all-background scores.
     pub bases: &'a [u8],
+    /// The rejection thresholds.
+    pub thresholds: &'a [u8],
 }
 
 /// Steps 1-4: length, magic, version and declared total length; splits `bytes`
@@ -144,82 +160,260 @@ pub(super) fn dims(h: &Header<'_>) -> Result<Dims, PackError> {
     if h.algorithms == 0 || h.algorithms & !(ALGO_QMSE | ALGO_MPM) != 0 {
         return Err(PackError::BadAlgorithms { flags: h.algorithms });
     }
-    // templates * pixels <= 65535 * 32 * 65536 < 2^37: checked for 32-bit targets.
     // bins * classes <= 65535 * 32 fits every usize >= 32 bits.
     let templates = usize::from(h.n_bins).wrapping_mul(h.class_names.len());
     Ok(Dims {
         pixels,
+        mask_words: pixels.div_ceil(field::MASK_WORD_BITS),
         templates,
-        cells: templates.checked_mul(pixels),
     })
 }
 
-/// Step 8 for the QMSE tables: Q format, the means and the base scores (length,
-/// position, every entry); both blobs empty when the pack holds no QMSE tables.
-pub(super) fn qmse_tables<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Result<QmseTables<'a>, PackError> {
-    if h.algorithms & ALGO_QMSE == 0 {
-        return Ok(QmseTables {
-            means: blob(body, Table::Qmse, h.qmse, Some(0))?,
-            bases: blob(body, Table::QmseBase, h.qmse_base, Some(0))?,
-        });
-    }
-    if h.qmse_frac_bits > MAX_QMSE_FRAC_BITS {
-        return Err(PackError::BadQFormat { table: Table::Qmse });
-    }
-    let means_len = d.cells.and_then(|c| c.checked_mul(field::QMSE_MEAN_WIDTH));
-    let means = blob(body, Table::Qmse, h.qmse, means_len)?;
-    let base_len = d.templates.checked_mul(field::QMSE_BASE_WIDTH);
-    let bases = blob(body, Table::QmseBase, h.qmse_base, base_len)?;
-    let lo = 1u16 << h.qmse_frac_bits;
-    let hi = u16::from(h.n_levels) << h.qmse_frac_bits;
-    let per_template = d.pixels.wrapping_mul(field::QMSE_MEAN_WIDTH);
-    for (k, (tmpl, base)) in means
-        .chunks_exact(per_template)
-        .zip(bases.chunks_exact(field::QMSE_BASE_WIDTH))
-        .enumerate()
-    {
-        let mut sum: i64 = 0;
-        for (i, v) in tmpl.chunks_exact(field::QMSE_MEAN_WIDTH).enumerate() {
-            let v = u16::from_le_bytes([byte(v, 0), byte(v, 1)]);
-            if v < lo || v > hi {
-                let index = k.wrapping_mul(d.pixels).wrapping_add(i);
-                return Err(PackError::BadTableEntry {
-                    table: Table::Qmse,
-                    index,
-                });
-            }
-            let diff = i64::from(lo).wrapping_sub(i64::from(v));
-            sum = sum.wrapping_add(diff.wrapping_mul(diff));
-        }
-        if i64::from_le_bytes(*base.first_chunk::<8>().unwrap_or(&[0; 8])) != sum {
-            return Err(PackError::BadTableEntry {
-                table: Table::QmseBase,
-                index: k,
-            });
-        }
-    }
-    Ok(QmseTables { means, bases })
-}
-
-/// Step 8 for the MPM tables: index width, palette rows and Q format, the
-/// palette, the indices and the base scores (length, position, every entry);
-/// all three blobs empty when the pack holds no MPM tables.
-pub(super) fn mpm_tables<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Result<MpmTables<'a>, PackError> {
-    if h.algorithms & ALGO_MPM == 0 {
-        return Ok(MpmTables {
-            index: blob(body, Table::MpmIndex, h.mpm_index, Some(0))?,
-            palette: blob(body, Table::MpmPalette, h.mpm_palette, Some(0))?,
-            bases: blob(body, Table::MpmBase, h.mpm_base, Some(0))?,
-        });
-    }
-    let width = usize::from(h.mpm_index_width);
+/// Step 8, the compact templates: index width and palette rows, then `mask`,
+/// `rank`, `fg_start`, `background` and `fg_index` (length, then position), then
+/// every entry: mask bits past the last pixel clear, rank entries equal to the
+/// counts, starts from 0 advancing by each template's set bits, background and
+/// foreground rows inside the palette.
+pub(super) fn foreground<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Result<Foreground<'a>, PackError> {
+    let width = usize::from(h.index_width);
     let rows_ok = match width {
-        1 => (1..=256).contains(&h.mpm_palette_rows),
-        2 => (1..=65_536).contains(&h.mpm_palette_rows),
+        1 => (1..=256).contains(&h.palette_rows),
+        2 => (1..=65_536).contains(&h.palette_rows),
         _ => false,
     };
     if !rows_ok {
-        return Err(PackError::BadQFormat { table: Table::MpmIndex });
+        return Err(PackError::BadQFormat { table: Table::FgIndex });
+    }
+    let n_rows = h.palette_rows as usize;
+    // templates * words <= 65535 * 32 * 2048 < 2^32: checked for 32-bit targets.
+    let words = d.templates.checked_mul(d.mask_words);
+    let mask = blob(
+        body,
+        Table::Mask,
+        h.mask,
+        words.and_then(|w| w.checked_mul(field::MASK_WORD_WIDTH)),
+    )?;
+    let rank = blob(
+        body,
+        Table::Rank,
+        h.rank,
+        words.and_then(|w| w.checked_mul(field::RANK_WIDTH)),
+    )?;
+    let n_starts = d.templates.checked_add(1);
+    let start = blob(
+        body,
+        Table::FgStart,
+        h.fg_start,
+        n_starts.and_then(|n| n.checked_mul(field::FG_START_WIDTH)),
+    )?;
+    let background = blob(
+        body,
+        Table::Background,
+        h.background,
+        d.templates.checked_mul(field::BACKGROUND_WIDTH),
+    )?;
+    let n_entries = super::read_u32(start, d.templates) as usize;
+    let index = blob(body, Table::FgIndex, h.fg_index, n_entries.checked_mul(width))?;
+    let per_template = d.mask_words.wrapping_mul(field::MASK_WORD_WIDTH);
+    // Bits of the last word past the last pixel (none when P is a multiple of 32).
+    let used = d
+        .pixels
+        .wrapping_sub(d.mask_words.saturating_sub(1).wrapping_mul(field::MASK_WORD_BITS));
+    let spare = if used >= field::MASK_WORD_BITS {
+        0
+    } else {
+        !((1u32 << used).wrapping_sub(1))
+    };
+    let mut at = 0usize;
+    if super::read_u32(start, 0) != 0 {
+        return Err(PackError::BadTableEntry {
+            table: Table::FgStart,
+            index: 0,
+        });
+    }
+    for (t, tmpl) in mask.chunks_exact(per_template).enumerate() {
+        let (ws, _) = tmpl.as_chunks::<{ field::MASK_WORD_WIDTH }>();
+        let mut count = 0usize;
+        for (k, w) in ws.iter().enumerate() {
+            let w = u32::from_le_bytes(*w);
+            let entry = t.wrapping_mul(d.mask_words).wrapping_add(k);
+            if k.wrapping_add(1) == d.mask_words && w & spare != 0 {
+                return Err(PackError::BadTableEntry {
+                    table: Table::Mask,
+                    index: entry,
+                });
+            }
+            if usize::from(super::read_u16(rank, entry)) != count {
+                return Err(PackError::BadTableEntry {
+                    table: Table::Rank,
+                    index: entry,
+                });
+            }
+            count = count.wrapping_add(w.count_ones() as usize);
+        }
+        at = at.wrapping_add(count);
+        if super::read_u32(start, t.wrapping_add(1)) as usize != at {
+            return Err(PackError::BadTableEntry {
+                table: Table::FgStart,
+                index: t.wrapping_add(1),
+            });
+        }
+        if usize::from(super::read_u16(background, t)) >= n_rows {
+            return Err(PackError::BadTableEntry {
+                table: Table::Background,
+                index: t,
+            });
+        }
+    }
+    for (i, chunk) in index.chunks_exact(width).enumerate() {
+        let row = if width == 1 {
+            usize::from(byte(chunk, 0))
+        } else {
+            usize::from(u16::from_le_bytes([byte(chunk, 0), byte(chunk, 1)]))
+        };
+        if row >= n_rows {
+            return Err(PackError::BadTableEntry {
+                table: Table::FgIndex,
+                index: i,
+            });
+        }
+    }
+    Ok(Foreground {
+        mask,
+        rank,
+        start,
+        index,
+        background,
+    })
+}
+
+/// Calls `f(template, background count, foreground rows)` for every template of a
+/// checked [`Foreground`]: the background pixels' count and row, and the palette
+/// rows of its foreground entries.
+fn each_template(
+    d: &Dims,
+    fg: &Foreground<'_>,
+    width: usize,
+    mut f: impl FnMut(usize, usize, usize, &[u8]) -> bool,
+) -> bool {
+    for t in 0..d.templates {
+        let s = super::read_u32(fg.start, t) as usize;
+        let e = super::read_u32(fg.start, t.wrapping_add(1)) as usize;
+        let entries = fg
+            .index
+            .get(s.wrapping_mul(width)..e.wrapping_mul(width))
+            .unwrap_or(&[]);
+        let bg_count = d.pixels.saturating_sub(e.wrapping_sub(s));
+        let bg_row = usize::from(super::read_u16(fg.background, t));
+        if !f(t, bg_count, bg_row, entries) {
+            return false;
+        }
+    }
+    true
+}
+
+/// The palette row of an entry of `width` bytes.
+fn row_of(chunk: &[u8], width: usize) -> usize {
+    if width == 1 {
+        usize::from(byte(chunk, 0))
+    } else {
+        usize::from(u16::from_le_bytes([byte(chunk, 0), byte(chunk, 1)]))
+    }
+}
+
+/// Step 9, the QMSE tables: Q format, `qmse_palette`, `qmse_base` and
+/// `qmse_threshold` (length, then position), then every entry: means in
+/// `[1 << f, nQ << f]`, base scores equal to their sums; all three empty when the
+/// pack holds no QMSE tables.
+pub(super) fn qmse_tables<'a>(
+    h: &Header<'_>,
+    d: &Dims,
+    body: &Body<'a>,
+    fg: &Foreground<'_>,
+) -> Result<QmseTables<'a>, PackError> {
+    if h.algorithms & ALGO_QMSE == 0 {
+        return Ok(QmseTables {
+            palette: blob(body, Table::QmsePalette, h.qmse_palette, Some(0))?,
+            bases: blob(body, Table::QmseBase, h.qmse_base, Some(0))?,
+            thresholds: blob(body, Table::QmseThreshold, h.qmse_threshold, Some(0))?,
+        });
+    }
+    if h.qmse_frac_bits > MAX_QMSE_FRAC_BITS {
+        return Err(PackError::BadQFormat {
+            table: Table::QmsePalette,
+        });
+    }
+    let n_rows = h.palette_rows as usize;
+    let palette = blob(
+        body,
+        Table::QmsePalette,
+        h.qmse_palette,
+        n_rows.checked_mul(field::QMSE_MEAN_WIDTH),
+    )?;
+    let bases = blob(
+        body,
+        Table::QmseBase,
+        h.qmse_base,
+        d.templates.checked_mul(field::QMSE_BASE_WIDTH),
+    )?;
+    let thresholds = blob(
+        body,
+        Table::QmseThreshold,
+        h.qmse_threshold,
+        d.templates.checked_mul(field::QMSE_THRESHOLD_WIDTH),
+    )?;
+    let lo = 1u16 << h.qmse_frac_bits;
+    let hi = u16::from(h.n_levels) << h.qmse_frac_bits;
+    let (means, _) = palette.as_chunks::<{ field::QMSE_MEAN_WIDTH }>();
+    if let Some(index) = means.iter().position(|v| !(lo..=hi).contains(&u16::from_le_bytes(*v))) {
+        return Err(PackError::BadTableEntry {
+            table: Table::QmsePalette,
+            index,
+        });
+    }
+    // (lo - T)^2 < 2^30 per pixel, at most 2^16 pixels: no i64 overflow.
+    let term = |row: usize| {
+        let diff = i64::from(lo).wrapping_sub(i64::from(super::read_u16(palette, row)));
+        diff.wrapping_mul(diff)
+    };
+    let width = usize::from(h.index_width);
+    let mut bad = 0usize;
+    let ok = each_template(d, fg, width, |t, bg_count, bg_row, entries| {
+        let mut sum = (bg_count as i64).wrapping_mul(term(bg_row));
+        for chunk in entries.chunks_exact(width) {
+            sum = sum.wrapping_add(term(row_of(chunk, width)));
+        }
+        bad = t;
+        super::read_i64(bases, t) == sum
+    });
+    if !ok {
+        return Err(PackError::BadTableEntry {
+            table: Table::QmseBase,
+            index: bad,
+        });
+    }
+    Ok(QmseTables {
+        palette,
+        bases,
+        thresholds,
+    })
+}
+
+/// Step 10, the MPM tables: Q format, `mpm_palette`, `mpm_base` and
+/// `mpm_threshold` (length, then position), then the base scores equal to their
+/// sums; all three empty when the pack holds no MPM tables.
+pub(super) fn mpm_tables<'a>(
+    h: &Header<'_>,
+    d: &Dims,
+    body: &Body<'a>,
+    fg: &Foreground<'_>,
+) -> Result<MpmTables<'a>, PackError> {
+    if h.algorithms & ALGO_MPM == 0 {
+        return Ok(MpmTables {
+            palette: blob(body, Table::MpmPalette, h.mpm_palette, Some(0))?,
+            bases: blob(body, Table::MpmBase, h.mpm_base, Some(0))?,
+            thresholds: blob(body, Table::MpmThreshold, h.mpm_threshold, Some(0))?,
+        });
     }
     if h.mpm_frac_bits > MAX_MPM_FRAC_BITS {
         return Err(PackError::BadQFormat {
@@ -228,10 +422,11 @@ pub(super) fn mpm_tables<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Resul
     }
     // Rows have a fixed stride of 16 levels; a 1-byte index addresses a full
     // 256-row palette, so no index or level can fall outside it.
+    let width = usize::from(h.index_width);
     let stored_rows = if width == 1 {
         field::PALETTE_ROWS_WIDTH_1
     } else {
-        h.mpm_palette_rows as usize
+        h.palette_rows as usize
     };
     let palette = blob(
         body,
@@ -239,47 +434,48 @@ pub(super) fn mpm_tables<'a>(h: &Header<'_>, d: &Dims, body: &Body<'a>) -> Resul
         h.mpm_palette,
         stored_rows.checked_mul(field::PALETTE_ROW_LEN),
     )?;
-    let index_len = d.cells.and_then(|c| c.checked_mul(width));
-    let index = blob(body, Table::MpmIndex, h.mpm_index, index_len)?;
-    let base_len = d.templates.checked_mul(field::MPM_BASE_WIDTH);
-    let bases = blob(body, Table::MpmBase, h.mpm_base, base_len)?;
-    let n_rows = h.mpm_palette_rows as usize;
-    let (words, _) = palette.as_chunks::<{ field::PENALTY_WIDTH }>();
-    let per_template = d.pixels.wrapping_mul(width);
-    for (k, (tmpl, base)) in index
-        .chunks_exact(per_template)
-        .zip(bases.chunks_exact(field::MPM_BASE_WIDTH))
-        .enumerate()
-    {
-        let mut sum: i32 = 0;
-        for (i, chunk) in tmpl.chunks_exact(width).enumerate() {
-            let idx = if width == 1 {
-                usize::from(byte(chunk, 0))
-            } else {
-                usize::from(u16::from_le_bytes([byte(chunk, 0), byte(chunk, 1)]))
-            };
-            if idx >= n_rows {
-                let index = k.wrapping_mul(d.pixels).wrapping_add(i);
-                return Err(PackError::BadTableEntry {
-                    table: Table::MpmIndex,
-                    index,
-                });
-            }
-            let level1 = words
-                .get(idx.wrapping_mul(field::PALETTE_STRIDE))
-                .copied()
-                .unwrap_or([0; 2]);
-            // At most 2^16 terms of an i16: the i32 sum cannot overflow.
-            sum = sum.wrapping_add(i32::from(i16::from_le_bytes(level1)));
+    let bases = blob(
+        body,
+        Table::MpmBase,
+        h.mpm_base,
+        d.templates.checked_mul(field::MPM_BASE_WIDTH),
+    )?;
+    let thresholds = blob(
+        body,
+        Table::MpmThreshold,
+        h.mpm_threshold,
+        d.templates.checked_mul(field::MPM_THRESHOLD_WIDTH),
+    )?;
+    let level1 = |row: usize| i64::from(super::read_u16(palette, row.wrapping_mul(field::PALETTE_STRIDE)) as i16);
+    let mut bad = 0usize;
+    // At most 2^16 terms of an i16 per template: the i64 sums cannot overflow.
+    let ok = each_template(d, fg, width, |t, bg_count, bg_row, entries| {
+        let mut sum = (bg_count as i64).wrapping_mul(level1(bg_row));
+        for chunk in entries.chunks_exact(width) {
+            sum = sum.wrapping_add(level1(row_of(chunk, width)));
         }
-        if i32::from_le_bytes(*base.first_chunk::<4>().unwrap_or(&[0; 4])) != sum {
-            return Err(PackError::BadTableEntry {
-                table: Table::MpmBase,
-                index: k,
-            });
-        }
+        bad = t;
+        i64::from(super::read_i32(bases, t)) == sum
+    });
+    if !ok {
+        return Err(PackError::BadTableEntry {
+            table: Table::MpmBase,
+            index: bad,
+        });
     }
-    Ok(MpmTables { index, palette, bases })
+    Ok(MpmTables {
+        palette,
+        bases,
+        thresholds,
+    })
+}
+
+/// Step 11: the provenance text lies in the body and is UTF-8.
+pub(super) fn provenance<'a>(h: &Header<'_>, body: &Body<'a>) -> Result<&'a str, PackError> {
+    let bytes = blob(body, Table::Provenance, h.provenance, Some(h.provenance.len as usize))?;
+    core::str::from_utf8(bytes).map_err(|e| PackError::BadProvenance {
+        valid_up_to: e.valid_up_to(),
+    })
 }
 
 /// One blob: its length against `expected` (`None`: the dimensions overflow),

@@ -9,26 +9,47 @@ use super::Pack;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Table {
-    /// The QMSE means.
-    Qmse,
-    /// The MPM palette indices.
-    MpmIndex,
+    /// The foreground bitmaps.
+    Mask,
+    /// The rank directories of the bitmaps.
+    Rank,
+    /// Where each template's foreground entries start.
+    FgStart,
+    /// The foreground pixels' palette rows.
+    FgIndex,
+    /// The templates' background palette rows.
+    Background,
+    /// The QMSE means per palette row.
+    QmsePalette,
     /// The MPM penalty palette.
     MpmPalette,
     /// The QMSE all-background scores.
     QmseBase,
     /// The MPM all-background scores.
     MpmBase,
+    /// The QMSE rejection thresholds.
+    QmseThreshold,
+    /// The MPM rejection thresholds.
+    MpmThreshold,
+    /// The provenance text.
+    Provenance,
 }
 
 impl core::fmt::Display for Table {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
-            Table::Qmse => "QMSE table",
-            Table::MpmIndex => "MPM index table",
+            Table::Mask => "foreground mask",
+            Table::Rank => "foreground rank directory",
+            Table::FgStart => "foreground start table",
+            Table::FgIndex => "foreground palette indices",
+            Table::Background => "background rows",
+            Table::QmsePalette => "QMSE palette",
             Table::MpmPalette => "MPM palette",
             Table::QmseBase => "QMSE base scores",
             Table::MpmBase => "MPM base scores",
+            Table::QmseThreshold => "QMSE thresholds",
+            Table::MpmThreshold => "MPM thresholds",
+            Table::Provenance => "provenance text",
         })
     }
 }
@@ -139,6 +160,11 @@ pub enum PackError {
         /// Entry index.
         index: usize,
     },
+    /// The provenance text is not UTF-8.
+    BadProvenance {
+        /// Bytes of valid UTF-8 before the first bad one.
+        valid_up_to: usize,
+    },
 }
 
 impl core::fmt::Display for PackError {
@@ -150,7 +176,7 @@ impl core::fmt::Display for PackError {
             PackError::BadMagic => write!(f, "not a template pack: magic is not \"ATRP\""),
             PackError::UnsupportedVersion { found, supported } => write!(
                 f,
-                "pack format version {found} is not supported (this core reads version {supported})"
+                "pack format version {found}, this build reads version {supported}; rebuild it with host-gen pack"
             ),
             PackError::BadTotalLength { declared } => {
                 write!(f, "pack declares a total length of {declared} bytes, too small")
@@ -188,6 +214,9 @@ impl core::fmt::Display for PackError {
             }
             PackError::BadTableEntry { table, index } => {
                 write!(f, "{table}: entry {index} is out of range")
+            }
+            PackError::BadProvenance { valid_up_to } => {
+                write!(f, "provenance text is not UTF-8 after byte {valid_up_to}")
             }
         }
     }

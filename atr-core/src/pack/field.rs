@@ -48,19 +48,33 @@ pub const fn crc(total: usize) -> Field {
 
 /// Blobs start at multiples of this many bytes (zero padding between them).
 pub const BLOB_ALIGN: usize = 4;
+/// Pixels per foreground-mask word.
+pub const MASK_WORD_BITS: usize = 32;
+/// Bytes per foreground-mask word (`u32` LE).
+pub const MASK_WORD_WIDTH: usize = 4;
+/// Bytes per rank-directory entry (`u16` LE).
+pub const RANK_WIDTH: usize = 2;
+/// Bytes per foreground start (`u32` LE).
+pub const FG_START_WIDTH: usize = 4;
+/// Bytes per background palette row (`u16` LE).
+pub const BACKGROUND_WIDTH: usize = 2;
 /// Bytes per QMSE mean (`u16` LE).
 pub const QMSE_MEAN_WIDTH: usize = 2;
 /// Bytes per QMSE base score (`i64` LE).
 pub const QMSE_BASE_WIDTH: usize = 8;
 /// Bytes per MPM base score (`i32` LE).
 pub const MPM_BASE_WIDTH: usize = 4;
+/// Bytes per QMSE rejection threshold (`i64` LE).
+pub const QMSE_THRESHOLD_WIDTH: usize = 8;
+/// Bytes per MPM rejection threshold (`i32` LE).
+pub const MPM_THRESHOLD_WIDTH: usize = 4;
 /// Bytes per MPM penalty in the palette (`i16` LE).
 pub const PENALTY_WIDTH: usize = 2;
 /// Penalties per MPM palette row, whatever nQ (levels above nQ hold 0).
 pub const PALETTE_STRIDE: usize = 16;
 /// Bytes per MPM palette row.
 pub const PALETTE_ROW_LEN: usize = PALETTE_STRIDE * PENALTY_WIDTH;
-/// Rows a palette addressed by 1-byte indices always stores, so no index can
+/// Rows an MPM palette addressed by 1-byte indices always stores, so no index can
 /// fall outside it.
 pub const PALETTE_ROWS_WIDTH_1: usize = 256;
 
@@ -139,16 +153,52 @@ mod tests {
     fn tables_table_matches_the_entry_widths() {
         let rows = table_after("## Tables");
         let len = |name: &str| row(&rows, 0, &format!("`{name}`"))[2].clone();
-        assert_eq!(len("qmse"), format!("`n_bins * n_classes * P * {QMSE_MEAN_WIDTH}`"));
-        assert_eq!(len("qmse_base"), format!("`n_bins * n_classes * {QMSE_BASE_WIDTH}`"));
-        assert_eq!(len("mpm_index"), "`n_bins * n_classes * P * width`");
+        assert_eq!(len("mask"), format!("`N * W * {MASK_WORD_WIDTH}`"));
+        assert_eq!(len("rank"), format!("`N * W * {RANK_WIDTH}`"));
+        assert_eq!(len("fg_start"), format!("`(N + 1) * {FG_START_WIDTH}`"));
+        assert_eq!(len("fg_index"), "`F * width`");
+        assert_eq!(len("background"), format!("`N * {BACKGROUND_WIDTH}`"));
+        assert_eq!(len("qmse_palette"), format!("`R * {QMSE_MEAN_WIDTH}`"));
         assert_eq!(
             len("mpm_palette"),
             format!(
                 "width 1: `{PALETTE_ROWS_WIDTH_1} * {PALETTE_STRIDE} * {PENALTY_WIDTH}`; \
-                 width 2: `mpm_palette_rows * {PALETTE_STRIDE} * {PENALTY_WIDTH}`"
+                 width 2: `R * {PALETTE_STRIDE} * {PENALTY_WIDTH}`"
             )
         );
-        assert_eq!(len("mpm_base"), format!("`n_bins * n_classes * {MPM_BASE_WIDTH}`"));
+        assert_eq!(len("qmse_base"), format!("`N * {QMSE_BASE_WIDTH}`"));
+        assert_eq!(len("mpm_base"), format!("`N * {MPM_BASE_WIDTH}`"));
+        assert_eq!(len("qmse_threshold"), format!("`N * {QMSE_THRESHOLD_WIDTH}`"));
+        assert_eq!(len("mpm_threshold"), format!("`N * {MPM_THRESHOLD_WIDTH}`"));
+        assert!(
+            SPEC.contains(&format!("`W = ceil(P / {MASK_WORD_BITS})` mask words")),
+            "mask word size"
+        );
+    }
+
+    #[test]
+    fn header_table_lists_every_blob_in_order() {
+        // The blob rows of the header table, in order, are the fields of `Header::blobs`.
+        let rows = table_after("## Header");
+        let blobs: Vec<&str> = rows.iter().filter(|r| r[1] == "Blob").map(|r| r[0].as_str()).collect();
+        assert_eq!(
+            blobs,
+            [
+                "`mask`",
+                "`rank`",
+                "`fg_start`",
+                "`fg_index`",
+                "`background`",
+                "`qmse_palette`",
+                "`mpm_palette`",
+                "`qmse_base`",
+                "`mpm_base`",
+                "`qmse_threshold`",
+                "`mpm_threshold`",
+                "`provenance`"
+            ]
+        );
+        assert_eq!(blobs.len(), super::super::BLOBS);
+        assert!(SPEC.contains(&format!("format version {}", super::super::FORMAT_VERSION)));
     }
 }

@@ -118,8 +118,7 @@ pub fn meta() -> PackMeta {
         az_step_deg: 2.0,
         n_dups: 1,
         source: "test".into(),
-        qmse: true,
-        mpm: true,
+        ..PackMeta::default()
     }
 }
 

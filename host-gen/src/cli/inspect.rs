@@ -49,6 +49,9 @@ pub fn header_json(view: &atr_core::PackView<'_>) -> serde_json::Value {
         "train_el_deg": f64::from(h.train_el_mdeg) / 1000.0,
         "az_step_deg": f64::from(h.az_step_mdeg) / 1000.0,
         "n_dups": h.n_dups,
+        "sa": h.sa,
+        "qpe_rad": f64::from(h.qpe_mrad) / 1000.0,
+        "seed": h.seed,
         "nq": h.n_levels,
         "tau_db": f64::from(h.tau_cdb) / 100.0,
         "floor_q32": h.floor_q32,
@@ -58,11 +61,42 @@ pub fn header_json(view: &atr_core::PackView<'_>) -> serde_json::Value {
         "algorithms": algorithms,
         "qmse_format": format!("U{}.{}", 16 - h.qmse_frac_bits, h.qmse_frac_bits),
         "mpm_format": format!("Q{}.{}", 15 - h.mpm_frac_bits, h.mpm_frac_bits),
-        "mpm_index_width": h.mpm_index_width,
-        "mpm_palette_rows": h.mpm_palette_rows,
+        "index_width": h.index_width,
+        "palette_rows": h.palette_rows,
+        "foreground_pixels": (0..view.n_bins())
+            .flat_map(|b| (0..view.n_classes()).map(move |c| (b, c)))
+            .map(|(b, c)| view.foreground_pixels(b, c))
+            .sum::<usize>(),
         "mpm_hedge": f64::from(h.mpm_hedge_e6) / 1e6,
+        "accept": f64::from(h.accept_e6) / 1e6,
+        "thresholds": thresholds(view),
         "source": h.source,
+        "provenance": provenance_json(view.provenance()),
     })
+}
+
+/// How many templates have a rejection threshold, per algorithm held.
+fn thresholds(view: &atr_core::PackView<'_>) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    for algorithm in [atr_core::Algorithm::Qmse, atr_core::Algorithm::Mpm] {
+        if view.has(algorithm) {
+            let n = (0..view.n_bins())
+                .flat_map(|b| (0..view.n_classes()).map(move |c| (b, c)))
+                .filter(|&(b, c)| view.threshold(algorithm, b, c).is_some())
+                .count();
+            out.insert(algorithm.to_string(), serde_json::json!(n));
+        }
+    }
+    serde_json::Value::Object(out)
+}
+
+/// The provenance text as JSON: parsed when it is JSON, else the text itself
+/// (null when empty).
+fn provenance_json(text: &str) -> serde_json::Value {
+    if text.is_empty() {
+        return serde_json::Value::Null;
+    }
+    serde_json::from_str(text).unwrap_or_else(|_| serde_json::Value::String(text.to_string()))
 }
 
 /// Runs the command.

@@ -208,13 +208,16 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     };
     let t0 = std::time::Instant::now();
     let templates = train_templates(&targets, &source, &spec, true)?;
-    let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm)?;
+    let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
+    let command: Vec<String> = std::env::args().collect();
+    let provenance = crate::provenance::pack_provenance(&command, &source, &spec, &names);
+    let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm, &provenance)?;
     crate::io::atomic::write_atomic(&args.out, &bytes)?;
     if report.saturated > 0 {
         eprintln!("warning: {} MPM penalties saturated at the i16 range", report.saturated);
     }
     eprintln!(
-        "{}: {} classes x {} bins, nQ {}, {} source, {} bytes, MPM palette {} rows (Q{}.{}), {:.1} s",
+        "{}: {} classes x {} bins, nQ {}, {} source, {} bytes, palette {} rows (MPM Q{}.{}), {} foreground pixels, {:.1} s",
         args.out.display(),
         targets.len(),
         templates.n_bins,
@@ -224,6 +227,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         report.palette_rows,
         15 - report.mpm_frac_bits,
         report.mpm_frac_bits,
+        report.foreground_pixels,
         t0.elapsed().as_secs_f64()
     );
     if args.json {
@@ -234,7 +238,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             "bins": templates.n_bins,
             "nq": args.nq,
             "source": source.name(),
-            "mpm_palette_rows": report.palette_rows,
+            "palette_rows": report.palette_rows,
+            "foreground_pixels": report.foreground_pixels,
             "mpm_frac_bits": report.mpm_frac_bits,
             "saturated": report.saturated,
         });
