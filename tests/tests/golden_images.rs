@@ -73,3 +73,41 @@ fn ig_and_sal_images_match_their_golden_sha256() {
         assert_eq!(&std::fs::read(golden().join(name)).unwrap(), bytes, "{name}");
     }
 }
+
+/// FFT determinism (`host_gen::sim`, "FFT determinism"): the golden path plans its
+/// FFTs with rustfft's scalar planner, so the golden SAL images are the same bits on
+/// every CPU. This forms them with each planner this CPU has: the default
+/// (`TargetModel::image`, what the hashes above check) must be the scalar planner's
+/// bits; a SIMD planner may differ (it does on AVX machines, which is why the
+/// default is fixed), and how many pixels differ is printed.
+#[test]
+fn golden_sal_images_use_the_scalar_fft_planner() {
+    use host_gen::sim::pfa::FftKind;
+    let t = TargetModel::new("avalon", &host_gen::targets::builtin("avalon").unwrap());
+    let p = SalParams {
+        sa: 4,
+        ..SalParams::for_mode(Mode::Sal)
+    };
+    let bits = |img: &host_gen::image::Image| img.data.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for az in [30.0, 212.0] {
+        let look = Look::new(az, 17.0);
+        let golden_path = t.image(&ImageSource::Simulated(p.clone()), look, 7).unwrap();
+        let prepared = t.simulator().prepare(look, &p).unwrap();
+        let scalar = prepared.clone().with_fft(FftKind::Scalar).unwrap().image(p.sa, 7);
+        assert_eq!(
+            bits(&golden_path),
+            bits(&scalar),
+            "az {az}: the golden path is not the scalar planner's"
+        );
+        for kind in [FftKind::Auto, FftKind::Sse, FftKind::Avx] {
+            if let Some(pl) = prepared.clone().with_fft(kind) {
+                let img = pl.image(p.sa, 7);
+                let differ = bits(&img).iter().zip(bits(&scalar)).filter(|(a, b)| **a != *b).count();
+                eprintln!(
+                    "az {az}: {kind:?} planner differs from scalar in {differ} of {} pixels",
+                    img.data.len()
+                );
+            }
+        }
+    }
+}

@@ -38,7 +38,7 @@ use rand::RngCore;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use rustfft::num_complex::{Complex, Complex32, Complex64};
-use rustfft::{Fft, FftPlanner};
+use rustfft::{Fft, FftPlannerScalar};
 
 use super::speckle::{derive_seed, fill_cn01, look_rng};
 use crate::ig::{IgParams, dirichlet_power};
@@ -533,7 +533,8 @@ impl Correlated {
                 Complex64::from_polar(1.0, opts.qpe * t * t)
             })
             .collect();
-        let mut planner = FftPlanner::new();
+        // The scalar planner: the same bits on every CPU (`crate::sim`, "FFT determinism").
+        let mut planner = FftPlannerScalar::new();
         Ok(Self {
             rows: r,
             cols: c,

@@ -24,6 +24,17 @@
 //! random phase of its own; `sa`, `seed` are ignored), exact synthesis over the
 //! 4.3 degree aperture and backprojection ([`backprojection`]).
 //!
+//! FFT determinism: rustfft's default `FftPlanner` picks AVX, SSE4.1 or scalar code at
+//! run time, and they round differently (measured on an AVX2 machine: the golden SAL
+//! images formed with the AVX planner differ from the scalar planner's in about 2300
+//! of 2601 pixels, in the last bits; see `pfa::tests` and
+//! `tests/tests/golden_images.rs`). Every FFT here (image formation [`pfa`], PGA
+//! [`pga`], the correlated speckle model [`ig_speckle`]) is therefore planned by
+//! `FftPlannerScalar` ([`pfa::FftKind::Scalar`]): images, packs and the golden hashes
+//! are the same bits on every CPU. It costs nothing measurable (one 51 x 51 SAL look:
+//! 0.90-0.96 ms scalar, 0.97-1.04 ms AVX, one thread): the FFTs are a small part of a
+//! look. [`PreparedLook::with_fft`] plans another way, for those tests only.
+//!
 //! Amplitude scale: images are divided by `N_f N_m`, so a unit scatterer on a pixel
 //! centre has amplitude 1 on that pixel. SAL amplitudes are then on the IG scale; SAR
 //! amplitudes are `sqrt(RCS)` in metres.
@@ -282,6 +293,20 @@ impl PreparedLook {
         p.validate(look)?;
         let pfa = Arc::new(Pfa::new(p.grid.rows, p.grid.cols));
         Ok(Self::with_pfa(scatterers, look, p, pfa))
+    }
+
+    /// The same look with its transforms planned by `kind` instead of the default
+    /// planner (`None`: this CPU lacks the instruction set `kind` asks for). For tests
+    /// of the planners' agreement (this module's "FFT determinism").
+    pub fn with_fft(self, kind: pfa::FftKind) -> Option<Self> {
+        let pfa = Arc::new(Pfa::padded_with(
+            self.grid.rows,
+            self.grid.cols,
+            self.grid.rows,
+            self.grid.cols,
+            kind,
+        )?);
+        Some(Self { pfa, ..self })
     }
 
     fn with_pfa(scatterers: &[Scatterer], look: Look, p: &SalParams, pfa: Arc<Pfa>) -> Self {

@@ -18,9 +18,28 @@
 use std::sync::Arc;
 
 use rustfft::num_complex::{Complex, Complex64};
-use rustfft::{Fft, FftPlanner};
+use rustfft::{Fft, FftPlanner, FftPlannerAvx, FftPlannerScalar, FftPlannerSse};
 
 use super::phase_history::PhaseHistory;
+
+/// Which rustfft planner plans a [`Pfa`]'s transforms.
+///
+/// rustfft's default planner picks AVX, SSE or scalar code at run time from the CPU's
+/// features, and the three round differently. [`FftKind::Scalar`] is what every image
+/// uses (the same bits on every CPU); the others exist so that tests can compare the
+/// planners bit for bit (see [`crate::sim`], "FFT determinism").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FftKind {
+    /// `FftPlannerScalar`: plain Rust, the same code and bits on every CPU. The default.
+    #[default]
+    Scalar,
+    /// `FftPlanner`: the fastest instruction set this CPU has (AVX, SSE or scalar).
+    Auto,
+    /// `FftPlannerSse` (SSE4.1); `None` from [`Pfa::padded_with`] without it.
+    Sse,
+    /// `FftPlannerAvx` (AVX and FMA); `None` from [`Pfa::padded_with`] without them.
+    Avx,
+}
 
 /// Planned transforms for one history size and one output size.
 pub struct Pfa {
@@ -48,10 +67,11 @@ impl Pfa {
     }
 
     /// Transforms for an `n_freq x n_slow` history zero-padded to a `p_f x p_m` image
-    /// (`p >= n`; pixel spacing `res n / p`).
+    /// (`p >= n`; pixel spacing `res n / p`), planned by the scalar planner
+    /// ([`FftKind::Scalar`]: the same bits on every CPU).
     pub fn padded(n_freq: usize, n_slow: usize, p_f: usize, p_m: usize) -> Self {
         let (p_f, p_m) = (p_f.max(n_freq).max(1), p_m.max(n_slow).max(1));
-        let mut planner = FftPlanner::new();
+        let mut planner = FftPlannerScalar::new();
         Self {
             n_freq,
             n_slow,
@@ -60,6 +80,35 @@ impl Pfa {
             inv_f: planner.plan_fft_inverse(p_f),
             fwd_m: planner.plan_fft_forward(p_m),
         }
+    }
+
+    /// As [`Pfa::padded`], planned by `kind` (`None`: this CPU lacks the instruction
+    /// set `kind` asks for).
+    pub fn padded_with(n_freq: usize, n_slow: usize, p_f: usize, p_m: usize, kind: FftKind) -> Option<Self> {
+        let (p_f, p_m) = (p_f.max(n_freq).max(1), p_m.max(n_slow).max(1));
+        let (inv_f, fwd_m) = match kind {
+            FftKind::Scalar => return Some(Self::padded(n_freq, n_slow, p_f, p_m)),
+            FftKind::Auto => {
+                let mut planner = FftPlanner::new();
+                (planner.plan_fft_inverse(p_f), planner.plan_fft_forward(p_m))
+            }
+            FftKind::Sse => {
+                let mut planner = FftPlannerSse::new().ok()?;
+                (planner.plan_fft_inverse(p_f), planner.plan_fft_forward(p_m))
+            }
+            FftKind::Avx => {
+                let mut planner = FftPlannerAvx::new().ok()?;
+                (planner.plan_fft_inverse(p_f), planner.plan_fft_forward(p_m))
+            }
+        };
+        Some(Self {
+            n_freq,
+            n_slow,
+            p_f,
+            p_m,
+            inv_f,
+            fwd_m,
+        })
     }
 
     /// Image size `(rows, cols)`.
@@ -112,5 +161,49 @@ impl Pfa {
             }
         }
         img
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn history(n_freq: usize, n_slow: usize, seed: u64) -> PhaseHistory {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        PhaseHistory {
+            n_freq,
+            n_slow,
+            data: (0..n_freq * n_slow)
+                .map(|_| Complex::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5))
+                .collect(),
+        }
+    }
+
+    /// Why images use the scalar planner: rustfft's SIMD planners round differently
+    /// from it (measured: at 51 x 51, AVX differs from scalar in 2565 of 2601 pixels;
+    /// SSE agrees at 51 but not at 63, 64, 100, 101, 128, 255 or 256). On a CPU with
+    /// neither SSE4.1 nor AVX there is nothing to compare and the test passes.
+    #[test]
+    fn simd_planners_round_differently_from_the_scalar_one() {
+        let differ = |n: usize, kind: FftKind| {
+            let ph = history(n, n, 7);
+            let scalar = Pfa::padded(n, n, n, n).form(&ph);
+            Pfa::padded_with(n, n, n, n, kind).map(|p| {
+                p.form(&ph)
+                    .iter()
+                    .zip(&scalar)
+                    .filter(|(a, b)| a.re.to_bits() != b.re.to_bits() || a.im.to_bits() != b.im.to_bits())
+                    .count()
+            })
+        };
+        for kind in [FftKind::Sse, FftKind::Avx] {
+            if let Some(d) = differ(64, kind) {
+                assert!(d > 0, "{kind:?} agrees with the scalar planner bit for bit at 64 x 64");
+            }
+        }
+        // The scalar planner is the default, and planning twice gives the same bits.
+        assert_eq!(differ(51, FftKind::Scalar), Some(0));
     }
 }

@@ -23,7 +23,7 @@
 use std::f64::consts::TAU;
 use std::fmt;
 
-use rustfft::FftPlanner;
+use rustfft::FftPlannerScalar;
 use rustfft::num_complex::Complex64;
 
 use super::phase_history::PhaseHistory;
@@ -162,7 +162,8 @@ pub fn pga(ph: &mut PhaseHistory, opts: &PgaOptions) -> Result<PgaReport, PgaErr
     // Cross-range transform X(q) = sum_m g(m) exp(-j 2 pi (m - mc)(q - mc)/nm) by FFT:
     // with a[k] = g[(k + mc) mod nm], X(q) = FFT(a)[(q - mc) mod nm]; the way back
     // (exp(+j ...)) is the unnormalised inverse FFT with the same index shifts.
-    let mut planner = FftPlanner::<f64>::new();
+    // The scalar planner: the same bits on every CPU (`crate::sim`, "FFT determinism").
+    let mut planner = FftPlannerScalar::<f64>::new();
     let (fwd, inv) = (planner.plan_fft_forward(nm), planner.plan_fft_inverse(nm));
     let mut scratch = vec![Complex64::new(0.0, 0.0); fwd.get_inplace_scratch_len().max(inv.get_inplace_scratch_len())];
     let mut buf = vec![Complex64::new(0.0, 0.0); nm];
