@@ -1,5 +1,6 @@
 //! NumPy `.npy` images (`DESIGN.md` section 2): little-endian `<f4` or `<f8`, C order,
-//! shape `(rows, cols)`, linear amplitude.
+//! shape `(rows, cols)`, linear amplitude; and `<u2` raw sensor counts where a reader
+//! accepts them ([`read_any_image`]: `host-gen show`, `firmware-sim classify`).
 //!
 //! Hand-written because the format is small: a magic string, a version, a header
 //! length and a Python-literal dict (`descr`, `fortran_order`, `shape`) padded so the
@@ -53,6 +54,8 @@ pub enum NpyErrorKind {
     BadHeader(HeaderError),
     /// A dtype other than `<f4` / `<f8` (the dtype found).
     UnsupportedDtype(String),
+    /// A dtype other than `<f4` / `<f8` / `<u2` where raw counts are accepted too.
+    UnsupportedImageDtype(String),
     /// `fortran_order` is `True`.
     FortranOrder,
     /// The shape is not `(rows, cols)` (the shape found).
@@ -172,6 +175,10 @@ impl fmt::Display for NpyError {
                 f,
                 "{p}: unsupported dtype '{d}' (expected little-endian float '<f4' or '<f8')"
             ),
+            NpyErrorKind::UnsupportedImageDtype(d) => write!(
+                f,
+                "{p}: unsupported dtype '{d}' (expected float amplitude '<f4' or '<f8', or raw sensor counts '<u2')"
+            ),
             NpyErrorKind::FortranOrder => {
                 write!(
                     f,
@@ -260,25 +267,27 @@ impl std::error::Error for NpyWriteError {
     }
 }
 
-/// The bytes of a version 1.0 `.npy` file holding `img` as `dtype`.
-pub fn to_bytes(img: &Image, dtype: Dtype) -> Vec<u8> {
-    let mut dict = format!(
-        "{{'descr': '{}', 'fortran_order': False, 'shape': ({}, {}), }}",
-        dtype.descr(),
-        img.rows,
-        img.cols
-    );
+/// Magic, version 1.0, header length and the padded header dict for a 2-D C-order array.
+fn header_bytes(descr: &str, rows: usize, cols: usize) -> Vec<u8> {
+    let mut dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
     // Pad with spaces and a final newline so magic + version + length + dict is a
     // multiple of 64 (what NumPy writes; lets readers map the data aligned).
     let unpadded = MAGIC.len() + 2 + 2 + dict.len() + 1;
     dict.push_str(&" ".repeat((64 - unpadded % 64) % 64));
     dict.push('\n');
-    let mut out = Vec::with_capacity(MAGIC.len() + 4 + dict.len() + img.data.len() * dtype.size());
+    let mut out = Vec::with_capacity(MAGIC.len() + 4 + dict.len());
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&[1, 0]);
     // A 51 x 51 header is ~70 bytes; u16 overflow would need absurd dimensions.
     out.extend_from_slice(&(dict.len().min(u16::MAX as usize) as u16).to_le_bytes());
     out.extend_from_slice(dict.as_bytes());
+    out
+}
+
+/// The bytes of a version 1.0 `.npy` file holding `img` as `dtype`.
+pub fn to_bytes(img: &Image, dtype: Dtype) -> Vec<u8> {
+    let mut out = header_bytes(dtype.descr(), img.rows, img.cols);
+    out.reserve(img.data.len() * dtype.size());
     match dtype {
         Dtype::F32 => img
             .data
@@ -302,9 +311,9 @@ pub fn write(path: &Path, img: &Image, dtype: Dtype) -> Result<(), NpyWriteError
     write_atomic(path, &to_bytes(img, dtype)).map_err(NpyWriteError::Write)
 }
 
-/// Parses `.npy` bytes (`path` only names the file in errors). Any finite or
-/// non-finite values are returned as they are; see [`read_amplitude_image`].
-pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
+/// The header and data of a 2-D C-order `.npy` file: `(descr, rows, cols, data)`,
+/// with the dtype not yet checked.
+fn parse_raw<'a>(bytes: &'a [u8], path: &Path) -> Result<(String, usize, usize, &'a [u8]), NpyError> {
     let err = |kind| NpyError {
         path: path.to_path_buf(),
         kind,
@@ -333,21 +342,24 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
         .ok_or_else(|| err(NpyErrorKind::BadHeader(HeaderError::Truncated(hlen))))?;
     let header = std::str::from_utf8(header).map_err(|_| err(NpyErrorKind::BadHeader(HeaderError::NotText)))?;
     let h = parse_header(header).map_err(|e| err(NpyErrorKind::BadHeader(e)))?;
-    let dtype = match h.descr.as_str() {
-        "<f4" => Dtype::F32,
-        "<f8" => Dtype::F64,
-        other => return Err(err(NpyErrorKind::UnsupportedDtype(other.to_string()))),
-    };
     if h.fortran_order {
         return Err(err(NpyErrorKind::FortranOrder));
     }
     let [rows, cols] = h.shape[..] else {
         return Err(err(NpyErrorKind::NotTwoD(h.shape)));
     };
-    let data = &bytes[start + hlen..];
+    Ok((h.descr, rows, cols, &bytes[start + hlen..]))
+}
+
+/// Checks that `data` holds exactly `rows x cols` elements of `size` bytes.
+fn check_len(data: &[u8], rows: usize, cols: usize, size: usize, path: &Path) -> Result<(), NpyError> {
+    let err = |kind| NpyError {
+        path: path.to_path_buf(),
+        kind,
+    };
     let expected = rows
         .checked_mul(cols)
-        .and_then(|n| n.checked_mul(dtype.size()))
+        .and_then(|n| n.checked_mul(size))
         .ok_or_else(|| err(NpyErrorKind::BadHeader(HeaderError::TooLarge(rows, cols))))?;
     if data.len() < expected {
         return Err(err(NpyErrorKind::Truncated {
@@ -361,6 +373,10 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
             found: data.len(),
         }));
     }
+    Ok(())
+}
+
+fn float_image(dtype: Dtype, rows: usize, cols: usize, data: &[u8]) -> Image {
     let values: Vec<f64> = match dtype {
         Dtype::F32 => data
             .chunks_exact(4)
@@ -371,11 +387,135 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
             .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
             .collect(),
     };
-    Ok(Image {
+    Image {
         rows,
         cols,
         data: values,
-    })
+    }
+}
+
+/// Parses `.npy` bytes (`path` only names the file in errors). Any finite or
+/// non-finite values are returned as they are; see [`read_amplitude_image`].
+pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Image, NpyError> {
+    let (descr, rows, cols, data) = parse_raw(bytes, path)?;
+    let dtype = match descr.as_str() {
+        "<f4" => Dtype::F32,
+        "<f8" => Dtype::F64,
+        _ => {
+            return Err(NpyError {
+                path: path.to_path_buf(),
+                kind: NpyErrorKind::UnsupportedDtype(descr),
+            });
+        }
+    };
+    check_len(data, rows, cols, dtype.size(), path)?;
+    Ok(float_image(dtype, rows, cols, data))
+}
+
+/// A `<u2` image: raw sensor counts, row-major, as the sensor hands them to atr-core.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct CountImage {
+    /// Rows.
+    pub rows: usize,
+    /// Columns.
+    pub cols: usize,
+    /// Counts, row-major, `rows * cols` of them.
+    pub data: Vec<u16>,
+}
+
+impl CountImage {
+    /// The counts as a float image (count `n` becomes amplitude `n`), for previews.
+    pub fn to_image(&self) -> Image {
+        Image {
+            rows: self.rows,
+            cols: self.cols,
+            data: self.data.iter().map(|&n| f64::from(n)).collect(),
+        }
+    }
+}
+
+/// A `.npy` image as found: linear amplitude (`<f4`, `<f8`) or raw sensor counts (`<u2`).
+#[derive(Clone, Debug, PartialEq)]
+pub enum AnyImage {
+    /// `<f4` / `<f8` linear amplitude, finite and non-negative ([`validate_amplitude`]).
+    Amplitude(Image),
+    /// `<u2` raw counts.
+    Counts(CountImage),
+}
+
+impl AnyImage {
+    /// `(rows, cols)`.
+    pub fn shape(&self) -> (usize, usize) {
+        match self {
+            AnyImage::Amplitude(i) => (i.rows, i.cols),
+            AnyImage::Counts(c) => (c.rows, c.cols),
+        }
+    }
+
+    /// As a float image (counts become amplitudes), for previews.
+    pub fn to_image(&self) -> Image {
+        match self {
+            AnyImage::Amplitude(i) => i.clone(),
+            AnyImage::Counts(c) => c.to_image(),
+        }
+    }
+}
+
+/// Parses `.npy` bytes holding an amplitude image (`<f4`, `<f8`, validated as
+/// [`read_amplitude_image`] does) or raw counts (`<u2`).
+pub fn any_from_bytes(bytes: &[u8], path: &Path) -> Result<AnyImage, NpyError> {
+    let (descr, rows, cols, data) = parse_raw(bytes, path)?;
+    let err = |kind| NpyError {
+        path: path.to_path_buf(),
+        kind,
+    };
+    let dtype = match descr.as_str() {
+        "<f4" => Dtype::F32,
+        "<f8" => Dtype::F64,
+        "<u2" => {
+            check_len(data, rows, cols, 2, path)?;
+            let counts = data.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect();
+            return Ok(AnyImage::Counts(CountImage {
+                rows,
+                cols,
+                data: counts,
+            }));
+        }
+        _ => return Err(err(NpyErrorKind::UnsupportedImageDtype(descr))),
+    };
+    check_len(data, rows, cols, dtype.size(), path)?;
+    let img = float_image(dtype, rows, cols, data);
+    validate_amplitude(&img).map_err(err)?;
+    Ok(AnyImage::Amplitude(img))
+}
+
+/// Reads an amplitude (`<f4`, `<f8`) or raw-count (`<u2`) image; see [`any_from_bytes`].
+pub fn read_any_image(path: &Path) -> Result<AnyImage, NpyError> {
+    let bytes = std::fs::read(path).map_err(|e| NpyError {
+        path: path.to_path_buf(),
+        kind: NpyErrorKind::Io(e.to_string()),
+    })?;
+    any_from_bytes(&bytes, path)
+}
+
+/// The bytes of a version 1.0 `<u2` `.npy` file holding `img`.
+pub fn counts_to_bytes(img: &CountImage) -> Vec<u8> {
+    let mut out = header_bytes("<u2", img.rows, img.cols);
+    out.extend(img.data.iter().flat_map(|v| v.to_le_bytes()));
+    out
+}
+
+/// Writes `img` as `<u2` to `path`, atomically.
+pub fn write_counts(path: &Path, img: &CountImage) -> Result<(), NpyWriteError> {
+    if img.data.len() != img.rows * img.cols {
+        return Err(NpyWriteError::Shape {
+            path: path.to_path_buf(),
+            pixels: img.data.len(),
+            rows: img.rows,
+            cols: img.cols,
+        });
+    }
+    write_atomic(path, &counts_to_bytes(img)).map_err(NpyWriteError::Write)
 }
 
 /// Reads a 2-D `<f4` / `<f8` C-order `.npy` file.
@@ -560,6 +700,45 @@ mod tests {
 
     fn kind(bytes: &[u8]) -> NpyErrorKind {
         from_bytes(bytes, Path::new("x.npy")).unwrap_err().kind
+    }
+
+    #[test]
+    fn u2_counts_round_trip_and_any_reader_names_the_file_and_the_dtypes() {
+        let c = CountImage {
+            rows: 2,
+            cols: 2,
+            data: vec![0, 1, 65535, 300],
+        };
+        let b = counts_to_bytes(&c);
+        let hlen = u16::from_le_bytes([b[8], b[9]]) as usize;
+        assert_eq!((10 + hlen) % 64, 0);
+        assert_eq!(any_from_bytes(&b, Path::new("c.npy")).unwrap(), AnyImage::Counts(c.clone()));
+        // The float-only reader refuses counts, naming the file.
+        let e = from_bytes(&b, Path::new("c.npy")).unwrap_err();
+        assert_eq!(e.kind, NpyErrorKind::UnsupportedDtype("<u2".into()));
+        assert!(e.to_string().starts_with("c.npy: unsupported dtype '<u2'"), "{e}");
+        // Floats through the any-reader are validated as amplitudes.
+        let f = to_bytes(&img(), Dtype::F32);
+        assert_eq!(any_from_bytes(&f, Path::new("f.npy")).unwrap(), AnyImage::Amplitude(img()));
+        let neg = Image {
+            data: vec![-1.0; 6],
+            ..img()
+        };
+        let e = any_from_bytes(&to_bytes(&neg, Dtype::F64), Path::new("n.npy")).unwrap_err();
+        assert!(matches!(e.kind, NpyErrorKind::Negative { count: 6, .. }), "{e}");
+        let mut i4 = header_bytes("{'descr': '<i4', 'fortran_order': False, 'shape': (1, 1), }\n");
+        i4.extend_from_slice(&[0; 4]);
+        let e = any_from_bytes(&i4, Path::new("i.npy")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "i.npy: unsupported dtype '<i4' (expected float amplitude '<f4' or '<f8', or raw sensor counts '<u2')"
+        );
+        let mut short = b.clone();
+        short.pop();
+        assert!(matches!(
+            any_from_bytes(&short, Path::new("c.npy")).unwrap_err().kind,
+            NpyErrorKind::Truncated { expected: 8, found: 7 }
+        ));
     }
 
     #[test]
