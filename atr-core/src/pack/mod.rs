@@ -222,6 +222,44 @@ impl<'a> PackView<'a> {
     pub fn has_mpm(&self) -> bool {
         self.header.algorithms & ALGO_MPM != 0
     }
+    /// The QMSE mean level of `pixel` in template `(bin, class)`, unsigned with
+    /// `qmse_frac_bits` fraction bits (level `L` is `L << qmse_frac_bits`); `None`
+    /// when the pack has no QMSE table or an index is out of range. For viewers
+    /// (`host-gen inspect --templates`); the classifier reads the table directly.
+    pub fn qmse_mean(&self, bin: usize, class: usize, pixel: usize) -> Option<u16> {
+        if bin >= self.n_bins() || class >= self.n_classes() || pixel >= self.pixels {
+            return None;
+        }
+        let at = pixel.checked_mul(2)?;
+        let b = self.qmse_template(bin, class).get(at..)?.first_chunk::<2>()?;
+        Some(u16::from_le_bytes(*b))
+    }
+    /// The MPM penalties of `pixel` in template `(bin, class)`: entry `l - 1` is the
+    /// penalty of level `l` (signed, `mpm_frac_bits` fraction bits; lower is more
+    /// likely; entries above nQ are 0). `None` when the pack has no MPM tables or an
+    /// index is out of range. For viewers; the classifier reads the tables directly.
+    pub fn mpm_penalties(&self, bin: usize, class: usize, pixel: usize) -> Option<[i16; PALETTE_STRIDE]> {
+        if bin >= self.n_bins() || class >= self.n_classes() || pixel >= self.pixels {
+            return None;
+        }
+        let w = usize::from(self.header.mpm_index_width);
+        let at = pixel.checked_mul(w)?;
+        let idx = self.mpm_indices(bin, class).get(at..)?;
+        let row = match w {
+            1 => usize::from(*idx.first()?),
+            _ => usize::from(u16::from_le_bytes(*idx.first_chunk::<2>()?)),
+        };
+        let start = row.checked_mul(field::PALETTE_ROW_LEN)?;
+        let bytes = self
+            .mpm_palette
+            .get(start..)?
+            .first_chunk::<{ field::PALETTE_ROW_LEN }>()?;
+        let mut out = [0i16; PALETTE_STRIDE];
+        for (o, b) in out.iter_mut().zip(bytes.as_chunks::<2>().0) {
+            *o = i16::from_le_bytes(*b);
+        }
+        Some(out)
+    }
     /// The QMSE means of `(bin, class)`: `pixels` `u16` LE (empty if absent).
     pub(crate) fn qmse_template(&self, bin: usize, class: usize) -> &'a [u8] {
         let start = self
@@ -267,5 +305,41 @@ impl<'a> PackView<'a> {
     }
     fn template_index(&self, bin: usize, class: usize) -> usize {
         bin.wrapping_mul(self.n_classes()).wrapping_add(class)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The per-pixel accessors read what the classifier scores: their sums over an
+    /// all-level-1 image are the stored base scores (which the checks validated),
+    /// for a 2-byte-index pack (nq8) and a 1-byte one (nq4).
+    #[test]
+    fn pixel_accessors_sum_to_the_stored_base_scores() {
+        for bytes in [
+            &include_bytes!("../../../tests/golden/nq8_15x15.atrpack")[..],
+            &include_bytes!("../../../tests/golden/nq4_21x21.atrpack")[..],
+        ] {
+            let p = Pack::from_bytes(bytes).unwrap();
+            let one = 1i64 << p.header().qmse_frac_bits;
+            for bin in 0..p.n_bins() {
+                for class in 0..p.n_classes() {
+                    let q: i64 = (0..p.pixels())
+                        .map(|px| (one - i64::from(p.qmse_mean(bin, class, px).unwrap())).pow(2))
+                        .sum();
+                    assert_eq!(q, p.qmse_base(bin, class));
+                    let m: i32 = (0..p.pixels())
+                        .map(|px| i32::from(p.mpm_penalties(bin, class, px).unwrap()[0]))
+                        .sum();
+                    assert_eq!(m, p.mpm_base(bin, class));
+                    let row = p.mpm_penalties(bin, class, 0).unwrap();
+                    assert!(row[usize::from(p.n_levels())..].iter().all(|&v| v == 0));
+                }
+            }
+            assert_eq!(p.qmse_mean(p.n_bins(), 0, 0), None);
+            assert_eq!(p.qmse_mean(0, p.n_classes(), 0), None);
+            assert_eq!(p.mpm_penalties(0, 0, p.pixels()), None);
+        }
     }
 }
