@@ -12,6 +12,7 @@ use atr_model::train::TrainError;
 
 use crate::ig::IgError;
 use crate::io::atomic::AtomicWriteError;
+use crate::io::montage::MontageWriteError;
 use crate::io::npy::{NpyError, NpyWriteError};
 use crate::io::png::PngWriteError;
 use crate::mesh::MeshError;
@@ -43,6 +44,9 @@ pub enum Error {
     NpyWrite(NpyWriteError),
     /// A PNG preview could not be drawn or written (the error names the file).
     Png(PngWriteError),
+    /// A montage (`show`, `inspect --templates`) could not be drawn or written (the
+    /// error names the file).
+    Montage(MontageWriteError),
     /// An IG image of a target could not be formed.
     Ig {
         /// The target: class name, built-in name or mesh file.
@@ -92,6 +96,7 @@ impl fmt::Display for Error {
             Error::Npy(e) => e.fmt(f),
             Error::NpyWrite(e) => e.fmt(f),
             Error::Png(e) => e.fmt(f),
+            Error::Montage(e) => e.fmt(f),
             Error::Ig { target, source } => write!(f, "{target}: {source}"),
             Error::IgSpeckle { target, source } => write!(f, "{target}: {source}"),
             Error::Sim { target, source } => write!(f, "{target}: {source}"),
@@ -113,6 +118,7 @@ impl std::error::Error for Error {
             Error::Npy(e) => Some(e),
             Error::NpyWrite(e) => Some(e),
             Error::Png(e) => Some(e),
+            Error::Montage(e) => Some(e),
             Error::Ig { source, .. } => Some(source),
             Error::IgSpeckle { source, .. } => Some(source),
             Error::Sim { source, .. } => Some(source),
@@ -140,6 +146,7 @@ from_leaf!(
     NpyError => Npy,
     NpyWriteError => NpyWrite,
     PngWriteError => Png,
+    MontageWriteError => Montage,
     WriteError => PackWrite,
 );
 

@@ -28,6 +28,8 @@ enum Cmd {
     Pack(cli::pack::Args),
     /// Print a template pack's header.
     Inspect(cli::inspect::Args),
+    /// Draw .npy images as one PNG: upscaled, labelled, with a colour bar.
+    Show(cli::show::Args),
 }
 
 fn main() {
@@ -39,6 +41,7 @@ fn main() {
         Cmd::Sal(a) => cli::sal::run(a),
         Cmd::Pack(a) => cli::pack::run(a),
         Cmd::Inspect(a) => cli::inspect::run(a),
+        Cmd::Show(a) => cli::show::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");

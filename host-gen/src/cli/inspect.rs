@@ -1,12 +1,15 @@
-//! `host-gen inspect F.atrpack [--json]`: validate a pack with atr-core's own
-//! checks and print its header.
+//! `host-gen inspect F.atrpack [--json] [--templates DIR]`: validate a pack with
+//! atr-core's own checks and print its header; with `--templates`, draw every
+//! template as PNG.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use atr_core::Pack;
+use atr_core::{Pack, PackView};
 
 use super::CliError;
 use crate::Error;
+use crate::image::Image;
+use crate::io::montage::{MontageOptions, MontageScale, MontageWriteError, Panel, write_montage};
 
 /// Arguments of `host-gen inspect`.
 #[derive(clap::Args, Debug)]
@@ -17,6 +20,11 @@ pub struct Args {
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Write each class x bin template as PNG into DIR (created if missing):
+    /// `CLASS_binNN_qmse.png` (QMSE mean level), `CLASS_binNN_mpm.png` (MPM most likely
+    /// level), and `CLASS_templates.png`, all bins of a class in one montage.
+    #[arg(long, value_name = "DIR")]
+    pub templates: Option<PathBuf>,
 }
 
 /// Reads and validates a pack file; errors name the file.
@@ -72,6 +80,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         path: args.pack.clone(),
         source,
     })?;
+    if let Some(dir) = &args.templates {
+        let written = write_templates(&view, dir)?;
+        eprintln!("{}: {} template PNGs and class montages", dir.display(), written.len());
+    }
     let j = header_json(&view);
     if args.json {
         println!("{j}");
@@ -82,4 +94,105 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         }
     }
     Ok(())
+}
+
+/// A class name as a file-name part: ASCII letters, digits, `-`, `_`, `.` kept,
+/// anything else `_`.
+fn file_part(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The QMSE mean levels of template `(bin, class)` as an image (levels 1..=nQ,
+/// fractional), or `None` without a QMSE table.
+pub fn qmse_levels(view: &PackView<'_>, bin: usize, class: usize) -> Option<Image> {
+    let one = f64::from(1u32 << view.header().qmse_frac_bits);
+    let data = (0..view.pixels())
+        .map(|p| view.qmse_mean(bin, class, p).map(|m| f64::from(m) / one))
+        .collect::<Option<Vec<f64>>>()?;
+    Some(Image {
+        rows: view.rows(),
+        cols: view.cols(),
+        data,
+    })
+}
+
+/// The MPM most likely level of each pixel of template `(bin, class)` (the level of
+/// lowest penalty; the lowest such level on a tie), or `None` without MPM tables.
+pub fn mpm_levels(view: &PackView<'_>, bin: usize, class: usize) -> Option<Image> {
+    let n = usize::from(view.n_levels());
+    let data = (0..view.pixels())
+        .map(|p| {
+            let row = view.mpm_penalties(bin, class, p)?;
+            let (best, _) = row.iter().take(n).enumerate().min_by_key(|&(l, &v)| (v, l))?;
+            Some(best as f64 + 1.0)
+        })
+        .collect::<Option<Vec<f64>>>()?;
+    Some(Image {
+        rows: view.rows(),
+        cols: view.cols(),
+        data,
+    })
+}
+
+/// Writes every template of `view` as PNG into `dir` (see [`Args::templates`]);
+/// returns the files written.
+pub fn write_templates(view: &PackView<'_>, dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let digits = view.n_bins().saturating_sub(1).to_string().len().max(2);
+    let mut written = Vec::new();
+    let write = |path: PathBuf, panels: &[Panel], columns: usize| -> Result<PathBuf, Error> {
+        let opts = MontageOptions {
+            scale: MontageScale::Levels(view.n_levels()),
+            upscale: MontageOptions::auto_upscale(panels),
+            columns: Some(columns),
+        };
+        write_montage(&path, panels, &opts).map_err(|source| {
+            Error::Montage(MontageWriteError {
+                path: path.clone(),
+                source,
+            })
+        })?;
+        Ok(path)
+    };
+    for class in 0..view.n_classes() {
+        let name = view.class_name(class).unwrap_or("?");
+        let stem = file_part(name);
+        let (mut qmse, mut mpm) = (Vec::new(), Vec::new());
+        for bin in 0..view.n_bins() {
+            let kinds = [
+                ("qmse", "QMSE mean level", qmse_levels(view, bin, class), &mut qmse),
+                ("mpm", "MPM most likely level", mpm_levels(view, bin, class), &mut mpm),
+            ];
+            for (tag, what, image, row) in kinds {
+                let Some(image) = image else { continue };
+                let panel = Panel {
+                    label: format!("{name} bin {bin:0digits$} {what}"),
+                    image,
+                };
+                let file = dir.join(format!("{stem}_bin{bin:0digits$}_{tag}.png"));
+                written.push(write(file, std::slice::from_ref(&panel), 1)?);
+                row.push(Panel {
+                    label: format!("bin {bin:0digits$} {tag}"),
+                    ..panel
+                });
+            }
+        }
+        let columns = view.n_bins().clamp(1, 12);
+        let all: Vec<Panel> = qmse.into_iter().chain(mpm).collect();
+        if !all.is_empty() {
+            written.push(write(dir.join(format!("{stem}_templates.png")), &all, columns)?);
+        }
+    }
+    Ok(written)
 }

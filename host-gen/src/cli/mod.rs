@@ -9,6 +9,7 @@ pub mod inspect;
 pub mod mesh_source;
 pub mod pack;
 pub mod sal;
+pub mod show;
 pub mod targets;
 
 pub use error::CliError;

@@ -712,14 +712,20 @@ mod tests {
         let b = counts_to_bytes(&c);
         let hlen = u16::from_le_bytes([b[8], b[9]]) as usize;
         assert_eq!((10 + hlen) % 64, 0);
-        assert_eq!(any_from_bytes(&b, Path::new("c.npy")).unwrap(), AnyImage::Counts(c.clone()));
+        assert_eq!(
+            any_from_bytes(&b, Path::new("c.npy")).unwrap(),
+            AnyImage::Counts(c.clone())
+        );
         // The float-only reader refuses counts, naming the file.
         let e = from_bytes(&b, Path::new("c.npy")).unwrap_err();
         assert_eq!(e.kind, NpyErrorKind::UnsupportedDtype("<u2".into()));
         assert!(e.to_string().starts_with("c.npy: unsupported dtype '<u2'"), "{e}");
         // Floats through the any-reader are validated as amplitudes.
         let f = to_bytes(&img(), Dtype::F32);
-        assert_eq!(any_from_bytes(&f, Path::new("f.npy")).unwrap(), AnyImage::Amplitude(img()));
+        assert_eq!(
+            any_from_bytes(&f, Path::new("f.npy")).unwrap(),
+            AnyImage::Amplitude(img())
+        );
         let neg = Image {
             data: vec![-1.0; 6],
             ..img()
