@@ -12,12 +12,15 @@
 //!   arithmetic costs;
 //! - [`templates`]: the trained templates and their configuration, shared by the
 //!   three above;
-//! - [`units`]: degrees and decibels into the core's integer formats.
+//! - [`units`]: degrees and decibels into the core's integer formats;
+//! - [`golden`]: the `tests/golden/` case format (read, write, replay), shared by the
+//!   golden test and `firmware-sim classify --emit-golden`.
 //!
 //! Module dependencies form a DAG: `templates` and `units` depend on no other
 //! module; `reference` on `templates`; `train` on `templates`, `units` and
-//! `reference`; `pack_write` on `templates` and `units`.
+//! `reference`; `pack_write` on `templates` and `units`; `golden` on none (atr-core only).
 
+pub mod golden;
 pub mod pack_write;
 pub mod reference;
 pub mod templates;

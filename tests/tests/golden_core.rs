@@ -25,6 +25,11 @@
 //!   2-thread rayon pool (the results must also be identical between the two).
 //!   `.ci/run` runs it in debug and in release (`--release`), so both
 //!   optimisation levels must give the same integers.
+//! - [`emitted_golden_cases_replay`] replays, through the same code
+//!   (`atr_model::golden`, which holds the format), every case in the directory
+//!   `SALATR_GOLDEN_DIR` names, e.g. one written by `firmware-sim classify
+//!   --emit-golden DIR` (without the variable it checks the committed cases' files
+//!   through that replay instead).
 //! - [`golden_files_are_reproducible`] rebuilds the packs and images from the
 //!   seeded synthetic classes (trainer + pack writer) and checks the committed
 //!   bytes. A failure here alone means the trainer, the pack writer or the
@@ -51,14 +56,14 @@
 //! 4. Re-run without `SALATR_BLESS` (debug and `--release`) and commit the
 //!    regenerated files with the code change that explains them.
 
-use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
+use atr_core::{Algorithm, Pack, PackView, Scratch};
+use atr_model::golden::{self, Query, images_to_bytes};
 use atr_model::pack_write::{PackMeta, write_pack};
 use atr_model::templates::TrainConfig;
 use atr_model::train::{FrontEnd, Trainer};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use std::fmt::Write;
 use std::path::PathBuf;
 
 /// Largest image of any case (21 x 21).
@@ -268,77 +273,16 @@ fn build(case: &Case) -> Built {
     (pack, images, queries)
 }
 
-/// One line of an expected file.
-#[derive(Clone, Debug, PartialEq)]
-struct Query {
-    image: usize,
-    pose_mdeg: i64,
-    algorithm: Algorithm,
-    max_shift: u8,
-}
-
-impl Query {
-    fn left(&self) -> String {
-        format!(
-            "image={} pose_mdeg={} {} s={}",
-            self.image, self.pose_mdeg, self.algorithm, self.max_shift
-        )
-    }
-
-    fn parse(line: &str) -> Option<Self> {
-        let left = line.split(" => ").next()?;
-        let mut it = left.split_whitespace();
-        let image = it.next()?.strip_prefix("image=")?.parse().ok()?;
-        let pose_mdeg = it.next()?.strip_prefix("pose_mdeg=")?.parse().ok()?;
-        let algorithm = match it.next()? {
-            "qmse" => Algorithm::Qmse,
-            "mpm" => Algorithm::Mpm,
-            _ => return None,
-        };
-        let max_shift = it.next()?.strip_prefix("s=")?.parse().ok()?;
-        Some(Self {
-            image,
-            pose_mdeg,
-            algorithm,
-            max_shift,
-        })
-    }
-}
-
-/// Classifies one query and formats the whole line.
-fn run(pack: &PackView<'_>, images: &[Vec<u16>], q: &Query, scratch: &mut Scratch<MAX_PIXELS>) -> String {
-    let opts = Options {
-        algorithm: q.algorithm,
-        max_shift: q.max_shift,
-    };
-    let d = classify(
-        pack,
-        &images[q.image],
-        Pose::from_millidegrees(q.pose_mdeg),
-        &opts,
-        scratch,
-    )
-    .unwrap();
-    let mut line = format!(
-        "{} => class={} bin={} aligned_max={} scores=",
-        q.left(),
-        d.class,
-        d.bin,
-        d.aligned_max
-    );
-    for s in d.scores() {
-        write!(line, " {}@{},{}", s.score, s.shift.dr, s.shift.dc).unwrap();
-    }
-    line
-}
-
 /// Classifies `queries` in parallel in a rayon pool of `threads` threads.
 fn run_all(pack: &PackView<'_>, images: &[Vec<u16>], queries: &[Query], threads: usize) -> Vec<String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         queries
             .par_iter()
-            .map_init(Scratch::<MAX_PIXELS>::new, |scratch, q| run(pack, images, q, scratch))
+            .map_init(Scratch::<MAX_PIXELS>::new, |scratch, q| {
+                q.run(pack, images, scratch)
+                    .unwrap_or_else(|| panic!("{}: no such image or refused", q.left()))
+            })
             .collect()
     })
 }
@@ -362,15 +306,7 @@ fn read(name: &str) -> Vec<u8> {
 }
 
 fn images_from_bytes(bytes: &[u8], pixels: usize) -> Vec<Vec<u16>> {
-    assert_eq!(bytes.len() % (2 * pixels), 0, "image file length");
-    bytes
-        .chunks_exact(2 * pixels)
-        .map(|img| img.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect())
-        .collect()
-}
-
-fn images_to_bytes(images: &[Vec<u16>]) -> Vec<u8> {
-    images.iter().flatten().flat_map(|v| v.to_le_bytes()).collect()
+    golden::images_from_bytes(bytes, pixels).expect("image file length")
 }
 
 /// Writes every case's files (SALATR_BLESS=1), once per test process.
@@ -492,5 +428,16 @@ fn golden_queries_cover_the_brief() {
     for case in CASES {
         let poses = query_poses(case);
         assert!(poses.iter().any(|&p| p < 0) && poses.iter().any(|&p| p >= 360_000));
+    }
+}
+
+#[test]
+fn emitted_golden_cases_replay() {
+    let dir = std::env::var_os("SALATR_GOLDEN_DIR").map_or_else(golden_dir, PathBuf::from);
+    let names = golden::case_names(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    assert!(!names.is_empty(), "{}: no NAME.expected.txt", dir.display());
+    for name in names {
+        let n = golden::replay_case(&dir, &name).unwrap_or_else(|e| panic!("{e}"));
+        assert!(n > 0, "{name}");
     }
 }

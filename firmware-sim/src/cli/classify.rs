@@ -1,16 +1,32 @@
 //! `firmware-sim classify`: one image through atr-core exactly as the sensor runs it.
 //!
-//! The float amplitude image is handed over as `u16` with the sensor's gain law
-//! (`host_gen::sensor`: peak gain by default, or `--gain G` counts per unit
-//! amplitude with saturation at 65535, counted), then classified through
+//! A float amplitude image (`<f4`, `<f8`) is handed over as `u16` with the sensor's
+//! gain law (`host_gen::sensor::to_u16`: count = `round(a g)`, `g` the peak gain
+//! `65535 / max` by default or `--gain G` counts per unit amplitude, saturating at
+//! 65535, counted). A `<u2` image is raw sensor counts, already what that conversion
+//! produces: it is used as is, with no gain (`--gain` is refused), so
+//! `classify --image counts.npy` decides exactly as `classify --image amp.npy` does
+//! when `counts = to_u16(amp, gain)`. Either way the counts go through
 //! `atr_core::classify`, the API the no_std probe links.
+//!
+//! `--emit-golden DIR` also writes the run as a golden case (`atr_model::golden`, the
+//! format `tests/golden/` replays): `DIR/NAME.atrpack` (the pack, byte for byte),
+//! `DIR/NAME.images.u16le` (the counts classified), `DIR/NAME.expected.txt` (the
+//! query and the decision with every class's score and shift), `NAME` the image's
+//! file stem. The line is checked by replaying it before anything is written; replay
+//! the directory with `SALATR_GOLDEN_DIR=DIR cargo test -p salatr-tests --test
+//! golden_core emitted_golden_cases_replay`.
 
 use std::path::PathBuf;
 
-use atr_core::{Algorithm, AutoOptions, Options, Pack, Pose, Scratch, classify, classify_auto};
+use std::path::Path;
+
+use atr_core::{Algorithm, AutoOptions, Decision, Options, Pack, PackView, Pose, Scratch, classify, classify_auto};
+use atr_model::golden::{self, Query};
 use atr_model::units::PoseDegrees;
-use host_gen::io::npy::read_amplitude_image;
-use host_gen::sensor::{Gain, to_u16};
+use host_gen::io::atomic::write_atomic;
+use host_gen::io::npy::{AnyImage, read_any_image};
+use host_gen::sensor::{Gain, SensorFrame, to_u16};
 
 use crate::error::{Error, Result};
 use crate::eval::MAX_PIXELS;
@@ -61,7 +77,8 @@ pub struct Args {
     /// Template pack.
     #[arg(long, value_name = "F.atrpack")]
     pub pack: PathBuf,
-    /// Linear-amplitude image, .npy f32/f64, shape (rows, cols) of the pack.
+    /// Image, shape (rows, cols) of the pack: .npy <f4/<f8 linear amplitude (through
+    /// the sensor gain), or <u2 raw sensor counts (used as is, no gain).
     #[arg(long, value_name = "F.npy")]
     pub image: PathBuf,
     /// Estimated pose (azimuth), degrees (any value, wrapped into [0, 360)), or `auto`:
@@ -75,8 +92,13 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub shift: u8,
     /// Fixed sensor gain, counts per unit amplitude (default: peak gain, max -> 65535).
+    /// Float images only.
     #[arg(long, value_name = "G")]
     pub gain: Option<f64>,
+    /// Also write the run as a golden case in DIR (created if missing): NAME.atrpack,
+    /// NAME.images.u16le, NAME.expected.txt, NAME the image's file stem.
+    #[arg(long, value_name = "DIR")]
+    pub emit_golden: Option<PathBuf>,
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -89,13 +111,14 @@ pub fn run(args: &Args) -> Result<()> {
         pack: args.pack.display().to_string(),
         source,
     })?;
-    let img = read_amplitude_image(&args.image)?;
-    if (img.rows, img.cols) != (pack.rows(), pack.cols()) {
+    let img = read_any_image(&args.image)?;
+    let (rows, cols) = img.shape();
+    if (rows, cols) != (pack.rows(), pack.cols()) {
         return Err(Error::Usage(format!(
             "{}: image is {} x {}, the pack {} expects {} x {}",
             args.image.display(),
-            img.rows,
-            img.cols,
+            rows,
+            cols,
             args.pack.display(),
             pack.rows(),
             pack.cols()
@@ -113,7 +136,22 @@ pub fn run(args: &Args) -> Result<()> {
         Some(g) if g.is_finite() && g > 0.0 => Gain::Fixed(g),
         Some(g) => return Err(Error::Usage(format!("--gain {g}: expected a positive number"))),
     };
-    let frame = to_u16(&img, gain);
+    let frame = match img {
+        AnyImage::Amplitude(a) => to_u16(&a, gain),
+        AnyImage::Counts(c) => {
+            if args.gain.is_some() {
+                return Err(Error::Usage(format!(
+                    "{}: <u2 raw counts are used as is; --gain applies to float amplitude images only",
+                    args.image.display()
+                )));
+            }
+            SensorFrame {
+                pixels: c.data,
+                saturated: 0,
+                gain: 1.0,
+            }
+        }
+    };
     let mut scratch = Box::new(Scratch::<MAX_PIXELS>::new());
     let opts = Options {
         algorithm: args.algo.into(),
@@ -161,6 +199,9 @@ pub fn run(args: &Args) -> Result<()> {
             args.image.display()
         );
     }
+    if let Some(dir) = &args.emit_golden {
+        emit_golden(dir, &args.image, &pack, &frame.pixels, &d, pose, &opts)?;
+    }
     let name = |i: usize| pack.class_name(i).unwrap_or("?").to_string();
     if args.json {
         let scores: Vec<serde_json::Value> = d
@@ -196,5 +237,59 @@ pub fn run(args: &Args) -> Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// Writes the run as golden case `NAME` (the image's file stem) in `dir`, after
+/// checking that the line replays to the same decision.
+fn emit_golden(
+    dir: &Path,
+    image: &Path,
+    pack: &PackView<'_>,
+    counts: &[u16],
+    d: &Decision,
+    pose: Pose,
+    opts: &Options,
+) -> Result<()> {
+    let name = image
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .filter(|s| !s.is_empty())
+        .ok_or_else(|| Error::Usage(format!("{}: no file stem to name the golden case", image.display())))?;
+    let query = Query {
+        image: 0,
+        pose_mdeg: i64::from(pose.millidegrees()),
+        algorithm: opts.algorithm,
+        max_shift: opts.max_shift,
+    };
+    let line = query.line(d);
+    let images = vec![counts.to_vec()];
+    let mut scratch = Box::new(Scratch::<MAX_PIXELS>::new());
+    if query.run(pack, &images, &mut scratch).as_deref() != Some(line.as_str()) {
+        return Err(Error::Usage(format!(
+            "{}: the decision does not replay at pose {} mdeg; no golden case written",
+            image.display(),
+            query.pose_mdeg
+        )));
+    }
+    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
+    let classes: Vec<&str> = (0..pack.n_classes())
+        .map(|i| pack.class_name(i).unwrap_or("?"))
+        .collect();
+    let text = format!(
+        "# golden case {name}: {}x{}, nQ={}, classes {} (firmware-sim classify --emit-golden from {}; \
+         replay: SALATR_GOLDEN_DIR=DIR cargo test -p salatr-tests --test golden_core emitted_golden_cases_replay)\n{line}\n",
+        pack.rows(),
+        pack.cols(),
+        pack.n_levels(),
+        classes.join(","),
+        image.display()
+    );
+    let [pack_p, img_p, exp_p] = golden::case_paths(dir, name);
+    let write = |p: &Path, bytes: &[u8]| write_atomic(p, bytes).map_err(|e| Error::HostGen(e.into()));
+    write(&pack_p, pack.as_bytes())?;
+    write(&img_p, &golden::images_to_bytes(&images))?;
+    write(&exp_p, text.as_bytes())?;
+    eprintln!("{}: golden case {name} (pack, image, expected line)", dir.display());
     Ok(())
 }
