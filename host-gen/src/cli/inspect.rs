@@ -151,6 +151,7 @@ pub fn write_templates(view: &PackView<'_>, dir: &Path) -> Result<Vec<PathBuf>, 
     })?;
     let digits = view.n_bins().saturating_sub(1).to_string().len().max(2);
     let mut written = Vec::new();
+    let mut stems: Vec<String> = Vec::new();
     let write = |path: PathBuf, panels: &[Panel], columns: usize| -> Result<PathBuf, Error> {
         let opts = MontageOptions {
             scale: MontageScale::Levels(view.n_levels()),
@@ -167,7 +168,12 @@ pub fn write_templates(view: &PackView<'_>, dir: &Path) -> Result<Vec<PathBuf>, 
     };
     for class in 0..view.n_classes() {
         let name = view.class_name(class).unwrap_or("?");
-        let stem = file_part(name);
+        // Two names that only differ in replaced characters get the class index too.
+        let mut stem = file_part(name);
+        if stems.contains(&stem) {
+            stem = format!("{stem}_{class}");
+        }
+        stems.push(stem.clone());
         let (mut qmse, mut mpm) = (Vec::new(), Vec::new());
         for bin in 0..view.n_bins() {
             let kinds = [
