@@ -305,31 +305,7 @@ pub fn image_from_hits(
 ) -> Result<(Image, ExtentReport), IgError> {
     check_params(look, p)?;
     let g = &p.grid;
-    // Per group: its material factor (groups are few; looked up once per image).
-    let group_mat: Vec<Material> = mesh.groups.iter().map(|name| p.materials.get(name)).collect();
-    let mut pts: Vec<(f64, f64, f64)> = Vec::with_capacity(hits.len());
-    for h in hits {
-        let t = h.tri as usize;
-        let point = match p.point {
-            Point::Hit => h.point,
-            Point::Center => {
-                let idx = mesh.triangles.get(t).ok_or_else(|| mismatch(mesh, h.tri))?;
-                let vs = idx.map(|i| mesh.vertices.get(i as usize).copied());
-                match vs {
-                    [Some(a), Some(b), Some(c)] => (a + b + c) / 3.0,
-                    _ => return Err(mismatch(mesh, h.tri)),
-                }
-            }
-        };
-        let mat = mesh
-            .tri_group
-            .get(t)
-            .and_then(|&gi| group_mat.get(gi as usize))
-            .copied()
-            .unwrap_or(p.materials.default);
-        let (r, c) = look.project(point, p.plane);
-        pts.push((r, c, fc(h.cos_gamma, p.one_sided, &mat)));
-    }
+    let pts = project_hits(hits, mesh, look, p)?;
     let report = check_extent(look, g, pts.iter().map(|&(r, c, _)| (r, c)), p.extent)?;
     let inside = pts.iter().filter(|&&(r, c, _)| g.contains(r, c));
     let mut img = Image::zeros(g.rows, g.cols);
@@ -371,6 +347,99 @@ pub fn image_from_hits(
         }
     }
     Ok((img, report))
+}
+
+/// The same image as [`image_from_hits`] (to rounding) for [`Value::Amplitude`] in
+/// the slant plane, formed column by column: the hits of one ray-grid column share
+/// their cross-range coordinate `c = H.v` (rays run along `-s`, which is normal to
+/// `v`), so `sum_H w_H |h(r - r_H)|^2 |h(c - c_H)|^2` is one `rows`-vector per hit and
+/// one outer product per column, instead of one outer product per hit. That makes an
+/// IG on the finer SAL scatterer grid (4x the hits) cheap: the `ig-speckle` source
+/// forms its expected intensity this way. Other values and planes (whose hits do not
+/// share columns) and facet centres go through [`image_from_hits`].
+pub fn amplitude_by_columns(
+    hits: &[Hit],
+    a_ray: f64,
+    mesh: &Mesh,
+    look: Look,
+    p: &IgParams,
+) -> Result<(Image, ExtentReport), IgError> {
+    if p.value != Value::Amplitude || p.plane != Plane::Slant || p.point != Point::Hit {
+        return image_from_hits(hits, a_ray, mesh, look, p);
+    }
+    check_params(look, p)?;
+    let g = &p.grid;
+    let pts = project_hits(hits, mesh, look, p)?;
+    let report = check_extent(look, g, pts.iter().map(|&(r, c, _)| (r, c)), p.extent)?;
+    // (c, r, w) in pixel offsets from pixel 0, sorted by column (stable: ties keep
+    // hit order, so the sums run in a fixed order).
+    let mut v: Vec<(f64, f64, f64)> = pts
+        .iter()
+        .filter(|&&(r, c, _)| g.contains(r, c))
+        .map(|&(r, c, f)| (c / g.pitch + g.jc(), r / g.pitch + g.ic(), f * f * a_ray))
+        .filter(|&(_, _, w)| w != 0.0)
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (trow, tcol) = (trig_table(g.rows), trig_table(g.cols));
+    let mut img = Image::zeros(g.rows, g.cols);
+    let (mut acc, mut hr, mut hc) = (vec![0.0; g.rows], vec![0.0; g.rows], vec![0.0; g.cols]);
+    let mut start = 0;
+    while start < v.len() {
+        // One column: hits within 1e-9 pixel of its first one.
+        let c0 = v[start].0;
+        let end = start + v[start..].iter().take_while(|x| x.0 - c0 < 1e-9).count();
+        acc.iter_mut().for_each(|a| *a = 0.0);
+        for &(_, r, w) in &v[start..end] {
+            psf_row(r, &trow, &mut hr);
+            for (a, h) in acc.iter_mut().zip(&hr) {
+                *a += w * h;
+            }
+        }
+        psf_row(c0, &tcol, &mut hc);
+        accumulate::<1>(&mut img.data, g.cols, g.rows, &acc, &hc);
+        start = end;
+    }
+    img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
+    Ok((img, report))
+}
+
+/// [`amplitude_by_columns`] of the hits of `p.spec`'s ray grid (the scene's first
+/// hits seen from `look`): the expected amplitude of a SAL image of those scatterers.
+pub fn ig_image_by_columns(scene: &Scene, mesh: &Mesh, look: Look, p: &IgParams) -> Result<Image, IgError> {
+    check_params(look, p)?;
+    let rg = scene.cast_grid(look, &p.spec);
+    amplitude_by_columns(&rg.hits, rg.a_ray, mesh, look, p).map(|(image, _)| image)
+}
+
+/// The image coordinates `(r, c)` (metres) and `fc` of each hit under `p` (imaged
+/// point, plane, materials, sidedness), in hit order.
+fn project_hits(hits: &[Hit], mesh: &Mesh, look: Look, p: &IgParams) -> Result<Vec<(f64, f64, f64)>, IgError> {
+    // Per group: its material factor (groups are few; looked up once per image).
+    let group_mat: Vec<Material> = mesh.groups.iter().map(|name| p.materials.get(name)).collect();
+    let mut pts: Vec<(f64, f64, f64)> = Vec::with_capacity(hits.len());
+    for h in hits {
+        let t = h.tri as usize;
+        let point = match p.point {
+            Point::Hit => h.point,
+            Point::Center => {
+                let idx = mesh.triangles.get(t).ok_or_else(|| mismatch(mesh, h.tri))?;
+                let vs = idx.map(|i| mesh.vertices.get(i as usize).copied());
+                match vs {
+                    [Some(a), Some(b), Some(c)] => (a + b + c) / 3.0,
+                    _ => return Err(mismatch(mesh, h.tri)),
+                }
+            }
+        };
+        let mat = mesh
+            .tri_group
+            .get(t)
+            .and_then(|&gi| group_mat.get(gi as usize))
+            .copied()
+            .unwrap_or(p.materials.default);
+        let (r, c) = look.project(point, p.plane);
+        pts.push((r, c, fc(h.cos_gamma, p.one_sided, &mat)));
+    }
+    Ok(pts)
 }
 
 fn mismatch(mesh: &Mesh, tri: u32) -> IgError {

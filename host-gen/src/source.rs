@@ -6,7 +6,7 @@
 
 use crate::error::Error;
 use crate::geometry::{ImageGrid, Look};
-use crate::ig::{IgParams, ig_image};
+use crate::ig::{IgParams, ig_image, ig_image_by_columns};
 use crate::image::Image;
 use crate::mesh::Mesh;
 use crate::raycast::Scene;
@@ -107,7 +107,9 @@ impl TargetModel {
                     target: self.name.clone(),
                     source,
                 })?;
-                let ig = ig_image(self.scene(), self.mesh(), look, &p.ig).map_err(ig_err)?;
+                // Column by column: the same image as `ig_image` to rounding, and cheap
+                // on the SAL scatterer grid the source's IG uses by default.
+                let ig = ig_image_by_columns(self.scene(), self.mesh(), look, &p.ig).map_err(ig_err)?;
                 Prepared::IgSpeckle(Box::new(PreparedIgSpeckle::new(&ig, p).map_err(|source| {
                     Error::IgSpeckle {
                         target: self.name.clone(),

@@ -279,3 +279,52 @@ fn level_probabilities_match_monte_carlo_of_the_first_order_model() {
         assert!(ratio < 1.2, "SA {sa}: chi2/cells {ratio}");
     }
 }
+
+#[test]
+fn column_ig_equals_the_hit_by_hit_ig_and_the_sal_mean() {
+    // `ig_image_by_columns` (what the ig-speckle source uses) is `ig_image` to
+    // rounding, on the IG ray grid and on the SAL scatterer grid; on the latter it is
+    // the expected intensity of SAL images of the same look (the mean of 400 single
+    // looks, whose own relative error is 1/sqrt(400) per pixel, tracks it).
+    use host_gen::ig::ig_image_by_columns;
+    use host_gen::raycast::GridSpec;
+    for (name, az) in [("camry", 30.0), ("tacoma", 200.0)] {
+        let mesh = builtin(name).unwrap();
+        let sim = Simulator::new(&mesh);
+        let look = Look::new(az, 17.0);
+        for spec in [GridSpec::ig(), GridSpec::sal()] {
+            let p = IgParams {
+                spec,
+                ..IgParams::default()
+            };
+            let a = ig_image(sim.scene(), &mesh, look, &p).unwrap();
+            let b = ig_image_by_columns(sim.scene(), &mesh, look, &p).unwrap();
+            let peak = a.max();
+            let worst = a
+                .data
+                .iter()
+                .zip(&b.data)
+                .map(|(x, y)| (x * x - y * y).abs())
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-9 * peak * peak, "{name} refine {}: {worst}", spec.refine);
+        }
+        let p = IgParams {
+            spec: GridSpec::sal(),
+            ..IgParams::default()
+        };
+        let ig = ig_image_by_columns(sim.scene(), &mesh, look, &p).unwrap();
+        let prep = sim.prepare(look, &SalParams::sal()).unwrap();
+        let imgs: Vec<Image> = (0..400u64)
+            .into_par_iter()
+            .map(|s| prep.image(1, derive_seed(5, s)))
+            .collect();
+        let sup = support(&ig);
+        let mean: Vec<f64> = sup
+            .iter()
+            .map(|&k| imgs.iter().map(|i| i.data[k].powi(2)).sum::<f64>() / 400.0)
+            .collect();
+        let want: Vec<f64> = sup.iter().map(|&k| ig.data[k].powi(2)).collect();
+        let r = pearson(&mean, &want);
+        assert!(r > 0.99, "{name}: Pearson {r}");
+    }
+}

@@ -1,8 +1,23 @@
 //! CAD (IG) images that carry the SAL sensor's statistics (`DESIGN.md` section 5a).
 //!
 //! An IG amplitude image is the expectation of a SAL image: `IG^2 = E[SAL^2]` pixel by
-//! pixel (same scatterers, same `fc`, same Dirichlet point-spread function). The
-//! models here add the sensor's randomness without a phase history:
+//! pixel (same scatterers, same `fc`, same Dirichlet point-spread function) when the
+//! IG is formed on the SAL scatterer grid, which is what the `ig-speckle` source does
+//! ([`IgSpeckleParams::default`], [`crate::ig::ig_image_by_columns`]). The IG ray
+//! grid itself (refine 1, 4x sparser) is not the SAL mean: measured over the
+//! built-in targets (examples/sal_gap.rs, 15 looks at el 17, the mean of 200 single
+//! SAL looks) its dB Pearson against `E[SAL^2]` is 0.991 against 0.9985 for the SAL
+//! grid, and at SA 80 it puts 0.947 of the 20 dB support above the quantization
+//! floor where SAL puts 0.963 (SAL grid: 0.963); its nQ-4 mean-level map differs
+//! from SAL's by 0.046 per pixel (SAL grid: 0.013, the noise of 100 copies). That
+//! mean-image error, not the speckle statistics, was what kept ig-speckle templates
+//! below SAL-trained ones at every SA. Given the right mean, a pixel's marginal is
+//! exact in every model here (a SAL pixel is a sum of complex Gaussians: exponential
+//! per look, Gamma(SA) over SA looks), and templates (per-pixel level means and
+//! probabilities) depend on the joint statistics only through the image peak that
+//! sets the floor: the first-order model's peak is 1.7% higher in intensity than
+//! SAL's at SA 1 (2.52 against 2.47 times the mean peak) and within 0.1-1% at SA
+//! 5-80. The models add the sensor's randomness without a phase history:
 //!
 //! - [`first_order`]: `I = IG^2 G`, `G ~ Gamma(SA, 1/SA)` independently per pixel
 //!   ([`gamma_variate`], ChaCha8 stream 0 of the copy's seed); the image is `sqrt(I)`.
@@ -43,6 +58,7 @@ use rustfft::{Fft, FftPlanner};
 use super::speckle::{derive_seed, fill_cn01, look_rng};
 use crate::ig::{IgParams, dirichlet_power};
 use crate::image::Image;
+use crate::raycast::GridSpec;
 
 /// Which speckle model the `ig-speckle` source applies to the IG image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
@@ -71,9 +87,15 @@ pub struct IgSpeckleParams {
 }
 
 impl Default for IgSpeckleParams {
+    /// SA 1, no QPE, first-order speckle, and the IG formed on the SAL scatterer grid
+    /// ([`GridSpec::sal`]): its intensity is then `E[SAL^2]` of the same look exactly
+    /// (the IG ray grid, 4x sparser, misses faint pixels: see the module notes).
     fn default() -> Self {
         Self {
-            ig: IgParams::default(),
+            ig: IgParams {
+                spec: GridSpec::sal(),
+                ..IgParams::default()
+            },
             sa: 1,
             qpe: 0.0,
             model: SpeckleModel::FirstOrder,
