@@ -101,7 +101,8 @@ pub fn sal_source_af(mode: Mode, sa: usize, qpe: f64, autofocus: Autofocus) -> I
     })
 }
 
-/// The ig-speckle source (DESIGN 5a): the default IG, blurred by the PSF of `qpe`
+/// The ig-speckle source (DESIGN 5a): the IG on the SAL scatterer grid (its
+/// intensity is `E[SAL^2]`, [`IgSpeckleParams::default`]), blurred by the PSF of `qpe`
 /// radians, speckled by the first-order model with `sa` looks.
 pub fn ig_speckle_source(sa: usize, qpe: f64) -> ImageSource {
     ig_speckle_source_model(sa, qpe, SpeckleModel::FirstOrder)

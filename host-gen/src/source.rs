@@ -19,7 +19,8 @@ use crate::sim::{Mode, PreparedLook, SalParams, Simulator};
 pub enum ImageSource {
     /// IG images (deterministic; repeated copies are identical).
     Ig(IgParams),
-    /// IG images with the sensor's statistics (`DESIGN.md` section 5a): QPE blur,
+    /// IG images with the sensor's statistics (`DESIGN.md` section 5a): the IG of
+    /// `p.ig` (by default on the SAL scatterer grid, so its intensity is `E[SAL^2]`), QPE blur,
     /// then speckle of `sa` looks by the chosen model, a new draw per seed (training
     /// copies are seeded like SAL copies).
     IgSpeckle(IgSpeckleParams),
