@@ -6,7 +6,7 @@
 
 use crate::error::Error;
 use crate::geometry::{ImageGrid, Look};
-use crate::ig::{IgParams, ig_image};
+use crate::ig::{IgParams, ig_image, ig_image_by_columns};
 use crate::image::Image;
 use crate::mesh::Mesh;
 use crate::raycast::Scene;
@@ -19,7 +19,8 @@ use crate::sim::{Mode, PreparedLook, SalParams, Simulator};
 pub enum ImageSource {
     /// IG images (deterministic; repeated copies are identical).
     Ig(IgParams),
-    /// IG images with the sensor's statistics (`DESIGN.md` section 5a): QPE blur,
+    /// IG images with the sensor's statistics (`DESIGN.md` section 5a): the IG of
+    /// `p.ig` (by default on the SAL scatterer grid, so its intensity is `E[SAL^2]`), QPE blur,
     /// then speckle of `sa` looks by the chosen model, a new draw per seed (training
     /// copies are seeded like SAL copies).
     IgSpeckle(IgSpeckleParams),
@@ -107,7 +108,9 @@ impl TargetModel {
                     target: self.name.clone(),
                     source,
                 })?;
-                let ig = ig_image(self.scene(), self.mesh(), look, &p.ig).map_err(ig_err)?;
+                // Column by column: the same image as `ig_image` to rounding, and cheap
+                // on the SAL scatterer grid the source's IG uses by default.
+                let ig = ig_image_by_columns(self.scene(), self.mesh(), look, &p.ig).map_err(ig_err)?;
                 Prepared::IgSpeckle(Box::new(PreparedIgSpeckle::new(&ig, p).map_err(|source| {
                     Error::IgSpeckle {
                         target: self.name.clone(),
