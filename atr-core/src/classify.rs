@@ -2,12 +2,12 @@
 //! bin (optionally over registration shifts), declare the lowest score.
 //!
 //! The caller owns all memory: a [`Scratch`] whose pixel capacity is a const
-//! generic (`Scratch<2601>` for 51 x 51 images: 10,512 bytes). Nothing here
+//! generic (`Scratch<2601>` for 51 x 51 images: 15,712 bytes). Nothing here
 //! allocates, and nothing can panic: every size is checked up front and returned
 //! as a [`ClassifyError`].
 //!
 //! ```
-//! assert_eq!(atr_core::Scratch::<2601>::bytes(), 10_512);
+//! assert_eq!(atr_core::Scratch::<2601>::bytes(), 15_712);
 //! ```
 
 use crate::align::align;
@@ -58,6 +58,9 @@ pub struct Scratch<const N: usize> {
     /// above level 1.
     aligned: [u16; N],
     levels: [u8; N],
+    /// The decoded template of the class being scored: every pixel's QMSE mean or
+    /// MPM palette row.
+    rows: [u16; N],
     /// The MPM shift search's table of penalty changes.
     deltas: mpm::DeltaTable,
 }
@@ -68,6 +71,7 @@ impl<const N: usize> Scratch<N> {
         Self {
             aligned: [0; N],
             levels: [0; N],
+            rows: [0; N],
             deltas: mpm::DeltaTable::new(),
         }
     }
@@ -256,6 +260,7 @@ pub fn classify<const N: usize>(
             bin,
             levels,
             positions,
+            scratch.rows.get_mut(..pixels).unwrap_or(&mut []),
             scores.get_mut(..n_classes).unwrap_or(&mut []),
         );
     } else {
@@ -270,15 +275,19 @@ pub fn classify<const N: usize>(
             && h.index_width == 1
             && mpm::delta_table(pack.mpm_palette(), rows_in_use, h.n_levels, &mut scratch.deltas))
         .then_some(&scratch.deltas);
+        let rows = scratch.rows.get_mut(..pixels).unwrap_or(&mut []);
         for (class, slot) in scores.iter_mut().enumerate().take(n_classes) {
-            let template = pack.template(bin, class);
+            // Decoded once per class (a fill and one store per foreground pixel): the
+            // search then reads 2s + 1 adjacent pixels per test pixel directly.
+            decode(pack, opts.algorithm, bin, class, rows);
+            let rows: &[u16] = rows;
             let (score, shift) = match opts.algorithm {
                 Algorithm::Qmse => {
-                    let d = qmse::QmseDeltas::new(template, pack.qmse_palette(), h.qmse_frac_bits, h.n_levels);
+                    let d = qmse::QmseDeltas::new(rows, h.qmse_frac_bits, h.n_levels);
                     best_shift(&fg, levels, opts.max_shift, pack.qmse_base(bin, class), &d)
                 }
                 Algorithm::Mpm => {
-                    let d = mpm::MpmDeltas::new(template, pack.mpm_palette(), &mpm_lower, table);
+                    let d = mpm::MpmDeltas::new(rows, pack.mpm_palette(), &mpm_lower, table);
                     best_shift(&fg, levels, opts.max_shift, i64::from(pack.mpm_base(bin, class)), &d)
                 }
             };
@@ -303,6 +312,19 @@ pub fn classify<const N: usize>(
     })
 }
 
+/// Decodes template (`bin`, `class`) into `out`: every pixel's QMSE mean (QMSE)
+/// or palette row (MPM).
+fn decode(pack: &PackView<'_>, algorithm: Algorithm, bin: usize, class: usize, out: &mut [u16]) {
+    let t = pack.template(bin, class);
+    match algorithm {
+        Algorithm::Qmse => {
+            let means = pack.qmse_palette();
+            t.decode_with(out, |r| crate::pack::read_u16(means, r));
+        }
+        Algorithm::Mpm => t.decode(out),
+    }
+}
+
 /// Scores every class of `bin` at shift (0, 0) into `scores`: from the
 /// all-background base plus the pixels above level 1.
 fn score_unshifted(
@@ -311,6 +333,7 @@ fn score_unshifted(
     bin: usize,
     levels: &[u8],
     positions: &mut [u16],
+    rows: &mut [u16],
     scores: &mut [ClassScore],
 ) {
     let h = pack.header();
@@ -323,18 +346,12 @@ fn score_unshifted(
     }
     let fg = positions.get(..n_fg).unwrap_or(&[]);
     for (class, slot) in scores.iter_mut().enumerate() {
-        let template = pack.template(bin, class);
+        decode(pack, algorithm, bin, class, rows);
+        let rows: &[u16] = rows;
         let score = match algorithm {
-            Algorithm::Qmse => qmse::score_sparse(
-                &template,
-                pack.qmse_palette(),
-                pack.qmse_base(bin, class),
-                levels,
-                fg,
-                h.qmse_frac_bits,
-            ),
+            Algorithm::Qmse => qmse::score_sparse(rows, pack.qmse_base(bin, class), levels, fg, h.qmse_frac_bits),
             Algorithm::Mpm => i64::from(mpm::score_sparse(
-                &template,
+                rows,
                 pack.mpm_palette(),
                 pack.mpm_base(bin, class),
                 levels,

@@ -11,26 +11,23 @@
 //! Overflow: at most `2^16` terms of `|x| <= 2^15` sum to within `i32`
 //! (`65536 * -32768 = i32::MIN`), so the accumulator is an `i32` that cannot wrap.
 
-use crate::pack::{PALETTE_STRIDE, Template};
+use crate::pack::PALETTE_STRIDE;
+#[cfg(doc)]
+use crate::pack::Template;
 
 /// The MPM score of the pixels whose level is above 1 (`positions`, into
-/// `levels`) against `template` (rows into `palette`) whose all-level-1 score is
-/// `base`: `base + sum_k (penalty(p_k, L_k) - penalty(p_k, 1))`, the same integer
-/// as summing every pixel's penalty.
-pub(crate) fn score_sparse(
-    template: &Template<'_>,
-    palette: &[u8],
-    base: i32,
-    levels: &[u8],
-    positions: &[u16],
-) -> i32 {
+/// `levels`) against the template whose pixels have palette rows `rows` (into
+/// `palette`; [`Template::decode`]) and whose all-level-1 score is `base`:
+/// `base + sum_k (penalty(p_k, L_k) - penalty(p_k, 1))`, the same integer as
+/// summing every pixel's penalty.
+pub(crate) fn score_sparse(rows: &[u16], palette: &[u8], base: i32, levels: &[u8], positions: &[u16]) -> i32 {
     let (words, _) = palette.as_chunks::<2>();
     let mut acc = base;
     let pen = |k: usize| words.get(k).map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
     for &p in positions {
         let p = usize::from(p);
         let l = levels.get(p).copied().unwrap_or(1);
-        let k = template.row(p) << 4;
+        let k = usize::from(rows.get(p).copied().unwrap_or(0)) << 4;
         // Both penalties lie in i16, so their difference and the running sum
         // (bounded by the dense sum's range) stay inside i32.
         acc = acc.wrapping_add(pen(k | usize::from(l.wrapping_sub(1) & 15)).wrapping_sub(pen(k)));
@@ -38,12 +35,10 @@ pub(crate) fn score_sparse(
     acc
 }
 
-/// One MPM template's side of the registration search ([`crate::shift::best_shift`]).
-/// A pixel's change is `penalty(row, l) - penalty(row, 1)`; over `n` pixels that is
-/// `n` times the background row's change plus, per foreground pixel, its row's
-/// change minus the background's.
+/// One MPM template's side of the registration search ([`crate::shift::best_shift`]),
+/// given decoded ([`Template::decode`]): every pixel's palette row.
 pub(crate) struct MpmDeltas<'a> {
-    template: Template<'a>,
+    rows: &'a [u16],
     words: &'a [[u8; 2]],
     lower: &'a [i64; 17],
     /// The change table of [`delta_table`], if it was built.
@@ -150,18 +145,13 @@ pub(crate) fn lower_bounds(palette: &[u8], rows: usize, n_levels: u8) -> [i64; 1
 }
 
 impl<'a> MpmDeltas<'a> {
-    /// The template `template` (rows into `palette`), with `lower` from
-    /// [`lower_bounds`] of the same palette.
+    /// The template whose pixels have palette rows `rows` (into `palette`), with
+    /// `lower` from [`lower_bounds`] of the same palette.
     /// `table`, if given, must come from [`delta_table`] of the same palette.
-    pub(crate) fn new(
-        template: Template<'a>,
-        palette: &'a [u8],
-        lower: &'a [i64; 17],
-        table: Option<&'a DeltaTable>,
-    ) -> Self {
+    pub(crate) fn new(rows: &'a [u16], palette: &'a [u8], lower: &'a [i64; 17], table: Option<&'a DeltaTable>) -> Self {
         let (words, _) = palette.as_chunks::<2>();
         Self {
-            template,
+            rows,
             words,
             lower,
             table,
@@ -169,33 +159,23 @@ impl<'a> MpmDeltas<'a> {
     }
     /// `penalty(row, l) - penalty(row, 1)` from the palette.
     #[inline]
-    fn change(&self, row: usize, l: u8) -> i32 {
+    fn change(&self, row: u16, l: u8) -> i32 {
         let pen = |k: usize| self.words.get(k).map_or(0, |v| i32::from(i16::from_le_bytes(*v)));
-        let k = row << 4;
+        let k = usize::from(row) << 4;
         pen(k | usize::from(l.wrapping_sub(1) & 15)).wrapping_sub(pen(k))
     }
     /// The sums of [`crate::shift::Deltas::sum_row`] with `change(row)` the change
     /// of a pixel of palette row `row` at the call's level.
     #[inline]
-    fn sums<const W: usize>(&self, positions: &[u16], off: usize, change: impl Fn(usize) -> i32) -> [i64; W] {
-        let bg = change(self.template.background);
+    fn sums<const W: usize>(&self, positions: &[u16], off: usize, change: impl Fn(u16) -> i32) -> [i64; W] {
         // At most 2^15 positions per call: i32 sums of i16 differences.
-        let mut acc = [(positions.len() as i32).wrapping_mul(bg); W];
+        let mut acc = [0i32; W];
         for &p in positions {
             let q = usize::from(p).wrapping_sub(off);
-            let mut bits = self.template.window::<W>(q);
-            if bits == 0 {
-                continue;
-            }
-            let mut r = self.template.rank(q);
-            while bits != 0 {
-                let w = bits.trailing_zeros() as usize;
-                let v = change(self.template.entry(r)).wrapping_sub(bg);
-                if let Some(a) = acc.get_mut(w) {
-                    *a = a.wrapping_add(v);
+            if let Some(win) = self.rows.get(q..).and_then(|r| r.first_chunk::<W>()) {
+                for (a, &r) in acc.iter_mut().zip(win) {
+                    *a = a.wrapping_add(change(r));
                 }
-                r = r.wrapping_add(1);
-                bits &= bits.wrapping_sub(1);
             }
         }
         acc.map(i64::from)
@@ -210,15 +190,18 @@ impl crate::shift::Deltas for MpmDeltas<'_> {
         let mut acc: i32 = 0;
         for &p in positions {
             let q = usize::from(p).wrapping_sub(off);
-            acc = acc.wrapping_add(self.change(self.template.row(q), l));
+            acc = acc.wrapping_add(self.rows.get(q).map_or(0, |&r| self.change(r, l)));
         }
         i64::from(acc)
     }
     #[inline]
     fn sum_row<const W: usize>(&self, positions: &[u16], off: usize, l: u8) -> [i64; W] {
         match self.table.and_then(|t| t.block(l)) {
-            // A row below 256 indexes the 256-entry block without a check.
-            Some(block) => self.sums::<W>(positions, off, |row| block.get(row).copied().unwrap_or(0)),
+            // The table exists only for 1-byte packs, whose rows are below 256: as a
+            // u8 the row indexes the 256-entry block without a bounds check.
+            Some(block) => self.sums::<W>(positions, off, |row| {
+                block.get(usize::from(row as u8)).copied().unwrap_or(0)
+            }),
             None => self.sums::<W>(positions, off, |row| self.change(row, l)),
         }
     }
@@ -273,9 +256,11 @@ pub(crate) mod tests {
             let pos: Vec<u16> = (0..px as u16).filter(|&p| levels[p as usize] > 1).collect();
             for wide in [false, true] {
                 let t = Owned::new(&rows, 3, wide);
+                let mut decoded = vec![0u16; px];
+                t.view().decode(&mut decoded);
                 let base = dense(&rows, &palette, &all_one);
                 assert_eq!(
-                    score_sparse(&t.view(), &palette, base, &levels, &pos),
+                    score_sparse(&decoded, &palette, base, &levels, &pos),
                     dense(&rows, &palette, &levels),
                     "wide {wide} density {density}"
                 );

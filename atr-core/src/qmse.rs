@@ -11,26 +11,21 @@
 //! entry of the QMSE palette, addressed through the template's background row or
 //! its foreground entries.
 
-use crate::pack::{Template, read_u16};
+#[cfg(doc)]
+use crate::pack::Template;
 
 /// The QMSE score of the pixels whose level is above 1 (`positions`, into
-/// `levels`) against `template` (rows into `means`, `u16` LE) whose all-level-1
-/// score is `base`: `base + sum_k [((L_k << f) - T_k)^2 - ((1 << f) - T_k)^2]`,
-/// the same integer as summing every pixel's term.
-pub(crate) fn score_sparse(
-    template: &Template<'_>,
-    means: &[u8],
-    base: i64,
-    levels: &[u8],
-    positions: &[u16],
-    frac_bits: u8,
-) -> i64 {
+/// `levels`) against the template whose pixels have the means `means` (decoded by
+/// [`Template::decode_with`]) and whose all-level-1 score is `base`:
+/// `base + sum_k [((L_k << f) - T_k)^2 - ((1 << f) - T_k)^2]`, the same integer as
+/// summing every pixel's term.
+pub(crate) fn score_sparse(means: &[u16], base: i64, levels: &[u8], positions: &[u16], frac_bits: u8) -> i64 {
     let f = u32::from(frac_bits & 15);
     let one = 1i32 << f;
     let mut acc = base;
     for &p in positions {
         let p = usize::from(p);
-        let t = i32::from(read_u16(means, template.row(p)));
+        let t = means.get(p).map_or(0, |&m| i32::from(m));
         let l = i32::from(levels.get(p).copied().unwrap_or(1));
         let d = (l << f).wrapping_sub(t);
         let d1 = one.wrapping_sub(t);
@@ -43,33 +38,23 @@ pub(crate) fn score_sparse(
 /// A test level `l` on template value `T` changes the all-background term by
 /// `((l << f) - T)^2 - ((1 << f) - T)^2 = ((l - 1) << f) * (((l + 1) << f) - 2T)`,
 /// which falls as `T` rises: a validated pack's `T <= nQ << f` bounds it below.
-/// The sums need only `sum T` over the pixels, which is the background mean times
-/// their count plus, per foreground pixel, its mean minus the background's.
+/// The template is given decoded ([`Template::decode_with`]): every pixel's mean.
 pub(crate) struct QmseDeltas<'a> {
-    template: Template<'a>,
-    means: &'a [u8],
-    background: i64,
+    means: &'a [u16],
     frac_bits: u32,
     t_max: i64,
 }
 
 impl<'a> QmseDeltas<'a> {
-    /// The template `template` (rows into `means`, `u16` LE) of a pack with
+    /// The template whose pixels have the means `means`, of a pack with
     /// `n_levels` levels.
-    pub(crate) fn new(template: Template<'a>, means: &'a [u8], frac_bits: u8, n_levels: u8) -> Self {
+    pub(crate) fn new(means: &'a [u16], frac_bits: u8, n_levels: u8) -> Self {
         let frac_bits = u32::from(frac_bits & 15);
         Self {
-            template,
             means,
-            background: i64::from(read_u16(means, template.background)),
             frac_bits,
             t_max: i64::from(n_levels) << frac_bits,
         }
-    }
-    /// The mean of palette row `row`.
-    #[inline]
-    fn mean(&self, row: usize) -> i64 {
-        i64::from(read_u16(self.means, row))
     }
 }
 
@@ -79,7 +64,7 @@ impl crate::shift::Deltas for QmseDeltas<'_> {
         let mut t_sum: i64 = 0;
         for &p in positions {
             let q = usize::from(p).wrapping_sub(off);
-            t_sum = t_sum.wrapping_add(self.mean(self.template.row(q)));
+            t_sum = t_sum.wrapping_add(self.means.get(q).map_or(0, |&m| i64::from(m)));
         }
         let l = i64::from(l);
         let a = l.wrapping_sub(1) << self.frac_bits;
@@ -89,29 +74,19 @@ impl crate::shift::Deltas for QmseDeltas<'_> {
     }
     #[inline]
     fn sum_row<const W: usize>(&self, positions: &[u16], off: usize, l: u8) -> [i64; W] {
-        let n = positions.len() as i64;
-        let mut t_sum = [n.wrapping_mul(self.background); W];
+        let mut t_sum = [0i64; W];
         for &p in positions {
             let q = usize::from(p).wrapping_sub(off);
-            let mut bits = self.template.window::<W>(q);
-            if bits == 0 {
-                continue;
-            }
-            let mut r = self.template.rank(q);
-            while bits != 0 {
-                let w = bits.trailing_zeros() as usize;
-                let v = self.mean(self.template.entry(r)).wrapping_sub(self.background);
-                if let Some(t) = t_sum.get_mut(w) {
-                    *t = t.wrapping_add(v);
+            if let Some(win) = self.means.get(q..).and_then(|r| r.first_chunk::<W>()) {
+                for (t, &m) in t_sum.iter_mut().zip(win) {
+                    *t = t.wrapping_add(i64::from(m));
                 }
-                r = r.wrapping_add(1);
-                bits &= bits.wrapping_sub(1);
             }
         }
         let l = i64::from(l);
         let a = l.wrapping_sub(1) << self.frac_bits;
         let b = l.wrapping_add(1) << self.frac_bits;
-        let nb = n.wrapping_mul(b);
+        let nb = (positions.len() as i64).wrapping_mul(b);
         t_sum.map(|t| a.wrapping_mul(nb.wrapping_sub(t.wrapping_mul(2))))
     }
     fn lower(&self, l: u8) -> i64 {
@@ -150,12 +125,13 @@ pub(crate) mod tests {
             x
         };
         let palette: Vec<u16> = (0..40).map(|_| (next() % (15 << 11)) as u16 + (1 << 11)).collect();
-        let bytes: Vec<u8> = palette.iter().flat_map(|v| v.to_le_bytes()).collect();
         let rows: Vec<usize> = (0..px)
             .map(|_| if next() % 3 == 0 { (next() % 40) as usize } else { 7 })
             .collect();
         let per_pixel: Vec<u16> = rows.iter().map(|&r| palette[r]).collect();
         let t = Owned::new(&rows, 7, false);
+        let mut decoded = vec![0u16; px];
+        t.view().decode_with(&mut decoded, |r| palette[r]);
         let base = dense(&per_pixel, &vec![1u8; px], 11);
         for density in [0u32, 5, 50, 100] {
             let levels: Vec<u8> = (0..px)
@@ -169,7 +145,7 @@ pub(crate) mod tests {
                 .collect();
             let pos: Vec<u16> = (0..px as u16).filter(|&p| levels[p as usize] > 1).collect();
             assert_eq!(
-                score_sparse(&t.view(), &bytes, base, &levels, &pos, 11),
+                score_sparse(&decoded, base, &levels, &pos, 11),
                 dense(&per_pixel, &levels, 11)
             );
         }

@@ -445,6 +445,8 @@ mod tests {
                 counts.into_iter().max_by_key(|&(r, c)| (c, std::cmp::Reverse(r))).map_or(0, |(r, _)| r)
             };
             let compact = crate::pack::template::build::Owned::new(&rows_of, background, wide);
+            let mut dense_rows = vec![0u16; px];
+            compact.view().decode(&mut dense_rows);
             let lv = image(&mut rng, rows, cols, nq, &b);
             let base = i64::from(crate::mpm::tests::dense(&rows_of, &palette, &vec![1u8; px]));
             let lower = crate::mpm::lower_bounds(&palette, n_rows, nq);
@@ -455,7 +457,7 @@ mod tests {
             let want = exhaustive(&lv, rows, cols, s, |t| i64::from(crate::mpm::tests::dense(&rows_of, &palette, t)));
             // With the change table where it fits, and with the two-lookup path.
             for t in [has_table.then_some(&table), None] {
-                let d = crate::mpm::MpmDeltas::new(compact.view(), &palette, &lower, t);
+                let d = crate::mpm::MpmDeltas::new(&dense_rows, &palette, &lower, t);
                 prop_assert_eq!(best_shift(&fg, &lv, s, base, &d), want);
             }
         }
@@ -488,12 +490,14 @@ mod tests {
             palette.sort_unstable();
             palette.dedup();
             let rows_of: Vec<usize> = means.iter().map(|m| palette.binary_search(m).unwrap()).collect();
-            let bytes: Vec<u8> = palette.iter().flat_map(|v| v.to_le_bytes()).collect();
             let wide = palette.len() > 256 || rng.random_bool(0.3);
             let compact = crate::pack::template::build::Owned::new(&rows_of, rows_of[0], wide);
+            let mut decoded = vec![0u16; px];
+            compact.view().decode_with(&mut decoded, |r| palette[r]);
+            prop_assert_eq!(&decoded, &means);
             let lv = image(&mut rng, rows, cols, nq, &b);
             let base = crate::qmse::tests::dense(&means, &vec![1u8; px], f);
-            let d = crate::qmse::QmseDeltas::new(compact.view(), &bytes, f, nq);
+            let d = crate::qmse::QmseDeltas::new(&decoded, f, nq);
             let mut pos = vec![0u16; px];
             let fg = foreground(&lv, rows, cols, s, &mut pos);
             let got = best_shift(&fg, &lv, s, base, &d);
@@ -510,11 +514,16 @@ mod tests {
         let palette: Vec<u8> = [1u16, 2, 3, 4].iter().flat_map(|v| (v << 11).to_le_bytes()).collect();
         let rows_of: Vec<usize> = (0..42).map(|k| k % 4).collect();
         let compact = crate::pack::template::build::Owned::new(&rows_of, 0, false);
+        let mut decoded = vec![0u16; 42];
+        compact.view().decode_with(&mut decoded, |r| {
+            u16::from_le_bytes([palette[2 * r], palette[2 * r + 1]])
+        });
+        assert_eq!(decoded, means);
         let lv = vec![1u8; 42];
         let mut pos = vec![0u16; 42];
         let fg = foreground(&lv, rows, cols, 2, &mut pos);
         let base = crate::qmse::tests::dense(&means, &lv, 11);
-        let d = crate::qmse::QmseDeltas::new(compact.view(), &palette, 11, 4);
+        let d = crate::qmse::QmseDeltas::new(&decoded, 11, 4);
         let got = best_shift(&fg, &lv, 2, base, &d);
         assert_eq!(got, (base, Shift::default()));
     }

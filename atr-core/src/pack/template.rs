@@ -4,8 +4,9 @@
 //!
 //! Pixel `q`'s palette row is the background row when bit `q` is clear, else the
 //! foreground entry number `rank(q)`, the set bits before `q`: the word's stored
-//! count of earlier set bits plus a popcount inside the word. Constant time, so the
-//! registration search reads any template pixel directly.
+//! count of earlier set bits plus a popcount inside the word: constant time. To
+//! score, [`Template::decode`] writes every pixel's row (or, with
+//! [`Template::decode_with`], its QMSE mean) to the caller's scratch.
 
 use super::field::MASK_WORD_BITS;
 
@@ -60,13 +61,31 @@ impl Template<'_> {
             self.background
         }
     }
-    /// Bits `w = 0..W` (`W <= 8`) say whether pixel `q + w` is foreground.
+    /// Writes every pixel's palette row to `out`: the background row everywhere,
+    /// then the foreground entries at the set bits (one `trailing_zeros` per set
+    /// bit, no popcount). The dense form the registration search reads `2s + 1`
+    /// adjacent pixels of at a time.
+    pub(crate) fn decode(&self, out: &mut [u16]) {
+        self.decode_with(out, |r| r as u16);
+    }
+    /// [`Template::decode`] with each palette row `r` written as `value(r)`.
     #[inline]
-    pub(crate) fn window<const W: usize>(&self, q: usize) -> u32 {
-        let at = q / 8;
-        let lo = u32::from(self.mask.get(at).copied().unwrap_or(0));
-        let hi = u32::from(self.mask.get(at.wrapping_add(1)).copied().unwrap_or(0));
-        ((lo | hi << 8) >> (q % 8)) & ((1u32 << W).wrapping_sub(1))
+    pub(crate) fn decode_with(&self, out: &mut [u16], value: impl Fn(usize) -> u16) {
+        out.fill(value(self.background));
+        let mut r = 0usize;
+        let (words, _) = self.mask.as_chunks::<4>();
+        for (k, w) in words.iter().enumerate() {
+            let mut bits = u32::from_le_bytes(*w);
+            let base = k.wrapping_mul(MASK_WORD_BITS);
+            while bits != 0 {
+                let p = base.wrapping_add(bits.trailing_zeros() as usize);
+                if let Some(o) = out.get_mut(p) {
+                    *o = value(self.entry(r));
+                }
+                r = r.wrapping_add(1);
+                bits &= bits.wrapping_sub(1);
+            }
+        }
     }
 }
 
@@ -129,21 +148,19 @@ pub(crate) mod build {
     }
 
     #[test]
-    fn rows_and_windows_read_back() {
+    fn rows_read_back_by_rank_and_decoded() {
         let rows: Vec<usize> = (0..100)
             .map(|p| if p % 7 == 0 || p > 90 { p % 5 + 1 } else { 0 })
             .collect();
         for wide in [false, true] {
             let t = Owned::new(&rows, 0, wide);
             let v = t.view();
+            let mut dense = vec![0u16; rows.len()];
+            v.decode(&mut dense);
             for (p, &r) in rows.iter().enumerate() {
                 assert_eq!(v.row(p), r, "pixel {p}");
+                assert_eq!(usize::from(dense[p]), r, "decoded pixel {p}");
                 assert_eq!(v.is_foreground(p), r != 0);
-                let w = v.window::<7>(p);
-                for k in 0..7 {
-                    let want = rows.get(p + k).is_some_and(|&r| r != 0);
-                    assert_eq!(w >> k & 1 != 0, want, "window {p}+{k}");
-                }
             }
         }
     }
