@@ -10,13 +10,30 @@
 # the merged results.csv is byte-identical to a single-machine run whatever the
 # number of shards. Build once on the login node first:
 #   cargo build --release -p firmware-sim
+# The binary: $SALATR_BIN if set (sbatch exports the environment), else
+# target/release/firmware-sim under $SALATR_REPO, else under the directory sbatch
+# was run from ($SLURM_SUBMIT_DIR: submit from the repository's root). Not $0:
+# under Slurm that is slurmd's spooled copy of this script, not the repository.
+# scripts/slurm-selftest.sh runs this script on a one-node Slurm on localhost.
 #SBATCH --job-name=salatr-study
 #SBATCH --cpus-per-task=4
 #SBATCH --mem=8G
 #SBATCH --time=04:00:00
 #SBATCH --output=salatr-%A_%a.log
 set -euo pipefail
-bin="${SALATR_BIN:-$(dirname "$0")/../target/release/firmware-sim}"
+if [ -n "${SALATR_BIN:-}" ]; then
+  bin=$SALATR_BIN
+elif [ -n "${SALATR_REPO:-}" ]; then
+  bin=$SALATR_REPO/target/release/firmware-sim
+elif [ -n "${SLURM_SUBMIT_DIR:-}" ]; then
+  bin=$SLURM_SUBMIT_DIR/target/release/firmware-sim
+else
+  bin=$(dirname "$0")/../target/release/firmware-sim
+fi
+if [ ! -x "$bin" ]; then
+  echo "slurm-study.sbatch: $bin is not an executable (set SALATR_BIN or SALATR_REPO, or submit from the repository root after cargo build --release -p firmware-sim)" >&2
+  exit 2
+fi
 if [ "${1:-}" = "--merge" ]; then
   out="$2"
   exec "$bin" merge --out "$out/merged" "$out"/shard-*
