@@ -11,15 +11,22 @@
 #![no_main]
 
 use atr_core::pack::MAX_PIXELS;
+use atr_core::{Algorithm, ClassifyError, Options, Pack, PackView, Pose, Scratch, classify};
 use atr_model::pack_write::reseal;
-use atr_core::{Algorithm, ClassifyError, Options, Pack, Pose, Scratch, classify};
 use libfuzzer_sys::fuzz_target;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
-/// The probe's pack (51 x 51, 3 classes, QMSE and MPM).
-static PACK: &[u8] = include_bytes!("../../probe/data/probe.atrpack");
-/// A small golden pack (15 x 15, nQ = 8, 6 bins, 2 classes, 2-byte MPM indices).
-static SMALL: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.atrpack");
+/// The packs bits 3-4 of the mode byte choose from: two generated small ones, the
+/// golden `nq8_15x15` (15 x 15, nQ = 8, 6 bins, 2 classes, 2-byte MPM indices) and
+/// the probe's (51 x 51, 3 classes).
+static PACKS: [&[u8]; 4] = [
+    include_bytes!("../packs/tiny.atrpack"),
+    include_bytes!("../packs/wide.atrpack"),
+    include_bytes!("../../tests/golden/nq8_15x15.atrpack"),
+    include_bytes!("../../probe/data/probe.atrpack"),
+];
+/// The embedded packs, validated on first use.
+static VALID: OnceLock<[PackView<'static>; 4]> = OnceLock::new();
 /// Scratch for the largest geometry a (mutated) pack may declare.
 static SCRATCH: Mutex<Scratch<MAX_PIXELS>> = Mutex::new(Scratch::new());
 
@@ -36,9 +43,10 @@ fuzz_target!(|input: &[u8]| {
     };
     let Some(pose) = take(&mut data, 8) else { return };
     let pose = i64::from_le_bytes(pose.try_into().unwrap_or([0; 8]));
-    let base = if mode & 8 != 0 { SMALL } else { PACK };
+    let which = usize::from(mode >> 3) % PACKS.len();
+    let base = PACKS[which];
     let mutated: Vec<u8>;
-    let bytes: &[u8] = if mode & 1 != 0 {
+    let pack = if mode & 1 != 0 {
         let Some(&[n]) = take(&mut data, 1) else { return };
         let mut copy = base.to_vec();
         for _ in 0..n {
@@ -48,11 +56,12 @@ fuzz_target!(|input: &[u8]| {
         }
         reseal(&mut copy);
         mutated = copy;
-        &mutated
+        let Ok(pack) = Pack::from_bytes(&mutated) else { return };
+        pack
     } else {
-        base
+        // The embedded packs are validated once (pack_from_bytes fuzzes validation).
+        VALID.get_or_init(|| PACKS.map(|b| Pack::from_bytes(b).expect("embedded pack is valid")))[which].clone()
     };
-    let Ok(pack) = Pack::from_bytes(bytes) else { return };
     let raw: Vec<u16> = data.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect();
     let image: Vec<u16> = if mode & 4 != 0 || raw.is_empty() {
         raw

@@ -7,8 +7,8 @@
 #![no_main]
 
 use atr_core::pack::{MAX_PIXELS, PREAMBLE_LEN};
-use atr_model::pack_write::reseal;
 use atr_core::{Algorithm, Options, Pack, PackView, Pose, Scratch, classify};
+use atr_model::pack_write::reseal;
 use libfuzzer_sys::fuzz_target;
 use std::sync::Mutex;
 
