@@ -27,7 +27,7 @@ targets=("$@")
 flags=(--release --debug-assertions --sanitizer "${FUZZ_SANITIZER:-address}")
 max_len() {
   case $1 in
-    pack_from_bytes) echo 16384 ;; # v1 MPM packs carry a 256-row palette (8 KiB)
+    pack_from_bytes) echo 18432 ;; # MPM packs carry a 256-row palette (8 KiB); two packs back to back
     classify) echo 1024 ;;         # images repeat to the pack's size
     load_obj | load_stl | load_facet) echo 16384 ;;
     *) echo 4096 ;;

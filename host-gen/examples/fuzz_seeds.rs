@@ -196,6 +196,7 @@ fn build_pack(case: &PackCase, seed: u64) -> Result<Vec<u8>> {
         source: "fuzz".into(),
         qmse: case.qmse,
         mpm: case.mpm,
+        ..PackMeta::default()
     };
     let (bytes, report) = write_pack(&templates, &meta)?;
     if case.wide != (report.index_width == 2) {
