@@ -10,14 +10,18 @@
 //!   [`atr_core::pack::field`]);
 //! - [`mod@reference`]: the whole pipeline in float64, to bound what the integer
 //!   arithmetic costs;
+//! - [`calibrate`]: rejection thresholds from held-apart looks' own-class scores
+//!   at an acceptance target;
 //! - [`templates`]: the trained templates and their configuration, shared by the
 //!   three above;
 //! - [`units`]: degrees and decibels into the core's integer formats.
 //!
 //! Module dependencies form a DAG: `templates` and `units` depend on no other
 //! module; `reference` on `templates`; `train` on `templates`, `units` and
-//! `reference`; `pack_write` on `templates` and `units`.
+//! `reference`; `pack_write` on `templates` and `units`; `calibrate` on none (it reads a
+//! written pack through atr-core).
 
+pub mod calibrate;
 pub mod pack_write;
 pub mod reference;
 pub mod templates;

@@ -10,6 +10,7 @@
 //! which shard or thread ran the unit.
 
 use atr_core::{Algorithm, AutoOptions, Options, Pack, PackView, Pose, Scratch, classify, classify_auto};
+use atr_model::calibrate::{Calibration, Thresholds};
 use atr_model::units::PoseDegrees;
 use host_gen::geometry::Look;
 use host_gen::sensor::{Gain, to_u16};
@@ -64,6 +65,8 @@ pub struct PackEntry {
     pub factors: Factors,
     /// The pack's bytes.
     pub bytes: Vec<u8>,
+    /// The pack's rejection thresholds, if it has any.
+    pub thresholds: Option<Calibration>,
 }
 
 /// Where the estimated pose handed to atr-core comes from.
@@ -97,6 +100,10 @@ pub struct Cell {
     pub pose_source: PoseSource,
     /// Every factor of the cell (pack, test and cell factors), for reports.
     pub factors: Factors,
+    /// The rejection thresholds of the cell's pack and algorithm, `[bin][class]`
+    /// (absent: the pack has none, every decision is accepted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thresholds: Option<Vec<i64>>,
 }
 
 /// What a report needs to know about an eval job.
@@ -116,6 +123,17 @@ pub struct EvalSpec {
     pub packs: Vec<String>,
     /// Free-form description of the size that ran.
     pub size: String,
+    /// Confuser names (meshes not in the library); their decisions carry
+    /// `true_class = classes.len() + index`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub confusers: Vec<String>,
+}
+
+impl EvalSpec {
+    /// Whether `true_class` is a confuser, not a library class.
+    pub fn is_confuser(&self, true_class: usize) -> bool {
+        true_class >= self.classes.len()
+    }
 }
 
 crate::csv_record! {
@@ -143,6 +161,9 @@ crate::csv_record! {
         pub scores: Spaced<i64>,
         /// Best registration shift per class.
         pub shifts: Spaced<Shift>,
+        /// 1 if the decision is accepted (the declared class's score is within its
+        /// threshold, or the pack has none), 0 if it is "unknown".
+        pub accepted: u8,
     }
 }
 
@@ -159,6 +180,9 @@ enum Frames {
 pub struct EvalJob<'a> {
     kind: Kind,
     targets: &'a [TargetModel],
+    confusers: &'a [TargetModel],
+    /// Per cell, its thresholds as a table.
+    thresholds: Vec<Option<Thresholds>>,
     views: Vec<PackView<'a>>,
     tests: Vec<TestSet>,
     spec: EvalSpec,
@@ -176,10 +200,13 @@ fn bad(m: String) -> Error {
 impl<'a> EvalJob<'a> {
     /// A job of `kind` classifying `tests` with `packs` under `cells`. Every pack
     /// must hold the targets' classes in the same order and 51 x 51 images.
+    /// `confusers` (not in the packs) add test images of their own, after the
+    /// library's.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         kind: Kind,
         targets: &'a [TargetModel],
+        confusers: &'a [TargetModel],
         packs: &'a [PackEntry],
         tests: Vec<TestSet>,
         cells: Vec<Cell>,
@@ -211,6 +238,17 @@ impl<'a> EvalJob<'a> {
             }
             views.push(v);
         }
+        let mut cells = cells;
+        let mut thresholds = Vec::new();
+        for c in &mut cells {
+            let table = packs
+                .get(c.pack)
+                .and_then(|p| p.thresholds.as_ref())
+                .and_then(|cal| cal.table(c.algorithm))
+                .cloned();
+            c.thresholds = table.as_ref().map(|t| t.values.clone());
+            thresholds.push(table);
+        }
         for c in &cells {
             let v = views
                 .get(c.pack)
@@ -232,7 +270,7 @@ impl<'a> EvalJob<'a> {
         let az: Vec<Vec<f64>> = tests.iter().map(|t| azimuths(t.az_step_deg)).collect();
         let mut units = Vec::new();
         for (t, a) in az.iter().enumerate() {
-            for c in 0..targets.len() {
+            for c in 0..targets.len() + confusers.len() {
                 for k in 0..a.len() {
                     units.push((t, c, k));
                 }
@@ -246,10 +284,13 @@ impl<'a> EvalJob<'a> {
             tests: tests.iter().map(|t| t.label.clone()).collect(),
             packs: packs.iter().map(|p| p.label.clone()).collect(),
             size: size.to_string(),
+            confusers: confusers.iter().map(|t| t.name.clone()).collect(),
         };
         Ok(Self {
             kind,
             targets,
+            confusers,
+            thresholds,
             views,
             tests,
             spec,
@@ -276,7 +317,10 @@ impl Job for EvalJob<'_> {
     fn run_unit(&self, u: usize) -> Result<Vec<EvalRecord>> {
         let &(t, c, k) = self.units.get(u).ok_or_else(|| bad(format!("unit {u} out of range")))?;
         let test = &self.tests[t];
-        let target = &self.targets[c];
+        let target = match c.checked_sub(self.targets.len()) {
+            Some(j) => &self.confusers[j],
+            None => &self.targets[c],
+        };
         let az = self.az[t][k];
         let look = Look::new(az, test.el_deg);
         let cells: Vec<(usize, &Cell)> = self
@@ -333,18 +377,24 @@ impl Job for EvalJob<'_> {
                         (a.pose.degrees(), a.decision)
                     }
                 };
+                let declared = usize::from(d.class);
+                let accepted = self.thresholds[ci].as_ref().is_none_or(|t| {
+                    let score = d.scores().get(declared).map_or(i64::MAX, |s| s.score);
+                    t.accepts(usize::from(d.bin), declared, score, 1.0)
+                });
                 out.push(EvalRecord {
                     cell: ci,
                     run,
                     true_class: c,
                     az_deg: Fixed(az),
                     est_pose_deg: Fixed(est),
-                    declared_class: usize::from(d.class),
+                    declared_class: declared,
                     bin: d.bin,
                     zero_image: u8::from(d.zero_image()),
                     saturated: frame.saturated,
                     scores: Spaced(d.scores().iter().map(|s| s.score).collect()),
                     shifts: Spaced(d.scores().iter().map(|s| Shift::from(s.shift)).collect()),
+                    accepted: u8::from(accepted),
                 });
             }
         }
@@ -366,6 +416,7 @@ mod tests {
             max_shift: 2,
             pose_error: 4.0,
             pose_source: PoseSource::Given,
+            thresholds: None,
             factors: Factors {
                 algorithm: Some(Algorithm::Mpm),
                 qpe: Some(std::f64::consts::FRAC_PI_2),
@@ -382,6 +433,7 @@ mod tests {
             tests: vec!["sal".into()],
             packs: vec!["ig-nq4-bin10".into(), "x".into()],
             size: "tiny".into(),
+            confusers: Vec::new(),
         };
         let meta = JobMeta::new::<EvalRecord>(Kind::Demo, 12, spec);
         let text = serde_json::to_string_pretty(&meta).unwrap();
@@ -405,7 +457,7 @@ mod tests {
         assert_eq!(back_old, meta);
         assert_eq!(
             meta.header.join(","),
-            "unit,cell,run,true_class,az_deg,est_pose_deg,declared_class,bin,zero_image,saturated,scores,shifts"
+            "unit,cell,run,true_class,az_deg,est_pose_deg,declared_class,bin,zero_image,saturated,scores,shifts,accepted"
         );
     }
 }

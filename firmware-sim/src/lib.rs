@@ -18,9 +18,11 @@
 //!   typed CSV records whose header is their field names;
 //! - [`plot`] and [`stats`] (with [`stats::anova`]): plotting and statistics, which
 //!   know nothing of studies;
+//! - [`confuser`]: `--confuser` mesh SPECs (vehicles outside the library);
 //! - [`error`]: the [`Error`] enum every layer returns.
 
 pub mod cli;
+pub mod confuser;
 pub mod error;
 pub mod eval;
 pub mod factors;

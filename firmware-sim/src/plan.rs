@@ -203,6 +203,7 @@ pub fn build_packs_step(
                     ..Factors::default()
                 },
                 bytes,
+                thresholds: None,
             });
         }
     }
@@ -253,6 +254,7 @@ pub fn cross_cells(
                     pose_error: e,
                     pose_source: crate::eval::PoseSource::Given,
                     factors,
+                    thresholds: None,
                 });
             }
         }

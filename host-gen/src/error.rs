@@ -73,6 +73,8 @@ pub enum Error {
     },
     /// Templates could not be rounded into a pack.
     PackWrite(WriteError),
+    /// Rejection thresholds could not be calibrated.
+    Calibrate(atr_model::calibrate::CalibrateError),
     /// A template pack read back failed atr-core's checks.
     Pack {
         /// The pack file.
@@ -98,6 +100,7 @@ impl fmt::Display for Error {
             Error::Train { class: Some(c), source } => write!(f, "{c}: {source}"),
             Error::Train { class: None, source } => source.fmt(f),
             Error::PackWrite(e) => e.fmt(f),
+            Error::Calibrate(e) => e.fmt(f),
             Error::Pack { path, source } => write!(f, "{}: {source}", path.display()),
         }
     }
@@ -118,6 +121,7 @@ impl std::error::Error for Error {
             Error::Sim { source, .. } => Some(source),
             Error::Train { source, .. } => Some(source),
             Error::PackWrite(e) => Some(e),
+            Error::Calibrate(e) => Some(e),
             Error::Pack { source, .. } => Some(source),
         }
     }

@@ -10,6 +10,7 @@
 //! [`atr_model::pack_write`]. Images are formed in parallel and added to the trainer
 //! in a fixed order: the pack's bytes do not depend on the thread count.
 
+use atr_model::calibrate::{Calibration, Granularity, HeldApart, calibrate};
 use atr_model::pack_write::{PackMeta, WriteReport, write_pack};
 use atr_model::templates::{Templates, TrainConfig};
 use atr_model::train::{DEFAULT_HEDGE, FrontEnd, Trainer};
@@ -127,6 +128,90 @@ pub fn training_set(
         out.extend(r?);
     }
     Ok(out)
+}
+
+/// The seed of copy `dup` of held-apart look `look` of class `class`: a family of its
+/// own, disjoint from the training seeds ([`image_seed`]) and the test seeds.
+pub fn held_apart_seed(seed: u64, class: usize, look: usize, dup: usize) -> u64 {
+    image_seed(derive_seed(seed, 0xca1b_0a7e), class, look, dup)
+}
+
+/// The held-apart looks that calibrate rejection thresholds
+/// ([`atr_model::calibrate`]): the training elevation, azimuths half a training
+/// step off the training grid (`step/2 + k step`), `dups` copies each with speckle
+/// seeded by [`held_apart_seed`]; no image of it trains a template and none is a
+/// test look (tests use their own elevation and seeds). Same order and thread
+/// independence as [`training_set`].
+pub fn held_apart_set(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    spec: &TrainSpec,
+    dups: usize,
+    progress: bool,
+) -> Result<Vec<TrainImage>, Error> {
+    let shifted = TrainSpec {
+        n_dups: dups.max(1),
+        ..spec.clone()
+    };
+    let half = spec.az_step_deg / 2.0;
+    let az: Vec<f64> = spec.azimuths().iter().map(|a| a + half).collect();
+    let bar = crate::io::progress::bar(progress, (targets.len() * az.len()) as u64, "held-apart looks");
+    let jobs: Vec<(usize, usize)> = (0..targets.len())
+        .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
+        .collect();
+    let images: Vec<Result<Vec<TrainImage>, Error>> = jobs
+        .par_iter()
+        .map(|&(c, k)| {
+            let look = Look::new(az[k], shifted.el_deg);
+            let r = targets[c].prepare(source, look).and_then(|prep| {
+                let one = |seed| {
+                    Ok(TrainImage {
+                        class: c,
+                        az_deg: az[k],
+                        pixels: to_u16(&prep.image(seed)?, Gain::Peak).pixels,
+                    })
+                };
+                if prep.is_random() {
+                    (0..shifted.n_dups)
+                        .map(|d| one(held_apart_seed(spec.seed, c, k, d)))
+                        .collect()
+                } else {
+                    Ok(vec![one(0)?])
+                }
+            });
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut out = Vec::new();
+    for r in images {
+        out.extend(r?);
+    }
+    Ok(out)
+}
+
+/// Calibrates the rejection thresholds of the pack `bytes` on `set` (from
+/// [`held_apart_set`]) at acceptance target `accept`.
+pub fn calibrate_pack(
+    bytes: &[u8],
+    set: &[TrainImage],
+    accept: f64,
+    granularity: Granularity,
+) -> Result<Calibration, Error> {
+    let view = atr_core::Pack::from_bytes(bytes).map_err(|source| Error::Pack {
+        path: "(the pack being calibrated)".into(),
+        source,
+    })?;
+    let looks: Vec<HeldApart<'_>> = set
+        .iter()
+        .map(|t| HeldApart {
+            class: t.class,
+            pose_deg: t.az_deg,
+            pixels: &t.pixels,
+        })
+        .collect();
+    calibrate(&view, &looks, accept, granularity, 0).map_err(Error::Calibrate)
 }
 
 /// Trains templates with nQ and bin size from `spec` on a prepared training set.

@@ -4,8 +4,16 @@
 //! firmware-sim eval --pack F --test-source sal|ig|ig-speckle|sar [--el 15] [--pose-error E[,E..]]
 //!                   [--pose-source given|core] [--runs R] [--sa N] [--qpe Q] [--autofocus none|pga]
 //!                   [--speckle-model first-order|correlated] [--seed S] [--algo qmse,mpm]
-//!                   [--shift S] [--mesh NAME=F ..] [--out DIR] [--shard i/N] [--json]
+//!                   [--shift S] [--mesh NAME=F ..] [--confuser SPEC[,SPEC..] ..]
+//!                   [--thresholds F | --no-reject] [--out DIR] [--shard i/N] [--json]
 //! ```
+//!
+//! Rejection: the pack's thresholds come from `F.atrpack.thresholds.json` beside
+//! it (written by `host-gen pack --accept`), or `--thresholds F`; `--no-reject`
+//! accepts every decision. `--confuser` adds test images of meshes that are not in
+//! the pack ([`crate::confuser`]), at the library's test source, SA, elevation and
+//! azimuths; the report then gives in-library accuracy and acceptance, confuser
+//! rejection and the ROC over a threshold scale ([`crate::report::reject`]).
 //!
 //! The test set's label (the `test` factor) is the source's name ("sal", "ig",
 //! "ig-speckle", "sar"), with "-pga" appended for autofocused SAL tests.
@@ -85,6 +93,16 @@ pub struct Args {
     /// Mesh for a class that is not built in, NAME=FILE.
     #[arg(long, value_name = "NAME=FILE")]
     pub mesh: Vec<String>,
+    /// Confuser meshes (not in the pack): `NAME=FILE[,up=..][,forward=..][,units=..][,scale=S]`,
+    /// several per argument separated by commas; repeatable.
+    #[arg(long, value_name = "SPEC[,SPEC..]")]
+    pub confuser: Vec<String>,
+    /// Rejection thresholds file (default: PACK.thresholds.json when it exists).
+    #[arg(long, value_name = "F.json", conflicts_with = "no_reject")]
+    pub thresholds: Option<PathBuf>,
+    /// Accept every decision (ignore the pack's thresholds).
+    #[arg(long)]
+    pub no_reject: bool,
     /// Output directory (results.csv, summary, plots, report.md).
     #[arg(long, default_value = "eval-out")]
     pub out: PathBuf,
@@ -126,10 +144,30 @@ pub fn run(args: &Args) -> Result<()> {
         train: Some(h.source.to_string()),
         ..Factors::default()
     };
+    let side = host_gen::io::thresholds::sidecar(&args.pack);
+    let thr_path = match (&args.thresholds, args.no_reject) {
+        (_, true) => None,
+        (Some(p), false) => Some(p.clone()),
+        (None, false) => side.exists().then_some(side),
+    };
+    let thresholds = match thr_path {
+        Some(p) => {
+            let cal = host_gen::io::thresholds::read(&p, &bytes).map_err(|e| Error::Usage(e.to_string()))?;
+            eprintln!(
+                "rejection thresholds: {} ({}, accept {})",
+                p.display(),
+                cal.granularity.name(),
+                cal.accept
+            );
+            Some(cal)
+        }
+        None => None,
+    };
     let packs = vec![PackEntry {
         label: args.pack.display().to_string(),
         factors: pack_factors,
         bytes: bytes.clone(),
+        thresholds,
     }];
     if !(1..=100_000).contains(&args.sa) {
         return Err(Error::Usage(format!(
@@ -144,6 +182,7 @@ pub fn run(args: &Args) -> Result<()> {
         )));
     }
     let targets = load_targets(&classes, &args.mesh)?;
+    let confusers = crate::confuser::load(&crate::confuser::parse(&args.confuser)?, &classes)?;
     let source = match args.test_source {
         TestSourceArg::Ig => ig_source(),
         TestSourceArg::IgSpeckle => ig_speckle_source_model(args.sa, args.qpe, args.speckle_model),
@@ -176,8 +215,9 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     let size = format!(
-        "{} classes x {} looks x {} runs",
+        "{} classes + {} confusers x {} looks x {} runs",
         classes.len(),
+        confusers.len(),
         host_gen::source::azimuths(args.az_step).len(),
         args.runs
     );
@@ -190,6 +230,6 @@ pub fn run(args: &Args) -> Result<()> {
         size,
         save_packs: false,
     };
-    let fin = crate::studies::run_eval(Kind::Eval, &targets, &plan, shard, &args.out)?;
+    let fin = crate::studies::run_eval_with_confusers(Kind::Eval, &targets, &confusers, &plan, shard, &args.out)?;
     crate::studies::finish(fin.as_ref(), shard, &args.out, args.json)
 }

@@ -7,6 +7,7 @@ use std::path::Path;
 use host_gen::io::atomic::write_atomic;
 
 use super::figures;
+use super::reject::CellRejection;
 use super::summary::{CellSummary, confusion_text, summarize, varying_factors};
 use crate::error::{Error, Result};
 use crate::eval::{EvalRecord, EvalSpec, PoseSource};
@@ -29,6 +30,8 @@ pub struct EvalReport {
     pub records: Vec<EvalRecord>,
     /// Per-cell summaries.
     pub sums: Vec<CellSummary>,
+    /// Per cell with rejection thresholds: acceptance, rejection, ROC summary.
+    pub rejection: Vec<CellRejection>,
 }
 
 /// Writes `summary.csv`, `summary.json`, `confusion.csv`, plots and `report.md`
@@ -99,8 +102,16 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
     if let Some(anova) = figures::anova_section(&sums, &varying) {
         md.push_str(&anova);
     }
+    let label = |c: usize| sums.get(c).map(|s| s.factors.label(&varying)).unwrap_or_default();
+    let (reject_md, rejection) = super::reject::write_rejection(out, &spec, &records, &label)?;
+    md.push_str(&reject_md);
     write_atomic(&out.join("report.md"), md.as_bytes())?;
-    Ok(EvalReport { spec, records, sums })
+    Ok(EvalReport {
+        spec,
+        records,
+        sums,
+        rejection,
+    })
 }
 
 /// Prints an eval report's headline figures (stderr: macro F1 per cell, the
@@ -132,10 +143,30 @@ pub fn print_eval(out: &Path, kind: Kind, r: &EvalReport, extra: Option<(&str, s
     if let Some(t) = pose_error_table(spec, &r.records) {
         eprintln!("{}", t.trim_end());
     }
+    for c in &r.rejection {
+        eprintln!(
+            "cell {:>3} {:<40} in-library accuracy {:.4}, acceptance {:.4}; confuser rejection {:.4} ({} images); at 95% acceptance (scale {:.3}): rejection {:.4}",
+            c.cell,
+            c.label,
+            c.in_library_accuracy,
+            c.in_library_acceptance,
+            c.confuser_rejection,
+            c.confuser_images,
+            c.scale_at_95,
+            c.rejection_at_95
+        );
+    }
     eprintln!("report: {}", out.join("report.md").display());
     if json {
         let mut v = serde_json::json!({ "kind": kind, "classes": spec.classes, "runs": spec.runs, "cells": sums,
             "out": out.display().to_string() });
+        if let (false, Some(map)) = (r.rejection.is_empty(), v.as_object_mut()) {
+            let acc: Vec<f64> = r.rejection.iter().map(|c| c.in_library_acceptance).collect();
+            let rej: Vec<f64> = r.rejection.iter().map(|c| c.confuser_rejection).collect();
+            map.insert("in_library_acceptance".into(), serde_json::json!(acc));
+            map.insert("confuser_rejection".into(), serde_json::json!(rej));
+            map.insert("rejection".into(), serde_json::json!(r.rejection));
+        }
         if let (Some((name, value)), Some(map)) = (extra, v.as_object_mut()) {
             map.insert(name.to_string(), value);
         }

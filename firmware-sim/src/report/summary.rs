@@ -31,7 +31,8 @@ pub struct CellSummary {
 pub fn summarize(spec: &EvalSpec, ds: &[EvalRecord]) -> Result<Vec<CellSummary>> {
     let n = spec.classes.len();
     let mut per: Vec<Vec<Confusion>> = vec![vec![Confusion::new(n); spec.runs]; spec.cells.len()];
-    for d in ds {
+    // Confuser images (not in the library) are scored by the rejection report only.
+    for d in ds.iter().filter(|d| !spec.is_confuser(d.true_class)) {
         let m = per.get_mut(d.cell).and_then(|v| v.get_mut(d.run)).ok_or_else(|| {
             Error::Study(format!(
                 "results.csv: decision of cell {} run {} outside the job's cells or runs",

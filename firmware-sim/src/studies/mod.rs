@@ -77,6 +77,19 @@ pub fn run_eval(
     shard: Shard,
     out: &Path,
 ) -> Result<Option<Finished>> {
+    run_eval_with_confusers(kind, targets, &[], plan, shard, out)
+}
+
+/// [`run_eval`] with confuser test images (meshes not in the packs) after the
+/// library's.
+pub fn run_eval_with_confusers(
+    kind: Kind,
+    targets: &[TargetModel],
+    confusers: &[TargetModel],
+    plan: &Plan,
+    shard: Shard,
+    out: &Path,
+) -> Result<Option<Finished>> {
     if plan.save_packs {
         std::fs::create_dir_all(out).map_err(Error::io(out))?;
         for p in &plan.packs {
@@ -87,6 +100,7 @@ pub fn run_eval(
     let job = EvalJob::new(
         kind,
         targets,
+        confusers,
         &plan.packs,
         plan.tests.clone(),
         plan.cells.clone(),

@@ -5,8 +5,16 @@
 //! host-gen pack --targets A,B,.. | --mesh NAME=F ..  --source ig|ig-speckle|sal|sar --nq N --bin D
 //!               [--ndups N] [--el 17] [--az-step 2] [--seed S] [--tau 20]
 //!               [--algorithms qmse,mpm] [--sa N] [--qpe RAD] [--autofocus none|pga]
-//!               [--speckle-model first-order|correlated] [--json] --out F.atrpack
+//!               [--speckle-model first-order|correlated] [--accept A|none] [--calibrate bin|class]
+//!               [--calib-dups N] [--json] --out F.atrpack
 //! ```
+//!
+//! With `--accept A` (default 0.95) the pack gets rejection thresholds, calibrated
+//! on held-apart looks ([`crate::train::held_apart_set`]: azimuths half a step off
+//! the training grid, speckle seeds of their own) so that a share `A` of each
+//! class's held-apart looks is accepted ([`atr_model::calibrate`]); they are
+//! written to `F.atrpack.thresholds.json` ([`crate::io::thresholds`]).
+//! `--accept none` builds without rejection (and removes a stale thresholds file).
 
 use std::path::PathBuf;
 
@@ -18,7 +26,8 @@ use crate::mesh::spec::MeshSpec;
 use crate::mesh::{Forward, NormalizeOptions, Units, UpAxis};
 use crate::sim::{Autofocus, Mode, SalParams};
 use crate::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
-use crate::train::{TrainSpec, pack_templates, train_templates};
+use crate::train::{TrainSpec, calibrate_pack, held_apart_set, pack_templates, train_templates};
+use atr_model::calibrate::Granularity;
 
 /// `--source`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -31,6 +40,39 @@ pub enum SourceArg {
     Sal,
     /// Simulated SAR images (specular physical optics).
     Sar,
+}
+
+/// `--calibrate`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CalibrateArg {
+    /// Per class and pose bin (bin median plus the class's pooled quantile).
+    Bin,
+    /// Per class.
+    Class,
+}
+
+impl From<CalibrateArg> for Granularity {
+    fn from(a: CalibrateArg) -> Self {
+        match a {
+            CalibrateArg::Bin => Granularity::Bin,
+            CalibrateArg::Class => Granularity::Class,
+        }
+    }
+}
+
+/// `--accept`: `none` or a share in (0, 1].
+pub fn parse_accept(s: &str) -> Result<Option<f64>, CliError> {
+    if s == "none" {
+        return Ok(None);
+    }
+    match s.parse::<f64>() {
+        Ok(a) if a > 0.0 && a <= 1.0 => Ok(Some(a)),
+        _ => Err(CliError::OutOfRange {
+            flag: "--accept",
+            value: s.to_string(),
+            expected: "an acceptance share in (0, 1], or none",
+        }),
+    }
 }
 
 /// Arguments of `host-gen pack`.
@@ -91,6 +133,16 @@ pub struct Args {
     /// Speckle model of ig-speckle training images.
     #[arg(long = "speckle-model", value_enum, default_value_t)]
     pub speckle_model: SpeckleModel,
+    /// Acceptance target of the rejection thresholds, in (0, 1], or `none` for a
+    /// pack without rejection.
+    #[arg(long, default_value = "0.95", value_name = "A|none")]
+    pub accept: String,
+    /// Thresholds per class and bin (`bin`) or per class (`class`).
+    #[arg(long, value_enum, default_value_t = CalibrateArg::Bin)]
+    pub calibrate: CalibrateArg,
+    /// Copies per held-apart look (speckled sources; default: --ndups).
+    #[arg(long = "calib-dups", value_name = "N")]
+    pub calib_dups: Option<usize>,
     /// Print the pack summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -172,6 +224,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             expected: "a finite phase in radians",
         });
     }
+    let accept = parse_accept(&args.accept)?;
     check_extension("--out", &args.out, ".atrpack", false)?;
     let targets = load_targets(args)?;
     let source = match args.source {
@@ -210,6 +263,30 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let templates = train_templates(&targets, &source, &spec, true)?;
     let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm)?;
     crate::io::atomic::write_atomic(&args.out, &bytes)?;
+    let side = crate::io::thresholds::sidecar(&args.out);
+    let cal = match accept {
+        Some(a) => {
+            let set = held_apart_set(&targets, &source, &spec, args.calib_dups.unwrap_or(spec.n_dups), true)?;
+            let cal = calibrate_pack(&bytes, &set, a, args.calibrate.into())?;
+            crate::io::atomic::write_atomic(&side, crate::io::thresholds::to_json(&cal, &bytes).as_bytes())?;
+            eprintln!(
+                "{}: thresholds ({}, accept {a}) from {} held-apart looks",
+                side.display(),
+                cal.granularity.name(),
+                set.len()
+            );
+            Some(cal)
+        }
+        None => {
+            if side.exists() {
+                std::fs::remove_file(&side).map_err(|source| crate::Error::Io {
+                    path: side.clone(),
+                    source,
+                })?;
+            }
+            None
+        }
+    };
     if report.saturated > 0 {
         eprintln!("warning: {} MPM penalties saturated at the i16 range", report.saturated);
     }
@@ -237,6 +314,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             "mpm_palette_rows": report.palette_rows,
             "mpm_frac_bits": report.mpm_frac_bits,
             "saturated": report.saturated,
+            "accept": cal.as_ref().map(|c| c.accept),
+            "thresholds": cal.as_ref().map(|_| side.display().to_string()),
         });
         println!("{v}");
     }

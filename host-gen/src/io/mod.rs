@@ -1,8 +1,10 @@
 //! Files in and out: `.npy` images ([`npy`]), PNG previews ([`png`]), atomic writes
-//! ([`atomic`]) and progress bars on stderr ([`progress`]). Everything that writes a
+//! ([`atomic`]), progress bars on stderr ([`progress`]) and the rejection thresholds
+//! beside a pack ([`thresholds`]). Everything that writes a
 //! file writes it through [`atomic::write_atomic`].
 
 pub mod atomic;
 pub mod npy;
 pub mod png;
 pub mod progress;
+pub mod thresholds;
