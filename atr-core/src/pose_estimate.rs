@@ -341,8 +341,10 @@ pub fn classify_auto<const N: usize>(
     let steps = auto.steps.min(MAX_REFINE_STEPS);
     let step = i64::from(auto.step_mdeg);
     // The axis angle itself first: it holds the best until a strictly lower score.
-    let first = classify(pack, image, ends[0], opts, scratch)?;
-    let (mut best_s, mut decision, mut pose) = (best_score(&first), first, ends[0]);
+    // One decision lives in this frame besides the candidate's (each is ~530
+    // bytes of stack on a 32-bit target: the stack budget of the Cortex-M4F).
+    let mut decision = classify(pack, image, ends[0], opts, scratch)?;
+    let (mut best_s, mut pose) = (best_score(&decision), ends[0]);
     for (e, end) in ends.into_iter().enumerate() {
         let base = i64::from(end.millidegrees());
         for m in 0..=u32::from(steps).wrapping_mul(2) {
@@ -356,7 +358,8 @@ pub fn classify_auto<const N: usize>(
             let d = classify(pack, image, p, opts, scratch)?;
             let s = best_score(&d);
             if s < best_s {
-                (best_s, decision, pose) = (s, d, p);
+                decision = d;
+                (best_s, pose) = (s, p);
             }
         }
     }

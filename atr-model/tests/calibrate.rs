@@ -85,7 +85,7 @@ fn thresholds_accept_the_target_share_and_reject_an_outsider() {
                 t.algorithm
             );
             // Scaling the thresholds up accepts at least as many.
-            let n = |k: f64| {
+            let mut n = |k: f64| {
                 cal_set
                     .iter()
                     .filter(|(c, az, px)| {

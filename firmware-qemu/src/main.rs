@@ -13,6 +13,15 @@
 //! whole lines, which `.ci/run` diffs with that file's non-comment lines. It exits
 //! through semihosting: 0 when every classification ran, 1 otherwise.
 //!
+//! Then the 5-class case (`firmware-qemu/data/`, written by atr-model's
+//! `firmware_data` test): two images, each classified by QMSE and MPM at a given
+//! pose and at the core's own pose estimate, each decision accepted or "unknown"
+//! by the embedded rejection thresholds; `.ci/run` diffs those lines with
+//! `data/reject5_expected.txt`. For these it also measures the stack: before each
+//! call the 64 KiB below the stack pointer are painted with a pattern, after it
+//! the lowest overwritten word gives the high-water mark (scratch and image live
+//! in statics, so the figure is the core's own frames).
+//!
 //! On stderr it prints, per classification, the SysTick ticks it took and the
 //! instructions they stand for: run under `-icount shift=0` (the runner in
 //! `.cargo/config.toml`), QEMU advances its virtual clock one nanosecond per
@@ -39,6 +48,17 @@ static GOLDEN_PACK: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.atrpack
 static GOLDEN_IMAGES: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.images.u16le");
 static GOLDEN_EXPECTED: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.expected.txt");
 const GOLDEN_PIXELS: usize = 15 * 15;
+/// The 5-class case: pack, thresholds (`[algorithm][bin][class]` `i64` LE, QMSE then
+/// MPM), images and the test poses (millidegrees).
+static R5_PACK: &[u8] = include_bytes!("../data/reject5.atrpack");
+static R5_THRESHOLDS: &[u8] = include_bytes!("../data/reject5.thresholds.i64le");
+static R5_IMAGES: &[u8] = include_bytes!("../data/reject5_images.u16le");
+const R5_POSES_MDEG: [i64; 2] = [127_500, 127_500];
+/// Stack painting: pattern, depth painted below the stack pointer, and the top
+/// bytes left unpainted (the painting function's own frame).
+const PAINT: u32 = 0x5AA5_C33C;
+const PAINT_DEPTH: usize = 64 * 1024;
+const PAINT_GUARD: usize = 256;
 /// Estimated pose of the embedded image, millidegrees.
 const POSE_MDEG: i64 = 127_500;
 /// mps2-an386 system clock, which clocks SysTick with `CLKSOURCE = 1`.
@@ -173,6 +193,145 @@ fn run(out: &mut Buf, timing: &mut Buf) -> Result<(), ()> {
     Ok(())
 }
 
+/// Paints `[sp - PAINT_DEPTH, sp - PAINT_GUARD)` with [`PAINT`].
+#[inline(never)]
+fn paint_below(sp: usize) {
+    let mut a = sp - PAINT_DEPTH;
+    while a < sp - PAINT_GUARD {
+        // SAFETY: RAM below the live stack (4 MiB of stack, see memory.x), not in use
+        // by any frame: the painting function's own frame is within PAINT_GUARD.
+        unsafe { core::ptr::write_volatile(a as *mut u32, PAINT) };
+        a += 4;
+    }
+}
+
+/// Bytes below `sp` that no longer hold the paint (the high-water mark).
+#[inline(never)]
+fn used_below(sp: usize) -> usize {
+    let mut a = sp - PAINT_DEPTH;
+    // SAFETY: the same painted RAM, read back.
+    while a < sp - PAINT_GUARD && unsafe { core::ptr::read_volatile(a as *const u32) } == PAINT {
+        a += 4;
+    }
+    sp - a
+}
+
+/// Runs `f` on a painted stack: its result, stack high-water mark (bytes) and
+/// SysTick ticks.
+#[inline(always)]
+fn measured<R>(f: impl FnOnce() -> R) -> (R, usize, u64) {
+    let sp = cortex_m::register::msp::read() as usize;
+    paint_below(sp);
+    let t0 = SYST::get_current();
+    let r = f();
+    let dt = ticks(t0, SYST::get_current());
+    (r, used_below(sp), dt)
+}
+
+/// The threshold of `(algorithm, bin, class)` in the 5-class case's table.
+fn r5_threshold(n_bins: usize, n_classes: usize, algorithm: Algorithm, bin: usize, class: usize) -> Option<i64> {
+    let a = match algorithm {
+        Algorithm::Qmse => 0,
+        Algorithm::Mpm => 1,
+    };
+    let i = (a * n_bins + bin) * n_classes + class;
+    let b = R5_THRESHOLDS.get(i * 8..i * 8 + 8)?.first_chunk::<8>()?;
+    Some(i64::from_le_bytes(*b))
+}
+
+/// One 5-class decision line: accepted when the declared class's score is within
+/// its threshold.
+fn r5_line(out: &mut Buf, head: (usize, &str, Algorithm), pose: Option<u32>, d: &atr_core::Decision, accepted: bool) {
+    let _ = write!(out, "reject5 image={} {} {}:", head.0, head.1, head.2);
+    if let Some(p) = pose {
+        let _ = write!(out, " pose_mdeg={p}");
+    }
+    let _ = write!(
+        out,
+        " class={} bin={} accepted={} scores=",
+        d.class,
+        d.bin,
+        u8::from(accepted)
+    );
+    for s in d.scores() {
+        let _ = write!(out, " {}", s.score);
+    }
+    let _ = writeln!(out);
+}
+
+/// The 5-class case: decisions to `out`, instructions and stack to `timing`.
+fn run_reject5(out: &mut Buf, timing: &mut Buf) -> Result<(), ()> {
+    let pack = Pack::from_bytes(R5_PACK).map_err(|e| {
+        let _ = writeln!(out, "reject5 pack error: {e}");
+    })?;
+    let scratch = cortex_m::singleton!(: Scratch<PIXELS> = Scratch::new()).ok_or(())?;
+    let image = cortex_m::singleton!(: [u16; PIXELS] = [0; PIXELS]).ok_or(())?;
+    let (nb, nc) = (pack.n_bins(), pack.n_classes());
+    let _ = writeln!(
+        timing,
+        "reject5: {} classes x {} bins, pack {} bytes, scratch {} bytes (static)",
+        nc,
+        nb,
+        R5_PACK.len(),
+        Scratch::<PIXELS>::bytes()
+    );
+    for (i, &pose) in R5_POSES_MDEG.iter().enumerate() {
+        let bytes = R5_IMAGES.get(i * 2 * PIXELS..(i + 1) * 2 * PIXELS).ok_or(())?;
+        for (px, b) in image.iter_mut().zip(bytes.chunks_exact(2)) {
+            *px = u16::from_le_bytes([b[0], b[1]]);
+        }
+        for algorithm in [Algorithm::Qmse, Algorithm::Mpm] {
+            let opts = Options {
+                algorithm,
+                max_shift: 0,
+            };
+            let accept = |d: &atr_core::Decision| {
+                let c = usize::from(d.class);
+                let s = d.scores().get(c).map_or(i64::MAX, |s| s.score);
+                r5_threshold(nb, nc, algorithm, usize::from(d.bin), c).is_some_and(|t| s <= t)
+            };
+            let (r, stack, dt) = measured(|| {
+                classify(&pack, &image[..], Pose::from_millidegrees(pose), &opts, scratch).map(|d| {
+                    let a = accept(&d);
+                    (d, a)
+                })
+            });
+            let (d, accepted) = r.map_err(|e| {
+                let _ = writeln!(out, "reject5 classify error: {e}");
+            })?;
+            r5_line(out, (i, "given", algorithm), None, &d, accepted);
+            let _ = writeln!(
+                timing,
+                "reject5 image={i} given {algorithm} + rejection: ~{} instructions, stack {stack} bytes",
+                dt * INSNS_PER_TICK
+            );
+            let (r, stack, dt) = measured(|| {
+                classify_auto(&pack, &image[..], &opts, &AutoOptions::DEFAULT, scratch).map(|a| {
+                    let acc = accept(&a.decision);
+                    (a, acc)
+                })
+            });
+            let (a, accepted) = r.map_err(|e| {
+                let _ = writeln!(out, "reject5 classify error: {e}");
+            })?;
+            r5_line(
+                out,
+                (i, "auto", algorithm),
+                Some(a.pose.millidegrees()),
+                &a.decision,
+                accepted,
+            );
+            let _ = writeln!(
+                timing,
+                "reject5 image={i} auto {algorithm} ({} classifications) + rejection: ~{} instructions, stack {stack} bytes",
+                AutoOptions::DEFAULT.classifications(),
+                dt * INSNS_PER_TICK
+            );
+        }
+    }
+    Ok(())
+}
+
 /// One golden query: image index, pose (millidegrees), options.
 fn parse_query(left: &str) -> Option<(usize, i64, Options)> {
     let mut it = left.split_ascii_whitespace();
@@ -234,7 +393,9 @@ fn main() -> ! {
     }
     let mut out = Buf::new();
     let mut timing = Buf::new();
-    let ok = run(&mut out, &mut timing).is_ok() && run_golden(&mut out).is_ok();
+    let ok = run(&mut out, &mut timing).is_ok()
+        && run_golden(&mut out).is_ok()
+        && run_reject5(&mut out, &mut timing).is_ok();
     if let Ok(mut stdout) = hio::hstdout() {
         let _ = stdout.write_all(out.as_bytes());
     }
