@@ -24,7 +24,7 @@ fn scores_per_run(source: host_gen::source::ImageSource, runs: usize) -> Vec<Vec
     let packs = build_packs_step(&t, &ig_source(), "ig", &[4], &[30.0], 1, 0, 30.0, false).unwrap();
     let tests = vec![test_set("t", source, Factors::default())];
     let cells = cross_cells(&packs, 0..1, &tests, 0, &[Algorithm::Qmse], &[0.0], 0);
-    let job = EvalJob::new(Kind::Eval, &t, &packs, tests, cells, runs, 3, "tiny").unwrap();
+    let job = EvalJob::new(Kind::Eval, &t, &[], &packs, tests, cells, runs, 3, "tiny").unwrap();
     let recs: Vec<EvalRecord> = job.run_unit(0).unwrap();
     assert_eq!(recs.len(), runs);
     recs.iter().map(|r| r.scores.0.clone()).collect()

@@ -32,7 +32,7 @@ fn shards_merge_byte_identical_and_thread_count_free() {
         &[0.0, 6.0],
         1,
     );
-    let job = EvalJob::new(Kind::Eval, &t, &packs, tests, cells, 2, 7, "test").unwrap();
+    let job = EvalJob::new(Kind::Eval, &t, &[], &packs, tests, cells, 2, 7, "test").unwrap();
     let base = std::env::temp_dir().join(format!("fs-shard-{}", std::process::id()));
     let whole = job::run(&job, Shard::ALL, &base.join("whole"), false).unwrap().unwrap();
     assert_eq!(whole.meta.units, 3 * 9);

@@ -22,6 +22,9 @@ use crate::eval::{EvalRecord, EvalSpec};
 /// Scales of the ROC sweep: 0 to 4 in steps of 0.01.
 const SCALES: usize = 401;
 
+/// A point of the ROC sweep: (threshold scale, in-library acceptance, confuser rejection).
+pub type RocPoint = (f64, f64, f64);
+
 /// One cell's rejection figures.
 #[derive(Clone, Debug, Serialize)]
 pub struct CellRejection {
@@ -83,7 +86,7 @@ pub fn rejection(
     spec: &EvalSpec,
     records: &[EvalRecord],
     label: &dyn Fn(usize) -> String,
-) -> Vec<(CellRejection, Vec<(f64, f64, f64)>)> {
+) -> Vec<(CellRejection, Vec<RocPoint>)> {
     let n = spec.classes.len();
     let mut out = Vec::new();
     for (ci, cell) in spec.cells.iter().enumerate() {
@@ -117,7 +120,7 @@ pub fn rejection(
         let qs = |v: &[f64]| [0.05, 0.25, 0.5, 0.75, 0.95].map(|q| quantile(v, q));
         // Accepted at scale k iff margin <= k - 1.
         let accepted_at = |v: &[f64], k: f64| v.partition_point(|&m| m <= k - 1.0);
-        let roc: Vec<(f64, f64, f64)> = (0..SCALES)
+        let roc: Vec<RocPoint> = (0..SCALES)
             .map(|i| {
                 let k = i as f64 * 0.01;
                 (
