@@ -18,7 +18,7 @@
 //! its own, but enough for a median.
 
 use crate::units::PoseDegrees;
-use atr_core::{Algorithm, Options, PackView, Pose, Scratch, classify};
+use atr_core::{Algorithm, AutoOptions, Options, PackView, Pose, Scratch, classify, classify_auto};
 
 /// The default acceptance target of calibration.
 pub const DEFAULT_ACCEPT: f64 = 0.95;
@@ -39,6 +39,28 @@ impl Granularity {
         match self {
             Granularity::Class => "class",
             Granularity::Bin => "bin",
+        }
+    }
+}
+
+/// The pose the held-apart looks are classified at: what the sensor will hand the
+/// core (thresholds calibrated at the true pose accept fewer images classified at
+/// the core's own estimate, whose scores are higher).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum CalibrationPose {
+    /// The look's true pose.
+    #[default]
+    True,
+    /// atr-core's estimate from the image ([`classify_auto`], default refinement).
+    Core,
+}
+
+impl CalibrationPose {
+    /// `true` or `core`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CalibrationPose::True => "true",
+            CalibrationPose::Core => "core",
         }
     }
 }
@@ -94,6 +116,8 @@ pub struct Calibration {
     pub accept: f64,
     /// Per class or per class and bin.
     pub granularity: Granularity,
+    /// The pose the looks were classified at.
+    pub pose: CalibrationPose,
     /// Held-apart looks per class.
     pub looks_per_class: Vec<usize>,
     /// One table per algorithm the pack holds (QMSE first).
@@ -178,7 +202,8 @@ fn median(sorted: &[i64]) -> i64 {
 }
 
 /// Calibrates thresholds for every algorithm of `pack` on `looks` (every class
-/// needs at least one) at acceptance target `accept`, shift radius `max_shift`.
+/// needs at least one) at acceptance target `accept`, shift radius `max_shift`,
+/// each look classified at `pose`.
 /// Deterministic: the result depends on the looks and their order only through
 /// their scores.
 pub fn calibrate(
@@ -186,6 +211,7 @@ pub fn calibrate(
     looks: &[HeldApart<'_>],
     accept: f64,
     granularity: Granularity,
+    pose: CalibrationPose,
     max_shift: u8,
 ) -> Result<Calibration, CalibrateError> {
     if !(accept > 0.0 && accept <= 1.0) {
@@ -218,8 +244,14 @@ pub fn calibrate(
         // [class][bin] -> own-class scores.
         let mut scores: Vec<Vec<Vec<i64>>> = vec![vec![Vec::new(); nb]; nc];
         for l in looks {
-            let pose = Pose::from_degrees(l.pose_deg).ok_or(CalibrateError::BadPose(l.pose_deg))?;
-            let d = classify(pack, l.pixels, pose, &opts, &mut scratch).map_err(CalibrateError::Classify)?;
+            let at = Pose::from_degrees(l.pose_deg).ok_or(CalibrateError::BadPose(l.pose_deg))?;
+            let d = match pose {
+                CalibrationPose::True => classify(pack, l.pixels, at, &opts, &mut scratch),
+                CalibrationPose::Core => {
+                    classify_auto(pack, l.pixels, &opts, &AutoOptions::DEFAULT, &mut scratch).map(|a| a.decision)
+                }
+            }
+            .map_err(CalibrateError::Classify)?;
             let s = d.scores().get(l.class).map_or(i64::MAX, |s| s.score);
             scores[l.class][usize::from(d.bin).min(nb - 1)].push(s);
         }
@@ -256,6 +288,7 @@ pub fn calibrate(
     Ok(Calibration {
         accept,
         granularity,
+        pose,
         looks_per_class,
         tables,
     })

@@ -5,7 +5,7 @@
 mod common;
 
 use atr_core::{Options, Pack, Pose, Scratch, classify};
-use atr_model::calibrate::{CalibrateError, Granularity, HeldApart, calibrate};
+use atr_model::calibrate::{CalibrateError, CalibrationPose, Granularity, HeldApart, calibrate};
 use atr_model::train::FrontEnd;
 use common::*;
 use rand::SeedableRng;
@@ -47,7 +47,7 @@ fn thresholds_accept_the_target_share_and_reject_an_outsider() {
     let test_lib = looks(lib, 1.5, 6.0, 34);
     let test_out = looks(&all[3..], 1.5, 6.0, 35);
     for g in [Granularity::Class, Granularity::Bin] {
-        let cal = calibrate(&view, &held(&cal_set), 0.9, g, 0).unwrap();
+        let cal = calibrate(&view, &held(&cal_set), 0.9, g, CalibrationPose::True, 0).unwrap();
         assert_eq!(cal.looks_per_class, vec![60, 60, 60]);
         assert_eq!(cal.tables.len(), 2);
         for t in &cal.tables {
@@ -105,15 +105,26 @@ fn thresholds_accept_the_target_share_and_reject_an_outsider() {
             assert!(lo <= mid && mid <= hi && lo < hi, "{lo} {mid} {hi}");
         }
         // Deterministic.
-        assert_eq!(calibrate(&view, &held(&cal_set), 0.9, g, 0).unwrap(), cal);
+        assert_eq!(
+            calibrate(&view, &held(&cal_set), 0.9, g, CalibrationPose::True, 0).unwrap(),
+            cal
+        );
     }
     assert_eq!(
-        calibrate(&view, &held(&cal_set), 1.5, Granularity::Bin, 0).unwrap_err(),
+        calibrate(&view, &held(&cal_set), 1.5, Granularity::Bin, CalibrationPose::True, 0).unwrap_err(),
         CalibrateError::Accept(1.5)
     );
     let only_two: Vec<_> = cal_set.iter().filter(|l| l.0 < 2).cloned().collect();
     assert_eq!(
-        calibrate(&view, &held(&only_two), 0.95, Granularity::Bin, 0).unwrap_err(),
+        calibrate(
+            &view,
+            &held(&only_two),
+            0.95,
+            Granularity::Bin,
+            CalibrationPose::True,
+            0
+        )
+        .unwrap_err(),
         CalibrateError::NoLooks { class: 2 }
     );
 }

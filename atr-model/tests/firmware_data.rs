@@ -13,7 +13,7 @@
 mod common;
 
 use atr_core::{Algorithm, AutoOptions, Options, Pack, Pose, Scratch, classify, classify_auto};
-use atr_model::calibrate::{Granularity, HeldApart, Thresholds, calibrate};
+use atr_model::calibrate::{CalibrationPose, Granularity, HeldApart, Thresholds, calibrate};
 use atr_model::train::FrontEnd;
 use common::*;
 use rand::SeedableRng;
@@ -88,7 +88,7 @@ fn firmware_data_matches_the_host() {
             pixels: px,
         })
         .collect();
-    let cal = calibrate(&view, &looks, 0.95, Granularity::Bin, 0).unwrap();
+    let cal = calibrate(&view, &looks, 0.95, Granularity::Bin, CalibrationPose::True, 0).unwrap();
     let mut thr_bytes = Vec::new();
     for a in [Algorithm::Qmse, Algorithm::Mpm] {
         for v in &cal.table(a).unwrap().values {

@@ -6,7 +6,7 @@
 
 use std::process::Command;
 
-use atr_model::calibrate::Granularity;
+use atr_model::calibrate::{CalibrationPose, Granularity};
 use firmware_sim::plan::{build_packs_step, ig_speckle_source, load_targets};
 use host_gen::train::{TrainSpec, calibrate_pack, held_apart_set};
 
@@ -30,7 +30,7 @@ fn eval_rejects_a_confuser_and_reports_the_roc() {
     assert_eq!(set.len(), 2 * 24 * 2);
     // Held-apart azimuths are half a step off the training grid.
     assert_eq!(set[0].az_deg, 7.5);
-    let cal = calibrate_pack(bytes, &set, 0.95, Granularity::Bin).unwrap();
+    let cal = calibrate_pack(bytes, &set, 0.95, Granularity::Bin, CalibrationPose::True).unwrap();
     let pack = d.join("p.atrpack");
     std::fs::write(&pack, bytes).unwrap();
     std::fs::write(

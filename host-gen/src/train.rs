@@ -10,7 +10,7 @@
 //! [`atr_model::pack_write`]. Images are formed in parallel and added to the trainer
 //! in a fixed order: the pack's bytes do not depend on the thread count.
 
-use atr_model::calibrate::{Calibration, Granularity, HeldApart, calibrate};
+use atr_model::calibrate::{Calibration, CalibrationPose, Granularity, HeldApart, calibrate};
 use atr_model::pack_write::{PackMeta, WriteReport, write_pack};
 use atr_model::templates::{Templates, TrainConfig};
 use atr_model::train::{DEFAULT_HEDGE, FrontEnd, Trainer};
@@ -192,12 +192,13 @@ pub fn held_apart_set(
 }
 
 /// Calibrates the rejection thresholds of the pack `bytes` on `set` (from
-/// [`held_apart_set`]) at acceptance target `accept`.
+/// [`held_apart_set`]) at acceptance target `accept`, each look classified at `pose`.
 pub fn calibrate_pack(
     bytes: &[u8],
     set: &[TrainImage],
     accept: f64,
     granularity: Granularity,
+    pose: CalibrationPose,
 ) -> Result<Calibration, Error> {
     let view = atr_core::Pack::from_bytes(bytes).map_err(|source| Error::Pack {
         path: "(the pack being calibrated)".into(),
@@ -211,7 +212,7 @@ pub fn calibrate_pack(
             pixels: &t.pixels,
         })
         .collect();
-    calibrate(&view, &looks, accept, granularity, 0).map_err(Error::Calibrate)
+    calibrate(&view, &looks, accept, granularity, pose, 0).map_err(Error::Calibrate)
 }
 
 /// Trains templates with nQ and bin size from `spec` on a prepared training set.

@@ -154,10 +154,11 @@ pub fn run(args: &Args) -> Result<()> {
         Some(p) => {
             let cal = host_gen::io::thresholds::read(&p, &bytes).map_err(|e| Error::Usage(e.to_string()))?;
             eprintln!(
-                "rejection thresholds: {} ({}, accept {})",
+                "rejection thresholds: {} ({}, accept {}, calibrated at the {} pose)",
                 p.display(),
                 cal.granularity.name(),
-                cal.accept
+                cal.accept,
+                cal.pose.name()
             );
             Some(cal)
         }

@@ -6,7 +6,7 @@
 //!               [--ndups N] [--el 17] [--az-step 2] [--seed S] [--tau 20]
 //!               [--algorithms qmse,mpm] [--sa N] [--qpe RAD] [--autofocus none|pga]
 //!               [--speckle-model first-order|correlated] [--accept A|none] [--calibrate bin|class]
-//!               [--calib-dups N] [--json] --out F.atrpack
+//!               [--calibrate-pose true|core] [--calib-dups N] [--json] --out F.atrpack
 //! ```
 //!
 //! With `--accept A` (default 0.95) the pack gets rejection thresholds, calibrated
@@ -27,7 +27,7 @@ use crate::mesh::{Forward, NormalizeOptions, Units, UpAxis};
 use crate::sim::{Autofocus, Mode, SalParams};
 use crate::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
 use crate::train::{TrainSpec, calibrate_pack, held_apart_set, pack_templates, train_templates};
-use atr_model::calibrate::Granularity;
+use atr_model::calibrate::{CalibrationPose, Granularity};
 
 /// `--source`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,6 +56,24 @@ impl From<CalibrateArg> for Granularity {
         match a {
             CalibrateArg::Bin => Granularity::Bin,
             CalibrateArg::Class => Granularity::Class,
+        }
+    }
+}
+
+/// `--calibrate-pose`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CalibratePoseArg {
+    /// The look's true pose.
+    True,
+    /// atr-core's own estimate from the image.
+    Core,
+}
+
+impl From<CalibratePoseArg> for CalibrationPose {
+    fn from(a: CalibratePoseArg) -> Self {
+        match a {
+            CalibratePoseArg::True => CalibrationPose::True,
+            CalibratePoseArg::Core => CalibrationPose::Core,
         }
     }
 }
@@ -140,6 +158,10 @@ pub struct Args {
     /// Thresholds per class and bin (`bin`) or per class (`class`).
     #[arg(long, value_enum, default_value_t = CalibrateArg::Bin)]
     pub calibrate: CalibrateArg,
+    /// The pose held-apart looks are classified at: the true one, or the core's
+    /// estimate (for a sensor that runs `--pose auto`).
+    #[arg(long = "calibrate-pose", value_enum, default_value_t = CalibratePoseArg::True)]
+    pub calibrate_pose: CalibratePoseArg,
     /// Copies per held-apart look (speckled sources; default: --ndups).
     #[arg(long = "calib-dups", value_name = "N")]
     pub calib_dups: Option<usize>,
@@ -267,12 +289,13 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let cal = match accept {
         Some(a) => {
             let set = held_apart_set(&targets, &source, &spec, args.calib_dups.unwrap_or(spec.n_dups), true)?;
-            let cal = calibrate_pack(&bytes, &set, a, args.calibrate.into())?;
+            let cal = calibrate_pack(&bytes, &set, a, args.calibrate.into(), args.calibrate_pose.into())?;
             crate::io::atomic::write_atomic(&side, crate::io::thresholds::to_json(&cal, &bytes).as_bytes())?;
             eprintln!(
-                "{}: thresholds ({}, accept {a}) from {} held-apart looks",
+                "{}: thresholds ({}, accept {a}, {} pose) from {} held-apart looks",
                 side.display(),
                 cal.granularity.name(),
+                cal.pose.name(),
                 set.len()
             );
             Some(cal)

@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use atr_core::Algorithm;
-use atr_model::calibrate::{Calibration, Granularity, Thresholds};
+use atr_model::calibrate::{Calibration, CalibrationPose, Granularity, Thresholds};
 use serde::{Deserialize, Serialize};
 
 /// The `format` field of a thresholds file.
@@ -22,6 +22,9 @@ struct File {
     pack_crc: u32,
     accept: f64,
     granularity: String,
+    /// "true" or "core" (absent in older files: true).
+    #[serde(default = "true_pose")]
+    pose: String,
     looks_per_class: Vec<usize>,
     tables: Vec<Table>,
 }
@@ -69,6 +72,10 @@ pub fn sidecar(pack: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+fn true_pose() -> String {
+    "true".into()
+}
+
 fn crc_of(pack: &[u8]) -> u32 {
     pack.last_chunk::<4>().map_or(0, |b| u32::from_le_bytes(*b))
 }
@@ -81,6 +88,7 @@ pub fn to_json(cal: &Calibration, pack: &[u8]) -> String {
         pack_crc: crc_of(pack),
         accept: cal.accept,
         granularity: cal.granularity.name().into(),
+        pose: cal.pose.name().into(),
         looks_per_class: cal.looks_per_class.clone(),
         tables: cal
             .tables
@@ -112,6 +120,11 @@ pub fn read(path: &Path, pack: &[u8]) -> Result<Calibration, ThresholdsError> {
         "bin" => Granularity::Bin,
         g => return Err(bad(format!("granularity {g:?}"))),
     };
+    let pose = match f.pose.as_str() {
+        "true" => CalibrationPose::True,
+        "core" => CalibrationPose::Core,
+        p => return Err(bad(format!("pose {p:?}"))),
+    };
     let mut tables = Vec::new();
     for t in f.tables {
         if t.values.len() != t.n_bins * t.n_classes {
@@ -132,6 +145,7 @@ pub fn read(path: &Path, pack: &[u8]) -> Result<Calibration, ThresholdsError> {
     Ok(Calibration {
         accept: f.accept,
         granularity,
+        pose,
         looks_per_class: f.looks_per_class,
         tables,
     })
@@ -146,6 +160,7 @@ mod tests {
         let cal = Calibration {
             accept: 0.95,
             granularity: Granularity::Bin,
+            pose: CalibrationPose::Core,
             looks_per_class: vec![3, 4],
             tables: vec![Thresholds {
                 algorithm: Algorithm::Mpm,
