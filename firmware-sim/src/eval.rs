@@ -246,6 +246,19 @@ impl<'a> EvalJob<'a> {
                 .and_then(|p| p.thresholds.as_ref())
                 .and_then(|cal| cal.table(c.algorithm))
                 .cloned();
+            if let (Some(t), Some(v)) = (&table, views.get(c.pack))
+                && (t.n_bins != v.n_bins() || t.n_classes != v.n_classes())
+            {
+                return Err(bad(format!(
+                    "pack {}: {} thresholds for {} bins x {} classes, the pack has {} x {}",
+                    packs[c.pack].label,
+                    c.algorithm,
+                    t.n_bins,
+                    t.n_classes,
+                    v.n_bins(),
+                    v.n_classes()
+                )));
+            }
             c.thresholds = table.as_ref().map(|t| t.values.clone());
             thresholds.push(table);
         }
