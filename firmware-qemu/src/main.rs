@@ -305,6 +305,20 @@ fn run_reject5(out: &mut Buf, timing: &mut Buf) -> Result<(), ()> {
                 "reject5 image={i} given {algorithm} + rejection: ~{} instructions, stack {stack} bytes",
                 dt * INSNS_PER_TICK
             );
+            // The registration search (s = 2): instructions and stack only (its
+            // decisions are diffed through the probe's and the golden case's lines).
+            let opts2 = Options {
+                algorithm,
+                max_shift: 2,
+            };
+            let (r, stack, dt) =
+                measured(|| classify(&pack, &image[..], Pose::from_millidegrees(pose), &opts2, scratch).is_ok());
+            let _ = writeln!(
+                timing,
+                "reject5 image={i} given {algorithm} s=2: ~{} instructions, stack {stack} bytes{}",
+                dt * INSNS_PER_TICK,
+                if r { "" } else { " (error)" }
+            );
             let (r, stack, dt) = measured(|| {
                 classify_auto(&pack, &image[..], &opts, &AutoOptions::DEFAULT, scratch).map(|a| {
                     let acc = accept(&a.decision);
