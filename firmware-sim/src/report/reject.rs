@@ -44,6 +44,8 @@ pub struct CellRejection {
     pub confuser_images: usize,
     /// Share of confuser decisions rejected ("unknown").
     pub confuser_rejection: f64,
+    /// Per run: (in-library acceptance, confuser rejection) at the pack's thresholds.
+    pub per_run: Vec<(f64, f64)>,
     /// Per confuser: (name, share rejected).
     pub per_confuser: Vec<(String, f64)>,
     /// The smallest scale at which at least 95% of in-library decisions are accepted.
@@ -113,6 +115,16 @@ pub fn rejection(
                 )
             })
             .collect();
+        let per_run = (0..spec.runs)
+            .map(|run| {
+                let l: Vec<_> = lib.iter().filter(|r| r.run == run).collect();
+                let c: Vec<_> = conf.iter().filter(|r| r.run == run).collect();
+                (
+                    share(l.iter().filter(|r| r.accepted == 1).count(), l.len()),
+                    share(c.iter().filter(|r| r.accepted == 0).count(), c.len()),
+                )
+            })
+            .collect();
         let mut ml: Vec<f64> = lib.iter().map(|r| margin(r, thr, n)).collect();
         let mut mc: Vec<f64> = conf.iter().map(|r| margin(r, thr, n)).collect();
         ml.sort_by(f64::total_cmp);
@@ -142,6 +154,7 @@ pub fn rejection(
                 accepted_accuracy: share(acc_correct, accepted),
                 confuser_images: conf.len(),
                 confuser_rejection: share(rejected, conf.len()),
+                per_run,
                 per_confuser,
                 scale_at_95,
                 rejection_at_95,
@@ -219,6 +232,13 @@ pub fn write_rejection(
             format!("cell {} {}", c.cell, c.label),
             roc.iter().map(|&(_, a, r)| (r, a)).collect::<Vec<_>>(),
         ));
+    }
+    if cells.iter().any(|(c, _)| c.per_run.len() > 1) {
+        md.push_str("\nPer run, at the pack's thresholds (in-library acceptance / confuser rejection):\n\n| cell | runs |\n|---|---|\n");
+        for (c, _) in &cells {
+            let runs: Vec<String> = c.per_run.iter().map(|(a, r)| format!("{a:.4} / {r:.4}")).collect();
+            let _ = writeln!(md, "| {} | {} |", c.cell, runs.join("; "));
+        }
     }
     if cells.iter().any(|(c, _)| !c.per_confuser.is_empty()) {
         md.push_str(
