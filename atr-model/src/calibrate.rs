@@ -125,6 +125,21 @@ pub struct Calibration {
 }
 
 impl Calibration {
+    /// The pack writer's form (pack format v2): per algorithm `[bin][class]`, the
+    /// values kept below the writer's "never reject" sentinels (`i64::MAX`,
+    /// `i32::MAX`; MPM thresholds saturate into `i32`).
+    pub fn pack_thresholds(&self) -> crate::pack_write::Thresholds {
+        let vals = |a| self.table(a).map(|t| t.values.clone()).unwrap_or_default();
+        crate::pack_write::Thresholds {
+            accept_e6: (self.accept * 1e6).round().clamp(0.0, 1e6) as u32,
+            qmse: vals(Algorithm::Qmse).into_iter().map(|v| v.min(i64::MAX - 1)).collect(),
+            mpm: vals(Algorithm::Mpm)
+                .into_iter()
+                .map(|v| v.clamp(i64::from(i32::MIN), i64::from(i32::MAX) - 1) as i32)
+                .collect(),
+        }
+    }
+
     /// The table of `algorithm`, if calibrated.
     pub fn table(&self, algorithm: Algorithm) -> Option<&Thresholds> {
         self.tables.iter().find(|t| t.algorithm == algorithm)

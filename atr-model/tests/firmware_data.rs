@@ -5,15 +5,16 @@
 //! looks (`atr_model::calibrate`, accept 0.95, per bin), and two test images: one
 //! of a library class and one of a sixth class the pack does not hold.
 //!
-//! The thresholds travel as `reject5.thresholds.i64le` (QMSE then MPM, each
-//! `[bin][class]` `i64` LE) until the pack format carries them. `.ci/run` diffs the
-//! firmware's output with `reject5_expected.txt`. To regenerate after a deliberate
+//! The thresholds are in the pack (format v2); the accept bit is atr-core's
+//! `Decision::accepted`. `.ci/run` diffs the firmware's output with
+//! `reject5_expected.txt`. To regenerate after a deliberate
 //! change: `SALATR_BLESS=1 cargo test -p atr-model --test firmware_data`.
 
 mod common;
 
 use atr_core::{Algorithm, AutoOptions, Options, Pack, Pose, Scratch, classify, classify_auto};
 use atr_model::calibrate::{CalibrationPose, Granularity, HeldApart, Thresholds, calibrate};
+use atr_model::pack_write::{PackMeta, write_pack};
 use atr_model::train::FrontEnd;
 use common::*;
 use rand::SeedableRng;
@@ -45,7 +46,12 @@ const TESTS: [(usize, f64); 2] = [(2, 127.5), (5, 127.5)];
 
 fn line(text: &mut String, head: &str, d: &atr_core::Decision, t: &Thresholds) {
     let class = usize::from(d.class);
-    let accepted = t.accepts(usize::from(d.bin), class, d.scores()[class].score, 1.0);
+    let accepted = d.accepted();
+    // The core's decision is the host-side copy's.
+    assert_eq!(
+        accepted,
+        t.accepts(usize::from(d.bin), class, d.scores()[class].score, 1.0)
+    );
     write!(
         text,
         "{head} class={} bin={} accepted={} scores=",
@@ -89,12 +95,13 @@ fn firmware_data_matches_the_host() {
         })
         .collect();
     let cal = calibrate(&view, &looks, 0.95, Granularity::Bin, CalibrationPose::True, 0).unwrap();
-    let mut thr_bytes = Vec::new();
-    for a in [Algorithm::Qmse, Algorithm::Mpm] {
-        for v in &cal.table(a).unwrap().values {
-            thr_bytes.extend_from_slice(&v.to_le_bytes());
-        }
-    }
+    // The pack the firmware embeds carries the thresholds (pack format v2).
+    let meta = PackMeta {
+        thresholds: Some(cal.pack_thresholds()),
+        ..common::meta()
+    };
+    let pack = write_pack(&templates, &meta).unwrap().0;
+    let view = Pack::from_bytes(&pack).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(44);
     let mut images = Vec::new();
     for &(c, pose) in &TESTS {
@@ -116,7 +123,8 @@ fn firmware_data_matches_the_host() {
             let d = classify(&view, &images[i], p, &opts, &mut scratch).unwrap();
             line(&mut text, &format!("reject5 image={i} given {algorithm}:"), &d, t);
             let c = usize::from(d.class);
-            accepted.push(t.accepts(usize::from(d.bin), c, d.scores()[c].score, 1.0));
+            accepted.push(d.accepted());
+            assert_eq!(d.accepted(), t.accepts(usize::from(d.bin), c, d.scores()[c].score, 1.0));
             let a = classify_auto(&view, &images[i], &opts, &AutoOptions::DEFAULT, &mut scratch).unwrap();
             line(
                 &mut text,
@@ -132,7 +140,6 @@ fn firmware_data_matches_the_host() {
     // The library image is accepted and the outsider rejected, by both algorithms.
     assert_eq!(accepted, [true, true, false, false], "{text}");
     check_or_bless("reject5.atrpack", &pack);
-    check_or_bless("reject5.thresholds.i64le", &thr_bytes);
     check_or_bless("reject5_images.u16le", &image_bytes);
     check_or_bless("reject5_expected.txt", text.as_bytes());
 }

@@ -16,7 +16,7 @@
 //! Then the 5-class case (`firmware-qemu/data/`, written by atr-model's
 //! `firmware_data` test): two images, each classified by QMSE and MPM at a given
 //! pose and at the core's own pose estimate, each decision accepted or "unknown"
-//! by the embedded rejection thresholds; `.ci/run` diffs those lines with
+//! by the pack's rejection thresholds (`Decision::accepted`); `.ci/run` diffs those lines with
 //! `data/reject5_expected.txt`. For these it also measures the stack: before each
 //! call the 64 KiB below the stack pointer are painted with a pattern, after it
 //! the lowest overwritten word gives the high-water mark (scratch and image live
@@ -48,10 +48,9 @@ static GOLDEN_PACK: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.atrpack
 static GOLDEN_IMAGES: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.images.u16le");
 static GOLDEN_EXPECTED: &[u8] = include_bytes!("../../tests/golden/nq8_15x15.expected.txt");
 const GOLDEN_PIXELS: usize = 15 * 15;
-/// The 5-class case: pack, thresholds (`[algorithm][bin][class]` `i64` LE, QMSE then
-/// MPM), images and the test poses (millidegrees).
+/// The 5-class case: pack (with rejection thresholds), images and the test poses
+/// (millidegrees).
 static R5_PACK: &[u8] = include_bytes!("../data/reject5.atrpack");
-static R5_THRESHOLDS: &[u8] = include_bytes!("../data/reject5.thresholds.i64le");
 static R5_IMAGES: &[u8] = include_bytes!("../data/reject5_images.u16le");
 const R5_POSES_MDEG: [i64; 2] = [127_500, 127_500];
 /// Stack painting: pattern, depth painted below the stack pointer, and the top
@@ -228,17 +227,6 @@ fn measured<R>(f: impl FnOnce() -> R) -> (R, usize, u64) {
     (r, used_below(sp), dt)
 }
 
-/// The threshold of `(algorithm, bin, class)` in the 5-class case's table.
-fn r5_threshold(n_bins: usize, n_classes: usize, algorithm: Algorithm, bin: usize, class: usize) -> Option<i64> {
-    let a = match algorithm {
-        Algorithm::Qmse => 0,
-        Algorithm::Mpm => 1,
-    };
-    let i = (a * n_bins + bin) * n_classes + class;
-    let b = R5_THRESHOLDS.get(i * 8..i * 8 + 8)?.first_chunk::<8>()?;
-    Some(i64::from_le_bytes(*b))
-}
-
 /// One 5-class decision line: accepted when the declared class's score is within
 /// its threshold.
 fn r5_line(out: &mut Buf, head: (usize, &str, Algorithm), pose: Option<u32>, d: &atr_core::Decision, accepted: bool) {
@@ -285,11 +273,7 @@ fn run_reject5(out: &mut Buf, timing: &mut Buf) -> Result<(), ()> {
                 algorithm,
                 max_shift: 0,
             };
-            let accept = |d: &atr_core::Decision| {
-                let c = usize::from(d.class);
-                let s = d.scores().get(c).map_or(i64::MAX, |s| s.score);
-                r5_threshold(nb, nc, algorithm, usize::from(d.bin), c).is_some_and(|t| s <= t)
-            };
+            let accept = |d: &atr_core::Decision| d.accepted();
             let (r, stack, dt) = measured(|| {
                 classify(&pack, &image[..], Pose::from_millidegrees(pose), &opts, scratch).map(|d| {
                     let a = accept(&d);

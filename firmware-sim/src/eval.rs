@@ -65,8 +65,22 @@ pub struct PackEntry {
     pub factors: Factors,
     /// The pack's bytes.
     pub bytes: Vec<u8>,
-    /// The pack's rejection thresholds, if it has any.
+    /// Host-side rejection thresholds that replace the pack's own (`--thresholds F`);
+    /// `None`: the pack's (atr-core's `Decision::accepted`).
     pub thresholds: Option<Calibration>,
+    /// Accept every decision, whatever thresholds the pack holds.
+    pub no_reject: bool,
+}
+
+/// Where a cell's accept decision comes from.
+#[derive(Clone, Debug)]
+enum Accept {
+    /// Every decision is accepted.
+    All,
+    /// atr-core's own `Decision::accepted` (the pack's thresholds).
+    Core,
+    /// Host-side thresholds.
+    Host(Thresholds),
 }
 
 /// Where the estimated pose handed to atr-core comes from.
@@ -181,8 +195,8 @@ pub struct EvalJob<'a> {
     kind: Kind,
     targets: &'a [TargetModel],
     confusers: &'a [TargetModel],
-    /// Per cell, its thresholds as a table.
-    thresholds: Vec<Option<Thresholds>>,
+    /// Per cell, where its accept decision comes from.
+    accept: Vec<Accept>,
     views: Vec<PackView<'a>>,
     tests: Vec<TestSet>,
     spec: EvalSpec,
@@ -239,28 +253,36 @@ impl<'a> EvalJob<'a> {
             views.push(v);
         }
         let mut cells = cells;
-        let mut thresholds = Vec::new();
+        let mut accept = Vec::new();
         for c in &mut cells {
-            let table = packs
-                .get(c.pack)
-                .and_then(|p| p.thresholds.as_ref())
-                .and_then(|cal| cal.table(c.algorithm))
-                .cloned();
-            if let (Some(t), Some(v)) = (&table, views.get(c.pack))
-                && (t.n_bins != v.n_bins() || t.n_classes != v.n_classes())
-            {
-                return Err(bad(format!(
-                    "pack {}: {} thresholds for {} bins x {} classes, the pack has {} x {}",
-                    packs[c.pack].label,
-                    c.algorithm,
-                    t.n_bins,
-                    t.n_classes,
-                    v.n_bins(),
-                    v.n_classes()
-                )));
-            }
-            c.thresholds = table.as_ref().map(|t| t.values.clone());
-            thresholds.push(table);
+            let (Some(p), Some(v)) = (packs.get(c.pack), views.get(c.pack)) else {
+                return Err(bad("cell refers to a missing pack".into()));
+            };
+            let (nb, nc) = (v.n_bins(), v.n_classes());
+            let (mode, values) = match (&p.thresholds, p.no_reject) {
+                (_, true) => (Accept::All, None),
+                (Some(cal), false) => match cal.table(c.algorithm) {
+                    Some(t) if t.n_bins != nb || t.n_classes != nc => {
+                        return Err(bad(format!(
+                            "pack {}: {} thresholds for {} bins x {} classes, the pack has {nb} x {nc}",
+                            p.label, c.algorithm, t.n_bins, t.n_classes
+                        )));
+                    }
+                    Some(t) => (Accept::Host(t.clone()), Some(t.values.clone())),
+                    None => (Accept::All, None),
+                },
+                (None, false) => {
+                    let vals: Vec<Option<i64>> =
+                        (0..nb * nc).map(|i| v.threshold(c.algorithm, i / nc, i % nc)).collect();
+                    if vals.iter().all(Option::is_none) {
+                        (Accept::All, None)
+                    } else {
+                        (Accept::Core, Some(vals.iter().map(|t| t.unwrap_or(i64::MAX)).collect()))
+                    }
+                }
+            };
+            c.thresholds = values;
+            accept.push(mode);
         }
         for c in &cells {
             let v = views
@@ -303,7 +325,7 @@ impl<'a> EvalJob<'a> {
             kind,
             targets,
             confusers,
-            thresholds,
+            accept,
             views,
             tests,
             spec,
@@ -391,10 +413,14 @@ impl Job for EvalJob<'_> {
                     }
                 };
                 let declared = usize::from(d.class);
-                let accepted = self.thresholds[ci].as_ref().is_none_or(|t| {
-                    let score = d.scores().get(declared).map_or(i64::MAX, |s| s.score);
-                    t.accepts(usize::from(d.bin), declared, score, 1.0)
-                });
+                let accepted = match &self.accept[ci] {
+                    Accept::All => true,
+                    Accept::Core => d.accepted(),
+                    Accept::Host(t) => {
+                        let score = d.scores().get(declared).map_or(i64::MAX, |s| s.score);
+                        t.accepts(usize::from(d.bin), declared, score, 1.0)
+                    }
+                };
                 out.push(EvalRecord {
                     cell: ci,
                     run,

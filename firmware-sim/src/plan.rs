@@ -206,6 +206,7 @@ pub fn build_packs_step(
                 },
                 bytes,
                 thresholds: None,
+                no_reject: false,
             });
         }
     }

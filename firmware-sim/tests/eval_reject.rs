@@ -7,8 +7,10 @@
 use std::process::Command;
 
 use atr_model::calibrate::{CalibrationPose, Granularity};
-use firmware_sim::plan::{build_packs_step, ig_speckle_source, load_targets};
-use host_gen::train::{TrainSpec, calibrate_pack, held_apart_set};
+use firmware_sim::plan::{ig_speckle_source, load_targets};
+use host_gen::train::{
+    TrainSpec, calibrate_pack, held_apart_set, pack_templates, pack_templates_with, train_from_set, training_set,
+};
 
 #[test]
 fn eval_rejects_a_confuser_and_reports_the_roc() {
@@ -17,8 +19,6 @@ fn eval_rejects_a_confuser_and_reports_the_roc() {
     let names = ["avalon".to_string(), "tacoma".to_string()];
     let t = load_targets(&names, &[]).unwrap();
     let src = ig_speckle_source(20, 0.0);
-    let packs = build_packs_step(&t, &src, "igs", &[4], &[30.0], 2, 0, 15.0, false).unwrap();
-    let bytes = &packs[0].bytes;
     let spec = TrainSpec {
         n_levels: 4,
         bin_deg: 30.0,
@@ -26,18 +26,22 @@ fn eval_rejects_a_confuser_and_reports_the_roc() {
         n_dups: 2,
         ..TrainSpec::default()
     };
+    let train = training_set(&t, &src, &spec, false).unwrap();
+    let templates = train_from_set(&train, &names, &src.grid(), &spec).unwrap();
+    let plain = pack_templates(&templates, &src, &spec, true, true, "").unwrap().0;
     let set = held_apart_set(&t, &src, &spec, 2, false).unwrap();
     assert_eq!(set.len(), 2 * 24 * 2);
     // Held-apart azimuths are half a step off the training grid.
     assert_eq!(set[0].az_deg, 7.5);
-    let cal = calibrate_pack(bytes, &set, 0.95, Granularity::Bin, CalibrationPose::True).unwrap();
+    let cal = calibrate_pack(&plain, &set, 0.95, Granularity::Bin, CalibrationPose::True).unwrap();
+    let bytes = pack_templates_with(&templates, &src, &spec, true, true, "", Some(cal.pack_thresholds()))
+        .unwrap()
+        .0;
     let pack = d.join("p.atrpack");
-    std::fs::write(&pack, bytes).unwrap();
-    std::fs::write(
-        host_gen::io::thresholds::sidecar(&pack),
-        host_gen::io::thresholds::to_json(&cal, bytes),
-    )
-    .unwrap();
+    std::fs::write(&pack, &bytes).unwrap();
+    // The same thresholds as a host-side file.
+    let thr = d.join("p.thresholds.json");
+    std::fs::write(&thr, host_gen::io::thresholds::to_json(&cal, &bytes)).unwrap();
     // The confuser: a built-in of another shape (an MPV), written as a mesh file.
     let mpv = host_gen::targets::builtin("mpv").unwrap();
     let obj = d.join("mpv.obj");
@@ -83,6 +87,10 @@ fn eval_rejects_a_confuser_and_reports_the_roc() {
     assert!(d.join("out/roc.png").exists());
     let results = std::fs::read_to_string(d.join("out/results.csv")).unwrap();
     assert!(results.lines().next().unwrap().ends_with(",accepted"));
+    // The host-side copy of the thresholds decides exactly as the core does.
+    let (ok, _, err) = run(&["--confuser", &conf, "--thresholds", thr.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert_eq!(std::fs::read_to_string(d.join("out/results.csv")).unwrap(), results);
     // Without rejection: no thresholds, every decision accepted.
     let (ok, stdout, err) = run(&["--confuser", &conf, "--no-reject"]);
     assert!(ok, "{err}");

@@ -265,6 +265,19 @@ pub fn pack_templates(
     mpm: bool,
     provenance: &str,
 ) -> Result<(Vec<u8>, WriteReport), Error> {
+    pack_templates_with(templates, source, spec, qmse, mpm, provenance, None)
+}
+
+/// [`pack_templates`] with rejection thresholds in the pack.
+pub fn pack_templates_with(
+    templates: &Templates,
+    source: &ImageSource,
+    spec: &TrainSpec,
+    qmse: bool,
+    mpm: bool,
+    provenance: &str,
+    thresholds: Option<atr_model::pack_write::Thresholds>,
+) -> Result<(Vec<u8>, WriteReport), Error> {
     let pitch = source.grid().pitch;
     let (sa, qpe_rad, seed) = source_params(source, spec);
     let meta = PackMeta {
@@ -278,7 +291,7 @@ pub fn pack_templates(
         source: source.name().to_string(),
         qmse,
         mpm,
-        thresholds: None,
+        thresholds,
         provenance: provenance.to_string(),
     };
     write_pack(templates, &meta).map_err(Error::PackWrite)

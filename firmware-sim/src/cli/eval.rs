@@ -8,9 +8,10 @@
 //!                   [--thresholds F | --no-reject] [--out DIR] [--shard i/N] [--json]
 //! ```
 //!
-//! Rejection: the pack's thresholds come from `F.atrpack.thresholds.json` beside
-//! it (written by `host-gen pack --accept`), or `--thresholds F`; `--no-reject`
-//! accepts every decision. `--confuser` adds test images of meshes that are not in
+//! Rejection: atr-core's own accept decision at the pack's thresholds (written by
+//! `host-gen pack --accept`); `--thresholds F` replaces them by a host-side
+//! thresholds file (`host_gen::io::thresholds`); `--no-reject` accepts every
+//! decision. `--confuser` adds test images of meshes that are not in
 //! the pack ([`crate::confuser`]), at the library's test source, SA, elevation and
 //! azimuths; the report then gives in-library accuracy and acceptance, confuser
 //! rejection and the ROC over a threshold scale ([`crate::report::reject`]).
@@ -97,7 +98,7 @@ pub struct Args {
     /// several per argument separated by commas; repeatable.
     #[arg(long, value_name = "SPEC[,SPEC..]")]
     pub confuser: Vec<String>,
-    /// Rejection thresholds file (default: PACK.thresholds.json when it exists).
+    /// Host-side rejection thresholds replacing the pack's (a thresholds JSON file).
     #[arg(long, value_name = "F.json", conflicts_with = "no_reject")]
     pub thresholds: Option<PathBuf>,
     /// Accept every decision (ignore the pack's thresholds).
@@ -144,17 +145,11 @@ pub fn run(args: &Args) -> Result<()> {
         train: Some(h.source.to_string()),
         ..Factors::default()
     };
-    let side = host_gen::io::thresholds::sidecar(&args.pack);
-    let thr_path = match (&args.thresholds, args.no_reject) {
-        (_, true) => None,
-        (Some(p), false) => Some(p.clone()),
-        (None, false) => side.exists().then_some(side),
-    };
-    let thresholds = match thr_path {
-        Some(p) => {
-            let cal = host_gen::io::thresholds::read(&p, &bytes).map_err(|e| Error::Usage(e.to_string()))?;
+    let thresholds = match (&args.thresholds, args.no_reject) {
+        (Some(p), false) => {
+            let cal = host_gen::io::thresholds::read(p, &bytes).map_err(|e| Error::Usage(e.to_string()))?;
             eprintln!(
-                "rejection thresholds: {} ({}, accept {}, calibrated at the {} pose)",
+                "rejection thresholds: {} ({}, accept {}, calibrated at the {} pose), not the pack's",
                 p.display(),
                 cal.granularity.name(),
                 cal.accept,
@@ -162,13 +157,14 @@ pub fn run(args: &Args) -> Result<()> {
             );
             Some(cal)
         }
-        None => None,
+        _ => None,
     };
     let packs = vec![PackEntry {
         label: args.pack.display().to_string(),
         factors: pack_factors,
         bytes: bytes.clone(),
         thresholds,
+        no_reject: args.no_reject,
     }];
     if !(1..=100_000).contains(&args.sa) {
         return Err(Error::Usage(format!(

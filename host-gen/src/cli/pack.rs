@@ -12,9 +12,10 @@
 //! With `--accept A` (default 0.95) the pack gets rejection thresholds, calibrated
 //! on held-apart looks ([`crate::train::held_apart_set`]: azimuths half a step off
 //! the training grid, speckle seeds of their own) so that a share `A` of each
-//! class's held-apart looks is accepted ([`atr_model::calibrate`]); they are
-//! written to `F.atrpack.thresholds.json` ([`crate::io::thresholds`]).
-//! `--accept none` builds without rejection (and removes a stale thresholds file).
+//! class's held-apart looks is accepted ([`atr_model::calibrate`]); they go into
+//! the pack's threshold tables (pack format v2), where atr-core's
+//! `Decision::accepted` reads them. `--accept none` builds a pack that never
+//! rejects.
 
 use std::path::PathBuf;
 
@@ -26,7 +27,7 @@ use crate::mesh::spec::MeshSpec;
 use crate::mesh::{Forward, NormalizeOptions, Units, UpAxis};
 use crate::sim::{Autofocus, Mode, SalParams};
 use crate::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
-use crate::train::{TrainSpec, calibrate_pack, held_apart_set, pack_templates, train_templates};
+use crate::train::{TrainSpec, calibrate_pack, held_apart_set, pack_templates, pack_templates_with, train_templates};
 use atr_model::calibrate::{CalibrationPose, Granularity};
 
 /// `--source`.
@@ -287,32 +288,46 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let command: Vec<String> = std::env::args().collect();
     let provenance = crate::provenance::pack_provenance(&command, &source, &spec, &names);
     let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm, &provenance)?;
-    crate::io::atomic::write_atomic(&args.out, &bytes)?;
-    let side = crate::io::thresholds::sidecar(&args.out);
+    // Calibrate on the pack without thresholds (the templates are the same), then
+    // write it with them.
     let cal = match accept {
         Some(a) => {
             let set = held_apart_set(&targets, &source, &spec, args.calib_dups.unwrap_or(spec.n_dups), true)?;
             let cal = calibrate_pack(&bytes, &set, a, args.calibrate.into(), args.calibrate_pose.into())?;
-            crate::io::atomic::write_atomic(&side, crate::io::thresholds::to_json(&cal, &bytes).as_bytes())?;
             eprintln!(
-                "{}: thresholds ({}, accept {a}, {} pose) from {} held-apart looks",
-                side.display(),
+                "thresholds ({}, accept {a}, {} pose) from {} held-apart looks",
                 cal.granularity.name(),
                 cal.pose.name(),
                 set.len()
             );
             Some(cal)
         }
-        None => {
-            if side.exists() {
-                std::fs::remove_file(&side).map_err(|source| crate::Error::Io {
-                    path: side.clone(),
-                    source,
-                })?;
-            }
-            None
-        }
+        None => None,
     };
+    let bytes = match &cal {
+        Some(c) => {
+            pack_templates_with(
+                &templates,
+                &source,
+                &spec,
+                qmse,
+                mpm,
+                &provenance,
+                Some(c.pack_thresholds()),
+            )?
+            .0
+        }
+        None => bytes,
+    };
+    crate::io::atomic::write_atomic(&args.out, &bytes)?;
+    // Thresholds beside the pack are from a build before they went into it.
+    let side = crate::io::thresholds::sidecar(&args.out);
+    if side.exists() {
+        std::fs::remove_file(&side).map_err(|source| crate::Error::Io {
+            path: side.clone(),
+            source,
+        })?;
+    }
     if report.saturated > 0 {
         eprintln!("warning: {} MPM penalties saturated at the i16 range", report.saturated);
     }
@@ -343,7 +358,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             "mpm_frac_bits": report.mpm_frac_bits,
             "saturated": report.saturated,
             "accept": cal.as_ref().map(|c| c.accept),
-            "thresholds": cal.as_ref().map(|_| side.display().to_string()),
+            "thresholds": cal.is_some(),
         });
         println!("{v}");
     }
