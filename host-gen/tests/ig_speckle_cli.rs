@@ -100,6 +100,13 @@ fn pack_is_seeded_thread_count_independent_and_says_its_source() {
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(v["qpe_rad"].as_f64(), Some(3142.0 / 1000.0), "{stdout}");
+    // The table is the result too: on stdout, nothing on stderr.
+    let (ok, stdout, err) = host_gen(&["inspect", tmp("a1.atrpack").to_str().unwrap()], 2);
+    assert!(ok && err.is_empty(), "{err}");
+    assert!(
+        stdout.contains("valid template pack") && stdout.contains("ig-speckle"),
+        "{stdout}"
+    );
 }
 
 #[test]

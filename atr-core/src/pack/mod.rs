@@ -335,6 +335,21 @@ impl<'a> PackView<'a> {
             Algorithm::Mpm => self.has_mpm(),
         }
     }
+    /// The MPM penalties of `pixel` in template `(bin, class)`: entry `l - 1` is the
+    /// penalty of level `l` (signed, `mpm_frac_bits` fraction bits; lower is more
+    /// likely; entries above nQ are 0). `None` when the pack has no MPM tables or an
+    /// index is out of range. For viewers (`host-gen inspect --templates`).
+    pub fn mpm_penalties(&self, bin: usize, class: usize, pixel: usize) -> Option<[i16; PALETTE_STRIDE]> {
+        let row = self.palette_row(bin, class, pixel)?;
+        if !self.has_mpm() {
+            return None;
+        }
+        let mut out = [0i16; PALETTE_STRIDE];
+        for (k, o) in out.iter_mut().enumerate().take(usize::from(self.n_levels())) {
+            *o = read_u16(self.mpm_palette, row.wrapping_mul(PALETTE_STRIDE).wrapping_add(k)) as i16;
+        }
+        Some(out)
+    }
     /// The provenance text (UTF-8, JSON from host-gen; empty if none was written).
     pub fn provenance(&self) -> &'a str {
         self.provenance
@@ -446,4 +461,40 @@ pub(crate) fn read_i32(b: &[u8], i: usize) -> i32 {
 
 pub(crate) fn read_i64(b: &[u8], i: usize) -> i64 {
     i64::from_le_bytes(entry(b, i))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The per-pixel accessors read what the classifier scores: their sums over an
+    /// all-level-1 image are the stored base scores (which the checks validated),
+    /// for a 2-byte-index pack (nq8) and a 1-byte one (nq4).
+    #[test]
+    fn pixel_accessors_sum_to_the_stored_base_scores() {
+        for bytes in [
+            &include_bytes!("../../../tests/golden/nq8_15x15.atrpack")[..],
+            &include_bytes!("../../../tests/golden/nq4_21x21.atrpack")[..],
+        ] {
+            let p = Pack::from_bytes(bytes).unwrap();
+            let one = 1i64 << p.header().qmse_frac_bits;
+            for bin in 0..p.n_bins() {
+                for class in 0..p.n_classes() {
+                    let q: i64 = (0..p.pixels())
+                        .map(|px| (one - i64::from(p.qmse_mean(bin, class, px).unwrap())).pow(2))
+                        .sum();
+                    assert_eq!(q, p.qmse_base(bin, class));
+                    let m: i32 = (0..p.pixels())
+                        .map(|px| i32::from(p.mpm_penalties(bin, class, px).unwrap()[0]))
+                        .sum();
+                    assert_eq!(m, p.mpm_base(bin, class));
+                    let row = p.mpm_penalties(bin, class, 0).unwrap();
+                    assert!(row[usize::from(p.n_levels())..].iter().all(|&v| v == 0));
+                }
+            }
+            assert_eq!(p.qmse_mean(p.n_bins(), 0, 0), None);
+            assert_eq!(p.qmse_mean(0, p.n_classes(), 0), None);
+            assert_eq!(p.mpm_penalties(0, 0, p.pixels()), None);
+        }
+    }
 }

@@ -259,7 +259,7 @@ pub fn write_rejection(
             "confuser rejection",
             "in-library acceptance",
             &series,
-            Some((0.0, 1.0)),
+            crate::plot::YRange::Fixed(0.0, 1.0),
         )?;
         md.push_str("\n![ROC](roc.png)\n\nROC points: `roc.csv`; per cell: `rejection.csv`.\n");
     }

@@ -195,7 +195,8 @@ impl Study for Demo {
         let corr = correlation_section(out, &targets, sa, r.spec.seed)?;
         if json {
             let summary = serde_json::json!({ "kind": fin.meta.kind, "classes": r.spec.classes, "runs": r.spec.runs,
-                "cells": r.sums, "out": out.display().to_string() });
+                "confusion_layout": crate::report::eval::CONFUSION_LAYOUT, "cells": r.sums,
+                "out": out.display().to_string() });
             println!(
                 "{}",
                 serde_json::json!({ "summary": summary, "sources": rows, "ig_sal_pearson_mean": corr.0,
@@ -248,7 +249,7 @@ fn correlation_section(out: &Path, targets: &[TargetModel], sa: usize, seed: u64
         "azimuth (deg)",
         "Pearson",
         &series,
-        Some((0.0, 1.0)),
+        crate::plot::YRange::Unit,
     )?;
     let all_amp: Vec<f64> = amp.iter().flatten().map(|x| x.1).collect();
     let all_sum: Vec<f64> = sum.iter().flatten().map(|x| x.1).collect();

@@ -1,9 +1,11 @@
-//! Files in and out: `.npy` images ([`npy`]), PNG previews ([`png`]), atomic writes
-//! ([`atomic`]), progress bars on stderr ([`progress`]) and the rejection thresholds
-//! beside a pack ([`thresholds`]). Everything that writes a
+//! Files in and out: `.npy` images ([`npy`]), PNG previews ([`png`]), labelled
+//! montages with a colour bar ([`montage`]), atomic writes ([`atomic`]), progress
+//! bars on stderr ([`progress`]) and host-side rejection thresholds ([`thresholds`]).
+//! Everything that writes a
 //! file writes it through [`atomic::write_atomic`].
 
 pub mod atomic;
+pub mod montage;
 pub mod npy;
 pub mod png;
 pub mod progress;
