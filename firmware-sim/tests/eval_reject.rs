@@ -80,7 +80,7 @@ fn eval_rejects_a_confuser_and_reports_the_roc() {
     );
     assert_eq!(v["rejection"][0]["confuser_images"], 24, "{stdout}");
     // The library's F1 is computed without the confuser's images.
-    assert_eq!(v["cells"][0]["confusion"].as_array().unwrap().len(), 4);
+    assert_eq!(v["cells"][0]["confusion"].as_array().unwrap().len(), 2, "{stdout}");
     let roc = std::fs::read_to_string(d.join("out/roc.csv")).unwrap();
     assert_eq!(roc.lines().count(), 1 + 401);
     assert!(roc.lines().nth(1).unwrap().starts_with("0,0.00,"), "{roc}");

@@ -89,7 +89,7 @@ fn awkward_class_names_round_trip_through_shards_merge_and_report() {
     test.az_step_deg = 90.0;
     let tests = vec![test];
     let cells = cross_cells(&packs, 0..1, &tests, 0, &[Algorithm::Qmse], &[0.0, 6.0], 1);
-    let job = EvalJob::new(Kind::Eval, &t, &packs, tests, cells, 2, 7, "test").unwrap();
+    let job = EvalJob::new(Kind::Eval, &t, &[], &packs, tests, cells, 2, 7, "test").unwrap();
     let base = std::env::temp_dir().join(format!("fs-names-{}", std::process::id()));
     let whole = job::run(&job, Shard::ALL, &base.join("whole"), false).unwrap().unwrap();
     assert!(whole.csv.contains(",\"avalon, \"\"XLE\"\"\","), "{}", whole.csv);
@@ -141,7 +141,7 @@ fn awkward_class_names_round_trip_through_shards_merge_and_report() {
         .iter()
         .map(|n| TargetModel::new(n, &host_gen::targets::builtin("mpv").unwrap()))
         .collect();
-    let e = match EvalJob::new(Kind::Eval, &bad, &[], vec![], vec![], 1, 1, "x") {
+    let e = match EvalJob::new(Kind::Eval, &bad, &[], &[], vec![], vec![], 1, 1, "x") {
         Err(e) => e.to_string(),
         Ok(_) => panic!("a class name with a line break was accepted"),
     };
