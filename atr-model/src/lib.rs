@@ -10,6 +10,8 @@
 //!   [`atr_core::pack::field`]);
 //! - [`mod@reference`]: the whole pipeline in float64, to bound what the integer
 //!   arithmetic costs;
+//! - [`calibrate`]: rejection thresholds from held-apart looks' own-class scores
+//!   at an acceptance target;
 //! - [`templates`]: the trained templates and their configuration, shared by the
 //!   three above;
 //! - [`units`]: degrees and decibels into the core's integer formats;
@@ -18,8 +20,10 @@
 //!
 //! Module dependencies form a DAG: `templates` and `units` depend on no other
 //! module; `reference` on `templates`; `train` on `templates`, `units` and
-//! `reference`; `pack_write` on `templates` and `units`; `golden` on none (atr-core only).
+//! `reference`; `pack_write` on `templates` and `units`; `golden` on none (atr-core only);
+//! `calibrate` on `pack_write` (it reads a written pack through atr-core).
 
+pub mod calibrate;
 pub mod golden;
 pub mod pack_write;
 pub mod reference;

@@ -206,6 +206,8 @@ pub fn build_packs_step(
                     ..Factors::default()
                 },
                 bytes,
+                thresholds: None,
+                no_reject: false,
             });
         }
     }
@@ -256,6 +258,7 @@ pub fn cross_cells(
                     pose_error: e,
                     pose_source: crate::eval::PoseSource::Given,
                     factors,
+                    thresholds: None,
                 });
             }
         }

@@ -1,6 +1,7 @@
 //! Files in and out: `.npy` images ([`npy`]), PNG previews ([`png`]), labelled
-//! montages with a colour bar ([`montage`]), atomic writes
-//! ([`atomic`]) and progress bars on stderr ([`progress`]). Everything that writes a
+//! montages with a colour bar ([`montage`]), atomic writes ([`atomic`]), progress
+//! bars on stderr ([`progress`]) and host-side rejection thresholds ([`thresholds`]).
+//! Everything that writes a
 //! file writes it through [`atomic::write_atomic`].
 
 pub mod atomic;
@@ -8,3 +9,4 @@ pub mod montage;
 pub mod npy;
 pub mod png;
 pub mod progress;
+pub mod thresholds;
