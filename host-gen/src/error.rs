@@ -35,7 +35,7 @@ pub enum Error {
     /// A mesh file could not be loaded, or a built-in target name is unknown (the
     /// error names the file or target).
     Mesh(MeshError),
-    /// A `NAME=FILE` mesh argument is malformed.
+    /// A mesh SPEC or class manifest is malformed.
     MeshSpec(MeshSpecError),
     /// A `.npy` image could not be read (the error names the file).
     Npy(NpyError),
@@ -151,7 +151,7 @@ mod tests {
     #[test]
     fn display_is_the_leaf_line_and_source_is_the_leaf() {
         let e = Error::from(crate::mesh::spec::parse("van.obj").unwrap_err());
-        assert_eq!(e.to_string(), "--mesh van.obj: expected NAME=FILE");
+        assert_eq!(e.to_string(), "--mesh van.obj: expected NAME=FILE[,key=value..]");
         assert!(e.source().is_some_and(|s| s.to_string() == e.to_string()));
         let e = Error::Io {
             path: "/x/p.atrpack".into(),

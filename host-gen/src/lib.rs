@@ -8,7 +8,7 @@
 //! - [`io`]: files: `.npy` images ([`io::npy`]), PNG previews ([`io::png`]), atomic
 //!   writes ([`io::atomic`]), progress bars ([`io::progress`]).
 //! - [`mesh`]: CAD meshes in (OBJ, STL, facet), normalised into the target frame, and
-//!   `NAME=FILE` class arguments ([`mesh::spec`]); [`targets`]: the built-in targets.
+//!   mesh SPECs and class manifests ([`mesh::spec`]); [`targets`]: the built-in targets.
 //! - [`raster`]: z-buffer first hits of parallel ray grids; [`raycast`]: BVH ray
 //!   casting (grids through [`raster`], with the BVH for ties); [`ig`]: IG images; [`sim`]: simulated SAL/SAR
 //!   images; [`sensor`]: the `u16` hand-over to atr-core.
@@ -17,6 +17,8 @@
 //! - [`source`]: what training and tests image (a class's prepared mesh, IG or
 //!   simulated SAL/SAR, the azimuth grid); [`train`]: training sets, templates and
 //!   template packs.
+//! - [`provenance`]: what a pack or run was made from (build, command line, source
+//!   parameters, each class's mesh SHA-256 and orientation), as JSON.
 //! - [`cli`]: the `host-gen` subcommands (clap arguments and their `run`).
 
 pub mod cli;
@@ -26,6 +28,7 @@ pub mod ig;
 pub mod image;
 pub mod io;
 pub mod mesh;
+pub mod provenance;
 pub mod raster;
 pub mod raycast;
 pub mod sensor;

@@ -29,6 +29,10 @@ use glam::DVec3;
 
 use crate::mesh::{Mesh, MeshError, NormalizeOptions};
 
+/// The version of the built-in targets' generator, recorded in packs' provenance:
+/// bump it whenever a change here changes any target's triangles.
+pub const GENERATOR_VERSION: u32 = 1;
+
 /// Names of the built-in targets.
 pub fn builtin_names() -> &'static [&'static str] {
     &["avalon", "sentra", "camry", "tacoma", "mpv"]

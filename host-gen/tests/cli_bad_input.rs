@@ -201,7 +201,29 @@ fn bad_pack_arguments_fail_in_one_line_before_any_work() {
     let out = d.join("args.atrpack");
     let o = out.to_str().unwrap();
     let base = ["pack", "--source", "ig", "--bin", "10", "--az-step", "90"];
+    let manifest = d.join("classes.toml");
+    std::fs::write(&manifest, "[van]\nfile = \"van.obj\"\nup = \"y\"\nforward = \"y\"\n").unwrap();
+    let m = manifest.to_str().unwrap();
+    let missing = d.join("missing.toml");
+    std::fs::write(&missing, "[van]\nfile = \"nonexistent-van.obj\"\n").unwrap();
+    let mm = missing.to_str().unwrap();
     for (extra, must) in [
+        (
+            vec!["--nq", "4", "--mesh", "van=van.obj,upp=y", "--out", o],
+            vec!["--mesh van=van.obj,upp=y", "unknown key \"upp\""],
+        ),
+        (
+            vec!["--nq", "4", "--mesh", "van=van.obj,forward=q", "--out", o],
+            vec!["forward=q", "expected forward=x|y|z|-x|-y|-z"],
+        ),
+        (
+            vec!["--nq", "4", "--classes", m, "--out", o],
+            vec!["classes.toml: class van", "up=y and forward=y"],
+        ),
+        (
+            vec!["--nq", "4", "--classes", mm, "--out", o],
+            vec!["nonexistent-van.obj", "cannot read"],
+        ),
         (
             vec!["--nq", "4", "--mesh", "van.obj", "--out", o],
             vec!["--mesh van.obj", "NAME=FILE"],

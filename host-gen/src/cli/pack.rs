@@ -2,7 +2,8 @@
 //! template pack (`DESIGN.md` section 8).
 //!
 //! ```text
-//! host-gen pack --targets A,B,.. | --mesh NAME=F ..  --source ig|ig-speckle|sal|sar --nq N --bin D
+//! host-gen pack --targets A,B,.. | --mesh SPEC .. | --classes F.toml  [--units U] [--up A] [--forward A]
+//!               --source ig|ig-speckle|sal|sar --nq N --bin D
 //!               [--ndups N] [--el 17] [--az-step 2] [--seed S] [--tau 20]
 //!               [--algorithms qmse,mpm] [--sa N] [--qpe RAD] [--autofocus none|pga]
 //!               [--speckle-model first-order|correlated] [--json] --out F.atrpack
@@ -12,10 +13,9 @@ use std::path::PathBuf;
 
 use super::CliError;
 use super::error::check_extension;
-use crate::cli::mesh_source::MeshSource;
+use crate::cli::mesh_source::{ClassMeshes, MeshSource, load_class};
 use crate::ig::IgParams;
-use crate::mesh::spec::MeshSpec;
-use crate::mesh::{Forward, NormalizeOptions, Units, UpAxis};
+use crate::provenance::{Build, ClassRecord, Provenance, SourceParams};
 use crate::sim::{Autofocus, Mode, SalParams};
 use crate::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
 use crate::train::{TrainSpec, pack_templates, train_templates};
@@ -37,20 +37,16 @@ pub enum SourceArg {
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Built-in targets, comma-separated, in class order.
-    #[arg(long, value_delimiter = ',', value_name = "A,B,..", required_unless_present = "mesh")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "A,B,..",
+        required_unless_present_any = ["mesh", "classes"]
+    )]
     pub targets: Vec<String>,
-    /// A class from a mesh file, `NAME=FILE`; repeat for more classes (after --targets).
-    #[arg(long, value_name = "NAME=FILE")]
-    pub mesh: Vec<String>,
-    /// Units of the mesh files.
-    #[arg(long, value_enum, default_value_t = Units::M)]
-    pub units: Units,
-    /// Which file axis points up.
-    #[arg(long, value_enum, default_value_t = UpAxis::Z)]
-    pub up: UpAxis,
-    /// Which file axis points to the nose.
-    #[arg(long, value_enum, default_value_t = Forward::X, allow_hyphen_values = true)]
-    pub forward: Forward,
+    /// Classes from mesh files (after --targets, in order: --mesh, then --classes).
+    #[command(flatten)]
+    pub meshes: ClassMeshes,
     /// Training image source.
     #[arg(long, value_enum)]
     pub source: SourceArg,
@@ -99,22 +95,21 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-/// Loads the classes named by `--targets` and `--mesh NAME=FILE`.
-pub fn load_targets(args: &Args) -> Result<Vec<TargetModel>, CliError> {
+/// Loads the classes named by `--targets`, `--mesh SPEC` and `--classes F.toml`,
+/// with each class's provenance record.
+pub fn load_targets(args: &Args) -> Result<(Vec<TargetModel>, Vec<ClassRecord>), CliError> {
     let mut out = Vec::new();
+    let mut records = Vec::new();
     for name in &args.targets {
         let mesh = MeshSource::builtin(name).load_quiet()?.0;
         out.push(TargetModel::new(name, &mesh));
+        records.push(ClassRecord::builtin(name));
     }
-    let opts = NormalizeOptions {
-        units: args.units,
-        up: args.up,
-        forward: args.forward,
-    };
-    for arg in &args.mesh {
-        let spec: MeshSpec = arg.parse()?;
-        let mesh = MeshSource::file(&spec.path, opts).load()?;
+    let defaults = args.meshes.defaults();
+    for spec in args.meshes.specs()? {
+        let (mesh, record) = load_class(&spec, &defaults)?;
         out.push(TargetModel::new(&spec.name, &mesh));
+        records.push(record);
     }
     if out.is_empty() {
         return Err(CliError::NoClasses);
@@ -124,7 +119,7 @@ pub fn load_targets(args: &Args) -> Result<Vec<TargetModel>, CliError> {
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
         return Err(CliError::DuplicateClass(w[0].to_string()));
     }
-    Ok(out)
+    Ok((out, records))
 }
 
 /// Runs the command.
@@ -173,7 +168,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         });
     }
     check_extension("--out", &args.out, ".atrpack", false)?;
-    let targets = load_targets(args)?;
+    let (targets, classes) = load_targets(args)?;
     let source = match args.source {
         SourceArg::Ig => ImageSource::Ig(IgParams::default()),
         SourceArg::IgSpeckle => ImageSource::IgSpeckle(IgSpeckleParams {
@@ -206,6 +201,12 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         seed: args.seed,
         ..TrainSpec::default()
     };
+    let provenance = Provenance {
+        build: Build::current("host-gen", env!("CARGO_PKG_VERSION")),
+        command_line: crate::provenance::command_line(),
+        source: SourceParams::of(&source, &spec),
+        classes,
+    };
     let t0 = std::time::Instant::now();
     let templates = train_templates(&targets, &source, &spec, true)?;
     let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm)?;
@@ -237,6 +238,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             "mpm_palette_rows": report.palette_rows,
             "mpm_frac_bits": report.mpm_frac_bits,
             "saturated": report.saturated,
+            "provenance": serde_json::from_str::<serde_json::Value>(&provenance.to_json()).unwrap_or_default(),
         });
         println!("{v}");
     }

@@ -187,6 +187,67 @@ impl fmt::Display for NormalizeReport {
     }
 }
 
+impl NormalizeReport {
+    /// A one-line warning when the mesh looks mis-oriented for a vehicle: its height
+    /// is above its width, or its width above its length, after orientation. It names
+    /// the file's longest and shortest axes and the SPEC keys (and flags) that would
+    /// make them forward and up. `None` when the proportions look like a vehicle's.
+    pub fn orientation_warning(&self) -> Option<String> {
+        let e = self.extents;
+        let what = if e.z > e.y {
+            format!("height {:.2} m is above width {:.2} m", e.z, e.y)
+        } else if e.y > e.x {
+            format!("width {:.2} m is above length {:.2} m", e.y, e.x)
+        } else {
+            return None;
+        };
+        // The file axis each target axis was read from: x <- forward, z <- up,
+        // y <- the remaining one. Index 0, 1, 2 = file x, y, z.
+        let axis = |v: DVec3| -> usize {
+            let a = v.abs();
+            if a.x >= a.y && a.x >= a.z {
+                0
+            } else if a.y >= a.z {
+                1
+            } else {
+                2
+            }
+        };
+        let (fw, _, up) = basis(&self.file, self.up, self.forward).ok()?;
+        let (fx, fz) = (axis(fw), axis(up));
+        let fy = 3 - fx - fz;
+        let mut file_ext = [0.0; 3];
+        file_ext[fx] = e.x;
+        file_ext[fy] = e.y;
+        file_ext[fz] = e.z;
+        let names = ["x", "y", "z"];
+        let longest = (0..3).max_by(|&a, &b| file_ext[a].total_cmp(&file_ext[b])).unwrap_or(0);
+        let shortest = (0..3).min_by(|&a, &b| file_ext[a].total_cmp(&file_ext[b])).unwrap_or(2);
+        let fix = match (names[shortest], names[longest]) {
+            (up @ ("z" | "y"), fw) if shortest != longest => {
+                let same = up == self.up.name() && fw == self.forward.name().trim_start_matches('-');
+                if same {
+                    "the axes already say so: check the file".to_string()
+                } else {
+                    format!(
+                        "try up={up},forward={fw} in the mesh SPEC or manifest (flags --up {up} --forward {fw}; \
+                         forward=-{fw} if the nose points to -{fw})"
+                    )
+                }
+            }
+            (up, _) => format!("its shortest axis is {up}, which --up cannot name (z or y): rotate the file"),
+        };
+        Some(format!(
+            "{}: looks mis-oriented (up {}, forward {}): {what}; the file's longest axis is {} and its shortest {}: {fix}",
+            self.file,
+            self.up.name(),
+            self.forward.name(),
+            names[longest],
+            names[shortest]
+        ))
+    }
+}
+
 /// The rotation from file axes to target axes, as the target's basis in file
 /// coordinates: `(forward, left, up)`.
 fn basis(file: &str, up: UpAxis, forward: Forward) -> Result<(DVec3, DVec3, DVec3), MeshError> {
