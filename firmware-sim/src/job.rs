@@ -116,6 +116,95 @@ impl Shard {
     }
 }
 
+/// A run's provenance, written into `job.json` (key `run`) and `report.md`: the
+/// build, the command line, the source parameters, the SHA-256 of every pack and
+/// each test class's mesh. All but the command line (which holds `--shard`) is part
+/// of the job's identity ([`JobMeta::identity`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// The program that ran.
+    pub build: host_gen::provenance::Build,
+    /// The command line, argument by argument.
+    pub command_line: Vec<String>,
+    /// The command's parameters (source, elevation, SA, QPE, ...), by name.
+    pub params: serde_json::Map<String, serde_json::Value>,
+    /// Every pack used: label and SHA-256 of its bytes.
+    pub packs: Vec<PackDigest>,
+    /// Where each test class's mesh came from.
+    pub classes: Vec<host_gen::provenance::ClassRecord>,
+    /// `--force`: an output folder holding another job's files is emptied of them
+    /// first instead of refused (not written).
+    #[serde(skip)]
+    pub force: bool,
+}
+
+/// A pack's label and the SHA-256 of its bytes.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PackDigest {
+    /// The pack's label (file name or the label a study gave it).
+    pub label: String,
+    /// SHA-256 of the pack's bytes, lowercase hex.
+    pub sha256: String,
+}
+
+impl RunInfo {
+    /// This build of firmware-sim run with this process's command line, `params`,
+    /// `packs` (label, bytes) and test `classes`.
+    pub fn new(
+        params: serde_json::Map<String, serde_json::Value>,
+        packs: &[(String, &[u8])],
+        classes: Vec<host_gen::provenance::ClassRecord>,
+        force: bool,
+    ) -> RunInfo {
+        RunInfo {
+            build: host_gen::provenance::Build::current("firmware-sim", env!("CARGO_PKG_VERSION")),
+            command_line: host_gen::provenance::command_line(),
+            params,
+            packs: packs
+                .iter()
+                .map(|(label, bytes)| PackDigest {
+                    label: label.clone(),
+                    sha256: host_gen::provenance::sha256_hex(bytes),
+                })
+                .collect(),
+            classes,
+            force,
+        }
+    }
+
+    /// The provenance section of `report.md`.
+    pub fn markdown(&self) -> String {
+        use std::fmt::Write as _;
+        let mut md = String::from("\n## Provenance\n\n");
+        let _ = writeln!(md, "- build: {}", self.build.describe());
+        let _ = writeln!(md, "- command line: `{}`", self.command_line.join(" "));
+        for (k, v) in &self.params {
+            let _ = writeln!(md, "- {k}: {v}");
+        }
+        for p in &self.packs {
+            let _ = writeln!(md, "- pack {}: SHA-256 {}", p.label, p.sha256);
+        }
+        for c in &self.classes {
+            let text = match &c.mesh {
+                host_gen::provenance::MeshOrigin::Builtin {
+                    target,
+                    generator_version,
+                } => format!("built-in target {target} (generator version {generator_version})"),
+                host_gen::provenance::MeshOrigin::File {
+                    file,
+                    sha256,
+                    units,
+                    up,
+                    forward,
+                    scale,
+                } => format!("{file} (SHA-256 {sha256}; units={units}, up={up}, forward={forward}, scale={scale})"),
+            };
+            let _ = writeln!(md, "- class {}: {text}", c.name);
+        }
+        md
+    }
+}
+
 /// A job's identity, as written to `job.json`: what `merge` checks partials against
 /// and what the report is written from. `S` is the job's typed spec; `merge` and
 /// `report` read it as a JSON value and each report parses its own spec type.
@@ -129,6 +218,10 @@ pub struct JobMeta<S = serde_json::Value> {
     pub header: Vec<String>,
     /// Everything the report needs: the job's parameters and cell descriptions.
     pub spec: S,
+    /// The run's provenance (absent in a job.json from before provenance, or from a
+    /// job run through the library without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunInfo>,
 }
 
 impl<S> JobMeta<S> {
@@ -139,8 +232,142 @@ impl<S> JobMeta<S> {
             units,
             header: header::<R>(),
             spec,
+            run: None,
         }
     }
+}
+
+impl<S: Serialize> JobMeta<S> {
+    /// The job's identity as JSON: everything but the command line (the only part
+    /// that differs between the shards of one job). `merge` compares it.
+    pub fn identity(&self) -> serde_json::Value {
+        self.identity_without(&["command_line"])
+    }
+
+    /// The job's spec as JSON: its identity without the build either, so that a
+    /// rerun of the same job by a newer build counts as the same job (it writes the
+    /// same files). [`claim_out_dir`] compares it.
+    pub fn spec_identity(&self) -> serde_json::Value {
+        self.identity_without(&["command_line", "build"])
+    }
+
+    fn identity_without(&self, keys: &[&str]) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).unwrap_or_default();
+        if let Some(run) = v.get_mut("run").and_then(|r| r.as_object_mut()) {
+            for k in keys {
+                run.remove(*k);
+            }
+        }
+        v
+    }
+
+    /// SHA-256 of [`JobMeta::identity`] (serde_json orders object keys, so the same
+    /// job always has the same fingerprint).
+    pub fn fingerprint(&self) -> String {
+        host_gen::provenance::sha256_hex(self.identity().to_string().as_bytes())
+    }
+}
+
+/// Where two JSON values differ, as `path: a vs b` lines (at most `max`).
+pub fn json_differences(a: &serde_json::Value, b: &serde_json::Value, max: usize) -> Vec<String> {
+    fn walk(a: &serde_json::Value, b: &serde_json::Value, path: &str, out: &mut Vec<String>, max: usize) {
+        use serde_json::Value;
+        if out.len() >= max || a == b {
+            return;
+        }
+        let join = |k: &str| {
+            if path.is_empty() {
+                k.to_string()
+            } else {
+                format!("{path}.{k}")
+            }
+        };
+        match (a, b) {
+            (Value::Object(x), Value::Object(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for k in keys {
+                    let n = Value::Null;
+                    walk(x.get(k).unwrap_or(&n), y.get(k).unwrap_or(&n), &join(k), out, max);
+                }
+            }
+            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+                for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                    walk(p, q, &join(&i.to_string()), out, max);
+                }
+            }
+            _ => {
+                let short = |v: &Value| {
+                    let t = v.to_string();
+                    if t.len() > 60 {
+                        format!("{}..", &t[..t.floor_char_boundary(60)])
+                    } else {
+                        t
+                    }
+                };
+                out.push(format!(
+                    "{}: {} vs {}",
+                    if path.is_empty() { "(root)" } else { path },
+                    short(a),
+                    short(b)
+                ));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(a, b, "", &mut out, max);
+    out
+}
+
+/// The file extensions of the outputs a job writes into its folder (results, partials,
+/// summaries, job.json, plots, report): what `--force` removes.
+pub const OUTPUT_EXTENSIONS: [&str; 5] = ["csv", "json", "png", "svg", "md"];
+
+/// Checks that `out` holds no other job's outputs: a `job.json` there must have the
+/// spec of `meta` ([`JobMeta::spec_identity`]: a rerun of the same job, by this or
+/// another build, or another shard of it, is fine and overwrites the same files).
+/// With `force`, another job's outputs (the top-level `*.csv`, `*.json`, `*.png`,
+/// `*.svg`, `*.md` files) are removed first, so that no stale plot survives.
+pub fn claim_out_dir<S: Serialize>(out: &Path, meta: &JobMeta<S>, force: bool) -> Result<()> {
+    let path = out.join("job.json");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(());
+    };
+    let ours = meta.spec_identity();
+    let diff = match serde_json::from_str::<JobMeta>(&text) {
+        Ok(theirs) => json_differences(&theirs.spec_identity(), &ours, 3),
+        Err(e) => vec![format!("unreadable job.json ({e})")],
+    };
+    if diff.is_empty() {
+        return Ok(());
+    }
+    if !force {
+        return Err(Error::Usage(format!(
+            "{}: holds the outputs of another job ({}); use another --out, or --force to remove them",
+            out.display(),
+            diff.join("; ")
+        )));
+    }
+    let entries = std::fs::read_dir(out).map_err(Error::io(out))?;
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let p = e.path();
+        let ours = p
+            .extension()
+            .and_then(|x| x.to_str())
+            .is_some_and(|x| OUTPUT_EXTENSIONS.contains(&x));
+        if ours && p.is_file() {
+            std::fs::remove_file(&p).map_err(Error::io(&p))?;
+            removed += 1;
+        }
+    }
+    eprintln!(
+        "{}: --force: removed {removed} outputs of another job ({})",
+        out.display(),
+        diff.join("; ")
+    );
+    Ok(())
 }
 
 impl JobMeta {
@@ -179,13 +406,13 @@ pub trait Job: Sync {
 
 /// Any [`Job`], whatever its record and spec types: what a study hands the runner.
 pub trait AnyJob: Sync {
-    /// [`run`] of this job.
-    fn run_into(&self, shard: Shard, out: &Path, progress: bool) -> Result<Option<Finished>>;
+    /// [`run_with`] of this job.
+    fn run_into(&self, shard: Shard, out: &Path, progress: bool, info: Option<&RunInfo>) -> Result<Option<Finished>>;
 }
 
 impl<J: Job> AnyJob for J {
-    fn run_into(&self, shard: Shard, out: &Path, progress: bool) -> Result<Option<Finished>> {
-        run(self, shard, out, progress)
+    fn run_into(&self, shard: Shard, out: &Path, progress: bool, info: Option<&RunInfo>) -> Result<Option<Finished>> {
+        run_with(self, shard, out, progress, info)
     }
 }
 
@@ -285,9 +512,20 @@ fn create_dir(out: &Path) -> Result<()> {
 /// Runs `job` into `out`: the whole job writes `results.csv` and returns it for the
 /// report; a shard writes its partial and `job.json` and returns `None`.
 pub fn run<J: Job>(job: &J, shard: Shard, out: &Path, progress: bool) -> Result<Option<Finished>> {
+    run_with(job, shard, out, progress, None)
+}
+
+/// [`run`] recording `info` in `job.json` (and so in the report). `out` must not
+/// hold another job's outputs ([`claim_out_dir`], `info.force`).
+pub fn run_with<J: Job>(
+    job: &J,
+    shard: Shard,
+    out: &Path,
+    progress: bool,
+    info: Option<&RunInfo>,
+) -> Result<Option<Finished>> {
     create_dir(out)?;
     let typed = job.meta();
-    let lines = run_lines(job, shard, progress)?;
     // job.json is written from the JSON value, exactly as `merge` writes it back.
     let meta = JobMeta {
         kind: typed.kind,
@@ -297,7 +535,10 @@ pub fn run<J: Job>(job: &J, shard: Shard, out: &Path, progress: bool) -> Result<
             path: out.join("job.json"),
             source,
         })?,
+        run: info.cloned(),
     };
+    claim_out_dir(out, &meta, info.is_some_and(|i| i.force))?;
+    let lines = run_lines(job, shard, progress)?;
     write_json(&out.join("job.json"), &meta)?;
     let csv = csv_text(&meta.header, &lines);
     if shard.is_all() {
@@ -316,6 +557,13 @@ pub fn run<J: Job>(job: &J, shard: Shard, out: &Path, progress: bool) -> Result<
 
 /// Merges the partials found in `inputs` (directories or partial files) into `out`.
 pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
+    merge_with(inputs, out, false)
+}
+
+/// [`merge`]; partials must share one job identity ([`JobMeta::identity`]: all but
+/// the command line), and an error names what differs. `out` must not hold another
+/// job's outputs unless `force` ([`claim_out_dir`]).
+pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool) -> Result<Finished> {
     let mut files = Vec::new();
     for p in inputs {
         if p.is_dir() {
@@ -347,14 +595,17 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
         let m: JobMeta = serde_json::from_slice(&text).map_err(|source| Error::Json { path: mj, source })?;
         match &meta {
             None => meta = Some(m.clone()),
-            Some(m0) if *m0 != m => {
-                return Err(Error::Merge(format!(
-                    "{}: from a different job than {}",
-                    f.display(),
-                    first.display()
-                )));
+            Some(m0) => {
+                let diff = json_differences(&m0.identity(), &m.identity(), 3);
+                if !diff.is_empty() {
+                    return Err(Error::Merge(format!(
+                        "{}: from a different job than {}: {}",
+                        f.display(),
+                        first.display(),
+                        diff.join("; ")
+                    )));
+                }
             }
-            _ => {}
         }
         let text = std::fs::read_to_string(f).map_err(Error::io(f))?;
         let mut lines = text.lines();
@@ -397,6 +648,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
     }
     let lines: Vec<String> = by_unit.into_values().flatten().collect();
     create_dir(out)?;
+    claim_out_dir(out, &meta, force)?;
     let csv = csv_text(&meta.header, &lines);
     write_atomic(&out.join("results.csv"), csv.as_bytes())?;
     write_json(&out.join("job.json"), &meta)?;

@@ -4,9 +4,10 @@
 //! nothing of any particular study.
 
 use atr_core::Algorithm;
+use host_gen::cli::mesh_source::{ClassMeshes, load_class};
 use host_gen::geometry::Plane;
 use host_gen::ig::{IgParams, Point, Value};
-use host_gen::mesh::spec::MeshSpec;
+use host_gen::provenance::ClassRecord;
 use host_gen::sim::{Autofocus, Mode, SalParams};
 use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
 use host_gen::train::{TrainSpec, pack_templates, train_from_set, training_set};
@@ -260,27 +261,47 @@ pub fn cross_cells(
     cells
 }
 
-/// Loads the classes `names` as built-in targets, or from `meshes` (`NAME=FILE`)
-/// where given (meshes in metres, z up, x forward unless the file says otherwise).
+/// Loads the classes `names` as built-in targets, or from `meshes` (mesh SPECs,
+/// `NAME=FILE[,units=..][,up=..][,forward=..][,scale=S]`, defaults m, z, x) where given.
 pub fn load_targets(names: &[String], meshes: &[String]) -> Result<Vec<TargetModel>> {
-    let mut files = std::collections::BTreeMap::new();
-    for m in meshes {
-        let spec: MeshSpec = m.parse().map_err(host_gen::Error::from)?;
-        files.insert(spec.name, spec.path);
+    let m = ClassMeshes {
+        mesh: meshes.to_vec(),
+        ..ClassMeshes::default()
+    };
+    Ok(load_classes(names, &m)?.0)
+}
+
+/// Loads the classes `names` as built-in targets, or from the `--mesh` SPECs and
+/// `--classes` manifests of `meshes` where they name the class (with its
+/// `--units/--up/--forward` as defaults), each with its provenance record. A mesh
+/// class that is not in `names` is an error.
+pub fn load_classes(names: &[String], meshes: &ClassMeshes) -> Result<(Vec<TargetModel>, Vec<ClassRecord>)> {
+    let specs = meshes.specs().map_err(host_gen::Error::from)?;
+    if let Some(s) = specs.iter().find(|s| !names.contains(&s.name)) {
+        return Err(Error::Usage(format!(
+            "--mesh {}: class {} is not one of {names:?}",
+            s.path.display(),
+            s.name
+        )));
     }
-    names
-        .iter()
-        .map(|n| {
-            let mesh = match files.get(n) {
-                Some(f) => host_gen::mesh::load_file(f, &host_gen::mesh::NormalizeOptions::default())?.0,
-                None => host_gen::targets::builtin(n).map_err(|e| Error::UnknownTarget {
+    let defaults = meshes.defaults();
+    let mut targets = Vec::new();
+    let mut records = Vec::new();
+    for n in names {
+        let (mesh, record) = match specs.iter().find(|s| &s.name == n) {
+            Some(spec) => load_class(spec, &defaults)?,
+            None => (
+                host_gen::targets::builtin(n).map_err(|e| Error::UnknownTarget {
                     name: n.clone(),
                     source: e.into(),
                 })?,
-            };
-            Ok(TargetModel::new(n, &mesh))
-        })
-        .collect()
+                ClassRecord::builtin(n),
+            ),
+        };
+        targets.push(TargetModel::new(n, &mesh));
+        records.push(record);
+    }
+    Ok((targets, records))
 }
 
 /// The built-in targets in the study's class order.

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::error::{Error, Result};
-use crate::job::{Kind, Shard};
+use crate::job::{Kind, RunInfo, Shard};
 use crate::plan::{StudyOptions, builtin_targets};
 use crate::studies::{self, demo};
 
@@ -29,6 +29,9 @@ pub struct Args {
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Use an output directory that holds another job's outputs: remove them first.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the command.
@@ -43,7 +46,18 @@ pub fn run(args: &Args) -> Result<()> {
         progress: true,
     };
     let study = studies::get(Kind::Demo).ok_or_else(|| Error::Study("demo: not registered".into()))?;
-    studies::run(study, &targets, &o, Shard::ALL, &args.out, args.json)?;
+    let params = serde_json::json!({ "study": "demo", "sa": args.sa, "runs": args.runs, "seed": args.seed });
+    let classes = targets
+        .iter()
+        .map(|t| host_gen::provenance::ClassRecord::builtin(&t.name))
+        .collect();
+    let info = RunInfo::new(
+        params.as_object().cloned().unwrap_or_default(),
+        &[],
+        classes,
+        args.force,
+    );
+    studies::run(study, &targets, &o, Shard::ALL, &args.out, args.json, Some(&info))?;
     eprintln!("demo finished in {:.1} s", t0.elapsed().as_secs_f64());
     Ok(())
 }

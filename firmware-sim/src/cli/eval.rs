@@ -4,7 +4,8 @@
 //! firmware-sim eval --pack F --test-source sal|ig|ig-speckle|sar [--el 15] [--pose-error E[,E..]]
 //!                   [--pose-source given|core] [--runs R] [--sa N] [--qpe Q] [--autofocus none|pga]
 //!                   [--speckle-model first-order|correlated] [--seed S] [--algo qmse,mpm]
-//!                   [--shift S] [--mesh NAME=F ..] [--out DIR] [--shard i/N] [--json]
+//!                   [--shift S] [--mesh SPEC ..] [--classes F.toml ..] [--units U] [--up A]
+//!                   [--forward A] [--out DIR] [--force] [--shard i/N] [--json]
 //! ```
 //!
 //! The test set's label (the `test` factor) is the source's name ("sal", "ig",
@@ -17,8 +18,9 @@ use atr_core::{Algorithm, Pack};
 use crate::error::{Error, Result};
 use crate::eval::{PackEntry, PoseSource};
 use crate::factors::Factors;
-use crate::job::{Kind, Shard};
-use crate::plan::{Plan, cross_cells, ig_source, ig_speckle_source_model, load_targets, sal_source_af, test_set};
+use crate::job::{Kind, RunInfo, Shard};
+use crate::plan::{Plan, cross_cells, ig_source, ig_speckle_source_model, load_classes, sal_source_af, test_set};
+use host_gen::cli::mesh_source::ClassMeshes;
 use host_gen::sim::Autofocus;
 use host_gen::source::SpeckleModel;
 
@@ -82,12 +84,16 @@ pub struct Args {
     /// Registration search radius, pixels.
     #[arg(long, default_value_t = 0)]
     pub shift: u8,
-    /// Mesh for a class that is not built in, NAME=FILE.
-    #[arg(long, value_name = "NAME=FILE")]
-    pub mesh: Vec<String>,
+    /// Test meshes of the pack's classes that are not built in (SPECs, manifests,
+    /// default orientation).
+    #[command(flatten)]
+    pub meshes: ClassMeshes,
     /// Output directory (results.csv, summary, plots, report.md).
     #[arg(long, default_value = "eval-out")]
     pub out: PathBuf,
+    /// Use an output directory that holds another job's outputs: remove them first.
+    #[arg(long)]
+    pub force: bool,
     /// Run shard i of N (0-based) and write a partial for `firmware-sim merge`.
     #[arg(long, value_name = "i/N")]
     pub shard: Option<String>,
@@ -143,7 +149,7 @@ pub fn run(args: &Args) -> Result<()> {
             args.qpe
         )));
     }
-    let targets = load_targets(&classes, &args.mesh)?;
+    let (targets, records) = load_classes(&classes, &args.meshes)?;
     let source = match args.test_source {
         TestSourceArg::Ig => ig_source(),
         TestSourceArg::IgSpeckle => ig_speckle_source_model(args.sa, args.qpe, args.speckle_model),
@@ -190,6 +196,26 @@ pub fn run(args: &Args) -> Result<()> {
         size,
         save_packs: false,
     };
-    let fin = crate::studies::run_eval(Kind::Eval, &targets, &plan, shard, &args.out)?;
+    let params = serde_json::json!({
+        "test_source": label,
+        "elevation_deg": args.el,
+        "az_step_deg": args.az_step,
+        "pose_error_deg": args.pose_error,
+        "pose_source": args.pose_source,
+        "runs": args.runs,
+        "sa": args.sa,
+        "qpe_rad": args.qpe,
+        "autofocus": format!("{:?}", args.autofocus).to_lowercase(),
+        "speckle_model": format!("{:?}", args.speckle_model).to_lowercase(),
+        "seed": args.seed,
+        "shift": args.shift,
+    });
+    let info = RunInfo::new(
+        params.as_object().cloned().unwrap_or_default(),
+        &[(args.pack.display().to_string(), &bytes)],
+        records,
+        args.force,
+    );
+    let fin = crate::studies::run_eval(Kind::Eval, &targets, &plan, shard, &args.out, Some(&info))?;
     crate::studies::finish(fin.as_ref(), shard, &args.out, args.json)
 }

@@ -1,4 +1,4 @@
-//! `firmware-sim merge --out DIR PARTIAL..`: combine the shards of an eval or study
+//! `firmware-sim merge --out DIR [--force] PARTIAL..`: combine the shards of an eval or study
 //! into exactly the results and report an unsharded run writes; `firmware-sim
 //! report DIR`: rewrite a finished run's report.
 
@@ -19,11 +19,14 @@ pub struct Args {
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Use an output directory that holds another job's outputs: remove them first.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let fin = crate::job::merge(&args.inputs, &args.out)?;
+    let fin = crate::job::merge_with(&args.inputs, &args.out, args.force)?;
     crate::studies::report(&args.out, &fin, args.json)
 }
 

@@ -1,10 +1,10 @@
-//! `firmware-sim study NAME --out DIR [--full] [--runs R] [--seed S] [--shard i/N]`:
+//! `firmware-sim study NAME --out DIR [--full] [--runs R] [--seed S] [--shard i/N] [--force]`:
 //! one of the study's experiments as a report (CSV, PNG plots, Markdown).
 
 use std::path::PathBuf;
 
 use crate::error::{Error, Result};
-use crate::job::{Kind, Shard};
+use crate::job::{Kind, RunInfo, Shard};
 use crate::plan::{StudyOptions, builtin_targets};
 use crate::studies;
 
@@ -32,6 +32,9 @@ pub struct Args {
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Use an output directory that holds another job's outputs: remove them first.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the command.
@@ -47,5 +50,21 @@ pub fn run(args: &Args) -> Result<()> {
         sa: None,
         progress: true,
     };
-    studies::run(study, &targets, &o, shard, &args.out, args.json)
+    let params = serde_json::json!({
+        "study": args.name.name(),
+        "full": args.full,
+        "runs": args.runs,
+        "seed": args.seed,
+    });
+    let classes = targets
+        .iter()
+        .map(|t| host_gen::provenance::ClassRecord::builtin(&t.name))
+        .collect();
+    let info = RunInfo::new(
+        params.as_object().cloned().unwrap_or_default(),
+        &[],
+        classes,
+        args.force,
+    );
+    studies::run(study, &targets, &o, shard, &args.out, args.json, Some(&info))
 }

@@ -31,7 +31,7 @@ use host_gen::source::TargetModel;
 
 use crate::error::{Error, Result};
 use crate::eval::EvalJob;
-use crate::job::{self, Finished, Kind, Shard};
+use crate::job::{self, Finished, Kind, RunInfo, Shard};
 use crate::plan::{Plan, StudyOptions};
 
 /// Every study, in the order of the study's chapters.
@@ -53,7 +53,9 @@ pub fn get(kind: Kind) -> Option<&'static dyn Study> {
 }
 
 /// Runs `shard` of `study` on `targets` into `out`: a whole run writes its report,
-/// a shard its partial (and says how to merge).
+/// a shard its partial (and says how to merge). `info` is recorded in job.json with
+/// the SHA-256 of every pack the plan builds added.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     study: &dyn Study,
     targets: &[TargetModel],
@@ -61,22 +63,37 @@ pub fn run(
     shard: Shard,
     out: &Path,
     json: bool,
+    info: Option<&RunInfo>,
 ) -> Result<()> {
     let fin = match study.plan(targets, o)? {
-        Planned::Eval(plan) => run_eval(study.kind(), targets, &plan, shard, out)?,
-        Planned::Job(j) => j.run_into(shard, out, true)?,
+        Planned::Eval(plan) => run_eval(study.kind(), targets, &plan, shard, out, info)?,
+        Planned::Job(j) => j.run_into(shard, out, true, info)?,
     };
     finish(fin.as_ref(), shard, out, json)
 }
 
-/// Runs `shard` of the eval `plan` as a job of `kind` into `out`.
+/// Runs `shard` of the eval `plan` as a job of `kind` into `out`, recording `info`
+/// with the SHA-256 of each of the plan's packs added.
 pub fn run_eval(
     kind: Kind,
     targets: &[TargetModel],
     plan: &Plan,
     shard: Shard,
     out: &Path,
+    info: Option<&RunInfo>,
 ) -> Result<Option<Finished>> {
+    let info = info.map(|i| {
+        let mut i = i.clone();
+        for p in &plan.packs {
+            if !i.packs.iter().any(|d| d.label == p.label) {
+                i.packs.push(job::PackDigest {
+                    label: p.label.clone(),
+                    sha256: host_gen::provenance::sha256_hex(&p.bytes),
+                });
+            }
+        }
+        i
+    });
     if plan.save_packs {
         std::fs::create_dir_all(out).map_err(Error::io(out))?;
         for p in &plan.packs {
@@ -94,7 +111,7 @@ pub fn run_eval(
         plan.seed,
         &plan.size,
     )?;
-    job::run(&job, shard, out, true)
+    job::run_with(&job, shard, out, true, info.as_ref())
 }
 
 /// After a run: the report of a whole run, or for a shard how to merge.
@@ -115,10 +132,15 @@ pub fn finish(fin: Option<&Finished>, shard: Shard, out: &Path, json: bool) -> R
 
 /// Writes the report of any finished job into `out`, through its study (or the
 /// plain eval report for `firmware-sim eval`).
+/// A run with provenance (`job.json` key `run`) gets it appended to `report.md`.
 pub fn report(out: &Path, fin: &Finished, json: bool) -> Result<()> {
     match get(fin.meta.kind) {
-        Some(study) => study.report(out, fin, json),
-        None => crate::report::eval_report(out, fin, crate::report::EVAL_TITLE, crate::report::EVAL_NOTES, json),
+        Some(study) => study.report(out, fin, json)?,
+        None => crate::report::eval_report(out, fin, crate::report::EVAL_TITLE, crate::report::EVAL_NOTES, json)?,
+    }
+    match &fin.meta.run {
+        Some(info) if out.join("report.md").is_file() => crate::report::eval::append_report(out, &info.markdown()),
+        _ => Ok(()),
     }
 }
 

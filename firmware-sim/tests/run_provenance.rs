@@ -1,0 +1,116 @@
+//! Runs record their provenance, `merge` refuses partials of different jobs and
+//! names what differs, and an output folder holding another job's outputs is refused
+//! unless `--force`, which removes them first.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use firmware_sim::plan::{build_packs_step, ig_source, load_targets};
+
+fn dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fs-prov-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn fs(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+        .args(args)
+        .output()
+        .unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// An IG pack of two built-in targets, 4 training looks.
+fn pack(d: &Path) -> PathBuf {
+    let names = vec!["avalon".to_string(), "tacoma".to_string()];
+    let t = load_targets(&names, &[]).unwrap();
+    let p = build_packs_step(&t, &ig_source(), "ig", &[4], &[90.0], 1, 0, 90.0, false).unwrap();
+    let path = d.join("ig.atrpack");
+    std::fs::write(&path, &p[0].bytes).unwrap();
+    path
+}
+
+fn eval(pack: &Path, el: &str, out: &Path, extra: &[&str]) -> (bool, String) {
+    let mut a = vec![
+        "eval",
+        "--pack",
+        pack.to_str().unwrap(),
+        "--test-source",
+        "ig",
+        "--az-step",
+        "90",
+        "--runs",
+        "1",
+        "--el",
+        el,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    a.extend_from_slice(extra);
+    fs(&a)
+}
+
+#[test]
+fn merge_refuses_other_jobs_and_out_folders_are_claimed() {
+    let d = dir();
+    let p = pack(&d);
+    let (a, b, b15) = (d.join("a"), d.join("b"), d.join("b15"));
+    assert!(eval(&p, "15", &a, &["--shard", "0/2"]).0);
+    assert!(eval(&p, "40", &b, &["--shard", "1/2"]).0);
+    let merged = d.join("merged");
+    let m = merged.to_str().unwrap();
+    // Shards at el 15 and el 40 are two jobs: refused, naming the elevation.
+    let (ok, e) = fs(&["merge", "--out", m, a.to_str().unwrap(), b.to_str().unwrap()]);
+    assert!(
+        !ok && e.contains("different job") && e.contains("elevation_deg: 15.0 vs 40.0"),
+        "{e}"
+    );
+    assert!(!merged.join("results.csv").exists());
+    // The same job's two shards merge; job.json and report.md carry the provenance.
+    assert!(eval(&p, "15", &b15, &["--shard", "1/2"]).0);
+    let (ok, e) = fs(&["merge", "--out", m, a.to_str().unwrap(), b15.to_str().unwrap()]);
+    assert!(ok, "{e}");
+    let job: serde_json::Value = serde_json::from_slice(&std::fs::read(merged.join("job.json")).unwrap()).unwrap();
+    let sha = host_gen::provenance::sha256_file(&p).unwrap();
+    assert_eq!(job["run"]["packs"][0]["sha256"], sha.as_str(), "{job}");
+    assert_eq!(job["run"]["params"]["elevation_deg"], 15.0);
+    assert_eq!(job["run"]["classes"][1]["origin"], "builtin");
+    assert_eq!(job["run"]["build"]["tool"], "firmware-sim");
+    assert!(job["run"]["command_line"].as_array().is_some_and(|c| c.len() > 4));
+    let md = std::fs::read_to_string(merged.join("report.md")).unwrap();
+    assert!(
+        md.contains("## Provenance") && md.contains(&format!("SHA-256 {sha}")),
+        "{md}"
+    );
+    assert!(
+        md.contains("- elevation_deg: 15.0") && md.contains("class tacoma: built-in target tacoma"),
+        "{md}"
+    );
+
+    // Another job (el 40) into that folder: refused, naming what differs.
+    std::fs::write(merged.join("stale-plot.png"), b"old").unwrap();
+    std::fs::write(merged.join("notes.txt"), b"mine").unwrap();
+    let (ok, e) = eval(&p, "40", &merged, &[]);
+    assert!(
+        !ok && e.contains("another job") && e.contains("elevation_deg") && e.contains("--force"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert!(merged.join("stale-plot.png").exists());
+    // --force removes the other job's outputs (not other files) before running.
+    let (ok, e) = eval(&p, "40", &merged, &["--force"]);
+    assert!(ok, "{e}");
+    assert!(!merged.join("stale-plot.png").exists() && merged.join("notes.txt").exists());
+    let job: serde_json::Value = serde_json::from_slice(&std::fs::read(merged.join("job.json")).unwrap()).unwrap();
+    assert_eq!(job["run"]["params"]["elevation_deg"], 40.0);
+    // A rerun of the same job in the same folder is fine (and writes the same results).
+    let before = std::fs::read(merged.join("results.csv")).unwrap();
+    let (ok, e) = eval(&p, "40", &merged, &[]);
+    assert!(ok, "{e}");
+    assert_eq!(std::fs::read(merged.join("results.csv")).unwrap(), before);
+    // merge into a folder of another job is refused too.
+    let (ok, e) = fs(&["merge", "--out", m, a.to_str().unwrap(), b15.to_str().unwrap()]);
+    assert!(!ok && e.contains("another job"), "{e}");
+    std::fs::remove_dir_all(&d).ok();
+}
