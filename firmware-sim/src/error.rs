@@ -66,6 +66,16 @@ pub enum Error {
     Plot(crate::plot::PlotError),
     /// A statistic could not be computed (mismatched sizes, a degenerate design).
     Stats(crate::stats::StatsError),
+    /// A test mesh is not the mesh (bytes or orientation) a pack's class was trained
+    /// on, and `--allow-mesh-mismatch` was not given.
+    MeshMismatch {
+        /// The pack.
+        pack: String,
+        /// The class.
+        class: String,
+        /// What differs, in words.
+        differences: Vec<String>,
+    },
     /// A study's plan or inputs are inconsistent (e.g. a pack whose classes differ
     /// from the test targets).
     Study(String),
@@ -101,6 +111,16 @@ impl fmt::Display for Error {
             ),
             Error::Plot(e) => write!(f, "{e}"),
             Error::Stats(e) => write!(f, "{e}"),
+            Error::MeshMismatch {
+                pack,
+                class,
+                differences,
+            } => write!(
+                f,
+                "{pack}: class {class}: the test mesh is not the one the pack was trained on: {} \
+                 (give the class the pack's SPEC, or --allow-mesh-mismatch)",
+                differences.join("; ")
+            ),
         }
     }
 }

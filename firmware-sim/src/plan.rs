@@ -304,6 +304,28 @@ pub fn load_classes(names: &[String], meshes: &ClassMeshes) -> Result<(Vec<Targe
     Ok((targets, records))
 }
 
+/// Checks each test class's mesh record against the pack's record of that class
+/// (`trained`, from the pack's provenance): the same built-in target and generator,
+/// or the same file bytes (SHA-256) read with the same units, axes and scale. The
+/// error names the pack, the class and what differs. A class the pack has no record
+/// of is not checked.
+pub fn check_test_meshes(pack: &str, trained: &[ClassRecord], tests: &[ClassRecord]) -> Result<()> {
+    for t in tests {
+        let Some(p) = trained.iter().find(|p| p.name == t.name) else {
+            continue;
+        };
+        let differences = p.differences(t);
+        if !differences.is_empty() {
+            return Err(Error::MeshMismatch {
+                pack: pack.to_string(),
+                class: t.name.clone(),
+                differences,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// The built-in targets in the study's class order.
 pub fn builtin_targets() -> Result<Vec<TargetModel>> {
     let names: Vec<String> = host_gen::targets::builtin_names()
@@ -311,4 +333,47 @@ pub fn builtin_targets() -> Result<Vec<TargetModel>> {
         .map(|s| s.to_string())
         .collect();
     load_targets(&names, &[])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use host_gen::provenance::MeshOrigin;
+
+    fn van(sha: &str, up: &str, forward: &str) -> ClassRecord {
+        ClassRecord {
+            name: "van".into(),
+            mesh: MeshOrigin::File {
+                file: "kenney_van.obj".into(),
+                sha256: sha.into(),
+                units: "m".into(),
+                up: up.into(),
+                forward: forward.into(),
+                scale: 1.0,
+            },
+        }
+    }
+
+    #[test]
+    fn test_meshes_must_be_the_packs() {
+        let trained = vec![ClassRecord::builtin("camry"), van("ab", "y", "z")];
+        let same = vec![ClassRecord::builtin("camry"), van("ab", "y", "z")];
+        check_test_meshes("p.atrpack", &trained, &same).unwrap();
+        let e = check_test_meshes("p.atrpack", &trained, &[van("ab", "z", "x")])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("p.atrpack: class van: ")
+                && e.contains("up=y in the pack, up=z in the test")
+                && e.contains("forward=z in the pack, forward=x in the test")
+                && e.contains("--allow-mesh-mismatch"),
+            "{e}"
+        );
+        let e = check_test_meshes("p.atrpack", &trained, &[van("cd", "y", "z")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("class van") && e.contains("SHA-256"), "{e}");
+        // A class the pack has no record of is not checked.
+        check_test_meshes("p.atrpack", &trained, &[ClassRecord::builtin("mpv")]).unwrap();
+    }
 }

@@ -113,15 +113,15 @@ impl SourceParams {
     pub fn of(source: &ImageSource, spec: &TrainSpec) -> SourceParams {
         let (sa, qpe, autofocus, speckle_model) = match source {
             ImageSource::Ig(_) => (None, None, None, None),
-            ImageSource::IgSpeckle(p) => (Some(p.sa), Some(p.qpe), None, Some(format!("{:?}", p.model))),
-            ImageSource::Simulated(p) => (Some(p.sa), Some(p.qpe), Some(format!("{:?}", p.autofocus)), None),
+            ImageSource::IgSpeckle(p) => (Some(p.sa), Some(p.qpe), None, Some(value_name(&p.model))),
+            ImageSource::Simulated(p) => (Some(p.sa), Some(p.qpe), Some(value_name(&p.autofocus)), None),
         };
         SourceParams {
             source: source.name().to_string(),
             sa,
             qpe,
-            autofocus: autofocus.map(|s| s.to_lowercase()),
-            speckle_model: speckle_model.map(|s| s.to_lowercase()),
+            autofocus,
+            speckle_model,
             ndups: spec.n_dups,
             seed: spec.seed,
             elevation_deg: spec.el_deg,
@@ -347,6 +347,13 @@ impl Provenance {
     pub fn class(&self, name: &str) -> Option<&ClassRecord> {
         self.classes.iter().find(|c| c.name == name)
     }
+}
+
+/// The command-line name of a clap value ("first-order", "pga").
+pub fn value_name<T: clap::ValueEnum>(v: &T) -> String {
+    v.to_possible_value()
+        .map(|p| p.get_name().to_string())
+        .unwrap_or_default()
 }
 
 /// The process's command line, as recorded.

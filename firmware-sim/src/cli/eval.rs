@@ -205,8 +205,8 @@ pub fn run(args: &Args) -> Result<()> {
         "runs": args.runs,
         "sa": args.sa,
         "qpe_rad": args.qpe,
-        "autofocus": format!("{:?}", args.autofocus).to_lowercase(),
-        "speckle_model": format!("{:?}", args.speckle_model).to_lowercase(),
+        "autofocus": host_gen::provenance::value_name(&args.autofocus),
+        "speckle_model": host_gen::provenance::value_name(&args.speckle_model),
         "seed": args.seed,
         "shift": args.shift,
     });
