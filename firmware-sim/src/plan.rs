@@ -277,6 +277,16 @@ pub fn load_targets(names: &[String], meshes: &[String]) -> Result<Vec<TargetMod
 /// class that is not in `names` is an error.
 pub fn load_classes(names: &[String], meshes: &ClassMeshes) -> Result<(Vec<TargetModel>, Vec<ClassRecord>)> {
     let specs = meshes.specs().map_err(host_gen::Error::from)?;
+    if let Some((_, s)) = specs
+        .iter()
+        .enumerate()
+        .find(|(i, s)| specs[..*i].iter().any(|p| p.name == s.name))
+    {
+        return Err(Error::Usage(format!(
+            "--mesh/--classes: class {} is given twice",
+            s.name
+        )));
+    }
     if let Some(s) = specs.iter().find(|s| !names.contains(&s.name)) {
         return Err(Error::Usage(format!(
             "--mesh {}: class {} is not one of {names:?}",
@@ -302,6 +312,46 @@ pub fn load_classes(names: &[String], meshes: &ClassMeshes) -> Result<(Vec<Targe
         records.push(record);
     }
     Ok((targets, records))
+}
+
+/// The classes `names` of a finished run, for a report that images them again: a
+/// class the run recorded as a mesh file (`job.json` key `run`) is read from that
+/// file with the recorded units, axes and scale, after checking that the file still
+/// has the recorded SHA-256; the others are built-in targets.
+pub fn report_targets(fin: &crate::job::Finished, names: &[String]) -> Result<Vec<TargetModel>> {
+    let recorded = fin.meta.run.as_ref().map(|r| r.classes.as_slice()).unwrap_or(&[]);
+    let mut specs = Vec::new();
+    for c in recorded {
+        if let host_gen::provenance::MeshOrigin::File {
+            file,
+            sha256,
+            units,
+            up,
+            forward,
+            scale,
+        } = &c.mesh
+        {
+            let now = host_gen::provenance::sha256_file(std::path::Path::new(file))?;
+            if &now != sha256 {
+                return Err(Error::MeshMismatch {
+                    pack: fin.dir.join("job.json").display().to_string(),
+                    class: c.name.clone(),
+                    differences: vec![format!(
+                        "{file} has changed since the run (SHA-256 {now}, recorded {sha256})"
+                    )],
+                });
+            }
+            specs.push(format!(
+                "{}={file},units={units},up={up},forward={forward},scale={scale}",
+                c.name
+            ));
+        }
+    }
+    let meshes = ClassMeshes {
+        mesh: specs,
+        ..ClassMeshes::default()
+    };
+    Ok(load_classes(names, &meshes)?.0)
 }
 
 /// Checks each test class's mesh record against the pack's record of that class
@@ -375,5 +425,68 @@ mod tests {
         assert!(e.contains("class van") && e.contains("SHA-256"), "{e}");
         // A class the pack has no record of is not checked.
         check_test_meshes("p.atrpack", &trained, &[ClassRecord::builtin("mpv")]).unwrap();
+    }
+
+    #[test]
+    fn reports_read_recorded_meshes_again_and_notice_a_changed_file() {
+        let d = std::env::temp_dir().join(format!("fs-plan-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let obj = d.join("box.obj");
+        // A 4 x 2 x 1 box, y up, nose along +z in the file.
+        let mut text = String::new();
+        for (x, y, z) in [
+            (0, 0, 0),
+            (2, 0, 0),
+            (2, 1, 0),
+            (0, 1, 0),
+            (0, 0, 4),
+            (2, 0, 4),
+            (2, 1, 4),
+            (0, 1, 4),
+        ] {
+            text.push_str(&format!("v {x} {y} {z}\n"));
+        }
+        text.push_str("f 1 2 3\nf 1 3 4\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 4 3 7\nf 4 7 8\n");
+        std::fs::write(&obj, &text).unwrap();
+        let m = ClassMeshes {
+            mesh: vec![format!("box={},up=y,forward=z", obj.display())],
+            ..ClassMeshes::default()
+        };
+        let names = vec!["camry".to_string(), "box".to_string()];
+        let (targets, records) = load_classes(&names, &m).unwrap();
+        assert_eq!(records[0], ClassRecord::builtin("camry"));
+        let e = targets[1].mesh().extents();
+        assert!((e.x - 4.0).abs() < 1e-9 && (e.z - 1.0).abs() < 1e-9, "{e}");
+        let mut meta =
+            crate::job::JobMeta::new::<crate::eval::EvalRecord>(crate::job::Kind::Eval, 1, serde_json::Value::Null);
+        meta.run = Some(crate::job::RunInfo::new(serde_json::Map::new(), &[], records, false));
+        let fin = crate::job::Finished {
+            meta,
+            csv: String::new(),
+            dir: d.clone(),
+        };
+        let again = report_targets(&fin, &names).unwrap();
+        assert_eq!(again[1].mesh().vertices, targets[1].mesh().vertices);
+        std::fs::write(&obj, text.replace("v 0 0 4", "v 0 0 5")).unwrap();
+        let e = report_targets(&fin, &names).err().unwrap().to_string();
+        assert!(
+            e.contains("class box") && e.contains("has changed since the run"),
+            "{e}"
+        );
+        // A class given twice, or one the job does not have, is refused.
+        let twice = ClassMeshes {
+            mesh: vec![m.mesh[0].clone(), m.mesh[0].clone()],
+            ..ClassMeshes::default()
+        };
+        assert!(
+            load_classes(&names, &twice)
+                .err()
+                .unwrap()
+                .to_string()
+                .contains("twice")
+        );
+        let e = load_classes(&names[..1], &m).err().unwrap().to_string();
+        assert!(e.contains("class box is not one of"), "{e}");
+        std::fs::remove_dir_all(&d).ok();
     }
 }

@@ -1,12 +1,15 @@
-//! `firmware-sim study NAME --out DIR [--full] [--runs R] [--seed S] [--shard i/N] [--force]`:
-//! one of the study's experiments as a report (CSV, PNG plots, Markdown).
+//! `firmware-sim study NAME --out DIR [--full] [--runs R] [--seed S] [--shard i/N] [--force]
+//! [--mesh SPEC .. | --classes F.toml ..] [--units U] [--up A] [--forward A]`: one of the
+//! study's experiments as a report (CSV, PNG plots, Markdown), on the built-in targets
+//! or on the given meshes (the report reads them again from their recorded SPECs).
 
 use std::path::PathBuf;
 
 use crate::error::{Error, Result};
 use crate::job::{Kind, RunInfo, Shard};
-use crate::plan::{StudyOptions, builtin_targets};
+use crate::plan::{StudyOptions, builtin_targets, load_classes};
 use crate::studies;
+use host_gen::cli::mesh_source::ClassMeshes;
 
 /// Arguments of `firmware-sim study`.
 #[derive(clap::Args, Debug)]
@@ -29,6 +32,10 @@ pub struct Args {
     /// Run shard i of N (0-based) and write a partial for `firmware-sim merge`.
     #[arg(long, value_name = "i/N")]
     pub shard: Option<String>,
+    /// The study's classes from meshes instead of the built-in targets (SPECs, then
+    /// manifests, in class order; default orientation --units/--up/--forward).
+    #[command(flatten)]
+    pub meshes: ClassMeshes,
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -42,7 +49,23 @@ pub fn run(args: &Args) -> Result<()> {
     let shard = Shard::from_arg(args.shard.as_deref())?;
     let study = studies::get(args.name)
         .ok_or_else(|| Error::Usage(format!("{}: not a study (use `firmware-sim eval`)", args.name.name())))?;
-    let targets = builtin_targets()?;
+    let (targets, classes) = if args.meshes.is_empty() {
+        let t = builtin_targets()?;
+        let c = t
+            .iter()
+            .map(|t| host_gen::provenance::ClassRecord::builtin(&t.name))
+            .collect();
+        (t, c)
+    } else {
+        let names: Vec<String> = args
+            .meshes
+            .specs()
+            .map_err(host_gen::Error::from)?
+            .into_iter()
+            .map(|s| s.name)
+            .collect();
+        load_classes(&names, &args.meshes)?
+    };
     let o = StudyOptions {
         full: args.full,
         runs: args.runs,
@@ -56,10 +79,6 @@ pub fn run(args: &Args) -> Result<()> {
         "runs": args.runs,
         "seed": args.seed,
     });
-    let classes = targets
-        .iter()
-        .map(|t| host_gen::provenance::ClassRecord::builtin(&t.name))
-        .collect();
     let info = RunInfo::new(
         params.as_object().cloned().unwrap_or_default(),
         &[],

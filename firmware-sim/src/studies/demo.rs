@@ -36,8 +36,7 @@ use crate::eval::test_seed;
 use crate::factors::{Factor, Factors};
 use crate::job::{Finished, Kind};
 use crate::plan::{
-    Plan, StudyOptions, build_packs, cross_cells, ig_source, ig_speckle_source_model, load_targets, sal_source,
-    test_set,
+    Plan, StudyOptions, build_packs, cross_cells, ig_source, ig_speckle_source_model, sal_source, test_set,
 };
 use crate::report::{append_report, print_eval, write_eval_report};
 use crate::stats::mean_std;
@@ -191,7 +190,7 @@ impl Study for Demo {
             r.spec.cells.first().and_then(|c| c.factors.sa).ok_or_else(|| {
                 Error::Study(format!("{}: demo cells name no SA", fin.dir.join("job.json").display()))
             })?;
-        let targets = load_targets(&r.spec.classes, &[])?;
+        let targets = crate::plan::report_targets(fin, &r.spec.classes)?;
         let corr = correlation_section(out, &targets, sa, r.spec.seed)?;
         if json {
             let summary = serde_json::json!({ "kind": fin.meta.kind, "classes": r.spec.classes, "runs": r.spec.runs,

@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::eval::{EvalSpec, test_seed};
 use crate::factors::Factors;
 use crate::job::{Finished, Kind};
-use crate::plan::{Plan, StudyOptions, build_packs, ig_source, load_targets, sal_source, test_set};
+use crate::plan::{Plan, StudyOptions, build_packs, ig_source, report_targets, sal_source, test_set};
 use crate::report::{CellSummary, append_report, print_eval, write_eval_report};
 use crate::stats::mean_std;
 
@@ -77,7 +77,8 @@ impl Study for Speckle {
 
     fn report(&self, out: &Path, fin: &Finished, json: bool) -> Result<()> {
         let r = write_eval_report(out, fin, self.title(), self.notes())?;
-        append_report(out, &pixel_cv_section(out, &r.spec, &r.sums)?)?;
+        let targets = report_targets(fin, &r.spec.classes)?;
+        append_report(out, &pixel_cv_section(out, &r.spec, &r.sums, &targets)?)?;
         print_eval(out, fin.meta.kind, &r, None, json);
         Ok(())
     }
@@ -90,11 +91,11 @@ impl Study for Speckle {
 /// look puts above the quantization floor. The images are regenerated from the job's
 /// seed, so a merged run writes the same section. (The study writes c_v as mean / sd;
 /// this is its reciprocal, the usual definition, where lower means steadier.)
-pub fn pixel_cv_section(out: &Path, spec: &EvalSpec, sums: &[CellSummary]) -> Result<String> {
+/// `targets` are the job's classes ([`crate::plan::report_targets`]).
+pub fn pixel_cv_section(out: &Path, spec: &EvalSpec, sums: &[CellSummary], targets: &[TargetModel]) -> Result<String> {
     let mut sas: Vec<usize> = sums.iter().filter_map(|s| s.factors.sa).collect();
     sas.sort_unstable();
     sas.dedup();
-    let targets = load_targets(&spec.classes, &[])?;
     let nqs = [2u8, 4, 8, 16];
     let looks = [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0];
     let trials = 10;
