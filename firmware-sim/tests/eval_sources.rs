@@ -56,13 +56,15 @@ fn eval_cli_runs_ig_speckle_tests() {
     let packs = build_packs_step(&t, &ig_source(), "ig", &[4], &[30.0], 1, 0, 30.0, false).unwrap();
     let pack = d.join("p.atrpack");
     std::fs::write(&pack, &packs[0].bytes).unwrap();
+    // One output folder per test source: a folder holding another job's outputs is
+    // refused (without --force).
     let run = |extra: &[&str]| {
         let o = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
             .arg("eval")
             .arg("--pack")
             .arg(&pack)
             .args(["--runs", "2", "--az-step", "90", "--json", "--out"])
-            .arg(d.join("out"))
+            .arg(d.join(format!("out-{}", extra[1])))
             .args(extra)
             .output()
             .unwrap();
