@@ -187,7 +187,16 @@ pub fn build_packs_step(
                 ..base.clone()
             };
             let t = train_from_set(&set, &names, &source.grid(), &spec)?;
-            let (bytes, rep) = pack_templates(&t, source, &spec, true, true)?;
+            let command: Vec<String> = std::env::args().collect();
+            // Built-in classes are recorded; a study's mesh classes are recorded in its
+            // job.json (their packs here name no mesh, so eval does not check them).
+            let records: Vec<ClassRecord> = names
+                .iter()
+                .filter(|n| host_gen::targets::builtin_names().contains(&n.as_str()))
+                .map(|n| ClassRecord::builtin(n))
+                .collect();
+            let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &records);
+            let (bytes, rep) = pack_templates(&t, source, &spec, true, true, &provenance)?;
             if rep.saturated > 0 {
                 eprintln!(
                     "warning: pack {label} nQ {nq} bin {bin}: {} MPM penalties saturated",

@@ -114,3 +114,54 @@ fn merge_refuses_other_jobs_and_out_folders_are_claimed() {
     assert!(!ok && e.contains("another job"), "{e}");
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// The scenario: a pack trained on a CC0 mesh read up=y,forward=z; eval with
+/// the default orientation is refused naming the class and the axes, with the same
+/// SPEC it runs (SALATR_MESHES or ../shared/meshes; skipped without them).
+#[test]
+fn eval_refuses_test_meshes_read_differently_from_the_pack() {
+    let meshes = std::env::var_os("SALATR_MESHES")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes")));
+    if !meshes.join("kenney_van.obj").is_file() {
+        eprintln!("skipped: no {}", meshes.display());
+        return;
+    }
+    let d = std::env::temp_dir().join(format!("fs-prov-mismatch-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let van = meshes.join("kenney_van.obj");
+    let spec = format!("van={},up=y,forward=z", van.display());
+    let names = vec!["van".to_string(), "avalon".to_string()];
+    let cm = host_gen::cli::mesh_source::ClassMeshes {
+        mesh: vec![spec.clone()],
+        ..Default::default()
+    };
+    let (targets, records) = firmware_sim::plan::load_classes(&names, &cm).unwrap();
+    let source = ig_source();
+    let ts = host_gen::train::TrainSpec {
+        bin_deg: 90.0,
+        az_step_deg: 90.0,
+        ..Default::default()
+    };
+    let t = host_gen::train::train_templates(&targets, &source, &ts, false).unwrap();
+    let prov = host_gen::provenance::pack_provenance(&["test".into()], &source, &ts, &records);
+    let (bytes, _) = host_gen::train::pack_templates(&t, &source, &ts, true, true, &prov).unwrap();
+    let pack = d.join("van.atrpack");
+    std::fs::write(&pack, bytes).unwrap();
+    let plain = format!("van={}", van.display());
+    let (ok, e) = eval(&pack, "15", &d.join("a"), &["--mesh", &plain]);
+    assert!(!ok, "{e}");
+    let err: Vec<&str> = e.lines().filter(|l| l.starts_with("error: ")).collect();
+    assert_eq!(err.len(), 1, "{e}");
+    assert!(
+        err[0].contains("class van")
+            && err[0].contains("up=y in the pack, up=z in the test")
+            && err[0].contains("--allow-mesh-mismatch"),
+        "{e}"
+    );
+    let (ok, e) = eval(&pack, "15", &d.join("b"), &["--mesh", &plain, "--allow-mesh-mismatch"]);
+    assert!(ok && e.contains("warning: "), "{e}");
+    let (ok, e) = eval(&pack, "15", &d.join("c"), &["--mesh", &spec]);
+    assert!(ok, "{e}");
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -349,6 +349,21 @@ impl Provenance {
     }
 }
 
+/// The provenance text of a pack trained from `source` with `spec` by the command
+/// line `command` (program name first), on `classes` (class-index order): a
+/// [`Provenance`] of this build as JSON. It is stored in the pack (format v2's
+/// provenance blob) and printed by `host-gen inspect`; `firmware-sim eval` checks its
+/// test meshes against it.
+pub fn pack_provenance(command: &[String], source: &ImageSource, spec: &TrainSpec, classes: &[ClassRecord]) -> String {
+    Provenance {
+        build: Build::current("host-gen", env!("CARGO_PKG_VERSION")),
+        command_line: command.to_vec(),
+        source: SourceParams::of(source, spec),
+        classes: classes.to_vec(),
+    }
+    .to_json()
+}
+
 /// The command-line name of a clap value ("first-order", "pga").
 pub fn value_name<T: clap::ValueEnum>(v: &T) -> String {
     v.to_possible_value()

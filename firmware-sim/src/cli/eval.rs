@@ -94,6 +94,10 @@ pub struct Args {
     /// Use an output directory that holds another job's outputs: remove them first.
     #[arg(long)]
     pub force: bool,
+    /// Run even when a test mesh differs (SHA-256, units, axes, scale) from the mesh
+    /// the pack records for its class.
+    #[arg(long)]
+    pub allow_mesh_mismatch: bool,
     /// Run shard i of N (0-based) and write a partial for `firmware-sim merge`.
     #[arg(long, value_name = "i/N")]
     pub shard: Option<String>,
@@ -150,6 +154,14 @@ pub fn run(args: &Args) -> Result<()> {
         )));
     }
     let (targets, records) = load_classes(&classes, &args.meshes)?;
+    let label_pack = args.pack.display().to_string();
+    match host_gen::provenance::Provenance::from_json(view.provenance()) {
+        Ok(p) => match crate::plan::check_test_meshes(&label_pack, &p.classes, &records) {
+            Err(e) if args.allow_mesh_mismatch => eprintln!("warning: {e}"),
+            r => r?,
+        },
+        Err(e) => eprintln!("note: {label_pack}: no provenance this build reads ({e}): test meshes not checked"),
+    }
     let source = match args.test_source {
         TestSourceArg::Ig => ig_source(),
         TestSourceArg::IgSpeckle => ig_speckle_source_model(args.sa, args.qpe, args.speckle_model),

@@ -209,13 +209,13 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     };
     let t0 = std::time::Instant::now();
     let templates = train_templates(&targets, &source, &spec, true)?;
-    let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm)?;
+    let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm, &provenance.to_json())?;
     crate::io::atomic::write_atomic(&args.out, &bytes)?;
     if report.saturated > 0 {
         eprintln!("warning: {} MPM penalties saturated at the i16 range", report.saturated);
     }
     eprintln!(
-        "{}: {} classes x {} bins, nQ {}, {} source, {} bytes, MPM palette {} rows (Q{}.{}), {:.1} s",
+        "{}: {} classes x {} bins, nQ {}, {} source, {} bytes, palette {} rows (MPM Q{}.{}), {} foreground pixels, {:.1} s",
         args.out.display(),
         targets.len(),
         templates.n_bins,
@@ -225,6 +225,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         report.palette_rows,
         15 - report.mpm_frac_bits,
         report.mpm_frac_bits,
+        report.foreground_pixels,
         t0.elapsed().as_secs_f64()
     );
     if args.json {
@@ -235,7 +236,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             "bins": templates.n_bins,
             "nq": args.nq,
             "source": source.name(),
-            "mpm_palette_rows": report.palette_rows,
+            "palette_rows": report.palette_rows,
+            "foreground_pixels": report.foreground_pixels,
             "mpm_frac_bits": report.mpm_frac_bits,
             "saturated": report.saturated,
             "provenance": serde_json::from_str::<serde_json::Value>(&provenance.to_json()).unwrap_or_default(),
