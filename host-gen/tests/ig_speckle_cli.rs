@@ -94,8 +94,8 @@ fn pack_is_seeded_thread_count_independent_and_says_its_source() {
         "{stdout}"
     );
     assert_eq!(v["qpe_rad"], 0.0, "{stdout}");
-    assert_eq!(v["provenance"]["source"]["name"], "ig-speckle", "{stdout}");
-    assert_eq!(v["provenance"]["command"][1], "pack", "{stdout}");
+    assert_eq!(v["provenance"]["source"]["source"], "ig-speckle", "{stdout}");
+    assert_eq!(v["provenance"]["command_line"][1], "pack", "{stdout}");
     let (ok, stdout, err) = host_gen(&["inspect", tmp("d.atrpack").to_str().unwrap(), "--json"], 2);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
