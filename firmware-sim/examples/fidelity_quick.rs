@@ -96,7 +96,7 @@ fn main() {
         }
     }
     let out = std::env::temp_dir().join(format!("fidelity_quick_{}", std::process::id()));
-    let fin = run_eval(Kind::Eval, &t, &plan, Shard::from_arg(None).expect("shard"), &out)
+    let fin = run_eval(Kind::Eval, &t, &plan, Shard::from_arg(None).expect("shard"), &out, None)
         .expect("eval")
         .expect("whole run");
     let recs: Vec<(usize, EvalRecord)> = fin.records().expect("records");

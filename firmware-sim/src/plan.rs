@@ -4,9 +4,10 @@
 //! nothing of any particular study.
 
 use atr_core::Algorithm;
+use host_gen::cli::mesh_source::{ClassMeshes, load_class};
 use host_gen::geometry::Plane;
 use host_gen::ig::{IgParams, Point, Value};
-use host_gen::mesh::spec::MeshSpec;
+use host_gen::provenance::ClassRecord;
 use host_gen::sim::{Autofocus, Mode, SalParams};
 use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
 use host_gen::train::{TrainSpec, pack_templates, train_from_set, training_set};
@@ -188,7 +189,14 @@ pub fn build_packs_step(
             };
             let t = train_from_set(&set, &names, &source.grid(), &spec)?;
             let command: Vec<String> = std::env::args().collect();
-            let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &names);
+            // Built-in classes are recorded; a study's mesh classes are recorded in its
+            // job.json (their packs here name no mesh, so eval does not check them).
+            let records: Vec<ClassRecord> = names
+                .iter()
+                .filter(|n| host_gen::targets::builtin_names().contains(&n.as_str()))
+                .map(|n| ClassRecord::builtin(n))
+                .collect();
+            let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &records);
             let (bytes, rep) = pack_templates(&t, source, &spec, true, true, &provenance)?;
             if rep.saturated > 0 {
                 eprintln!(
@@ -266,27 +274,119 @@ pub fn cross_cells(
     cells
 }
 
-/// Loads the classes `names` as built-in targets, or from `meshes` (`NAME=FILE`)
-/// where given (meshes in metres, z up, x forward unless the file says otherwise).
+/// Loads the classes `names` as built-in targets, or from `meshes` (mesh SPECs,
+/// `NAME=FILE[,units=..][,up=..][,forward=..][,scale=S]`, defaults m, z, x) where given.
 pub fn load_targets(names: &[String], meshes: &[String]) -> Result<Vec<TargetModel>> {
-    let mut files = std::collections::BTreeMap::new();
-    for m in meshes {
-        let spec: MeshSpec = m.parse().map_err(host_gen::Error::from)?;
-        files.insert(spec.name, spec.path);
-    }
-    names
+    let m = ClassMeshes {
+        mesh: meshes.to_vec(),
+        ..ClassMeshes::default()
+    };
+    Ok(load_classes(names, &m)?.0)
+}
+
+/// Loads the classes `names` as built-in targets, or from the `--mesh` SPECs and
+/// `--classes` manifests of `meshes` where they name the class (with its
+/// `--units/--up/--forward` as defaults), each with its provenance record. A mesh
+/// class that is not in `names` is an error.
+pub fn load_classes(names: &[String], meshes: &ClassMeshes) -> Result<(Vec<TargetModel>, Vec<ClassRecord>)> {
+    let specs = meshes.specs().map_err(host_gen::Error::from)?;
+    if let Some((_, s)) = specs
         .iter()
-        .map(|n| {
-            let mesh = match files.get(n) {
-                Some(f) => host_gen::mesh::load_file(f, &host_gen::mesh::NormalizeOptions::default())?.0,
-                None => host_gen::targets::builtin(n).map_err(|e| Error::UnknownTarget {
+        .enumerate()
+        .find(|(i, s)| specs[..*i].iter().any(|p| p.name == s.name))
+    {
+        return Err(Error::Usage(format!(
+            "--mesh/--classes: class {} is given twice",
+            s.name
+        )));
+    }
+    if let Some(s) = specs.iter().find(|s| !names.contains(&s.name)) {
+        return Err(Error::Usage(format!(
+            "--mesh {}: class {} is not one of {names:?}",
+            s.path.display(),
+            s.name
+        )));
+    }
+    let defaults = meshes.defaults();
+    let mut targets = Vec::new();
+    let mut records = Vec::new();
+    for n in names {
+        let (mesh, record) = match specs.iter().find(|s| &s.name == n) {
+            Some(spec) => load_class(spec, &defaults)?,
+            None => (
+                host_gen::targets::builtin(n).map_err(|e| Error::UnknownTarget {
                     name: n.clone(),
                     source: e.into(),
                 })?,
-            };
-            Ok(TargetModel::new(n, &mesh))
-        })
-        .collect()
+                ClassRecord::builtin(n),
+            ),
+        };
+        targets.push(TargetModel::new(n, &mesh));
+        records.push(record);
+    }
+    Ok((targets, records))
+}
+
+/// The classes `names` of a finished run, for a report that images them again: a
+/// class the run recorded as a mesh file (`job.json` key `run`) is read from that
+/// file with the recorded units, axes and scale, after checking that the file still
+/// has the recorded SHA-256; the others are built-in targets.
+pub fn report_targets(fin: &crate::job::Finished, names: &[String]) -> Result<Vec<TargetModel>> {
+    let recorded = fin.meta.run.as_ref().map(|r| r.classes.as_slice()).unwrap_or(&[]);
+    let mut specs = Vec::new();
+    for c in recorded {
+        if let host_gen::provenance::MeshOrigin::File {
+            file,
+            sha256,
+            units,
+            up,
+            forward,
+            scale,
+        } = &c.mesh
+        {
+            let now = host_gen::provenance::sha256_file(std::path::Path::new(file))?;
+            if &now != sha256 {
+                return Err(Error::MeshMismatch {
+                    pack: fin.dir.join("job.json").display().to_string(),
+                    class: c.name.clone(),
+                    differences: vec![format!(
+                        "{file} has changed since the run (SHA-256 {now}, recorded {sha256})"
+                    )],
+                });
+            }
+            specs.push(format!(
+                "{}={file},units={units},up={up},forward={forward},scale={scale}",
+                c.name
+            ));
+        }
+    }
+    let meshes = ClassMeshes {
+        mesh: specs,
+        ..ClassMeshes::default()
+    };
+    Ok(load_classes(names, &meshes)?.0)
+}
+
+/// Checks each test class's mesh record against the pack's record of that class
+/// (`trained`, from the pack's provenance): the same built-in target and generator,
+/// or the same file bytes (SHA-256) read with the same units, axes and scale. The
+/// error names the pack, the class and what differs. A class the pack has no record
+/// of is not checked.
+pub fn check_test_meshes(pack: &str, trained: &[ClassRecord], tests: &[ClassRecord]) -> Result<()> {
+    for t in tests {
+        let Some(p) = trained.iter().find(|p| p.name == t.name) else {
+            continue;
+        };
+        let differences = p.differences(t);
+        if !differences.is_empty() {
+            return Err(Error::MeshMismatch {
+                pack: pack.to_string(),
+                class: t.name.clone(),
+                differences,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The built-in targets in the study's class order.
@@ -296,4 +396,110 @@ pub fn builtin_targets() -> Result<Vec<TargetModel>> {
         .map(|s| s.to_string())
         .collect();
     load_targets(&names, &[])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use host_gen::provenance::MeshOrigin;
+
+    fn van(sha: &str, up: &str, forward: &str) -> ClassRecord {
+        ClassRecord {
+            name: "van".into(),
+            mesh: MeshOrigin::File {
+                file: "kenney_van.obj".into(),
+                sha256: sha.into(),
+                units: "m".into(),
+                up: up.into(),
+                forward: forward.into(),
+                scale: 1.0,
+            },
+        }
+    }
+
+    #[test]
+    fn test_meshes_must_be_the_packs() {
+        let trained = vec![ClassRecord::builtin("camry"), van("ab", "y", "z")];
+        let same = vec![ClassRecord::builtin("camry"), van("ab", "y", "z")];
+        check_test_meshes("p.atrpack", &trained, &same).unwrap();
+        let e = check_test_meshes("p.atrpack", &trained, &[van("ab", "z", "x")])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("p.atrpack: class van: ")
+                && e.contains("up=y in the pack, up=z in the test")
+                && e.contains("forward=z in the pack, forward=x in the test")
+                && e.contains("--allow-mesh-mismatch"),
+            "{e}"
+        );
+        let e = check_test_meshes("p.atrpack", &trained, &[van("cd", "y", "z")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("class van") && e.contains("SHA-256"), "{e}");
+        // A class the pack has no record of is not checked.
+        check_test_meshes("p.atrpack", &trained, &[ClassRecord::builtin("mpv")]).unwrap();
+    }
+
+    #[test]
+    fn reports_read_recorded_meshes_again_and_notice_a_changed_file() {
+        let d = std::env::temp_dir().join(format!("fs-plan-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let obj = d.join("box.obj");
+        // A 4 x 2 x 1 box, y up, nose along +z in the file.
+        let mut text = String::new();
+        for (x, y, z) in [
+            (0, 0, 0),
+            (2, 0, 0),
+            (2, 1, 0),
+            (0, 1, 0),
+            (0, 0, 4),
+            (2, 0, 4),
+            (2, 1, 4),
+            (0, 1, 4),
+        ] {
+            text.push_str(&format!("v {x} {y} {z}\n"));
+        }
+        text.push_str("f 1 2 3\nf 1 3 4\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 4 3 7\nf 4 7 8\n");
+        std::fs::write(&obj, &text).unwrap();
+        let m = ClassMeshes {
+            mesh: vec![format!("box={},up=y,forward=z", obj.display())],
+            ..ClassMeshes::default()
+        };
+        let names = vec!["camry".to_string(), "box".to_string()];
+        let (targets, records) = load_classes(&names, &m).unwrap();
+        assert_eq!(records[0], ClassRecord::builtin("camry"));
+        let e = targets[1].mesh().extents();
+        assert!((e.x - 4.0).abs() < 1e-9 && (e.z - 1.0).abs() < 1e-9, "{e}");
+        let mut meta =
+            crate::job::JobMeta::new::<crate::eval::EvalRecord>(crate::job::Kind::Eval, 1, serde_json::Value::Null);
+        meta.run = Some(crate::job::RunInfo::new(serde_json::Map::new(), &[], records, false));
+        let fin = crate::job::Finished {
+            meta,
+            csv: String::new(),
+            dir: d.clone(),
+        };
+        let again = report_targets(&fin, &names).unwrap();
+        assert_eq!(again[1].mesh().vertices, targets[1].mesh().vertices);
+        std::fs::write(&obj, text.replace("v 0 0 4", "v 0 0 5")).unwrap();
+        let e = report_targets(&fin, &names).err().unwrap().to_string();
+        assert!(
+            e.contains("class box") && e.contains("has changed since the run"),
+            "{e}"
+        );
+        // A class given twice, or one the job does not have, is refused.
+        let twice = ClassMeshes {
+            mesh: vec![m.mesh[0].clone(), m.mesh[0].clone()],
+            ..ClassMeshes::default()
+        };
+        assert!(
+            load_classes(&names, &twice)
+                .err()
+                .unwrap()
+                .to_string()
+                .contains("twice")
+        );
+        let e = load_classes(&names[..1], &m).err().unwrap().to_string();
+        assert!(e.contains("class box is not one of"), "{e}");
+        std::fs::remove_dir_all(&d).ok();
+    }
 }
