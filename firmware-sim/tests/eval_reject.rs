@@ -54,6 +54,8 @@ fn eval_rejects_a_confuser_and_reports_the_roc() {
             .args(["--test-source", "ig-speckle", "--sa", "20", "--algo", "qmse"])
             .args(["--runs", "2", "--az-step", "30", "--json", "--out"])
             .arg(d.join("out"))
+            // Each run is another job (thresholds differ) into the same folder.
+            .arg("--force")
             .args(extra)
             .output()
             .unwrap();
