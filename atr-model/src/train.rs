@@ -78,6 +78,9 @@ pub struct Trainer {
     n_bins: usize,
     /// `[bin][class][pixel][level-1]` level counts.
     counts: Vec<u32>,
+    /// `[bin][class][pixel][level-1]` expected level counts added by
+    /// [`Trainer::add_expected`]; empty until the first such call.
+    expected: Vec<f64>,
     /// `[bin][class]` image counts.
     n_images: Vec<u32>,
     aligned: Vec<u16>,
@@ -128,6 +131,7 @@ impl Trainer {
         let px = cfg.pixels();
         Ok(Self {
             counts: vec![0; n_bins * nc * px * usize::from(cfg.n_levels)],
+            expected: Vec::new(),
             n_images: vec![0; n_bins * nc],
             aligned: vec![0; px],
             levels: vec![0; px],
@@ -173,6 +177,55 @@ impl Trainer {
         Ok(())
     }
 
+    /// Adds the expected level counts of `n` random training images of `class` at
+    /// pose `pose_deg`, as if `n` images had been drawn and added by [`Trainer::add`]:
+    /// `probs[p * nQ + q - 1]` is the probability that pixel `p` of the *aligned*
+    /// image (row-major, aligned as [`align_sources`] maps it) takes level `q`; each
+    /// pixel's row must sum to 1 (within 1e-6). Pixel `p`'s level counts grow by
+    /// `n probs[p]` and the image count by `n`, so the MPM hedge weighs against `n`
+    /// images exactly as for `n` Monte Carlo draws. Binned like [`Trainer::add`].
+    pub fn add_expected(&mut self, class: usize, pose_deg: f64, probs: &[f64], n: u32) -> Result<(), TrainError> {
+        let px = self.cfg.pixels();
+        let nq = usize::from(self.cfg.n_levels);
+        if probs.len() != px * nq {
+            return Err(TrainError::ImageSize {
+                expected: px * nq,
+                found: probs.len(),
+            });
+        }
+        if class >= self.cfg.class_names.len() {
+            return Err(TrainError::NoSuchClass(class));
+        }
+        if n == 0 {
+            return Err(TrainError::Config("expected levels of 0 images".to_string()));
+        }
+        for (p, row) in probs.chunks(nq).enumerate() {
+            let sum: f64 = row.iter().sum();
+            if row.iter().any(|&v| !(v.is_finite() && v >= 0.0)) || (sum - 1.0).abs() > 1e-6 {
+                return Err(TrainError::Config(format!(
+                    "level probabilities of pixel {p} are not a distribution (sum {sum})"
+                )));
+            }
+        }
+        let pose = Pose::from_degrees(pose_deg).ok_or(TrainError::BadPose(pose_deg))?;
+        let bin = match self.front {
+            FrontEnd::Fixed => pose.bin(self.cfg.bin_mdeg()) as usize,
+            FrontEnd::Float => crate::reference::bin_of(pose_deg, self.cfg.bin_deg, self.n_bins),
+        }
+        .min(self.n_bins - 1);
+        if self.expected.is_empty() {
+            self.expected = vec![0.0; self.counts.len()];
+        }
+        let t = bin * self.cfg.class_names.len() + class;
+        self.n_images[t] += n;
+        let base = t * px * nq;
+        let w = f64::from(n);
+        for (e, &p) in self.expected[base..base + px * nq].iter_mut().zip(probs) {
+            *e += w * p;
+        }
+        Ok(())
+    }
+
     fn add_levels(&mut self, class: usize, bin: usize) {
         let nq = usize::from(self.cfg.n_levels);
         let t = bin * self.cfg.class_names.len() + class;
@@ -198,13 +251,20 @@ impl Trainer {
         }
         let mut qmse = vec![0.0; self.n_bins * nc * px];
         let mut mpm = vec![0.0; self.n_bins * nc * px * nq];
+        let mut c = vec![0.0; nq];
         for t in 0..self.n_bins * nc {
-            let n = self.n_images[t];
+            let n = f64::from(self.n_images[t]);
             for p in 0..px {
-                let c = &self.counts[(t * px + p) * nq..(t * px + p + 1) * nq];
-                let sum: u64 = c.iter().enumerate().map(|(q, &k)| (q as u64 + 1) * u64::from(k)).sum();
-                qmse[t * px + p] = sum as f64 / f64::from(n);
-                mpm_penalties(c, n, self.cfg.hedge, &mut mpm[(t * px + p) * nq..(t * px + p + 1) * nq]);
+                let r = (t * px + p) * nq..(t * px + p + 1) * nq;
+                // Integer counts are exact in f64 (below 2^53), so packs trained by
+                // `add` alone are bit for bit those of integer arithmetic.
+                for (q, cq) in c.iter_mut().enumerate() {
+                    let e = self.expected.get(r.start + q).copied().unwrap_or(0.0);
+                    *cq = f64::from(self.counts[r.start + q]) + e;
+                }
+                let sum: f64 = c.iter().enumerate().map(|(q, &k)| (q as f64 + 1.0) * k).sum();
+                qmse[t * px + p] = sum / n;
+                mpm_penalties_f64(&c, n, self.cfg.hedge, &mut mpm[r]);
             }
         }
         Ok(Templates {
@@ -217,14 +277,44 @@ impl Trainer {
     }
 }
 
+/// The source pixel of every pixel of an image aligned by pose `pose_deg` with
+/// [`FrontEnd::Fixed`] (atr-core's nearest-neighbour [`atr_core::align::align`], the
+/// map [`Trainer::add`] applies): `out[i]` is the row-major index of the pixel that
+/// aligned pixel `i` reads, `None` where it reads outside the image (as 0). Found by
+/// aligning images of the row and column numbers, so it is the core's map exactly.
+pub fn align_sources(rows: usize, cols: usize, pose_deg: f64) -> Result<Vec<Option<usize>>, TrainError> {
+    if rows == 0 || cols == 0 || rows >= 65_535 || cols >= 65_535 {
+        return Err(TrainError::Config(format!("image size {rows} x {cols} is invalid")));
+    }
+    let pose = Pose::from_degrees(pose_deg).ok_or(TrainError::BadPose(pose_deg))?;
+    let px = rows * cols;
+    // 1-based row and column numbers; 0 is what the core reads outside the image.
+    let ri: Vec<u16> = (0..px).map(|k| (k / cols + 1) as u16).collect();
+    let ci: Vec<u16> = (0..px).map(|k| (k % cols + 1) as u16).collect();
+    let (mut ra, mut ca) = (vec![0u16; px], vec![0u16; px]);
+    atr_core::align::align(&ri, rows, cols, pose, &mut ra);
+    atr_core::align::align(&ci, rows, cols, pose, &mut ca);
+    Ok(ra
+        .iter()
+        .zip(&ca)
+        .map(|(&r, &c)| (r > 0 && c > 0).then(|| (usize::from(r) - 1) * cols + usize::from(c) - 1))
+        .collect())
+}
+
 /// The MPM penalties of one pixel from its level counts (Eqs 4.4-4.7, hedged
 /// probabilities throughout): `P_q = (c_q + v) / (N + nQ v)`, `x_q = (1 - P_q)^2`,
 /// `mu = sum P_q x_q`, `sigma^2 = sum P_q x_q^2 - mu^2`, penalty `(x_q - mu) / sigma`;
 /// a pixel with `sigma = 0` gets penalty 0 at every level.
 pub fn mpm_penalties(counts: &[u32], n: u32, hedge: f64, out: &mut [f64]) {
+    let c: Vec<f64> = counts.iter().map(|&c| f64::from(c)).collect();
+    mpm_penalties_f64(&c, f64::from(n), hedge, out);
+}
+
+/// [`mpm_penalties`] of real (expected) level counts `counts` of `n` images.
+pub fn mpm_penalties_f64(counts: &[f64], n: f64, hedge: f64, out: &mut [f64]) {
     let nq = counts.len() as f64;
-    let den = f64::from(n) + nq * hedge;
-    let p: Vec<f64> = counts.iter().map(|&c| (f64::from(c) + hedge) / den).collect();
+    let den = n + nq * hedge;
+    let p: Vec<f64> = counts.iter().map(|&c| (c + hedge) / den).collect();
     let x: Vec<f64> = p.iter().map(|&pq| (1.0 - pq) * (1.0 - pq)).collect();
     let mu: f64 = p.iter().zip(&x).map(|(pq, xq)| pq * xq).sum();
     let var: f64 = p.iter().zip(&x).map(|(pq, xq)| pq * xq * xq).sum::<f64>() - mu * mu;
@@ -258,6 +348,94 @@ mod tests {
         let mut out = [9.0; 2];
         mpm_penalties(&[2, 2], 4, 0.01, &mut out);
         assert_eq!(out, [0.0, 0.0]);
+    }
+
+    fn cfg(rows: usize, cols: usize) -> TrainConfig {
+        TrainConfig {
+            rows,
+            cols,
+            n_levels: 4,
+            tau_db: 20.0,
+            bin_deg: 10.0,
+            hedge: 0.01,
+            class_names: vec!["a".into(), "b".into()],
+        }
+    }
+
+    fn test_image(px: usize, k: u64) -> Vec<u16> {
+        (0..px as u64)
+            .map(|i| ((i.wrapping_mul(2_654_435_761).wrapping_add(k * 977)) % 65_536) as u16)
+            .collect()
+    }
+
+    #[test]
+    fn align_sources_is_the_cores_map() {
+        let (rows, cols) = (7, 9);
+        let img = test_image(rows * cols, 1);
+        for deg in [0.0, 33.0, 90.0, 181.5, 359.0] {
+            let mut want = vec![0u16; rows * cols];
+            atr_core::align::align(&img, rows, cols, Pose::from_degrees(deg).unwrap(), &mut want);
+            let map = align_sources(rows, cols, deg).unwrap();
+            let got: Vec<u16> = map.iter().map(|s| s.map_or(0, |k| img[k])).collect();
+            assert_eq!(got, want, "{deg}");
+            // Off-centre rotations read some pixels outside.
+            if deg == 33.0 {
+                assert!(map.iter().any(Option::is_none));
+            }
+        }
+        assert!(align_sources(0, 3, 0.0).is_err());
+        assert!(align_sources(3, 3, f64::NAN).is_err());
+    }
+
+    #[test]
+    fn one_hot_expected_levels_train_like_the_images() {
+        let (rows, cols) = (6, 5);
+        let px = rows * cols;
+        let mut by_images = Trainer::new(cfg(rows, cols), FrontEnd::Fixed).unwrap();
+        let mut by_expected = Trainer::new(cfg(rows, cols), FrontEnd::Fixed).unwrap();
+        let floor = crate::units::floor_ratio_q32(20.0);
+        for (k, (class, deg)) in [(0, 3.0), (1, 47.0), (0, 181.0), (1, 359.0), (0, 95.0)]
+            .into_iter()
+            .enumerate()
+        {
+            let img = test_image(px, k as u64);
+            by_images.add(class, deg, &img).unwrap();
+            by_images.add(class, deg, &img).unwrap();
+            let mut aligned = vec![0u16; px];
+            let mut levels = vec![0u8; px];
+            atr_core::align::align(&img, rows, cols, Pose::from_degrees(deg).unwrap(), &mut aligned);
+            atr_core::quantize::quantize(&aligned, 4, floor, &mut levels);
+            let mut probs = vec![0.0; px * 4];
+            for (p, &l) in levels.iter().enumerate() {
+                probs[p * 4 + usize::from(l) - 1] = 1.0;
+            }
+            by_expected.add_expected(class, deg, &probs, 2).unwrap();
+        }
+        // Every bin needs an image: fill the rest alike in both.
+        for bin in 0..36u32 {
+            for class in 0..2 {
+                let deg = f64::from(bin) * 10.0 + 5.0;
+                let img = test_image(px, 100 + u64::from(bin));
+                by_images.add(class, deg, &img).unwrap();
+                by_expected.add(class, deg, &img).unwrap();
+            }
+        }
+        assert_eq!(by_images.finish().unwrap(), by_expected.finish().unwrap());
+    }
+
+    #[test]
+    fn expected_levels_are_checked() {
+        let mut t = Trainer::new(cfg(2, 2), FrontEnd::Fixed).unwrap();
+        let good = [0.25; 16];
+        assert!(t.add_expected(0, 0.0, &good, 1).is_ok());
+        assert!(matches!(t.add_expected(0, 0.0, &good[..12], 1), Err(TrainError::ImageSize { .. })));
+        assert!(matches!(t.add_expected(2, 0.0, &good, 1), Err(TrainError::NoSuchClass(2))));
+        assert!(t.add_expected(0, 0.0, &good, 0).is_err());
+        let mut bad = good;
+        bad[5] = 0.5;
+        assert!(t.add_expected(0, 0.0, &bad, 1).is_err());
+        bad[5] = f64::NAN;
+        assert!(t.add_expected(0, 0.0, &bad, 1).is_err());
     }
 
     #[test]
