@@ -154,6 +154,14 @@ impl PreparedImage {
         !matches!(self.kind, Prepared::Fixed(_))
     }
 
+    /// The prepared ig-speckle model, `None` for the other sources.
+    pub fn ig_speckle(&self) -> Option<&PreparedIgSpeckle> {
+        match &self.kind {
+            Prepared::IgSpeckle(m) => Some(m),
+            _ => None,
+        }
+    }
+
     /// The image of seed `seed` (a function of the seed only).
     pub fn image(&self, seed: u64) -> Result<Image, Error> {
         match &self.kind {

@@ -12,12 +12,14 @@
 
 use atr_model::pack_write::{PackMeta, WriteReport, write_pack};
 use atr_model::templates::{Templates, TrainConfig};
-use atr_model::train::{DEFAULT_HEDGE, FrontEnd, Trainer};
+use atr_model::train::{DEFAULT_HEDGE, FrontEnd, Trainer, align_sources};
 use rayon::prelude::*;
 
 use crate::error::Error;
 use crate::geometry::{ImageGrid, Look};
+use crate::image::Image;
 use crate::sensor::{Gain, to_u16};
+use crate::sim::ig_speckle::{IgSpeckleError, level_probabilities};
 use crate::sim::speckle::derive_seed;
 use crate::source::{ImageSource, TargetModel, azimuths};
 
@@ -151,6 +153,115 @@ pub fn train_from_set(
             .add(t.class, t.az_deg, &t.pixels)
             .map_err(|source| Error::Train {
                 class: class_names.get(t.class).cloned(),
+                source,
+            })?;
+    }
+    trainer.finish().map_err(|source| Error::Train { class: None, source })
+}
+
+/// The per-pixel level probabilities (`[pixel][level - 1]`, row-major, nQ per pixel)
+/// of first-order speckled copies (`sa` looks) of the amplitude image `amp` once
+/// aligned by pose `az_deg` as [`Trainer::add`] aligns training images and quantized
+/// with nQ `n_levels` and floor `tau_db`: [`level_probabilities`] of the source
+/// pixels the alignment reads (each once: a pixel read twice is one random value), the
+/// floor conditioned on their random maximum; pixels read outside the image are 0,
+/// level 1. Continuous amplitudes: the `u16` rounding of the sensor gain is ignored.
+pub fn aligned_level_probabilities(
+    amp: &Image,
+    sa: usize,
+    n_levels: u8,
+    tau_db: f64,
+    az_deg: f64,
+) -> Result<Vec<f64>, Error> {
+    let train_err = |source| Error::Train { class: None, source };
+    let map = align_sources(amp.rows, amp.cols, az_deg).map_err(train_err)?;
+    // Source pixels read, ascending, and each one's place in that list.
+    let mut used: Vec<usize> = map.iter().flatten().copied().collect();
+    used.sort_unstable();
+    used.dedup();
+    let nq = usize::from(n_levels);
+    let mut out = vec![0.0; map.len() * nq];
+    if used.is_empty() {
+        out.iter_mut().step_by(nq).for_each(|v| *v = 1.0);
+        return Ok(out);
+    }
+    let sub = Image {
+        rows: 1,
+        cols: used.len(),
+        data: used.iter().map(|&k| amp.data.get(k).copied().unwrap_or(0.0)).collect(),
+    };
+    let lp = level_probabilities(&sub, sa, n_levels, tau_db).map_err(|source| Error::IgSpeckle {
+        target: "aligned training image".to_string(),
+        source,
+    })?;
+    for (row, src) in out.chunks_mut(nq).zip(&map) {
+        match src.and_then(|k| used.binary_search(&k).ok()) {
+            Some(u) => row.copy_from_slice(&lp.p[u * nq..(u + 1) * nq]),
+            None => row[0] = 1.0,
+        }
+    }
+    Ok(out)
+}
+
+/// Trains first-order ig-speckle templates from expected level counts instead of
+/// Monte Carlo draws (`host-gen pack --expected-levels`): every training look
+/// contributes [`aligned_level_probabilities`] of its (QPE-blurred) IG, weighted as
+/// `spec.n_dups` images ([`Trainer::add_expected`]), so the MPM hedge has the weight
+/// it has against `n_dups` draws. QMSE means are then exact expected levels too. No
+/// seed enters; looks are formed in parallel and added in a fixed order, so the
+/// result does not depend on the thread count. Errors unless `source` is ig-speckle
+/// with the first-order model.
+pub fn train_expected(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    spec: &TrainSpec,
+    progress: bool,
+) -> Result<Templates, Error> {
+    let not_fo = |target: &str| Error::IgSpeckle {
+        target: target.to_string(),
+        source: IgSpeckleError::Params(
+            "expected levels need --source ig-speckle with the first-order speckle model".to_string(),
+        ),
+    };
+    if !matches!(source, ImageSource::IgSpeckle(p) if p.model == crate::source::SpeckleModel::FirstOrder) {
+        return Err(not_fo("training set"));
+    }
+    let grid = source.grid();
+    let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
+    let cfg = TrainConfig {
+        rows: grid.rows,
+        cols: grid.cols,
+        n_levels: spec.n_levels,
+        tau_db: spec.tau_db,
+        bin_deg: spec.bin_deg,
+        hedge: spec.hedge,
+        class_names: names.clone(),
+    };
+    let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|source| Error::Train { class: None, source })?;
+    let az = spec.azimuths();
+    let weight = u32::try_from(spec.n_dups.max(1)).unwrap_or(u32::MAX);
+    let bar = crate::io::progress::bar(progress, (targets.len() * az.len()) as u64, "expected levels");
+    let jobs: Vec<(usize, usize)> = (0..targets.len())
+        .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
+        .collect();
+    let probs: Vec<Result<Vec<f64>, Error>> = jobs
+        .par_iter()
+        .map(|&(c, k)| {
+            let r = targets[c].prepare(source, Look::new(az[k], spec.el_deg)).and_then(|prep| {
+                let m = prep.ig_speckle().ok_or_else(|| not_fo(&names[c]))?;
+                let amp = m.first_order_amplitude().ok_or_else(|| not_fo(&names[c]))?;
+                aligned_level_probabilities(amp, m.sa(), spec.n_levels, spec.tau_db, az[k])
+            });
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    for (&(c, k), p) in jobs.iter().zip(probs) {
+        trainer
+            .add_expected(c, az[k], &p?, weight)
+            .map_err(|source| Error::Train {
+                class: names.get(c).cloned(),
                 source,
             })?;
     }

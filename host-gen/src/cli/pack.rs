@@ -18,7 +18,7 @@ use crate::mesh::spec::MeshSpec;
 use crate::mesh::{Forward, NormalizeOptions, Units, UpAxis};
 use crate::sim::{Autofocus, Mode, SalParams};
 use crate::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
-use crate::train::{TrainSpec, pack_templates, train_templates};
+use crate::train::{TrainSpec, pack_templates, train_expected, train_templates};
 
 /// `--source`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -91,6 +91,11 @@ pub struct Args {
     /// Speckle model of ig-speckle training images.
     #[arg(long = "speckle-model", value_enum, default_value_t)]
     pub speckle_model: SpeckleModel,
+    /// ig-speckle, first-order model only: train from the analytic expected level
+    /// counts (Gamma(SA) CDF, floor conditioned on the image peak) instead of
+    /// `--ndups` Monte Carlo draws; each look weighs as `--ndups` images.
+    #[arg(long = "expected-levels")]
+    pub expected_levels: bool,
     /// Print the pack summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -207,7 +212,11 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         ..TrainSpec::default()
     };
     let t0 = std::time::Instant::now();
-    let templates = train_templates(&targets, &source, &spec, true)?;
+    let templates = if args.expected_levels {
+        train_expected(&targets, &source, &spec, true)?
+    } else {
+        train_templates(&targets, &source, &spec, true)?
+    };
     let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
     let command: Vec<String> = std::env::args().collect();
     let provenance = crate::provenance::pack_provenance(&command, &source, &spec, &names);

@@ -160,6 +160,20 @@ impl PreparedIgSpeckle {
         }
     }
 
+    /// Speckle looks SA.
+    pub fn sa(&self) -> usize {
+        self.sa
+    }
+
+    /// The first-order model's expected amplitude image (the QPE-blurred IG whose
+    /// square every copy's intensity has as mean), `None` for the correlated model.
+    pub fn first_order_amplitude(&self) -> Option<&Image> {
+        match &self.model {
+            Prepared::FirstOrder(e) => Some(e),
+            Prepared::Correlated(_) => None,
+        }
+    }
+
     /// The speckled copy of seed `seed` (a function of the seed only).
     pub fn image(&self, seed: u64) -> Result<Image, IgSpeckleError> {
         match &self.model {
