@@ -428,8 +428,14 @@ mod tests {
         let mut t = Trainer::new(cfg(2, 2), FrontEnd::Fixed).unwrap();
         let good = [0.25; 16];
         assert!(t.add_expected(0, 0.0, &good, 1).is_ok());
-        assert!(matches!(t.add_expected(0, 0.0, &good[..12], 1), Err(TrainError::ImageSize { .. })));
-        assert!(matches!(t.add_expected(2, 0.0, &good, 1), Err(TrainError::NoSuchClass(2))));
+        assert!(matches!(
+            t.add_expected(0, 0.0, &good[..12], 1),
+            Err(TrainError::ImageSize { .. })
+        ));
+        assert!(matches!(
+            t.add_expected(2, 0.0, &good, 1),
+            Err(TrainError::NoSuchClass(2))
+        ));
         assert!(t.add_expected(0, 0.0, &good, 0).is_err());
         let mut bad = good;
         bad[5] = 0.5;

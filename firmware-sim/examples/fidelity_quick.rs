@@ -7,11 +7,15 @@
 //! `cargo run --release -p firmware-sim --example fidelity_quick -- SA,SA NQ,NQ TRAIN_STEP TEST_STEP RUNS SOURCE,SOURCE`
 //! (defaults `1,80 4 4 8 2 fo,fo-sal`). Sources: `fo` (first-order on the IG ray
 //! grid, the ig-speckle default), `fo-sal` (first-order on the IG of the SAL
-//! scatterer grid), `corr`, `corr-sal` (the correlated model on those IGs).
+//! scatterer grid), `corr`, `corr-sal` (the correlated model on those IGs),
+//! `fo-exp` (first-order on the SAL-grid IG, trained from the analytic expected
+//! level counts instead of draws: `host-gen pack --expected-levels`).
 
 use std::collections::BTreeMap;
 
 use firmware_sim::eval::EvalRecord;
+use firmware_sim::eval::PackEntry;
+use firmware_sim::factors::Factors;
 use firmware_sim::job::{Kind, Shard};
 use firmware_sim::plan::{Plan, StudyOptions, load_targets, sal_source};
 use firmware_sim::stats::{Confusion, macro_f1};
@@ -20,12 +24,51 @@ use firmware_sim::studies::sources::{K_DRAWS, Size, cross, packs, push, tests};
 use host_gen::ig::IgParams;
 use host_gen::raycast::GridSpec;
 use host_gen::sim::Mode;
-use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel};
+use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
+use host_gen::train::{TrainSpec, pack_templates, train_expected};
+
+/// `fo-exp` packs: expected-level training of `src`, one pack per (nQ, bin) of `size`.
+fn expected_packs(t: &[TargetModel], src: &ImageSource, label: &str, size: &Size) -> Vec<PackEntry> {
+    let t0 = std::time::Instant::now();
+    let names: Vec<String> = t.iter().map(|m| m.name.clone()).collect();
+    let mut out = Vec::new();
+    for &nq in &size.nqs {
+        for &bin in &size.bins {
+            let spec = TrainSpec {
+                n_levels: nq,
+                bin_deg: bin,
+                n_dups: K_DRAWS,
+                az_step_deg: size.train_az_step,
+                ..TrainSpec::default()
+            };
+            let tpl = train_expected(t, src, &spec, false).expect("expected-level training");
+            let prov = host_gen::provenance::pack_provenance(&[], src, &spec, &names);
+            let (bytes, _) = pack_templates(&tpl, src, &spec, true, true, &prov).expect("pack");
+            out.push(PackEntry {
+                label: format!("{label}-nq{nq}-bin{bin}"),
+                factors: Factors {
+                    train: Some("fo-exp".to_string()),
+                    nq: Some(nq),
+                    bin: Some(bin),
+                    ndups: Some(K_DRAWS),
+                    ..Factors::default()
+                },
+                bytes,
+            });
+        }
+    }
+    eprintln!(
+        "  packs {label}: {} (expected levels) in {:.1} s",
+        out.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    out
+}
 
 fn source(name: &str, sa: usize) -> ImageSource {
     let (model, spec) = match name {
         "fo" => (SpeckleModel::FirstOrder, GridSpec::ig()),
-        "fo-sal" => (SpeckleModel::FirstOrder, GridSpec::sal()),
+        "fo-sal" | "fo-exp" => (SpeckleModel::FirstOrder, GridSpec::sal()),
         "corr" => (SpeckleModel::Correlated, GridSpec::ig()),
         "corr-sal" => (SpeckleModel::Correlated, GridSpec::sal()),
         other => panic!("unknown source {other}"),
@@ -90,7 +133,13 @@ fn main() {
         let ti = push(&mut plan, set);
         for nm in names.iter().map(String::as_str).chain(["sal"]) {
             let src = if nm == "sal" { sal_src.clone() } else { source(nm, sa) };
-            let r = plan.add_packs(packs(&t, &src, &format!("{nm}-sa{sa}"), nm, K_DRAWS, &size, &o).expect("packs"));
+            let label = format!("{nm}-sa{sa}");
+            let p = if nm == "fo-exp" {
+                expected_packs(&t, &src, &label, &size)
+            } else {
+                packs(&t, &src, &label, nm, K_DRAWS, &size, &o).expect("packs")
+            };
+            let r = plan.add_packs(p);
             cross(&mut plan, r, ti, &[0.0]);
             labels.push((nm.to_string(), sa));
         }

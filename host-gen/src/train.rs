@@ -247,11 +247,13 @@ pub fn train_expected(
     let probs: Vec<Result<Vec<f64>, Error>> = jobs
         .par_iter()
         .map(|&(c, k)| {
-            let r = targets[c].prepare(source, Look::new(az[k], spec.el_deg)).and_then(|prep| {
-                let m = prep.ig_speckle().ok_or_else(|| not_fo(&names[c]))?;
-                let amp = m.first_order_amplitude().ok_or_else(|| not_fo(&names[c]))?;
-                aligned_level_probabilities(amp, m.sa(), spec.n_levels, spec.tau_db, az[k])
-            });
+            let r = targets[c]
+                .prepare(source, Look::new(az[k], spec.el_deg))
+                .and_then(|prep| {
+                    let m = prep.ig_speckle().ok_or_else(|| not_fo(&names[c]))?;
+                    let amp = m.first_order_amplitude().ok_or_else(|| not_fo(&names[c]))?;
+                    aligned_level_probabilities(amp, m.sa(), spec.n_levels, spec.tau_db, az[k])
+                });
             bar.inc(1);
             r
         })
