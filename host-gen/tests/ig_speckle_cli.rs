@@ -110,6 +110,55 @@ fn pack_is_seeded_thread_count_independent_and_says_its_source() {
 }
 
 #[test]
+fn expected_levels_pack_is_thread_count_independent_and_first_order_only() {
+    let run = |name: &str, threads: usize, extra: &[&str]| {
+        let out = tmp(name);
+        let mut args = vec![
+            "pack",
+            "--targets",
+            "avalon",
+            "--sa",
+            "3",
+            "--ndups",
+            "10",
+            "--nq",
+            "4",
+            "--bin",
+            "180",
+            "--az-step",
+            "120",
+            "--out",
+        ];
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        let (ok, _, err) = host_gen(&args, threads);
+        (ok, err, std::fs::read(&out).unwrap_or_default())
+    };
+    let (ok, err, a) = run("e1.atrpack", 1, &["--source", "ig-speckle", "--expected-levels"]);
+    assert!(ok, "{err}");
+    let (ok, err, b) = run("e1.atrpack", 2, &["--source", "ig-speckle", "--expected-levels"]);
+    assert!(ok, "{err}");
+    assert!(a == b, "1 and 2 threads gave different expected-level packs");
+    let (ok, err, c) = run("e1.atrpack", 2, &["--source", "ig-speckle"]);
+    assert!(ok, "{err}");
+    assert!(a != c, "expected levels gave the Monte Carlo pack");
+    for extra in [
+        &[
+            "--source",
+            "ig-speckle",
+            "--speckle-model",
+            "correlated",
+            "--expected-levels",
+        ][..],
+        &["--source", "sal", "--expected-levels"][..],
+    ] {
+        let (ok, err, _) = run("e2.atrpack", 2, extra);
+        assert!(!ok);
+        assert_one_error_line(&err, &["first-order"]);
+    }
+}
+
+#[test]
 fn ig_speckle_sa_writes_a_seeded_speckled_image() {
     let run = |name: &str, extra: &[&str]| {
         let out = tmp(name);
