@@ -27,7 +27,9 @@ use crate::ig::IgParams;
 use crate::provenance::{Build, ClassRecord, Provenance, SourceParams};
 use crate::sim::{Autofocus, Mode, SalParams};
 use crate::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
-use crate::train::{TrainSpec, calibrate_pack, held_apart_set, pack_templates, pack_templates_with, train_templates};
+use crate::train::{
+    TrainSpec, calibrate_pack, held_apart_set, pack_templates, pack_templates_with, train_expected, train_templates,
+};
 use atr_model::calibrate::{CalibrationPose, Granularity};
 
 /// `--source`.
@@ -162,6 +164,11 @@ pub struct Args {
     /// Copies per held-apart look (speckled sources; default: --ndups).
     #[arg(long = "calib-dups", value_name = "N")]
     pub calib_dups: Option<usize>,
+    /// ig-speckle, first-order model only: train from the analytic expected level
+    /// counts (Gamma(SA) CDF, floor conditioned on the image peak) instead of
+    /// `--ndups` Monte Carlo draws; each look weighs as `--ndups` images.
+    #[arg(long = "expected-levels")]
+    pub expected_levels: bool,
     /// Print the pack summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -284,7 +291,11 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         classes,
     };
     let t0 = std::time::Instant::now();
-    let templates = train_templates(&targets, &source, &spec, true)?;
+    let templates = if args.expected_levels {
+        train_expected(&targets, &source, &spec, true)?
+    } else {
+        train_templates(&targets, &source, &spec, true)?
+    };
     let provenance = provenance.to_json();
     let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm, &provenance)?;
     // Calibrate on the pack without thresholds (the templates are the same), then
