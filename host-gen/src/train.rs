@@ -94,20 +94,49 @@ pub fn training_set(
     spec: &TrainSpec,
     progress: bool,
 ) -> Result<Vec<TrainImage>, Error> {
-    let az = spec.azimuths();
     let dups = spec.n_dups.max(1);
-    let bar = crate::io::progress::bar(progress, (targets.len() * az.len()) as u64, "training images");
+    let seed_of = |c, k, d| image_seed(spec.seed, c, k, d);
+    let looks = LookSet {
+        el_deg: spec.el_deg,
+        az: spec.azimuths(),
+        dups,
+        fixed_copies: dups,
+    };
+    image_set(targets, source, &looks, seed_of, "training images", progress)
+}
+
+/// Which looks [`image_set`] forms: one elevation, its azimuths, `dups` speckle draws
+/// per look for random sources and `fixed_copies` (identical) copies for the others.
+struct LookSet {
+    el_deg: f64,
+    az: Vec<f64>,
+    dups: usize,
+    fixed_copies: usize,
+}
+
+/// The images of `looks` for every target, in class-major, azimuth, copy order, copy
+/// `d` of look `k` of class `c` seeded `seed_of(c, k, d)`. What does not depend on
+/// the seed (IG, SAL geometry, SAR image) is formed once per look. Formed in
+/// parallel; the result does not depend on the thread count.
+fn image_set(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    looks: &LookSet,
+    seed_of: impl Fn(usize, usize, usize) -> u64 + Sync,
+    label: &'static str,
+    progress: bool,
+) -> Result<Vec<TrainImage>, Error> {
+    let az = &looks.az;
+    let bar = crate::io::progress::bar(progress, (targets.len() * az.len()) as u64, label);
     let jobs: Vec<(usize, usize)> = (0..targets.len())
         .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
         .collect();
     let images: Vec<Result<Vec<TrainImage>, Error>> = jobs
         .par_iter()
         .map(|&(c, k)| {
-            let look = Look::new(az[k], spec.el_deg);
-            // What does not depend on the seed (IG, SAL geometry, SAR image) is formed
-            // once per look; random sources then draw each copy from its own seed.
+            let look = Look::new(az[k], looks.el_deg);
             let r = targets[c].prepare(source, look).and_then(|prep| {
-                let train_image = |seed| {
+                let one = |seed| {
                     Ok(TrainImage {
                         class: c,
                         az_deg: az[k],
@@ -115,9 +144,9 @@ pub fn training_set(
                     })
                 };
                 if prep.is_random() {
-                    (0..dups).map(|d| train_image(image_seed(spec.seed, c, k, d))).collect()
+                    (0..looks.dups).map(|d| one(seed_of(c, k, d))).collect()
                 } else {
-                    Ok(vec![train_image(0)?; dups])
+                    Ok(vec![one(0)?; looks.fixed_copies])
                 }
             });
             bar.inc(1);
@@ -125,7 +154,7 @@ pub fn training_set(
         })
         .collect();
     bar.finish_and_clear();
-    let mut out = Vec::with_capacity(jobs.len() * dups);
+    let mut out = Vec::with_capacity(jobs.len() * looks.dups.max(looks.fixed_copies));
     for r in images {
         out.extend(r?);
     }
@@ -151,46 +180,15 @@ pub fn held_apart_set(
     dups: usize,
     progress: bool,
 ) -> Result<Vec<TrainImage>, Error> {
-    let shifted = TrainSpec {
-        n_dups: dups.max(1),
-        ..spec.clone()
-    };
     let half = spec.az_step_deg / 2.0;
-    let az: Vec<f64> = spec.azimuths().iter().map(|a| a + half).collect();
-    let bar = crate::io::progress::bar(progress, (targets.len() * az.len()) as u64, "held-apart looks");
-    let jobs: Vec<(usize, usize)> = (0..targets.len())
-        .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
-        .collect();
-    let images: Vec<Result<Vec<TrainImage>, Error>> = jobs
-        .par_iter()
-        .map(|&(c, k)| {
-            let look = Look::new(az[k], shifted.el_deg);
-            let r = targets[c].prepare(source, look).and_then(|prep| {
-                let one = |seed| {
-                    Ok(TrainImage {
-                        class: c,
-                        az_deg: az[k],
-                        pixels: to_u16(&prep.image(seed)?, Gain::Peak).pixels,
-                    })
-                };
-                if prep.is_random() {
-                    (0..shifted.n_dups)
-                        .map(|d| one(held_apart_seed(spec.seed, c, k, d)))
-                        .collect()
-                } else {
-                    Ok(vec![one(0)?])
-                }
-            });
-            bar.inc(1);
-            r
-        })
-        .collect();
-    bar.finish_and_clear();
-    let mut out = Vec::new();
-    for r in images {
-        out.extend(r?);
-    }
-    Ok(out)
+    let looks = LookSet {
+        el_deg: spec.el_deg,
+        az: spec.azimuths().iter().map(|a| a + half).collect(),
+        dups: dups.max(1),
+        fixed_copies: 1,
+    };
+    let seed_of = |c, k, d| held_apart_seed(spec.seed, c, k, d);
+    image_set(targets, source, &looks, seed_of, "held-apart looks", progress)
 }
 
 /// Calibrates the rejection thresholds of the pack `bytes` on `set` (from
