@@ -415,7 +415,7 @@ pub struct LinePanel<'a> {
 }
 
 /// Width of one panel of a [`line_panels`] figure with more than one panel.
-const PANEL_WIDTH: u32 = 640;
+pub const PANEL_WIDTH: u32 = 640;
 
 /// Line charts side by side in one figure under one `title` (e.g. QMSE and MPM), on
 /// the same x and y ranges so they compare at a glance, with one legend at the right

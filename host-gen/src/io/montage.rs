@@ -36,8 +36,8 @@ const BAR_W: usize = 18;
 const BAR_LABELS_W: usize = 92;
 /// The bar is at least this tall.
 const MIN_BAR_H: usize = 160;
-/// Largest montage side, pixels.
-const MAX_SIDE: usize = 16_000;
+/// Largest montage side, pixels (a larger montage is refused with [`MontageError::Size`]).
+pub const MAX_SIDE: usize = 16_000;
 const FONT: &str = "sans-serif";
 const FONT_PX: f64 = 14.0;
 
