@@ -191,6 +191,19 @@ pub fn held_apart_set(
     image_set(targets, source, &looks, seed_of, "held-apart looks", progress)
 }
 
+/// The trainer's configuration for `spec` on `grid` with these classes.
+fn train_config(grid: &ImageGrid, spec: &TrainSpec, class_names: &[String]) -> TrainConfig {
+    TrainConfig {
+        rows: grid.rows,
+        cols: grid.cols,
+        n_levels: spec.n_levels,
+        tau_db: spec.tau_db,
+        bin_deg: spec.bin_deg,
+        hedge: spec.hedge,
+        class_names: class_names.to_vec(),
+    }
+}
+
 /// Calibrates the rejection thresholds of the pack `bytes` on `set` (from
 /// [`held_apart_set`]) at acceptance target `accept`, each look classified at `pose`.
 pub fn calibrate_pack(
@@ -222,15 +235,7 @@ pub fn train_from_set(
     grid: &ImageGrid,
     spec: &TrainSpec,
 ) -> Result<Templates, Error> {
-    let cfg = TrainConfig {
-        rows: grid.rows,
-        cols: grid.cols,
-        n_levels: spec.n_levels,
-        tau_db: spec.tau_db,
-        bin_deg: spec.bin_deg,
-        hedge: spec.hedge,
-        class_names: class_names.to_vec(),
-    };
+    let cfg = train_config(grid, spec, class_names);
     let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|source| Error::Train { class: None, source })?;
     for t in set {
         trainer
@@ -312,15 +317,7 @@ pub fn train_expected(
     }
     let grid = source.grid();
     let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
-    let cfg = TrainConfig {
-        rows: grid.rows,
-        cols: grid.cols,
-        n_levels: spec.n_levels,
-        tau_db: spec.tau_db,
-        bin_deg: spec.bin_deg,
-        hedge: spec.hedge,
-        class_names: names.clone(),
-    };
+    let cfg = train_config(&grid, spec, &names);
     let mut trainer = Trainer::new(cfg, FrontEnd::Fixed).map_err(|source| Error::Train { class: None, source })?;
     let az = spec.azimuths();
     let weight = u32::try_from(spec.n_dups.max(1)).unwrap_or(u32::MAX);
