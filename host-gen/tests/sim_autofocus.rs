@@ -117,6 +117,9 @@ fn sal_cli_autofocus_flag() {
     let (pga, err) = run("p.npy", &["--qpe", "6.2832", "--autofocus", "pga"]);
     assert!(err.contains("autofocus Pga"), "{err}");
     assert!(correlation(&focused, &pga) > correlation(&focused, &blurred) + 0.3);
+    let (quad, err) = run("q.npy", &["--qpe", "6.2832", "--autofocus", "pga-quadratic"]);
+    assert!(err.contains("autofocus PgaQuadratic"), "{err}");
+    assert!(correlation(&focused, &quad) > correlation(&focused, &blurred) + 0.3);
     let o = Command::new(env!("CARGO_BIN_EXE_host-gen"))
         .args([
             "sal",

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! firmware-sim eval --pack F --test-source sal|ig|ig-speckle|sar [--el 15] [--pose-error E[,E..]]
-//!                   [--pose-source given|core] [--runs R] [--sa N] [--qpe Q] [--autofocus none|pga]
+//!                   [--pose-source given|core] [--runs R] [--sa N] [--qpe Q] [--autofocus none|pga|pga-joint|pga-quadratic]
 //!                   [--speckle-model first-order|correlated] [--seed S] [--algo qmse,mpm]
 //!                   [--shift S] [--mesh SPEC ..] [--classes F.toml ..] [--units U] [--up A]
 //!                   [--forward A] [--confuser SPEC[,SPEC..] ..] [--thresholds F | --no-reject]
@@ -18,7 +18,8 @@
 //! rejection and the ROC over a threshold scale ([`crate::report::reject`]).
 //!
 //! The test set's label (the `test` factor) is the source's name ("sal", "ig",
-//! "ig-speckle", "sar"), with "-pga" appended for autofocused SAL tests.
+//! "ig-speckle", "sar"), with "-" and the autofocus ("-pga", "-pga-quadratic", ..)
+//! appended for autofocused SAL tests.
 
 use std::path::PathBuf;
 
@@ -78,7 +79,8 @@ pub struct Args {
     /// intensity), radians.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub qpe: f64,
-    /// Autofocus of SAL test images (each speckle look's phase history).
+    /// Autofocus of SAL test images: PGA per speckle look (pga), or one estimate from
+    /// all looks of an image (pga-joint; pga-quadratic: quadratic model, sharpness guard).
     #[arg(long, value_enum, default_value_t)]
     pub autofocus: Autofocus,
     /// Speckle model of ig-speckle test images.
@@ -205,8 +207,9 @@ pub fn run(args: &Args) -> Result<()> {
         TestSourceArg::Sar => sal_source_af(host_gen::sim::Mode::Sar, 1, args.qpe, args.autofocus),
     };
     let mut label = source.name().to_string();
-    if args.test_source == TestSourceArg::Sal && args.autofocus == Autofocus::Pga {
-        label.push_str("-pga");
+    if args.test_source == TestSourceArg::Sal && args.autofocus != Autofocus::None {
+        label.push('-');
+        label.push_str(&host_gen::provenance::value_name(&args.autofocus));
     }
     let test_factors = Factors {
         sa: Some(args.sa),

@@ -7,7 +7,10 @@
 //!   DESIGN section 5a), against SAL templates trained at the test's QPE
 //!   (`sal-qpe`, the reference);
 //! - PGA-focused tests: the same SAL test images with phase-gradient autofocus on
-//!   their phase history (`sal-pga`), classified with the plain templates.
+//!   their phase history, classified with the plain templates: [`PGA_MODE`]
+//!   (`sal-pga-quadratic`, one quadratic estimate from all speckle looks, with the
+//!   sharpness guard), and per-look free-form PGA (`sal-pga`, plain SAL templates
+//!   only) for comparison.
 //!
 //! The report adds two gap tables ([`super::gap`]): QPE-aware ig-speckle against
 //! SAL-at-QPE templates (the figure: within 0.02 at QPE pi), and PGA-focused
@@ -39,15 +42,28 @@ pub const PGA_TOLERANCE: f64 = 0.03;
 /// The QPE study.
 pub struct Qpe;
 
-/// A SAL source at `sa` looks and QPE `qpe`, with PGA autofocus if `pga`.
-fn sal(sa: usize, qpe: f64, pga: bool) -> ImageSource {
+/// The autofocus of the PGA-focused tests the gap table measures: PGA estimated
+/// jointly over the image's speckle looks with the quadratic model and the sharpness
+/// guard (per-look free-form PGA costs 0.06-0.12 F1 on focused single-look speckle
+/// histories; the joint quadratic estimate's error is 0.06 rad RMS at QPE 0, 0.14 at
+/// 2 pi, where per-look PGA's is 0.8: `cargo run --release -p host-gen --example
+/// pga_modes`).
+pub const PGA_MODE: Autofocus = Autofocus::PgaQuadratic;
+
+/// The per-look PGA tests kept for comparison (crossed with the plain SAL templates).
+pub const PGA_PER_LOOK: Autofocus = Autofocus::Pga;
+
+/// A SAL source at `sa` looks and QPE `qpe` with `autofocus`.
+fn sal(sa: usize, qpe: f64, autofocus: Autofocus) -> ImageSource {
     match sal_source(Mode::Sal, sa, qpe) {
-        ImageSource::Simulated(p) => ImageSource::Simulated(SalParams {
-            autofocus: if pga { Autofocus::Pga } else { Autofocus::None },
-            ..p
-        }),
+        ImageSource::Simulated(p) => ImageSource::Simulated(SalParams { autofocus, ..p }),
         other => other,
     }
+}
+
+/// The test label of SAL tests focused by `autofocus`: `sal-pga`, `sal-pga-quadratic`.
+pub fn focused_label(autofocus: Autofocus) -> String {
+    format!("sal-{}", host_gen::provenance::value_name(&autofocus))
 }
 
 impl Study for Qpe {
@@ -90,7 +106,7 @@ impl Study for Qpe {
             )?);
             let at_q = plan.add_packs(packs(
                 t,
-                &sal(sa, q, false),
+                &sal(sa, q, Autofocus::None),
                 &format!("sal-{tag}"),
                 "sal-qpe",
                 K_DRAWS,
@@ -121,7 +137,7 @@ impl Study for Qpe {
                 tests(
                     &format!("sal-{tag}"),
                     "sal",
-                    sal(sa, q, false),
+                    sal(sa, q, Autofocus::None),
                     Some(sa),
                     Some(q),
                     &size,
@@ -130,22 +146,28 @@ impl Study for Qpe {
             for r in [ig.clone(), plain_speckle.clone(), aware, plain_sal.clone(), at_q] {
                 cross(&mut plan, r, unfocused, &size.errs);
             }
-            let focused = push(
-                &mut plan,
-                tests(
-                    &format!("sal-pga-{tag}"),
-                    "sal-pga",
-                    sal(sa, q, true),
-                    Some(sa),
-                    Some(q),
-                    &size,
-                ),
-            );
-            for r in [ig.clone(), plain_speckle.clone(), plain_sal.clone()] {
-                cross(&mut plan, r, focused, &size.errs);
+            for af in [PGA_MODE, PGA_PER_LOOK] {
+                let label = focused_label(af);
+                let focused = push(
+                    &mut plan,
+                    tests(&format!("{label}-{tag}"), &label, sal(sa, q, af), Some(sa), Some(q), &size),
+                );
+                let templates = if af == PGA_MODE {
+                    vec![ig.clone(), plain_speckle.clone(), plain_sal.clone()]
+                } else {
+                    vec![plain_sal.clone()]
+                };
+                for r in templates {
+                    cross(&mut plan, r, focused, &size.errs);
+                }
             }
         }
-        plan.size = format!("{}; unfocused and PGA-focused SAL tests", size.describe(o.full));
+        plan.size = format!(
+            "{}; unfocused and PGA-focused SAL tests ({}; {} for comparison)",
+            size.describe(o.full),
+            focused_label(PGA_MODE),
+            focused_label(PGA_PER_LOOK)
+        );
         Ok(Planned::Eval(plan))
     }
 
@@ -175,22 +197,26 @@ impl Study for Qpe {
             n,
         )?;
         append_report(out, &md)?;
+        let (best, per_look) = (focused_label(PGA_MODE), focused_label(PGA_PER_LOOK));
         let pga = GapSpec {
             domains: vec![
-                Domain::new("ig", "sal-pga"),
-                Domain::new("ig-speckle", "sal-pga"),
+                Domain::new("ig", &best),
+                Domain::new("ig-speckle", &best),
                 Domain::new("sal", "sal"),
-                Domain::new("sal", "sal-pga"),
+                Domain::new("sal", &per_look),
+                Domain::new("sal", &best),
                 Domain::new("sal", QPE0),
             ],
-            candidate: 3,
-            reference: 4,
+            candidate: 4,
+            reference: 5,
             tolerance: PGA_TOLERANCE,
         };
         let (md, pga_rows, pga_sum) = write_gap(
             out,
             "gap_pga",
-            "PGA-focused SAL tests against unfocused SAL tests at QPE 0 (plain SAL templates)",
+            &format!(
+                "PGA-focused SAL tests ({best}: joint over the speckle looks, quadratic model, sharpness guard; {per_look}: per-look free-form PGA, for comparison) against unfocused SAL tests at QPE 0 (plain SAL templates)"
+            ),
             "F1 vs QPE, PGA",
             Factor::Qpe,
             &pga,
@@ -199,7 +225,7 @@ impl Study for Qpe {
         )?;
         append_report(out, &md)?;
         headline("QPE-aware ig-speckle vs sal-qpe", &aware_sum, AWARE_TOLERANCE);
-        headline("sal -> sal-pga vs sal -> sal at QPE 0", &pga_sum, PGA_TOLERANCE);
+        headline(&format!("sal -> {best} vs sal -> sal at QPE 0"), &pga_sum, PGA_TOLERANCE);
         let extra = serde_json::json!({ "qpe_aware": { "spec": aware, "rows": aware_rows, "summary": aware_sum },
             "pga": { "spec": pga, "rows": pga_rows, "summary": pga_sum } });
         print_eval(out, fin.meta.kind, &r, Some(("gaps", extra)), json);

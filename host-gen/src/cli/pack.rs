@@ -5,7 +5,7 @@
 //! host-gen pack --targets A,B,.. | --mesh SPEC .. | --classes F.toml  [--units U] [--up A] [--forward A]
 //!               --source ig|ig-speckle|sal|sar --nq N --bin D
 //!               [--ndups N] [--el 17] [--az-step 2] [--seed S] [--tau 20]
-//!               [--algorithms qmse,mpm] [--sa N] [--qpe RAD] [--autofocus none|pga]
+//!               [--algorithms qmse,mpm] [--sa N] [--qpe RAD] [--autofocus none|pga|pga-joint|pga-quadratic]
 //!               [--speckle-model first-order|correlated] [--accept A|none] [--calibrate bin|class]
 //!               [--calibrate-pose true|core] [--calib-dups N] [--json] --out F.atrpack
 //! ```

@@ -4,7 +4,7 @@
 //! ```text
 //! host-gen sal (--target NAME | --mesh F [--units U] [--up A] [--forward A]) --az D --el D
 //!              --out F.npy [--sa N] [--qpe RAD] [--seed S] [--mode sal|sar] [--png F.png]
-//!              [--refine 2] [--one-sided] [--allow-outside] [--autofocus none|pga]
+//!              [--refine 2] [--one-sided] [--allow-outside] [--autofocus none|pga|pga-joint|pga-quadratic]
 //! ```
 //!
 //! The image is a function of the mesh, the look, the parameters and `--seed`: the
@@ -59,7 +59,9 @@ pub struct Args {
     /// Drop and count points outside the 10.2 m scene instead of failing.
     #[arg(long)]
     pub allow_outside: bool,
-    /// Autofocus of each speckle look's phase history before imaging (SAL).
+    /// Autofocus of the speckle looks. phase histories before imaging (SAL): PGA per look
+    /// (pga), or one estimate from all looks (pga-joint; pga-quadratic: quadratic model,
+    /// sharpness guard).
     #[arg(long, value_enum, default_value_t)]
     pub autofocus: Autofocus,
 }

@@ -11,7 +11,9 @@
 //!    `S = R^T diag(w) Z` ([`phase_history::Separable`], cross term below 1.5e-4 rad);
 //!    QPE folded into the slow-time factor;
 //! 3. with [`Autofocus::Pga`], phase-gradient autofocus ([`pga`]) of each look's
-//!    history (after the QPE);
+//!    history (after the QPE); with [`Autofocus::PgaJoint`] or
+//!    [`Autofocus::PgaQuadratic`], one PGA estimate from all looks' histories
+//!    together (they share the QPE), applied to each;
 //! 4. image formation by 2-D DFT ([`pfa`]), intensity accumulated over the `sa`
 //!    looks in look order; the stored image is `sqrt(mean intensity)`.
 //!
@@ -83,7 +85,37 @@ pub enum Autofocus {
     /// Phase-gradient autofocus ([`pga::pga`] with [`pga::PgaOptions::default`]) on
     /// every speckle look's history, after the QPE is applied.
     Pga,
+    /// The same PGA estimated jointly ([`pga::pga_estimate`]) over the image's speckle
+    /// looks (the first [`JOINT_LOOKS`]; they share the QPE), one correction applied to
+    /// every look.
+    PgaJoint,
+    /// Joint PGA as [`Autofocus::PgaJoint`] with the quadratic phase model and the
+    /// sharpness guard ([`pga::PgaOptions::quadratic`]): one parameter, the QPE's
+    /// own form, and a correction that would blur the image is undone.
+    PgaQuadratic,
 }
+
+impl Autofocus {
+    /// The PGA options of the mode (`None` for no autofocus).
+    pub fn pga_options(self) -> Option<pga::PgaOptions> {
+        match self {
+            Autofocus::None => None,
+            Autofocus::Pga | Autofocus::PgaJoint => Some(pga::PgaOptions::default()),
+            Autofocus::PgaQuadratic => Some(pga::PgaOptions::quadratic()),
+        }
+    }
+
+    /// Whether the mode estimates one correction over all speckle looks.
+    pub fn is_joint(self) -> bool {
+        matches!(self, Autofocus::PgaJoint | Autofocus::PgaQuadratic)
+    }
+}
+
+/// The speckle looks a joint autofocus ([`Autofocus::PgaJoint`],
+/// [`Autofocus::PgaQuadratic`]) estimates from, at most: the first this many looks
+/// of an image (their histories are held together), the correction then applied to
+/// all of them.
+pub const JOINT_LOOKS: usize = 64;
 
 /// Simulation parameters. [`SalParams::sal`] (= `Default`) and [`SalParams::sar`] are
 /// the DESIGN defaults (Tables 4.1-4.3).
@@ -197,9 +229,10 @@ impl SalParams {
         if !self.qpe.is_finite() {
             return bad(format!("qpe {}: expected a finite phase in radians", self.qpe));
         }
-        if self.autofocus == Autofocus::Pga && g.cols < 3 {
+        if self.autofocus != Autofocus::None && g.cols < 3 {
             return bad(format!(
-                "autofocus pga on {} slow-time samples: expected at least 3",
+                "autofocus {} on {} slow-time samples: expected at least 3",
+                crate::provenance::value_name(&self.autofocus),
                 g.cols
             ));
         }
@@ -331,17 +364,50 @@ impl PreparedLook {
         }
     }
 
-    /// Forms the image of one speckle look's synthesized history, autofocused first
-    /// when the parameters ask for it.
-    fn form(&self, s: &[Complex32]) -> Vec<Complex64> {
+    /// Forms the image of one speckle look's synthesized history: corrected by
+    /// `correction` (a joint estimate) when given, else autofocused on its own when
+    /// the parameters ask for it.
+    fn form(&self, s: &[Complex32], correction: Option<&[f64]>) -> Vec<Complex64> {
         let mut ph = to_history(s, &self.grid);
-        if self.autofocus == Autofocus::Pga {
+        if let Some(c) = correction {
+            pga::apply_correction(&mut ph, c);
+        } else if let Some(opts) = self.autofocus.pga_options() {
             // `validate` guarantees at least 3 slow-time samples, so PGA can refuse
             // only a non-finite history; its image is then non-finite with or without
             // the correction, and is formed uncorrected.
-            let _ = pga::pga(&mut ph, &pga::PgaOptions::default());
+            let _ = pga::pga(&mut ph, &opts);
         }
         self.pfa.form(&ph)
+    }
+
+    /// The synthesized phase history of speckle look `look` of seed `seed` (unit
+    /// weights when `speckle` is false), QPE applied, before any autofocus.
+    pub fn history(&self, seed: u64, look: u64, speckle: bool) -> PhaseHistory {
+        let mut w = vec![Complex::new(1.0f32, 0.0); self.sep.n_scat()];
+        if speckle {
+            speckle::fill_cn01(&mut speckle::look_rng(seed, look), &mut w);
+        }
+        let mut s = vec![Complex::new(0.0f32, 0.0); self.grid.rows * self.grid.cols];
+        self.sep.synth_into(&w, &mut Vec::new(), &mut s);
+        to_history(&s, &self.grid)
+    }
+
+    /// The joint autofocus correction of an image of `sa` looks of `seed`
+    /// (estimated from the first [`JOINT_LOOKS`]), or `None` when the mode is not
+    /// joint. A history PGA refuses (non-finite) gives no correction.
+    pub fn joint_correction(&self, sa: usize, seed: u64) -> Option<Vec<f64>> {
+        if !self.autofocus.is_joint() {
+            return None;
+        }
+        let opts = self.autofocus.pga_options()?;
+        let hs: Vec<PhaseHistory> = (0..sa.clamp(1, JOINT_LOOKS) as u64)
+            .into_par_iter()
+            .map(|k| self.history(seed, k, true))
+            .collect();
+        Some(match pga::pga_estimate(&hs, &opts) {
+            Ok(rep) => rep.phase_error,
+            Err(_) => vec![0.0; self.grid.cols],
+        })
     }
 
     /// Scatterers in the look.
@@ -363,14 +429,16 @@ impl PreparedLook {
         }
         let mut s = vec![Complex::new(0.0f32, 0.0); self.grid.rows * self.grid.cols];
         self.sep.synth_into(&w, &mut Vec::new(), &mut s);
-        self.form(&s)
+        self.form(&s, None)
     }
 
     /// The SAL amplitude image: `sqrt` of the mean intensity of `sa` speckle looks
     /// (streams `0..sa` of `seed`). Looks run in parallel in fixed chunks and are
-    /// summed in look order: the same bits whatever the thread count.
+    /// summed in look order: the same bits whatever the thread count. A joint
+    /// autofocus estimates its correction first ([`PreparedLook::joint_correction`]).
     pub fn image(&self, sa: usize, seed: u64) -> Image {
         let sa = sa.max(1);
+        let correction = self.joint_correction(sa, seed);
         let npix = self.grid.rows * self.grid.cols;
         let chunks = sa.div_ceil(LOOKS_PER_CHUNK);
         let parts: Vec<Vec<f64>> = (0..chunks)
@@ -383,7 +451,7 @@ impl PreparedLook {
                 for k in ch * LOOKS_PER_CHUNK..((ch + 1) * LOOKS_PER_CHUNK).min(sa) {
                     speckle::fill_cn01(&mut speckle::look_rng(seed, k as u64), &mut w);
                     self.sep.synth_into(&w, &mut scratch, &mut s);
-                    let img = self.form(&s);
+                    let img = self.form(&s, correction.as_deref());
                     for (a, z) in acc.iter_mut().zip(&img) {
                         *a += z.norm_sqr();
                     }
