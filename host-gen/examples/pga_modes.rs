@@ -12,8 +12,8 @@
 use std::f64::consts::PI;
 
 use host_gen::geometry::Look;
-use host_gen::sim::pga::{PgaOptions, PhaseModel, apply_correction, detrend, detrended_rms, pga_estimate};
 use host_gen::sim::pfa::Pfa;
+use host_gen::sim::pga::{PgaOptions, PhaseModel, apply_correction, detrend, detrended_rms, pga_estimate};
 use host_gen::sim::{SalParams, Simulator};
 use host_gen::targets::{builtin, builtin_names};
 
@@ -51,7 +51,11 @@ fn main() {
             for az in (0..360).step_by(step) {
                 let look = Look::new(az as f64, 15.0);
                 let seed = 11 + az as u64;
-                let p0 = SalParams { sa, seed, ..SalParams::sal() };
+                let p0 = SalParams {
+                    sa,
+                    seed,
+                    ..SalParams::sal()
+                };
                 let focused = sim.image(look, &p0).unwrap();
                 let f2: Vec<f64> = focused.data.iter().map(|v| v * v).collect();
                 let pl = sim.prepare(look, &SalParams { qpe, ..p0.clone() }).unwrap();
@@ -71,7 +75,11 @@ fn main() {
                 };
                 cor_none.push(correlation(&f2, &intensity(&vec![vec![0.0; 51]; sa])));
                 for (v, &(_, joint, model, guard)) in variants.iter().enumerate() {
-                    let opts = PgaOptions { model, sharpness_guard: guard, ..PgaOptions::default() };
+                    let opts = PgaOptions {
+                        model,
+                        sharpness_guard: guard,
+                        ..PgaOptions::default()
+                    };
                     let corrs: Vec<Vec<f64>> = if joint {
                         vec![pga_estimate(&hs, &opts).unwrap().phase_error; sa]
                     } else {
@@ -97,7 +105,10 @@ fn main() {
             (m, mn, mx)
         };
         let (m, mn, _) = stat(&cor_none);
-        println!("QPE {qpe:.3}, SA {sa}, {} looks: no autofocus: correlation mean {m:.3} min {mn:.3}", cor_none.len());
+        println!(
+            "QPE {qpe:.3}, SA {sa}, {} looks: no autofocus: correlation mean {m:.3} min {mn:.3}",
+            cor_none.len()
+        );
         for (v, (name, ..)) in variants.iter().enumerate() {
             let (em, _, ex) = stat(&err[v]);
             let (cm, cmin, _) = stat(&cor[v]);

@@ -63,7 +63,10 @@ fn check_with(points: &[(f64, f64, f64)], label: &str, opts: &PgaOptions) {
             "{label}, QPE {qpe}: refocused width {w} vs unblurred {w0}"
         );
         assert!(err < 0.1, "{label}, QPE {qpe}: phase error RMS {err} rad");
-        assert!(rep.converged || rep.reverted, "{label}, QPE {qpe}: not converged: {rep:?}");
+        assert!(
+            rep.converged || rep.reverted,
+            "{label}, QPE {qpe}: not converged: {rep:?}"
+        );
     }
 }
 
@@ -104,7 +107,11 @@ fn the_quadratic_model_with_the_guard_refocuses_points_too() {
 fn histories_that_share_a_qpe_are_focused_together() {
     // Three histories of different point sets with one QPE: one estimate, every
     // history refocused, the estimate close to the injected QPE.
-    let sets: [&[(f64, f64, f64)]; 3] = [&[(0.0, 0.0, 1.0)], &[(1.0, -1.5, 0.8), (-2.0, 1.0, 0.5)], &[(2.4, 0.3, 0.4)]];
+    let sets: [&[(f64, f64, f64)]; 3] = [
+        &[(0.0, 0.0, 1.0)],
+        &[(1.0, -1.5, 0.8), (-2.0, 1.0, 0.5)],
+        &[(2.4, 0.3, 0.4)],
+    ];
     for opts in [PgaOptions::quadratic(), PgaOptions::default()] {
         let qpe = 2.0 * PI;
         let mut hs: Vec<PhaseHistory> = sets.iter().map(|s| history(s, qpe).0).collect();
@@ -123,7 +130,13 @@ fn histories_that_share_a_qpe_are_focused_together() {
             .fold(0.0, f64::max);
         let mut injected: Vec<f64> = (0..51).map(|m| wf.qpe_phase(m)).collect();
         detrend(&mut injected);
-        let err = detrended_rms(&rep.phase_error.iter().zip(&injected).map(|(a, b)| a - b).collect::<Vec<_>>());
+        let err = detrended_rms(
+            &rep.phase_error
+                .iter()
+                .zip(&injected)
+                .map(|(a, b)| a - b)
+                .collect::<Vec<_>>(),
+        );
         eprintln!(
             "{:?}: joint estimate off by {err:.4} rad RMS ({} iterations); the worst history alone {alone:.4}",
             opts.model, rep.iterations
@@ -131,8 +144,15 @@ fn histories_that_share_a_qpe_are_focused_together() {
         // Measured: quadratic 0.0000 jointly and alone; free-form 0.111 jointly, where
         // alone it misestimates the lone half-pixel-offset point (2.4, 0.3) by 1.50
         // rad (its 5-pixel window cuts the half-pixel sinc's slow 1/q sidelobes).
-        let tol = if opts.model == PhaseModel::Quadratic { 0.01 } else { 0.15 };
-        assert!(err < tol && err <= alone, "{opts:?}: joint estimate off by {err} rad RMS (alone {alone})");
+        let tol = if opts.model == PhaseModel::Quadratic {
+            0.01
+        } else {
+            0.15
+        };
+        assert!(
+            err < tol && err <= alone,
+            "{opts:?}: joint estimate off by {err} rad RMS (alone {alone})"
+        );
         for (s, h) in sets.iter().zip(&hs) {
             let w0 = cross_width(&history(s, 0.0).0);
             let w = cross_width(h);

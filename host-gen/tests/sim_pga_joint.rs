@@ -150,6 +150,12 @@ fn the_joint_estimate_uses_at_most_joint_looks() {
         pl.joint_correction(JOINT_LOOKS, 4)
     );
     assert_ne!(pl.joint_correction(2, 4), pl.joint_correction(3, 4));
-    let none = sim.prepare(Look::new(95.0, 15.0), &SalParams { autofocus: Autofocus::Pga, ..p.clone() });
+    let none = sim.prepare(
+        Look::new(95.0, 15.0),
+        &SalParams {
+            autofocus: Autofocus::Pga,
+            ..p.clone()
+        },
+    );
     assert_eq!(none.unwrap().joint_correction(5, 4), None);
 }

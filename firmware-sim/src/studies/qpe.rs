@@ -150,7 +150,14 @@ impl Study for Qpe {
                 let label = focused_label(af);
                 let focused = push(
                     &mut plan,
-                    tests(&format!("{label}-{tag}"), &label, sal(sa, q, af), Some(sa), Some(q), &size),
+                    tests(
+                        &format!("{label}-{tag}"),
+                        &label,
+                        sal(sa, q, af),
+                        Some(sa),
+                        Some(q),
+                        &size,
+                    ),
                 );
                 let templates = if af == PGA_MODE {
                     vec![ig.clone(), plain_speckle.clone(), plain_sal.clone()]
@@ -225,7 +232,11 @@ impl Study for Qpe {
         )?;
         append_report(out, &md)?;
         headline("QPE-aware ig-speckle vs sal-qpe", &aware_sum, AWARE_TOLERANCE);
-        headline(&format!("sal -> {best} vs sal -> sal at QPE 0"), &pga_sum, PGA_TOLERANCE);
+        headline(
+            &format!("sal -> {best} vs sal -> sal at QPE 0"),
+            &pga_sum,
+            PGA_TOLERANCE,
+        );
         let extra = serde_json::json!({ "qpe_aware": { "spec": aware, "rows": aware_rows, "summary": aware_sum },
             "pga": { "spec": pga, "rows": pga_rows, "summary": pga_sum } });
         print_eval(out, fin.meta.kind, &r, Some(("gaps", extra)), json);

@@ -224,7 +224,13 @@ fn check_histories(hs: &[PhaseHistory]) -> Result<(usize, usize), PgaError> {
         return Err(PgaError::Params("no history to estimate from".into()));
     };
     let (nf, nm) = (first.n_freq, first.n_slow);
-    let which = |k: usize| if hs.len() > 1 { format!("history {k}: ") } else { String::new() };
+    let which = |k: usize| {
+        if hs.len() > 1 {
+            format!("history {k}: ")
+        } else {
+            String::new()
+        }
+    };
     for (k, ph) in hs.iter().enumerate() {
         if nf == 0 || nm < 3 || ph.n_freq != nf || ph.n_slow != nm || ph.data.len() != nf * nm {
             return Err(PgaError::Params(format!(
@@ -398,10 +404,7 @@ pub fn pga_estimate(hs: &[PhaseHistory], opts: &PgaOptions) -> Result<PgaReport,
         if report.converged || it == opts.max_iterations {
             break;
         }
-        let top = rows
-            .iter()
-            .flat_map(|r| r.peaks.iter().copied())
-            .fold(0.0, f64::max);
+        let top = rows.iter().flat_map(|r| r.peaks.iter().copied()).fold(0.0, f64::max);
         if top <= 0.0 {
             break;
         }
