@@ -80,6 +80,10 @@ fn eval_cli_runs_ig_speckle_tests() {
     let (ok, stdout, err) = run(&["--test-source", "sal", "--sa", "1", "--autofocus", "pga"]);
     assert!(ok, "{err}");
     assert!(stdout.contains("sal-pga"), "{stdout}");
+    // The joint quadratic autofocus labels its tests by its name.
+    let (ok, stdout, err) = run(&["--autofocus", "pga-quadratic", "--test-source", "sal", "--sa", "3"]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("sal-pga-quadratic"), "{stdout}");
     let (ok, _, err) = run(&["--test-source", "ig-speckle", "--sa", "0"]);
     assert!(!ok);
     let errs: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();

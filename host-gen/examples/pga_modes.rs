@@ -7,7 +7,8 @@
 //! `cargo run --release -p host-gen --example pga_modes [SA] [STEP]` (SA 5, STEP 30).
 //! Variants: per-look free-form PGA (each look's own estimate; the RMS is the mean
 //! over looks), joint free-form, joint free-form with the sharpness guard, joint
-//! quadratic, joint quadratic with the guard, per-look quadratic with the guard.
+//! quadratic, joint quadratic with the guard, per-look quadratic with the guard. The
+//! estimate time is a ratio to per-look PGA's in the same run.
 
 use std::f64::consts::PI;
 
@@ -46,6 +47,7 @@ fn main() {
         let mut err = vec![Vec::new(); variants.len()];
         let mut cor = vec![Vec::new(); variants.len()];
         let mut cor_none = Vec::new();
+        let mut secs = vec![0.0f64; variants.len()];
         for name in builtin_names() {
             let sim = Simulator::new(&builtin(name).unwrap());
             for az in (0..360).step_by(step) {
@@ -80,6 +82,7 @@ fn main() {
                         sharpness_guard: guard,
                         ..PgaOptions::default()
                     };
+                    let t0 = std::time::Instant::now();
                     let corrs: Vec<Vec<f64>> = if joint {
                         vec![pga_estimate(&hs, &opts).unwrap().phase_error; sa]
                     } else {
@@ -87,6 +90,7 @@ fn main() {
                             .map(|h| pga_estimate(std::slice::from_ref(h), &opts).unwrap().phase_error)
                             .collect()
                     };
+                    secs[v] += t0.elapsed().as_secs_f64();
                     let e: f64 = corrs
                         .iter()
                         .map(|c| detrended_rms(&c.iter().zip(&injected).map(|(a, b)| a - b).collect::<Vec<_>>()))
@@ -113,7 +117,8 @@ fn main() {
             let (em, _, ex) = stat(&err[v]);
             let (cm, cmin, _) = stat(&cor[v]);
             println!(
-                "  {name:22} phase error RMS mean {em:.3} max {ex:.3} rad; correlation mean {cm:.3} min {cmin:.3}"
+                "  {name:22} phase error RMS mean {em:.3} max {ex:.3} rad; correlation mean {cm:.3} min {cmin:.3}; estimate time {:.2} x per-look",
+                secs[v] / secs[0]
             );
         }
     }
