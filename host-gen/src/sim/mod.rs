@@ -421,7 +421,8 @@ impl PreparedLook {
     }
 
     /// The complex image of speckle look `look` of seed `seed` (unit weights when
-    /// `speckle` is false), row-major.
+    /// `speckle` is false), row-major. Autofocus, joint modes included, uses this one
+    /// look's history only.
     pub fn complex_look(&self, seed: u64, look: u64, speckle: bool) -> Vec<Complex64> {
         let mut w = vec![Complex::new(1.0f32, 0.0); self.sep.n_scat()];
         if speckle {
