@@ -82,16 +82,15 @@ pub enum Autofocus {
     /// None: the image shows whatever phase error the history carries.
     #[default]
     None,
-    /// Phase-gradient autofocus ([`pga::pga`] with [`pga::PgaOptions::default`]) on
-    /// every speckle look's history, after the QPE is applied.
+    /// Phase-gradient autofocus (Wahl 1994, `pga::pga` with the default options) of
+    /// every speckle look's history on its own, after the QPE is applied.
     Pga,
-    /// The same PGA estimated jointly ([`pga::pga_estimate`]) over the image's speckle
-    /// looks (the first [`JOINT_LOOKS`]; they share the QPE), one correction applied to
-    /// every look.
+    /// The same PGA, one estimate from all the image's speckle looks together (the
+    /// first 64, `JOINT_LOOKS`; they share the QPE), applied to every look.
     PgaJoint,
-    /// Joint PGA as [`Autofocus::PgaJoint`] with the quadratic phase model and the
-    /// sharpness guard ([`pga::PgaOptions::quadratic`]): one parameter, the QPE's
-    /// own form, and a correction that would blur the image is undone.
+    /// Joint PGA with a quadratic phase model (one parameter, the QPE's own form) and
+    /// a sharpness guard that undoes a correction blurring the image
+    /// (`pga::PgaOptions::quadratic`); the best on speckled targets.
     PgaQuadratic,
 }
 
