@@ -9,6 +9,14 @@
 //! when `counts = to_u16(amp, gain)`. Either way the counts go through
 //! `atr_core::classify`, the API the no_std probe links.
 //!
+//! The decision is then judged against the pack's rejection threshold for (chosen
+//! bin, declared class) (`atr_core::Decision::accepted`): the last text line is
+//! `decision CLASS: accepted, best score S <= threshold T at bin B, class CLASS`,
+//! `decision unknown: best score S > threshold T ...` when rejected, or
+//! `... threshold MAX ...` when the pack never rejects there (no thresholds, or the
+//! sentinel). `--json` carries the same as `decision` (the class name or
+//! `"unknown"`), `accepted`, `best_score` and `threshold` (`null`: never reject).
+//!
 //! `--emit-golden DIR` also writes the run as a golden case (`atr_model::golden`, the
 //! format `tests/golden/` replays): `DIR/NAME.atrpack` (the pack, byte for byte),
 //! `DIR/NAME.images.u16le` (the counts classified), `DIR/NAME.expected.txt` (the
@@ -203,6 +211,8 @@ pub fn run(args: &Args) -> Result<()> {
         emit_golden(dir, &args.image, &pack, &frame.pixels, &d, pose, &opts)?;
     }
     let name = |i: usize| pack.class_name(i).unwrap_or("?").to_string();
+    let declared = name(usize::from(d.class));
+    let verdict = if d.accepted() { declared.as_str() } else { "unknown" };
     if args.json {
         let scores: Vec<serde_json::Value> = d
             .scores()
@@ -216,6 +226,8 @@ pub fn run(args: &Args) -> Result<()> {
             "axis_deg": axis.map(|a| f64::from(a.mdeg) / 1000.0),
             "elongation": axis.map(|a| f64::from(a.elongation_e3) / 1000.0),
             "scores": scores, "saturated": frame.saturated, "zero_image": d.zero_image(),
+            "decision": verdict, "accepted": d.accepted(), "best_score": d.best_score(),
+            "threshold": d.threshold,
         });
         println!("{v}");
     } else {
@@ -236,8 +248,31 @@ pub fn run(args: &Args) -> Result<()> {
                 s.shift.dc
             );
         }
+        eprintln!("{}", acceptance_line(&d, &declared));
     }
     Ok(())
+}
+
+/// The text output's last line: the decision after the pack's rejection test, the
+/// declared class's (best) score and the pack's threshold for (bin, class).
+fn acceptance_line(d: &Decision, declared: &str) -> String {
+    let at = format!("bin {}, class {declared}", d.bin);
+    match d.threshold {
+        None => format!(
+            "decision {declared}: accepted, best score {}, threshold MAX at {at} (this pack never rejects there)",
+            d.best_score()
+        ),
+        Some(t) if d.accepted() => {
+            format!(
+                "decision {declared}: accepted, best score {} <= threshold {t} at {at}",
+                d.best_score()
+            )
+        }
+        Some(t) => format!(
+            "decision unknown: best score {} > threshold {t} at {at} (the best class is rejected)",
+            d.best_score()
+        ),
+    }
 }
 
 /// Writes the run as golden case `NAME` (the image's file stem) in `dir`, after
