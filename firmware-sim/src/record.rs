@@ -221,25 +221,19 @@ pub fn read_csv(text: &str) -> Result<(Vec<String>, Vec<CsvRow>), (usize, FieldE
 }
 
 /// Checks that `name` (a class name) can be written in results.csv, job.json,
-/// report tables and plot labels and read back as itself: not empty, no spaces at
-/// either end, no control characters (line breaks, tabs, ...). `Err` says why.
+/// report tables and plot labels and read back as itself: the rules of
+/// [`host_gen::mesh::spec::check_class_name`] (not empty, no spaces at either end, no
+/// control characters, no `|`), and a CSV round trip. `Err` says why.
 ///
 /// ```
 /// use firmware_sim::record::check_name;
 /// assert!(check_name("Avalon, 2004 \"XLE\"").is_ok());
 /// assert!(check_name(" avalon").unwrap_err().contains("space"));
+/// assert!(check_name("a|b").unwrap_err().contains("markdown"));
 /// assert!(check_name("a\nb").is_err() && check_name("").is_err());
 /// ```
 pub fn check_name(name: &str) -> Result<(), String> {
-    if name.is_empty() {
-        return Err("class name is empty".into());
-    }
-    if let Some(c) = name.chars().find(|c| c.is_control()) {
-        return Err(format!("class name {name:?} holds the control character {c:?}"));
-    }
-    if name.trim() != name {
-        return Err(format!("class name {name:?} starts or ends with a space"));
-    }
+    host_gen::mesh::spec::check_class_name(name)?;
     // What the rules above promise: the name comes back from a CSV file as itself.
     let text = csv_string(&[name], &[]).map_err(|e| e.to_string())?;
     match read_csv(&text) {
@@ -328,6 +322,8 @@ mod tests {
             ("a\nb", "control"),
             ("a\rb", "control"),
             ("a\u{7}b", "control"),
+            ("a|b", "'|'"),
+            ("|", "markdown"),
         ] {
             let e = check_name(bad).unwrap_err();
             assert!(e.contains(why), "{bad:?}: {e}");

@@ -136,15 +136,18 @@ fn awkward_class_names_round_trip_through_shards_merge_and_report() {
     // Factor values keep their types: numbers are JSON numbers.
     assert!(j["cells"][1]["factors"]["pose_error"].is_number(), "{}", j["cells"][1]);
     assert_eq!(j["cells"][1]["factors"]["algorithm"], "qmse");
-    // A name that would not read back is refused before any work.
-    let bad: Vec<TargetModel> = ["tank\n", "mpv"]
-        .iter()
-        .map(|n| TargetModel::new(n, &host_gen::targets::builtin("mpv").unwrap()))
-        .collect();
-    let e = match EvalJob::new(Kind::Eval, &bad, &[], &[], vec![], vec![], 1, 1, "x") {
-        Err(e) => e.to_string(),
-        Ok(_) => panic!("a class name with a line break was accepted"),
-    };
-    assert!(e.contains("control character"), "{e}");
+    // A name that would not read back, or would break the report's markdown tables,
+    // is refused before any work.
+    for (name, why) in [("tank\n", "control character"), ("tank|2", "markdown tables")] {
+        let bad: Vec<TargetModel> = [name, "mpv"]
+            .iter()
+            .map(|n| TargetModel::new(n, &host_gen::targets::builtin("mpv").unwrap()))
+            .collect();
+        let e = match EvalJob::new(Kind::Eval, &bad, &[], &[], vec![], vec![], 1, 1, "x") {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("class name {name:?} was accepted"),
+        };
+        assert!(e.contains(why) && !e.contains('\n'), "{e}");
+    }
     std::fs::remove_dir_all(&base).unwrap();
 }

@@ -218,6 +218,10 @@ fn bad_pack_arguments_fail_in_one_line_before_any_work() {
             vec!["--mesh van.obj", "NAME=FILE"],
         ),
         (
+            vec!["--nq", "4", "--mesh", "van|2=van.obj", "--out", o],
+            vec!["--mesh van|2=van.obj", "class name \"van|2\" holds '|'", "markdown"],
+        ),
+        (
             vec!["--nq", "4", "--targets", "avalon,avalon", "--out", o],
             vec!["avalon", "twice"],
         ),

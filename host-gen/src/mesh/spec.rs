@@ -195,6 +195,37 @@ impl MeshSpec {
     }
 }
 
+/// Checks a class name before it goes into a pack, a CSV file, a report's markdown
+/// tables or a plot label: not empty, no spaces at either end, no control characters
+/// (line breaks, tabs, ...) and no `|` (it would end a markdown table cell). `Err`
+/// says why, naming the name. Class SPECs and manifests are checked with it;
+/// `firmware-sim` checks the classes of every run with it too.
+///
+/// ```
+/// use host_gen::mesh::spec::check_class_name;
+/// assert!(check_class_name("Avalon, 2004 \"XLE\"").is_ok());
+/// assert!(check_class_name(" avalon").unwrap_err().contains("space"));
+/// assert!(check_class_name("a|b").unwrap_err().contains("'|'"));
+/// assert!(check_class_name("a\nb").is_err() && check_class_name("").is_err());
+/// ```
+pub fn check_class_name(name: &str) -> Result<(), String> {
+    if name.is_empty() {
+        return Err("class name is empty".into());
+    }
+    if let Some(c) = name.chars().find(|c| c.is_control()) {
+        return Err(format!("class name {name:?} holds the control character {c:?}"));
+    }
+    if name.trim() != name {
+        return Err(format!("class name {name:?} starts or ends with a space"));
+    }
+    if name.contains('|') {
+        return Err(format!(
+            "class name {name:?} holds '|', which would break the reports' markdown tables"
+        ));
+    }
+    Ok(())
+}
+
 fn parse_inner(spec: &str, name_optional: bool) -> Result<MeshSpec, MeshSpecError> {
     let err = |problem: String| MeshSpecError {
         origin: format!("--mesh {spec}"),
@@ -213,6 +244,10 @@ fn parse_inner(spec: &str, name_optional: bool) -> Result<MeshSpec, MeshSpecErro
         }
         _ => return Err(err("expected NAME=FILE[,key=value..]".into())),
     };
+    // A single mesh's file stem names no class.
+    if !name_optional {
+        check_class_name(&name).map_err(err)?;
+    }
     let mut out = MeshSpec::new(name, file);
     let mut seen: Vec<&str> = Vec::new();
     for part in parts {
@@ -260,6 +295,10 @@ pub fn parse_manifest(text: &str, path: &Path) -> Result<Vec<MeshSpec>, MeshSpec
     let base = path.parent().unwrap_or(Path::new(""));
     let mut out = Vec::new();
     for (name, value) in &table {
+        check_class_name(name).map_err(|problem| MeshSpecError {
+            origin: file.clone(),
+            problem,
+        })?;
         let err = |problem: String| MeshSpecError {
             origin: format!("{file}: class {name}"),
             problem,
@@ -374,6 +413,9 @@ mod tests {
             ("v=a.obj,up=y,up=z", "up is given twice"),
             ("v=a.obj,up=y,forward=-y", "up=y and forward=-y"),
             ("v=a.obj,forward=z", ""),
+            ("a|b=a.obj", "class name \"a|b\" holds '|'"),
+            (" v=a.obj", "starts or ends with a space"),
+            ("v\t=a.obj", "control character"),
         ] {
             match parse(spec) {
                 Ok(_) => assert!(must.is_empty(), "{spec} parsed"),
@@ -420,6 +462,14 @@ mod tests {
                 "class van: up=y and forward=y",
             ),
             ("van = 3\n", "class van: expected a table [van]"),
+            (
+                "[\"van|2\"]\nfile = \"v.obj\"\n",
+                "/m/classes.toml: class name \"van|2\" holds '|'",
+            ),
+            (
+                "[\"van\\n\"]\nfile = \"v.obj\"\n",
+                "/m/classes.toml: class name \"van\\n\" holds the control",
+            ),
             ("", "/m/classes.toml: no classes"),
             ("[van\n", "/m/classes.toml: not TOML"),
         ] {
