@@ -22,7 +22,7 @@ use firmware_sim::stats::{Confusion, macro_f1};
 use firmware_sim::studies::run_eval;
 use firmware_sim::studies::sources::{K_DRAWS, Size, cross, packs, push, tests};
 use host_gen::ig::IgParams;
-use host_gen::provenance::ClassRecord;
+use host_gen::provenance::{Build, ClassRecord, Provenance, SourceParams};
 use host_gen::raycast::GridSpec;
 use host_gen::sim::Mode;
 use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
@@ -43,7 +43,16 @@ fn expected_packs(t: &[TargetModel], src: &ImageSource, label: &str, size: &Size
                 ..TrainSpec::default()
             };
             let tpl = train_expected(t, src, &spec, false).expect("expected-level training");
-            let prov = host_gen::provenance::pack_provenance(&[], src, &spec, &classes);
+            let prov = Provenance {
+                build: Build::current("host-gen", env!("CARGO_PKG_VERSION")),
+                command_line: host_gen::provenance::command_line(),
+                source: SourceParams {
+                    expected_levels: true,
+                    ..SourceParams::of(src, &spec)
+                },
+                classes: classes.clone(),
+            }
+            .to_json();
             let (bytes, _) = pack_templates(&tpl, src, &spec, true, true, &prov).expect("pack");
             out.push(PackEntry {
                 label: format!("{label}-nq{nq}-bin{bin}"),

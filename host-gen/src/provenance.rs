@@ -106,10 +106,16 @@ pub struct SourceParams {
     pub bin_deg: f64,
     /// Quantization floor, dB.
     pub tau_db: f64,
+    /// Trained from the analytic expected level counts (`host-gen pack
+    /// --expected-levels`, first-order ig-speckle) instead of `ndups` Monte Carlo
+    /// draws; no seed entered then. False in provenance written before it was recorded.
+    #[serde(default)]
+    pub expected_levels: bool,
 }
 
 impl SourceParams {
-    /// The parameters of training `source` under `spec`.
+    /// The parameters of training `source` under `spec` from Monte Carlo draws (set
+    /// [`SourceParams::expected_levels`] for expected-level training).
     pub fn of(source: &ImageSource, spec: &TrainSpec) -> SourceParams {
         let (sa, qpe, autofocus, speckle_model) = match source {
             ImageSource::Ig(_) => (None, None, None, None),
@@ -129,6 +135,7 @@ impl SourceParams {
             nq: spec.n_levels,
             bin_deg: spec.bin_deg,
             tau_db: spec.tau_db,
+            expected_levels: false,
         }
     }
 }
@@ -427,6 +434,21 @@ mod tests {
         assert!(e.contains("layout version 9"), "{e}");
         assert!(Provenance::from_json("{").is_err());
         assert_eq!(p.class("van"), Some(&p.classes[1]));
+        // Expected-level training is recorded; a provenance written before the key
+        // existed reads as Monte Carlo training.
+        let e = Provenance {
+            source: SourceParams {
+                expected_levels: true,
+                ..p.source.clone()
+            },
+            ..p.clone()
+        };
+        let je = e.to_json();
+        assert!(je.contains(r#""expected_levels":true"#), "{je}");
+        assert_eq!(Provenance::from_json(&je).unwrap(), e);
+        let old = j.replace(r#","expected_levels":false"#, "");
+        assert!(!old.contains("expected_levels") && old.len() < j.len(), "{old}");
+        assert_eq!(Provenance::from_json(&old).unwrap(), p);
     }
 
     #[test]

@@ -139,9 +139,25 @@ fn expected_levels_pack_is_thread_count_independent_and_first_order_only() {
     let (ok, err, b) = run("e1.atrpack", 2, &["--source", "ig-speckle", "--expected-levels"]);
     assert!(ok, "{err}");
     assert!(a == b, "1 and 2 threads gave different expected-level packs");
+    // The provenance records how the pack was trained; inspect shows it.
+    let inspect = |json: bool| {
+        let p = tmp("e1.atrpack");
+        let mut args = vec!["inspect", p.to_str().unwrap()];
+        if json {
+            args.push("--json");
+        }
+        let (ok, stdout, err) = host_gen(&args, 2);
+        assert!(ok, "{err}");
+        stdout
+    };
+    let v: serde_json::Value = serde_json::from_str(inspect(true).trim()).unwrap();
+    assert_eq!(v["provenance"]["source"]["expected_levels"], true, "{v}");
+    assert!(inspect(false).contains("\"expected_levels\":true"));
     let (ok, err, c) = run("e1.atrpack", 2, &["--source", "ig-speckle"]);
     assert!(ok, "{err}");
     assert!(a != c, "expected levels gave the Monte Carlo pack");
+    let v: serde_json::Value = serde_json::from_str(inspect(true).trim()).unwrap();
+    assert_eq!(v["provenance"]["source"]["expected_levels"], false, "{v}");
     for extra in [
         &[
             "--source",

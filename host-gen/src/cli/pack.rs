@@ -287,7 +287,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let provenance = Provenance {
         build: Build::current("host-gen", env!("CARGO_PKG_VERSION")),
         command_line: crate::provenance::command_line(),
-        source: SourceParams::of(&source, &spec),
+        source: SourceParams {
+            expected_levels: args.expected_levels,
+            ..SourceParams::of(&source, &spec)
+        },
         classes,
     };
     let t0 = std::time::Instant::now();
