@@ -218,6 +218,14 @@ pub struct JobMeta<S = serde_json::Value> {
     pub header: Vec<String>,
     /// Everything the report needs: the job's parameters and cell descriptions.
     pub spec: S,
+    /// The plots' F1 and Pearson axes span 0-1 (`firmware-sim --y01`) instead of
+    /// fitting the data: recorded by the run, so that `merge` and `report` draw with
+    /// the same y range ([`crate::studies::report`]). False in a job.json from before
+    /// it was recorded. It changes no result, so it is not part of
+    /// [`JobMeta::spec_identity`] (a rerun with `--y01` redraws the same job), but
+    /// shards merged together must agree on it ([`JobMeta::identity`]).
+    #[serde(default)]
+    pub y01: bool,
     /// The run's provenance (absent in a job.json from before provenance, or from a
     /// job run through the library without it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -232,6 +240,7 @@ impl<S> JobMeta<S> {
             units,
             header: header::<R>(),
             spec,
+            y01: false,
             run: None,
         }
     }
@@ -248,9 +257,14 @@ impl<S: Serialize> JobMeta<S> {
     /// rerun of the same job by a newer build counts as the same job (it writes the
     /// same files). [`claim_out_dir`] compares it.
     pub fn spec_identity(&self) -> serde_json::Value {
-        self.identity_without(&["command_line", "build"])
+        let mut v = self.identity_without(&["command_line", "build"]);
+        if let Some(top) = v.as_object_mut() {
+            top.remove("y01");
+        }
+        v
     }
 
+    /// The JSON of the job without the `run` keys `keys`.
     fn identity_without(&self, keys: &[&str]) -> serde_json::Value {
         let mut v = serde_json::to_value(self).unwrap_or_default();
         if let Some(run) = v.get_mut("run").and_then(|r| r.as_object_mut()) {
@@ -489,6 +503,17 @@ impl Finished {
         self.meta.spec(&self.dir.join("job.json"))
     }
 
+    /// Turns the plots' 0-1 y range on ([`JobMeta::y01`]; `firmware-sim --y01
+    /// report`) and records it in the run's job.json, so that the next `report`
+    /// draws the same; nothing is written when it was on already.
+    pub fn record_y01(&mut self) -> Result<()> {
+        if !self.meta.y01 {
+            self.meta.y01 = true;
+            write_json(&self.dir.join("job.json"), &self.meta)?;
+        }
+        Ok(())
+    }
+
     /// The records of `results.csv` with their units.
     pub fn records<R: Record>(&self) -> Result<Vec<(usize, R)>> {
         records(&self.csv, &self.dir.join("results.csv"))
@@ -513,8 +538,9 @@ pub fn run<J: Job>(job: &J, shard: Shard, out: &Path, progress: bool) -> Result<
     run_with(job, shard, out, progress, None)
 }
 
-/// [`run`] recording `info` in `job.json` (and so in the report). `out` must not
-/// hold another job's outputs ([`claim_out_dir`], `info.force`).
+/// [`run`] recording `info` in `job.json` (and so in the report), and the plots' y
+/// range ([`JobMeta::y01`]: the job's own, or [`crate::plot::unit_axes_full`]). `out`
+/// must not hold another job's outputs ([`claim_out_dir`], `info.force`).
 pub fn run_with<J: Job>(
     job: &J,
     shard: Shard,
@@ -533,6 +559,7 @@ pub fn run_with<J: Job>(
             path: out.join("job.json"),
             source,
         })?,
+        y01: typed.y01 || crate::plot::unit_axes_full(),
         run: info.cloned(),
     };
     claim_out_dir(out, &meta, info.is_some_and(|i| i.force))?;
@@ -559,13 +586,15 @@ pub fn run_with<J: Job>(
 
 /// Merges the partials found in `inputs` (directories or partial files) into `out`.
 pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
-    merge_with(inputs, out, false)
+    merge_with(inputs, out, false, false)
 }
 
 /// [`merge`]; partials must share one job identity ([`JobMeta::identity`]: all but
-/// the command line), and an error names what differs. `out` must not hold another
-/// job's outputs unless `force` ([`claim_out_dir`]).
-pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool) -> Result<Finished> {
+/// the command line, so the plots' y range too), and an error names what differs.
+/// `out` must not hold another job's outputs unless `force` ([`claim_out_dir`]).
+/// `y01` turns the 0-1 y range ([`JobMeta::y01`]) on for the merged job
+/// (`firmware-sim --y01 merge`); its job.json records it.
+pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Result<Finished> {
     let mut files = Vec::new();
     for p in inputs {
         if p.is_dir() {
@@ -639,7 +668,8 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool) -> Result<Finishe
             by_unit.insert(u, ls);
         }
     }
-    let meta = meta.ok_or_else(|| Error::Merge("merge: nothing to merge".into()))?;
+    let mut meta = meta.ok_or_else(|| Error::Merge("merge: nothing to merge".into()))?;
+    meta.y01 |= y01;
     // A unit may legitimately have no records only if the job says so; here every
     // unit writes at least one record, so a missing unit is a missing shard.
     if let Some(missing) = (0..meta.units).find(|u| !by_unit.contains_key(u)) {

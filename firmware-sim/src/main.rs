@@ -14,6 +14,7 @@ struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
     /// Plots: F1 and Pearson axes span the whole 0-1 range instead of fitting the data.
+    /// Recorded in job.json: merge and report draw a run's plots as it was drawn.
     #[arg(long, global = true)]
     y01: bool,
 }
@@ -41,9 +42,9 @@ fn main() {
         Cmd::Classify(a) => cli::classify::run(a),
         Cmd::Eval(a) => cli::eval::run(a),
         Cmd::Study(a) => cli::study::run(a),
-        Cmd::Merge(a) => cli::merge::run(a),
+        Cmd::Merge(a) => cli::merge::run(a, cli.y01),
         Cmd::Demo(a) => cli::demo::run(a),
-        Cmd::Report(a) => cli::merge::report(a),
+        Cmd::Report(a) => cli::merge::report(a, cli.y01),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");

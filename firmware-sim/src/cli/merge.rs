@@ -24,9 +24,10 @@ pub struct Args {
     pub force: bool,
 }
 
-/// Runs the command.
-pub fn run(args: &Args) -> Result<()> {
-    let fin = crate::job::merge_with(&args.inputs, &args.out, args.force)?;
+/// Runs the command. The report is drawn with the shards' y range (job.json `y01`),
+/// or 0-1 when `y01` (`firmware-sim --y01 merge`).
+pub fn run(args: &Args, y01: bool) -> Result<()> {
+    let fin = crate::job::merge_with(&args.inputs, &args.out, args.force, y01)?;
     crate::studies::report(&args.out, &fin, args.json)
 }
 
@@ -40,8 +41,13 @@ pub struct ReportArgs {
     pub json: bool,
 }
 
-/// Rewrites the report of a finished run from its results.csv and job.json.
-pub fn report(args: &ReportArgs) -> Result<()> {
-    let fin = Finished::read(&args.dir)?;
+/// Rewrites the report of a finished run from its results.csv and job.json, with
+/// the y range the run was drawn with (job.json `y01`); `y01` (`firmware-sim --y01
+/// report`) turns the 0-1 range on and records it in job.json.
+pub fn report(args: &ReportArgs, y01: bool) -> Result<()> {
+    let mut fin = Finished::read(&args.dir)?;
+    if y01 {
+        fin.record_y01()?;
+    }
     crate::studies::report(&args.dir, &fin, args.json)
 }

@@ -148,7 +148,10 @@ pub fn finish(fin: Option<&Finished>, shard: Shard, out: &Path, json: bool) -> R
 /// Writes the report of any finished job into `out`, through its study (or the
 /// plain eval report for `firmware-sim eval`).
 /// A run with provenance (`job.json` key `run`) gets it appended to `report.md`.
+/// The plots are drawn with the job's y range: this sets
+/// [`crate::plot::set_unit_axes_full`] to [`crate::job::JobMeta::y01`].
 pub fn report(out: &Path, fin: &Finished, json: bool) -> Result<()> {
+    crate::plot::set_unit_axes_full(fin.meta.y01);
     match get(fin.meta.kind) {
         Some(study) => study.report(out, fin, json)?,
         None => crate::report::eval_report(out, fin, crate::report::EVAL_TITLE, crate::report::EVAL_NOTES, json)?,
