@@ -1,14 +1,13 @@
 //! `host-gen ig` end to end: files written, values, and one-line errors.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use host_gen::io::npy::read_amplitude_image;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("salatr-ig-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+    common::tmp("ig-cli", name)
 }
 
 /// The `error:` lines of a run's stderr (info lines may precede them).
@@ -16,13 +15,10 @@ fn errors(stderr: &str) -> Vec<&str> {
     stderr.lines().filter(|l| l.starts_with("error")).collect()
 }
 
+/// `host-gen ig ARGS`: (success, stderr).
 fn host_gen(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_host-gen"))
-        .arg("ig")
-        .args(args)
-        .output()
-        .unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    let (ok, _, err) = common::host_gen(&[&["ig"], args].concat());
+    (ok, err)
 }
 
 /// A flat rectangle `len` x 1 m as OBJ.

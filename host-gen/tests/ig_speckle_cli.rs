@@ -4,29 +4,15 @@
 //! other bytes; `host-gen ig --speckle-sa` writes a seeded speckled IG; bad values
 //! fail in one line.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
+use std::path::PathBuf;
+
+use common::host_gen_threads;
 use host_gen::io::npy::read_amplitude_image;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("salatr-ig-speckle-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
-
-/// Runs host-gen with `args` on `threads` rayon threads: (success, stdout, stderr).
-fn host_gen(args: &[&str], threads: usize) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_host-gen"))
-        .args(args)
-        .env("RAYON_NUM_THREADS", threads.to_string())
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    common::tmp("ig-speckle-cli", name)
 }
 
 fn assert_one_error_line(stderr: &str, must: &[&str]) {
@@ -62,7 +48,7 @@ fn pack(out: &PathBuf, seed: &str, threads: usize, extra: &[&str]) -> Vec<u8> {
         out.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    let (ok, _, err) = host_gen(&args, threads);
+    let (ok, _, err) = host_gen_threads(&args, threads);
     assert!(ok, "{err}");
     std::fs::read(out).unwrap()
 }
@@ -83,7 +69,7 @@ fn pack_is_seeded_thread_count_independent_and_says_its_source() {
         &["--qpe", "3.14159", "--speckle-model", "correlated"],
     );
     assert!(a != d);
-    let (ok, stdout, err) = host_gen(&["inspect", tmp("a1.atrpack").to_str().unwrap(), "--json"], 2);
+    let (ok, stdout, err) = host_gen_threads(&["inspect", tmp("a1.atrpack").to_str().unwrap(), "--json"], 2);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(v["source"], "ig-speckle", "{stdout}");
@@ -96,12 +82,12 @@ fn pack_is_seeded_thread_count_independent_and_says_its_source() {
     assert_eq!(v["qpe_rad"], 0.0, "{stdout}");
     assert_eq!(v["provenance"]["source"]["source"], "ig-speckle", "{stdout}");
     assert_eq!(v["provenance"]["command_line"][1], "pack", "{stdout}");
-    let (ok, stdout, err) = host_gen(&["inspect", tmp("d.atrpack").to_str().unwrap(), "--json"], 2);
+    let (ok, stdout, err) = host_gen_threads(&["inspect", tmp("d.atrpack").to_str().unwrap(), "--json"], 2);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(v["qpe_rad"].as_f64(), Some(3142.0 / 1000.0), "{stdout}");
     // The table is the result too: on stdout, nothing on stderr.
-    let (ok, stdout, err) = host_gen(&["inspect", tmp("a1.atrpack").to_str().unwrap()], 2);
+    let (ok, stdout, err) = host_gen_threads(&["inspect", tmp("a1.atrpack").to_str().unwrap()], 2);
     assert!(ok && err.is_empty(), "{err}");
     assert!(
         stdout.contains("valid template pack") && stdout.contains("ig-speckle"),
@@ -131,7 +117,7 @@ fn expected_levels_pack_is_thread_count_independent_and_first_order_only() {
         ];
         args.push(out.to_str().unwrap());
         args.extend_from_slice(extra);
-        let (ok, _, err) = host_gen(&args, threads);
+        let (ok, _, err) = host_gen_threads(&args, threads);
         (ok, err, std::fs::read(&out).unwrap_or_default())
     };
     let (ok, err, a) = run("e1.atrpack", 1, &["--source", "ig-speckle", "--expected-levels"]);
@@ -146,7 +132,7 @@ fn expected_levels_pack_is_thread_count_independent_and_first_order_only() {
         if json {
             args.push("--json");
         }
-        let (ok, stdout, err) = host_gen(&args, 2);
+        let (ok, stdout, err) = host_gen_threads(&args, 2);
         assert!(ok, "{err}");
         stdout
     };
@@ -190,7 +176,7 @@ fn ig_speckle_sa_writes_a_seeded_speckled_image() {
             out.to_str().unwrap(),
         ];
         args.extend_from_slice(extra);
-        let (ok, _, err) = host_gen(&args, 2);
+        let (ok, _, err) = host_gen_threads(&args, 2);
         assert!(ok, "{err}");
         read_amplitude_image(&out).unwrap()
     };
@@ -252,7 +238,7 @@ fn bad_values_fail_in_one_line() {
     let with = |extra: &[&str]| {
         let mut a = base.to_vec();
         a.extend_from_slice(extra);
-        host_gen(&a, 2)
+        host_gen_threads(&a, 2)
     };
     let (ok, _, err) = with(&["--sa", "0"]);
     assert!(!ok);
@@ -278,7 +264,7 @@ fn bad_values_fail_in_one_line() {
             npy.to_str().unwrap(),
         ];
         args.extend_from_slice(extra);
-        host_gen(&args, 2)
+        host_gen_threads(&args, 2)
     };
     let (ok, _, err) = ig(&["--speckle-sa", "0"]);
     assert!(!ok);

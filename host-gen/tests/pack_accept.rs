@@ -3,50 +3,39 @@
 //! per bin; `--accept none` builds a pack that never rejects; a stale thresholds
 //! file beside the pack is removed; a bad target fails in one line.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
+
+use std::path::{Path, PathBuf};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("salatr-pack-accept-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+    common::tmp("pack-accept", name)
 }
 
-fn pack(out: &PathBuf, threads: usize, extra: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_host-gen"))
-        .args([
-            "pack",
-            "--targets",
-            "avalon,camry",
-            "--source",
-            "ig-speckle",
-            "--sa",
-            "5",
-        ])
-        .args([
-            "--ndups",
-            "2",
-            "--nq",
-            "4",
-            "--bin",
-            "30",
-            "--az-step",
-            "30",
-            "--seed",
-            "4",
-            "--json",
-            "--out",
-        ])
-        .arg(out)
-        .args(extra)
-        .env("RAYON_NUM_THREADS", threads.to_string())
-        .output()
-        .unwrap();
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
+fn pack(out: &Path, threads: usize, extra: &[&str]) -> (bool, String, String) {
+    let mut args = vec![
+        "pack",
+        "--targets",
+        "avalon,camry",
+        "--source",
+        "ig-speckle",
+        "--sa",
+        "5",
+        "--ndups",
+        "2",
+        "--nq",
+        "4",
+        "--bin",
+        "30",
+        "--az-step",
+        "30",
+        "--seed",
+        "4",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    common::host_gen_threads(&args, threads)
 }
 
 #[test]
