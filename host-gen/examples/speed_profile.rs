@@ -3,13 +3,14 @@
 //!
 //! `cargo run --release -p host-gen --example speed_profile -- MODE [TARGET] [LOOKS]`:
 //! `ig` forms LOOKS (default 18) amplitude IG images of TARGET (default avalon) at el 17,
-//! az 0, 20, ...; `cast` only casts their ray grids; `sal` forms LOOKS SA = 1 SAL images;
+//! az 0, 20, ... ([`ig_image`]); `igcol` the same by [`ig_image_by_columns`], `ighits`
+//! hit by hit ([`image_from_hits`]); `cast` only casts their ray grids; `sal` forms LOOKS SA = 1 SAL images;
 //! `salcast` only casts their refine-2 grids. Prints a checksum of the results, so two
 //! builds can also be compared for identical output, and the loop's wall time (without
 //! the scene build).
 
 use host_gen::geometry::Look;
-use host_gen::ig::{IgParams, ig_image};
+use host_gen::ig::{IgParams, ig_image, ig_image_by_columns, image_from_hits};
 use host_gen::raycast::GridSpec;
 use host_gen::sim::{SalParams, Simulator};
 use host_gen::targets::builtin;
@@ -31,6 +32,16 @@ fn main() {
                 let img = ig_image(sim.scene(), &mesh, look, &IgParams::default()).expect("ig");
                 img.data.iter().for_each(|&x| fold(x));
             }
+            "igcol" => {
+                let img = ig_image_by_columns(sim.scene(), &mesh, look, &IgParams::default()).expect("ig");
+                img.data.iter().for_each(|&x| fold(x));
+            }
+            "ighits" => {
+                let p = IgParams::default();
+                let g = sim.scene().cast_grid(look, &p.spec);
+                let img = image_from_hits(&g.hits, g.a_ray, &mesh, look, &p).expect("ig").0;
+                img.data.iter().for_each(|&x| fold(x));
+            }
             "cast" | "salcast" => {
                 let spec = if mode == "cast" {
                     GridSpec::ig()
@@ -47,7 +58,7 @@ fn main() {
                 let img = sim.image(look, &SalParams::sal()).expect("sal");
                 img.data.iter().for_each(|&x| fold(x));
             }
-            _ => panic!("mode: ig, cast, sal or salcast"),
+            _ => panic!("mode: ig, igcol, ighits, cast, sal or salcast"),
         }
     }
     let ms = t.elapsed().as_secs_f64() * 1e3;

@@ -12,8 +12,10 @@
 //!   |h(c_pix - c_H)|^2 )` with `h` the image's periodic Dirichlet point-spread
 //!   function ([`dirichlet_power`]); the expected amplitude of a speckle-averaged SAL
 //!   image of the same scatterers. Every hit reaches every pixel (periodically); the
-//!   sum is separable, so each hit costs one `rows`-vector, one `cols`-vector and an
-//!   outer-product accumulation.
+//!   sum is separable, and in the slant plane the hits of one ray-grid column share
+//!   their cross-range, so [`ig_image`] forms it as one `rows`-vector per hit and one
+//!   outer product per column ([`amplitude_by_columns`]); [`image_from_hits`] is the
+//!   hit-by-hit form (one outer product per hit), equal to rounding.
 //! - [`Value::Sum`]: the study's IG, the sum of `fc` of the hits whose image
 //!   coordinates fall in the pixel's cell (tracks intensity, not amplitude).
 //!
@@ -276,7 +278,9 @@ fn check_params(look: Look, p: &IgParams) -> Result<(), IgError> {
     Ok(())
 }
 
-/// The IG image of `mesh` (whose [`Scene`] is `scene`) seen from `look`.
+/// The IG image of `mesh` (whose [`Scene`] is `scene`) seen from `look`: amplitude
+/// images of hit points in the slant plane (the default) by [`amplitude_by_columns`],
+/// all others hit by hit ([`image_from_hits`]).
 pub fn ig_image(scene: &Scene, mesh: &Mesh, look: Look, p: &IgParams) -> Result<Image, IgError> {
     ig_image_report(scene, mesh, look, p).map(|o| o.image)
 }
@@ -285,7 +289,7 @@ pub fn ig_image(scene: &Scene, mesh: &Mesh, look: Look, p: &IgParams) -> Result<
 pub fn ig_image_report(scene: &Scene, mesh: &Mesh, look: Look, p: &IgParams) -> Result<IgOutput, IgError> {
     check_params(look, p)?;
     let rg = scene.cast_grid(look, &p.spec);
-    image_from_hits(&rg.hits, rg.a_ray, mesh, look, p).map(|(image, extent)| IgOutput {
+    amplitude_by_columns(&rg.hits, rg.a_ray, mesh, look, p).map(|(image, extent)| IgOutput {
         image,
         extent,
         rays: rg.rays,
@@ -294,8 +298,10 @@ pub fn ig_image_report(scene: &Scene, mesh: &Mesh, look: Look, p: &IgParams) -> 
     })
 }
 
-/// Forms the image of given hits, each of beam area `a_ray` (exposed so other
-/// imagers can reuse the projection, `fc` and PSF rules).
+/// Forms the image of given hits, each of beam area `a_ray`, hit by hit (exposed so
+/// other imagers can reuse the projection, `fc` and PSF rules): an amplitude image
+/// costs one outer product per hit; [`amplitude_by_columns`] is the same image to
+/// rounding at one per ray-grid column.
 pub fn image_from_hits(
     hits: &[Hit],
     a_ray: f64,
@@ -354,9 +360,12 @@ pub fn image_from_hits(
 /// their cross-range coordinate `c = H.v` (rays run along `-s`, which is normal to
 /// `v`), so `sum_H w_H |h(r - r_H)|^2 |h(c - c_H)|^2` is one `rows`-vector per hit and
 /// one outer product per column, instead of one outer product per hit. That makes an
-/// IG on the finer SAL scatterer grid (4x the hits) cheap: the `ig-speckle` source
-/// forms its expected intensity this way. Other values and planes (whose hits do not
-/// share columns) and facet centres go through [`image_from_hits`].
+/// IG cheap ([`ig_image`] and the `ig-speckle` source's expected intensity are
+/// formed this way). The column's cross-range is its first hit's (the others differ
+/// by rounding), so pixels differ from [`image_from_hits`] at rounding level
+/// (`tests/ig_columns.rs`: at most about 1e-13 relative). Other values and planes
+/// (whose hits do not share columns) and facet centres go through
+/// [`image_from_hits`].
 pub fn amplitude_by_columns(
     hits: &[Hit],
     a_ray: f64,
@@ -382,22 +391,33 @@ pub fn amplitude_by_columns(
     v.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (trow, tcol) = (trig_table(g.rows), trig_table(g.cols));
     let mut img = Image::zeros(g.rows, g.cols);
-    let (mut acc, mut hr, mut hc) = (vec![0.0; g.rows], vec![0.0; g.rows], vec![0.0; g.cols]);
-    let mut start = 0;
+    // Blocks of `BLOCK` columns: their summed row vectors and column vectors side by
+    // side, accumulated as a column-by-column loop would (the same additions in the
+    // same order per pixel).
+    let (mut acc, mut hr, mut hc) = (vec![0.0; BLOCK * g.rows], vec![0.0; g.rows], vec![0.0; BLOCK * g.cols]);
+    let (mut n, mut start) = (0, 0);
     while start < v.len() {
         // One column: hits within 1e-9 pixel of its first one.
         let c0 = v[start].0;
         let end = start + v[start..].iter().take_while(|x| x.0 - c0 < 1e-9).count();
-        acc.iter_mut().for_each(|a| *a = 0.0);
+        let a = &mut acc[n * g.rows..(n + 1) * g.rows];
+        a.iter_mut().for_each(|a| *a = 0.0);
         for &(_, r, w) in &v[start..end] {
             psf_row(r, &trow, &mut hr);
-            for (a, h) in acc.iter_mut().zip(&hr) {
+            for (a, h) in a.iter_mut().zip(&hr) {
                 *a += w * h;
             }
         }
-        psf_row(c0, &tcol, &mut hc);
-        accumulate::<1>(&mut img.data, g.cols, g.rows, &acc, &hc);
+        psf_row(c0, &tcol, &mut hc[n * g.cols..(n + 1) * g.cols]);
+        n += 1;
+        if n == BLOCK {
+            accumulate::<BLOCK>(&mut img.data, g.cols, g.rows, &acc, &hc);
+            n = 0;
+        }
         start = end;
+    }
+    for b in 0..n {
+        accumulate::<1>(&mut img.data, g.cols, g.rows, &acc[b * g.rows..], &hc[b * g.cols..]);
     }
     img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
     Ok((img, report))

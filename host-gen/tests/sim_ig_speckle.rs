@@ -282,8 +282,9 @@ fn level_probabilities_match_monte_carlo_of_the_first_order_model() {
 
 #[test]
 fn column_ig_equals_the_hit_by_hit_ig_and_the_sal_mean() {
-    // `ig_image_by_columns` (what the ig-speckle source uses) is `ig_image` to
-    // rounding, on the IG ray grid and on the SAL scatterer grid; on the latter it is
+    // `ig_image_by_columns` (what the ig-speckle source uses) is the hit-by-hit image
+    // (`image_from_hits`) to rounding, on the IG ray grid and on the SAL scatterer grid
+    // (`ig_image` is the column image too, `tests/ig_columns.rs`); on the latter it is
     // the expected intensity of SAL images of the same look (the mean of 400 single
     // looks, whose own relative error is 1/sqrt(400) per pixel, tracks it).
     use host_gen::ig::ig_image_by_columns;
@@ -297,7 +298,10 @@ fn column_ig_equals_the_hit_by_hit_ig_and_the_sal_mean() {
                 spec,
                 ..IgParams::default()
             };
-            let a = ig_image(sim.scene(), &mesh, look, &p).unwrap();
+            let g = sim.scene().cast_grid(look, &p.spec);
+            let a = host_gen::ig::image_from_hits(&g.hits, g.a_ray, &mesh, look, &p)
+                .unwrap()
+                .0;
             let b = ig_image_by_columns(sim.scene(), &mesh, look, &p).unwrap();
             let peak = a.max();
             let worst = a
