@@ -325,20 +325,20 @@ fn draw(
 ) {
     let [p0, mut p1, mut p2] = idx.map(|k| xyz[k as usize]);
     // Most triangles are smaller than a cell: skip those around no lattice point
-    // before anything else.
-    let lo_x = (p0.0.min(p1.0).min(p2.0) - tie_lat).max(0.0);
-    let hi_x = (p0.0.max(p1.0).max(p2.0) + tie_lat).min(xmax);
-    let lo_y = (p0.1.min(p1.1).min(p2.1) - tie_lat).max(0.0);
-    let hi_y = (p0.1.max(p1.1).max(p2.1) + tie_lat).min(ymax);
-    // Past this test 0 <= lo <= hi <= max, so truncation is `floor`; a NaN vertex
-    // (never in a `Scene`) fails the area test below.
-    if !(lo_x <= hi_x && lo_y <= hi_y) {
+    // before anything else, in `f64` compares only (a float-to-integer conversion
+    // costs more than the rest of the test).
+    let lo_x = max(min(min(p0.0, p1.0), p2.0) - tie_lat, 0.0);
+    let hi_x = min(max(max(p0.0, p1.0), p2.0) + tie_lat, xmax);
+    let lo_y = max(min(min(p0.1, p1.1), p2.1) - tie_lat, 0.0);
+    let hi_y = min(max(max(p0.1, p1.1), p2.1) + tie_lat, ymax);
+    // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN vertex (never in
+    // a `Scene`) gives the whole grid here and fails the area test below.
+    let (fx, fy) = (floor(hi_x), floor(hi_y));
+    if !(fx >= lo_x && fy >= lo_y) {
         return;
     }
-    let (i0, i1, k0, k1) = (ceil(lo_x), hi_x as usize, ceil(lo_y), hi_y as usize);
-    if i0 > i1 || k0 > k1 {
-        return;
-    }
+    // Now 0 <= lo <= floor(hi) <= max: the conversions are exact.
+    let (i0, i1, k0, k1) = (ceil(lo_x), fx as usize, ceil(lo_y), fy as usize);
     let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
     if !area.is_finite() || area == 0.0 {
         return;
@@ -400,6 +400,30 @@ fn draw(
 fn ceil(x: f64) -> usize {
     let t = x as usize;
     t + usize::from((t as f64) < x)
+}
+
+/// `floor(x)` for `|x| < 2^51` (without a libm call or an integer conversion): adding
+/// and removing `1.5 * 2^52` rounds to the nearest integer, exactly; a NaN stays NaN.
+/// Beyond `2^51` the result is within one of `x`, which the bounds test tolerates
+/// (such bounds are clamped to the grid first).
+#[inline(always)]
+fn floor(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let r = (x + MAGIC) - MAGIC;
+    if r > x { r - 1.0 } else { r }
+}
+
+/// The smaller of `a` and `b` (either when one is NaN): one `minsd`, where
+/// [`f64::min`]'s NaN rule costs several instructions.
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// The larger of `a` and `b` (either when one is NaN), as [`min`].
+#[inline(always)]
+fn max(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
 }
 
 /// As [`rasterize_into`], allocating its output.
