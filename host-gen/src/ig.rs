@@ -176,11 +176,27 @@ pub fn dirichlet_power(x: f64, n: usize) -> f64 {
     h * h
 }
 
+/// `(sin, cos)(pi k / n)` for `k = 0..n`, as two arrays (so [`psf_row`]'s loops run
+/// two lanes at a time).
+struct Trig {
+    sin: Vec<f64>,
+    cos: Vec<f64>,
+}
+
+impl Trig {
+    fn new(n: usize) -> Trig {
+        let (sin, cos) = (0..n)
+            .map(|k| (std::f64::consts::PI * k as f64 / n as f64).sin_cos())
+            .unzip();
+        Trig { sin, cos }
+    }
+}
+
 /// Fills `out[k]` with `|h(k - u)|^2`, `k = 0..n` for an offset `u` in pixels from
-/// pixel 0, using `table[k] = (sin, cos)(pi k / n)` so each call costs three
+/// pixel 0, using `table`'s `(sin, cos)(pi k / n)` so each call costs three
 /// transcendental evaluations instead of `n`.
-fn psf_row(u: f64, table: &[(f64, f64)], out: &mut [f64]) {
-    let n = table.len();
+fn psf_row(u: f64, table: &Trig, out: &mut [f64]) {
+    let n = table.sin.len();
     let nf = n as f64;
     let m = u.round();
     let f = u - m; // in [-1/2, 1/2]
@@ -199,15 +215,14 @@ fn psf_row(u: f64, table: &[(f64, f64)], out: &mut [f64]) {
     // period n in |h|^2, so pixel k reads the table at (k - shift) mod n: pixels
     // `shift..n` read `0..n - shift`, pixels `0..shift` read `n - shift..n`.
     let (low, high) = out.split_at_mut(shift);
-    let (head, tail) = table.split_at(n - shift);
-    for (o, &(sk, ck)) in high.iter_mut().zip(head) {
-        let den = sk * cf - ck * sf; // sin(pi (kk - f) / n)
-        *o = num2 / (den * den);
-    }
-    for (o, &(sk, ck)) in low.iter_mut().zip(tail) {
-        let den = sk * cf - ck * sf;
-        *o = num2 / (den * den);
-    }
+    let fill = |o: &mut [f64], sk: &[f64], ck: &[f64]| {
+        for ((o, &sk), &ck) in o.iter_mut().zip(sk).zip(ck) {
+            let den = sk * cf - ck * sf; // sin(pi (kk - f) / n)
+            *o = num2 / (den * den);
+        }
+    };
+    fill(high, &table.sin[..n - shift], &table.cos[..n - shift]);
+    fill(low, &table.sin[n - shift..], &table.cos[n - shift..]);
 }
 
 /// Hits accumulated at once by [`accumulate`]: each image element is loaded and
@@ -233,12 +248,6 @@ fn accumulate<const M: usize>(img: &mut [f64], cols: usize, stride: usize, wa: &
             *o = x;
         }
     }
-}
-
-fn trig_table(n: usize) -> Vec<(f64, f64)> {
-    (0..n)
-        .map(|k| (std::f64::consts::PI * k as f64 / n as f64).sin_cos())
-        .collect()
 }
 
 /// `fc` of a hit: `|cos gamma| f_m` (two-sided), or 0 on a back face when
@@ -324,7 +333,7 @@ pub fn image_from_hits(
             }
         }
         Value::Amplitude => {
-            let (trow, tcol) = (trig_table(g.rows), trig_table(g.cols));
+            let (trow, tcol) = (Trig::new(g.rows), Trig::new(g.cols));
             // Blocks of `BLOCK` hits: their weighted row vectors and column vectors
             // side by side.
             let mut n = 0;
@@ -389,7 +398,7 @@ pub fn amplitude_by_columns(
         .filter(|&(_, _, w)| w != 0.0)
         .collect();
     v.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (trow, tcol) = (trig_table(g.rows), trig_table(g.cols));
+    let (trow, tcol) = (Trig::new(g.rows), Trig::new(g.cols));
     let mut img = Image::zeros(g.rows, g.cols);
     // Blocks of `BLOCK` columns: their summed row vectors and column vectors side by
     // side, accumulated as a column-by-column loop would (the same additions in the
@@ -536,7 +545,7 @@ mod tests {
     #[test]
     fn psf_row_matches_dirichlet_power() {
         for n in [51usize, 7, 8] {
-            let t = trig_table(n);
+            let t = Trig::new(n);
             let mut out = vec![0.0; n];
             for u in [0.0, 0.25, 25.0, 24.6, 49.9, -0.3, 60.2, 1e-12] {
                 psf_row(u, &t, &mut out);
