@@ -12,7 +12,7 @@
 use std::time::Instant;
 
 use host_gen::geometry::Look;
-use host_gen::ig::{IgParams, ig_sweep, image_from_hits};
+use host_gen::ig::{IgParams, amplitude_by_columns, ig_sweep};
 use host_gen::raycast::{GridSpec, RayGrid, Scene};
 use rayon::prelude::*;
 
@@ -95,15 +95,16 @@ fn main() {
                 rate.push(r as f64 / t.elapsed().as_secs_f64());
                 (rays, hits) = (r, h);
             }
-            // The raster sweep is `ig_sweep` itself; the BVH one forms the same images
-            // from `cast_grid_bvh`, looks in parallel as `ig_sweep` does.
+            // The raster sweep is `ig_sweep` itself (`ig_image`: the z-buffer grid and
+            // the column image); the BVH one forms the same images from `cast_grid_bvh`,
+            // looks in parallel as `ig_sweep` does.
             let sweep = |pool: Option<&rayon::ThreadPool>| {
                 let run = || {
                     az.par_iter()
                         .map(|&a| {
                             let look = Look::new(a, el);
                             let g = cast(look);
-                            image_from_hits(&g.hits, g.a_ray, &mesh, look, &p).map(|r| r.0)
+                            amplitude_by_columns(&g.hits, g.a_ray, &mesh, look, &p).map(|r| r.0)
                         })
                         .collect::<Result<Vec<_>, _>>()
                 };
