@@ -337,8 +337,10 @@ fn draw(
     if !(fx >= lo_x && fy >= lo_y) {
         return;
     }
-    // Now 0 <= lo <= floor(hi) <= max: the conversions are exact.
-    let (i0, i1, k0, k1) = (ceil(lo_x), fx as usize, ceil(lo_y), fy as usize);
+    // Now 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact, and so are the
+    // conversions of these integers.
+    let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
+    let (i0, i1, k0, k1) = (index(x0), index(fx), index(y0), index(fy));
     let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
     if !area.is_finite() || area == 0.0 {
         return;
@@ -357,12 +359,15 @@ fn draw(
     let near = e.map(|e| tie_lat * (e.dx.abs() + e.dy.abs()));
     let inv = 1.0 / area.abs();
     let (z0, z1, z2) = (p0.2 * inv, p1.2 * inv, p2.2 * inv);
+    // Lattice coordinates counted in `f64` (exact integers) rather than converted per cell.
+    let mut y = y0;
     for k in k0..=k1 {
-        let y = k as f64;
         let r = [e[0].row(y), e[1].row(y), e[2].row(y)];
+        y += 1.0;
         let base = k * grid.nv;
+        let mut x = x0 - 1.0;
         for i in i0..=i1 {
-            let x = i as f64;
+            x += 1.0;
             let w0 = e[0].eval(r[0], x);
             let w1 = e[1].eval(r[1], x);
             let w2 = e[2].eval(r[2], x);
@@ -413,6 +418,14 @@ fn floor(x: f64) -> f64 {
     if r > x { r - 1.0 } else { r }
 }
 
+/// The integer `v` (`0 <= v < 2^52`, integer-valued) as an index: `v + 2^52` holds it
+/// in its low mantissa bits, which spares the checked float-to-`usize` conversion.
+#[inline(always)]
+fn index(v: f64) -> usize {
+    const TWO52: f64 = 4_503_599_627_370_496.0;
+    ((v + TWO52).to_bits() & ((1 << 52) - 1)) as usize
+}
+
 /// The smaller of `a` and `b` (either when one is NaN): one `minsd`, where
 /// [`f64::min`]'s NaN rule costs several instructions.
 #[inline(always)]
@@ -458,6 +471,31 @@ mod tests {
             n0: 0.0,
             nv,
             nn,
+        }
+    }
+
+    #[test]
+    fn floor_and_index_without_conversions() {
+        for x in [
+            0.0,
+            -0.0,
+            0.5,
+            1.0,
+            1.5,
+            2.5,
+            3.0 - 1e-12,
+            7.999_999,
+            -0.25,
+            -3.0,
+            1e6 + 0.5,
+            2.0f64.powi(40) + 1.0,
+        ] {
+            assert_eq!(floor(x), x.floor(), "{x}");
+            assert_eq!(-floor(-x), x.ceil(), "{x}");
+        }
+        assert!(floor(f64::NAN).is_nan());
+        for v in [0.0, -0.0, 1.0, 255.0, 16_777_216.0, 2.0f64.powi(40)] {
+            assert_eq!(index(v), v as usize, "{v}");
         }
     }
 
