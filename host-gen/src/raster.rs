@@ -325,20 +325,22 @@ fn draw(
 ) {
     let [p0, mut p1, mut p2] = idx.map(|k| xyz[k as usize]);
     // Most triangles are smaller than a cell: skip those around no lattice point
-    // before anything else.
-    let lo_x = (p0.0.min(p1.0).min(p2.0) - tie_lat).max(0.0);
-    let hi_x = (p0.0.max(p1.0).max(p2.0) + tie_lat).min(xmax);
-    let lo_y = (p0.1.min(p1.1).min(p2.1) - tie_lat).max(0.0);
-    let hi_y = (p0.1.max(p1.1).max(p2.1) + tie_lat).min(ymax);
-    // Past this test 0 <= lo <= hi <= max, so truncation is `floor`; a NaN vertex
-    // (never in a `Scene`) fails the area test below.
-    if !(lo_x <= hi_x && lo_y <= hi_y) {
+    // before anything else, in `f64` compares only (a float-to-integer conversion
+    // costs more than the rest of the test).
+    let lo_x = max(min(min(p0.0, p1.0), p2.0) - tie_lat, 0.0);
+    let hi_x = min(max(max(p0.0, p1.0), p2.0) + tie_lat, xmax);
+    let lo_y = max(min(min(p0.1, p1.1), p2.1) - tie_lat, 0.0);
+    let hi_y = min(max(max(p0.1, p1.1), p2.1) + tie_lat, ymax);
+    // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN vertex (never in
+    // a `Scene`) gives the whole grid here and fails the area test below.
+    let (fx, fy) = (floor(hi_x), floor(hi_y));
+    if !(fx >= lo_x && fy >= lo_y) {
         return;
     }
-    let (i0, i1, k0, k1) = (ceil(lo_x), hi_x as usize, ceil(lo_y), hi_y as usize);
-    if i0 > i1 || k0 > k1 {
-        return;
-    }
+    // Now 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact, and so are the
+    // conversions of these integers.
+    let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
+    let (i0, i1, k0, k1) = (index(x0), index(fx), index(y0), index(fy));
     let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
     if !area.is_finite() || area == 0.0 {
         return;
@@ -357,12 +359,15 @@ fn draw(
     let near = e.map(|e| tie_lat * (e.dx.abs() + e.dy.abs()));
     let inv = 1.0 / area.abs();
     let (z0, z1, z2) = (p0.2 * inv, p1.2 * inv, p2.2 * inv);
+    // Lattice coordinates counted in `f64` (exact integers) rather than converted per cell.
+    let mut y = y0;
     for k in k0..=k1 {
-        let y = k as f64;
         let r = [e[0].row(y), e[1].row(y), e[2].row(y)];
+        y += 1.0;
         let base = k * grid.nv;
+        let mut x = x0 - 1.0;
         for i in i0..=i1 {
-            let x = i as f64;
+            x += 1.0;
             let w0 = e[0].eval(r[0], x);
             let w1 = e[1].eval(r[1], x);
             let w2 = e[2].eval(r[2], x);
@@ -402,6 +407,38 @@ fn ceil(x: f64) -> usize {
     t + usize::from((t as f64) < x)
 }
 
+/// `floor(x)` for `|x| < 2^51` (without a libm call or an integer conversion): adding
+/// and removing `1.5 * 2^52` rounds to the nearest integer, exactly; a NaN stays NaN.
+/// Beyond `2^51` the result is within one of `x`, which the bounds test tolerates
+/// (such bounds are clamped to the grid first).
+#[inline(always)]
+fn floor(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let r = (x + MAGIC) - MAGIC;
+    if r > x { r - 1.0 } else { r }
+}
+
+/// The integer `v` (`0 <= v < 2^52`, integer-valued) as an index: `v + 2^52` holds it
+/// in its low mantissa bits, which spares the checked float-to-`usize` conversion.
+#[inline(always)]
+fn index(v: f64) -> usize {
+    const TWO52: f64 = 4_503_599_627_370_496.0;
+    ((v + TWO52).to_bits() & ((1 << 52) - 1)) as usize
+}
+
+/// The smaller of `a` and `b` (either when one is NaN): one `minsd`, where
+/// [`f64::min`]'s NaN rule costs several instructions.
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// The larger of `a` and `b` (either when one is NaN), as [`min`].
+#[inline(always)]
+fn max(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
 /// As [`rasterize_into`], allocating its output.
 pub fn rasterize(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64) -> Vec<u32> {
     let mut scratch = Scratch::default();
@@ -434,6 +471,31 @@ mod tests {
             n0: 0.0,
             nv,
             nn,
+        }
+    }
+
+    #[test]
+    fn floor_and_index_without_conversions() {
+        for x in [
+            0.0,
+            -0.0,
+            0.5,
+            1.0,
+            1.5,
+            2.5,
+            3.0 - 1e-12,
+            7.999_999,
+            -0.25,
+            -3.0,
+            1e6 + 0.5,
+            2.0f64.powi(40) + 1.0,
+        ] {
+            assert_eq!(floor(x), x.floor(), "{x}");
+            assert_eq!(-floor(-x), x.ceil(), "{x}");
+        }
+        assert!(floor(f64::NAN).is_nan());
+        for v in [0.0, -0.0, 1.0, 255.0, 16_777_216.0, 2.0f64.powi(40)] {
+            assert_eq!(index(v), v as usize, "{v}");
         }
     }
 
