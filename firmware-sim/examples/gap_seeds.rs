@@ -241,13 +241,18 @@ fn main() {
     );
     if let Some(c) = by_col {
         println!(
-            "\nby {by}: per-run mean signed gap over the rows, its mean +- SE, t, and the sign test of all rows x runs"
+            "\nby {by}, then all rows: per-run mean signed gap over the rows, its mean +- SE over runs, t, and the sign test of the rows x runs gaps (optimistic: the rows of one run share its test images)"
         );
         let mut levels: Vec<&String> = rows.iter().map(|(k, _)| &k[c]).collect();
         levels.sort_by(|a, b| by_value(a, b));
         levels.dedup();
-        for lv in levels {
-            let group: Vec<&Vec<f64>> = rows.iter().filter(|(k, _)| &k[c] == lv).map(|(_, g)| g).collect();
+        for lv in levels.into_iter().map(Some).chain([None]) {
+            let group: Vec<&Vec<f64>> = rows
+                .iter()
+                .filter(|(k, _)| lv.is_none_or(|v| &k[c] == v))
+                .map(|(_, g)| g)
+                .collect();
+            let name = lv.map_or("all rows".to_string(), |v| format!("{by} {v}"));
             let per_run: Vec<f64> = (0..n)
                 .map(|i| group.iter().map(|g| g[i]).sum::<f64>() / group.len() as f64)
                 .collect();
@@ -260,7 +265,7 @@ fn main() {
                 .collect();
             let pos = all.iter().filter(|x| **x > 0.0).count();
             println!(
-                "  {by} {lv}: {} -> {m:+.4} +- {se:.4} (t {:+.2}); {pos} of {} gaps positive, sign-test p {:.3}",
+                "  {name}: {} -> {m:+.4} +- {se:.4} (t {:+.2}); {pos} of {} gaps positive, sign-test p {:.3}",
                 per_run
                     .iter()
                     .map(|x| format!("{x:+.4}"))
