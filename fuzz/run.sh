@@ -33,6 +33,17 @@ max_len() {
     *) echo 4096 ;;
   esac
 }
+# Extra libFuzzer flags per target. classify and load_obj have inputs whose cost
+# differs tenfold (the 51 x 51 probe pack with a shift search against a 6 x 6 one;
+# a 15 KB OBJ against a 300-byte one): weighting each corpus entry's energy by its
+# execution time picks the slow ones less often, never never. Measured from the
+# same corpus, 45 s each: classify 3.9k -> 5.5k, load_obj 11.2k -> 20.9k executions
+# per CPU second, the same coverage.
+extra() {
+  case $1 in
+    classify | load_obj) echo -entropic_scale_per_exec_time=1 ;;
+  esac
+}
 runs=()
 [ -n "${FUZZ_RUNS:-}" ] && runs=(-runs="$FUZZ_RUNS")
 nice -n 10 cargo +nightly fuzz build "${flags[@]}" || exit 2
@@ -41,7 +52,7 @@ run_one() {
   local t=$1
   mkdir -p "corpus/$t" "artifacts/$t"
   nice -n 10 cargo +nightly fuzz run "${flags[@]}" "$t" "corpus/$t" "seeds/$t" -- \
-    -max_total_time="$secs" -max_len="$(max_len "$t")" "${runs[@]}" -print_final_stats=1 -rss_limit_mb=2048 -timeout=10 \
+    -max_total_time="$secs" -max_len="$(max_len "$t")" $(extra "$t") "${runs[@]}" -print_final_stats=1 -rss_limit_mb=2048 -timeout=10 \
     >"logs/$t.log" 2>&1
   echo $? >"logs/$t.rc"
 }
