@@ -109,6 +109,11 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
 /// first use, and the text for tobj with every `v` line cut to its three coordinates:
 /// tobj rejects a file in which only some `v` lines carry a colour, and salatr has no
 /// use for vertex colours.
+///
+/// A face's texture-coordinate and normal indices (`v/vt/vn`) are checked as its
+/// vertex indices are, against the `vt` and `vn` lines, when the file has any (tobj
+/// ignores them otherwise): tobj multiplies them unchecked, so an index near
+/// `isize::MAX` (or a negative one beyond the lines before it) overflowed there.
 fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
     let syntax = |line: usize, message: String| MeshError::Syntax {
         file: file.to_string(),
@@ -120,6 +125,10 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
     // Face references are checked against the final vertex count (tobj resolves them
     // after reading the whole file), negative ones against the count so far.
     let mut pending: Vec<(usize, i64)> = Vec::new();
+    // The same for texture-coordinate (0) and normal (1) indices: (line, index, lines
+    // of that kind so far), and the number of `vt` and `vn` lines.
+    let mut pending_tn: [Vec<(usize, i64, i64)>; 2] = [Vec::new(), Vec::new()];
+    let mut n_tn: [i64; 2] = [0, 0];
     let mut clean = String::with_capacity(text.len());
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
@@ -160,10 +169,20 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
                     ));
                 }
                 for r in refs {
-                    let v = r.split('/').next().unwrap_or("");
+                    let mut parts = r.split('/');
+                    let v = parts.next().unwrap_or("");
                     let idx: i64 = v
                         .parse()
                         .map_err(|_| syntax(line_no, format!("face vertex {r:?} is not an index")))?;
+                    for (kind, part) in parts.take(2).enumerate() {
+                        if part.is_empty() {
+                            continue;
+                        }
+                        let k: i64 = part
+                            .parse()
+                            .map_err(|_| syntax(line_no, format!("face vertex {r:?} is not an index")))?;
+                        pending_tn[kind].push((line_no, k, n_tn[kind]));
+                    }
                     if idx == 0 || (idx < 0 && nv + idx < 0) {
                         return Err(MeshError::IndexOutOfRange {
                             file: file.to_string(),
@@ -177,6 +196,8 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
                     }
                 }
             }
+            Some("vt") => n_tn[0] += 1,
+            Some("vn") => n_tn[1] += 1,
             Some("usemtl") => {
                 let name = line
                     .split_once(char::is_whitespace)
@@ -201,6 +222,23 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
             index: idx,
             vertices: nv as usize,
         });
+    }
+    for (kind, (refs, &n)) in pending_tn.iter().zip(&n_tn).enumerate() {
+        if n == 0 {
+            continue;
+        }
+        let (name, lines) = [("texture-coordinate", "vt"), ("normal", "vn")][kind];
+        let bad = refs
+            .iter()
+            .find(|&&(_, k, before)| k == 0 || k > n || (k < 0 && before + k < 0));
+        if let Some(&(line_no, k, before)) = bad {
+            let have = if k < 0 {
+                format!("{before} `{lines}` lines before it")
+            } else {
+                format!("the file has {n} `{lines}` lines")
+            };
+            return Err(syntax(line_no, format!("face {name} index {k} out of range ({have})")));
+        }
     }
     Ok((materials, clean))
 }
