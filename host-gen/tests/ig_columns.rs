@@ -11,41 +11,12 @@
 //! and prints the largest. The other pixel values, planes and imaged points go through
 //! the hit-by-hit path unchanged: bit-identical.
 
-use std::path::PathBuf;
+mod sim_common;
+use sim_common::builtin_and_kenney_meshes as meshes;
 
 use host_gen::geometry::{Look, Plane};
 use host_gen::ig::{IgParams, Point, Value, amplitude_by_columns, ig_image, image_from_hits};
-use host_gen::mesh::{self, Forward, Mesh, NormalizeOptions, UpAxis};
 use host_gen::raycast::{GridSpec, Scene};
-
-fn meshes() -> Vec<Mesh> {
-    let mut out: Vec<Mesh> = host_gen::targets::builtin_names()
-        .iter()
-        .map(|n| host_gen::targets::builtin(n).unwrap())
-        .collect();
-    let d = std::env::var_os("SALATR_MESHES")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes")));
-    if d.is_dir() {
-        // As `mesh_kenney.rs`: Y up, nose toward +z, metres.
-        let opts = NormalizeOptions {
-            units: mesh::Units::M,
-            up: UpAxis::Y,
-            forward: Forward::Z,
-        };
-        for f in [
-            "kenney_sedan.obj",
-            "kenney_truck.obj",
-            "kenney_van.obj",
-            "kenney_suv.obj",
-        ] {
-            out.push(mesh::load_file(&d.join(f), &opts).unwrap_or_else(|e| panic!("{e}")).0);
-        }
-    } else {
-        eprintln!("skipped the Kenney meshes: {} does not exist", d.display());
-    }
-    out
-}
 
 /// Largest `|a - b| / a` over pixels with `a > 0` and largest `|a - b| / peak(a)`.
 fn differences(a: &[f64], b: &[f64]) -> (f64, f64) {

@@ -9,54 +9,20 @@
 //!
 //! Slow in a debug build: `cargo test --release -p host-gen --test raster_agreement`.
 
-use std::path::PathBuf;
-
 mod sim_common;
-use sim_common::pearson;
+use sim_common::{builtin_and_kenney_meshes as meshes, pearson};
 
 use glam::DVec3;
 use host_gen::geometry::Look;
 use host_gen::ig::{IgParams, image_from_hits};
-use host_gen::mesh::{self, Forward, Mesh, NormalizeOptions, UpAxis};
+use host_gen::mesh::Mesh;
 use host_gen::raycast::{Caster, GridRays, GridSpec, Hit, Scene};
 use host_gen::sim::{PreparedLook, SalParams, image_from_scatterers, scatterers};
-
-/// As `mesh_kenney.rs` (and the CLI's `--up y --forward z`): Y up, nose toward +z, metres.
-const KENNEY: NormalizeOptions = NormalizeOptions {
-    units: mesh::Units::M,
-    up: UpAxis::Y,
-    forward: Forward::Z,
-};
 
 /// Within this distance (metres, in the plane across the rays) of a triangle's edge, or
 /// this close in depth, a ray is an edge or depth tie: `f32` rounding of coordinates a
 /// few metres across is about 2.4e-7 m.
 const TIE_EPS: f64 = 1e-5;
-
-fn meshes() -> Vec<Mesh> {
-    let mut out: Vec<Mesh> = host_gen::targets::builtin_names()
-        .iter()
-        .map(|n| host_gen::targets::builtin(n).unwrap())
-        .collect();
-    // `shared/meshes` beside the checkout, as in `mesh_kenney.rs`, or `SALATR_MESHES`
-    // (for a worktree elsewhere).
-    let d = std::env::var_os("SALATR_MESHES")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes")));
-    if d.is_dir() {
-        for f in [
-            "kenney_sedan.obj",
-            "kenney_truck.obj",
-            "kenney_van.obj",
-            "kenney_suv.obj",
-        ] {
-            out.push(mesh::load_file(&d.join(f), &KENNEY).unwrap_or_else(|e| panic!("{e}")).0);
-        }
-    } else {
-        eprintln!("skipped the Kenney meshes: {} does not exist", d.display());
-    }
-    out
-}
 
 fn looks() -> Vec<Look> {
     let mut v = Vec::new();

@@ -96,3 +96,37 @@ pub fn plate(h: f64, z: f64) -> host_gen::mesh::Mesh {
         groups: vec!["plate".into()],
     }
 }
+
+/// The built-in targets, then the four CC0 Kenney meshes (Y up, nose toward +z,
+/// metres, as `mesh_kenney.rs` and the CLI's `--up y --forward z`) from
+/// `shared/meshes` beside the checkout or the folder `SALATR_MESHES` names (a worktree
+/// elsewhere); without that folder, the built-ins alone (and a line saying so).
+pub fn builtin_and_kenney_meshes() -> Vec<host_gen::mesh::Mesh> {
+    use host_gen::mesh::{self, Forward, NormalizeOptions, UpAxis};
+    use std::path::PathBuf;
+    let mut out: Vec<mesh::Mesh> = host_gen::targets::builtin_names()
+        .iter()
+        .map(|n| host_gen::targets::builtin(n).unwrap())
+        .collect();
+    let d = std::env::var_os("SALATR_MESHES")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes")));
+    if d.is_dir() {
+        let opts = NormalizeOptions {
+            units: mesh::Units::M,
+            up: UpAxis::Y,
+            forward: Forward::Z,
+        };
+        for f in [
+            "kenney_sedan.obj",
+            "kenney_truck.obj",
+            "kenney_van.obj",
+            "kenney_suv.obj",
+        ] {
+            out.push(mesh::load_file(&d.join(f), &opts).unwrap_or_else(|e| panic!("{e}")).0);
+        }
+    } else {
+        eprintln!("skipped the Kenney meshes: {} does not exist", d.display());
+    }
+    out
+}
