@@ -13,22 +13,11 @@
 use std::f64::consts::PI;
 
 use host_gen::geometry::Look;
+use host_gen::image::pearson as correlation;
 use host_gen::sim::pfa::Pfa;
 use host_gen::sim::pga::{PgaOptions, PhaseModel, apply_correction, detrend, detrended_rms, pga_estimate};
 use host_gen::sim::{SalParams, Simulator};
 use host_gen::targets::{builtin, builtin_names};
-
-fn correlation(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    sab / (saa * sbb).sqrt()
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

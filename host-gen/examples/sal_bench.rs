@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use host_gen::geometry::Look;
 use host_gen::ig::{IgParams, Value, ig_image, ig_sweep};
+use host_gen::image::pearson;
 use host_gen::raycast::GridSpec;
 use host_gen::sim::{PreparedLook, SalParams, Simulator, scatterers};
 use host_gen::targets::{builtin, builtin_names};
@@ -18,18 +19,6 @@ use host_gen::targets::{builtin, builtin_names};
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
-}
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    sab / (saa * sbb).sqrt()
 }
 
 fn main() {

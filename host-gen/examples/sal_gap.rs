@@ -16,24 +16,13 @@
 use host_gen::geometry::Look;
 use host_gen::ig::{IgParams, ig_image};
 use host_gen::image::Image;
+use host_gen::image::pearson;
 use host_gen::raycast::GridSpec;
 use host_gen::sim::ig_speckle::{Correlated, CorrelatedOptions, first_order, quantize_f64};
 use host_gen::sim::speckle::derive_seed;
 use host_gen::sim::{SalParams, Simulator};
 use host_gen::targets::{builtin, builtin_names};
 use rayon::prelude::*;
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
-}
 
 /// (peak ratio, fraction of support above the floor, mean-level map, level histogram).
 fn level_stats(imgs: &[Image], ref_peak: f64, support: &[usize], nq: u8) -> (f64, f64, Vec<f64>, Vec<f64>) {

@@ -11,6 +11,7 @@
 use host_gen::geometry::Look;
 use host_gen::ig::{IgParams, ig_image};
 use host_gen::image::Image;
+use host_gen::image::pearson;
 use host_gen::sim::ig_speckle::{Correlated, CorrelatedOptions, first_order, qpe_blur};
 use host_gen::sim::speckle::derive_seed;
 use host_gen::sim::{SalParams, Simulator};
@@ -57,18 +58,6 @@ fn stats(imgs: &[Image], support: &[usize], cols: usize) -> Stats {
         rho_c: rho(1),
         mean,
     }
-}
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
 }
 
 fn main() {

@@ -49,3 +49,28 @@ impl Image {
         self.data.iter().map(|x| x * x).sum()
     }
 }
+
+/// Pearson correlation of two pixel sequences of the same length, the figure the
+/// IG/SAL comparisons quote (`NaN` when the lengths differ, a sequence is empty, or
+/// either is constant).
+///
+/// ```
+/// use host_gen::image::pearson;
+/// assert!((pearson(&[1.0, 2.0, 3.0], &[2.0, 4.0, 7.0]) - 0.9934).abs() < 1e-4);
+/// assert!((pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+/// assert!(pearson(&[1.0, 2.0], &[1.0]).is_nan());
+/// ```
+pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    if a.len() != b.len() {
+        return f64::NAN;
+    }
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    sab / (saa * sbb).sqrt()
+}

@@ -59,15 +59,7 @@ pub fn ipr(profile: &[f64], dx: f64) -> (f64, f64) {
 /// Pearson correlation of two equally long slices.
 pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    sab / (saa * sbb).sqrt()
+    host_gen::image::pearson(a, b)
 }
 
 /// Index of the maximum as `(row, col)`.
