@@ -103,17 +103,7 @@ fn main() {
         sa: None,
         progress: false,
     };
-    let size = Size {
-        sas: sas.clone(),
-        qpes: vec![0.0],
-        nqs: nqs.clone(),
-        bins: vec![10.0],
-        errs: vec![0.0],
-        train_az_step: train_step,
-        test_az_step: test_step,
-        runs,
-        models: vec![],
-    };
+    let size = Size::quick(sas.clone(), nqs.clone(), train_step, test_step, runs);
     let classes: Vec<String> = host_gen::targets::builtin_names()
         .iter()
         .map(|s| s.to_string())

@@ -103,6 +103,23 @@ impl Size {
         }
     }
 
+    /// A default-shaped size for experiments (the `fidelity_quick` and `test_domain`
+    /// examples): QPE 0, bin 10, pose error 0, no extra speckle models, over `sas` x
+    /// `nqs` with the given azimuth steps and runs.
+    pub fn quick(sas: Vec<usize>, nqs: Vec<u8>, train_az_step: f64, test_az_step: f64, runs: usize) -> Size {
+        Size {
+            sas,
+            qpes: vec![0.0],
+            nqs,
+            bins: vec![10.0],
+            errs: vec![0.0],
+            train_az_step,
+            test_az_step,
+            runs,
+            models: vec![],
+        }
+    }
+
     /// One line for the report.
     pub fn describe(&self, full: bool) -> String {
         let list = |v: Vec<String>| v.join(",");
@@ -309,6 +326,14 @@ mod tests {
         );
         assert_eq!((d.train_az_step, d.test_az_step, d.runs), (4.0, 4.0, 2));
         assert_eq!(d.models, models);
+        // The examples' quick size is the default study's shape without the extra models.
+        assert_eq!(
+            Size::quick(vec![1, 5, 20, 80], vec![2, 4, 8], 4.0, 4.0, 2),
+            Size {
+                models: vec![],
+                ..d.clone()
+            }
+        );
         let f = Size::of(&opts(true), &models);
         let pi = std::f64::consts::PI;
         assert_eq!(f.qpes, [0.0, pi / 2.0, pi, 2.0 * pi]);
