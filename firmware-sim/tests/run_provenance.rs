@@ -3,33 +3,10 @@
 //! unless `--force`, which removes them first.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-use firmware_sim::plan::{build_packs_step, ig_source, load_targets};
-
-fn dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fs-prov-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn fs(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
-        .args(args)
-        .output()
-        .unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
-}
-
-/// An IG pack of two built-in targets, 4 training looks.
-fn pack(d: &Path) -> PathBuf {
-    let names = vec!["avalon".to_string(), "tacoma".to_string()];
-    let t = load_targets(&names, &[]).unwrap();
-    let p = build_packs_step(&t, &ig_source(), "ig", &[4], &[90.0], 1, 0, 90.0, false).unwrap();
-    let path = d.join("ig.atrpack");
-    std::fs::write(&path, &p[0].bytes).unwrap();
-    path
-}
+mod common;
+use common::{fs, ig_pack};
+use firmware_sim::plan::ig_source;
 
 fn eval(pack: &Path, el: &str, out: &Path, extra: &[&str]) -> (bool, String) {
     let mut a = vec![
@@ -53,8 +30,8 @@ fn eval(pack: &Path, el: &str, out: &Path, extra: &[&str]) -> (bool, String) {
 
 #[test]
 fn merge_refuses_other_jobs_and_out_folders_are_claimed() {
-    let d = dir();
-    let p = pack(&d);
+    let d = common::dir("prov");
+    let p = ig_pack(&d);
     let (a, b, b15) = (d.join("a"), d.join("b"), d.join("b15"));
     assert!(eval(&p, "15", &a, &["--shard", "0/2"]).0);
     assert!(eval(&p, "40", &b, &["--shard", "1/2"]).0);

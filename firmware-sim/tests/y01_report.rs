@@ -2,24 +2,10 @@
 //! the y range the run was drawn with (the same SVG bytes), a job.json from before
 //! the key reads as fitted axes, and shards that disagree on it do not merge.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
-use firmware_sim::plan::{build_packs_step, ig_source, load_targets};
-
-fn dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fs-y01-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn fs(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
-        .args(args)
-        .output()
-        .unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
-}
+mod common;
+use common::{fs, ig_pack};
 
 /// `firmware-sim [--y01] eval` of a two-class IG pack at two pose-error bounds.
 fn eval(pack: &Path, out: &Path, y01: bool, extra: &[&str]) {
@@ -67,12 +53,8 @@ fn report(d: &Path, y01: bool) {
 
 #[test]
 fn report_and_merge_draw_with_the_recorded_y_range() {
-    let d = dir();
-    let names = vec!["avalon".to_string(), "tacoma".to_string()];
-    let t = load_targets(&names, &[]).unwrap();
-    let p = build_packs_step(&t, &ig_source(), "ig", &[4], &[90.0], 1, 0, 90.0, false).unwrap();
-    let pack = d.join("ig.atrpack");
-    std::fs::write(&pack, &p[0].bytes).unwrap();
+    let d = common::dir("y01");
+    let pack = ig_pack(&d);
 
     let (fit, full) = (d.join("fit"), d.join("full"));
     eval(&pack, &fit, false, &[]);
