@@ -83,13 +83,35 @@ impl OrthoGrid {
 /// in the order of the triangle list they were built from, grouped into clusters of
 /// [`CLUSTER`] consecutive triangles with their bounding boxes (a mesh in BVH order
 /// gives compact clusters).
+///
+/// When the mesh is closed and outward-facing ([`RasterMesh::culls_back_faces`]), the
+/// triangles facing away from the sensor are skipped, one by one and, through a cone
+/// bounding each cluster's normals, a cluster at a time.
 #[derive(Clone, Debug, Default)]
 pub struct RasterMesh {
     verts: Vec<DVec3>,
     tris: Vec<[u32; 3]>,
     /// Per cluster: centre and half extent of its triangles' bounding box.
     boxes: Vec<(DVec3, DVec3)>,
+    /// Per cluster: a unit axis `a` and a bound `l` such that every triangle of the
+    /// cluster faces away from a sensor at unit `s` with `a . s < l` (`l = -2` when no
+    /// axis bounds them); empty unless back faces are culled.
+    cones: Vec<(DVec3, f64)>,
 }
+
+/// Why back faces may be skipped. A ray of the grid starts outside the mesh, so on a
+/// closed surface its first hit is where it enters a solid: through a triangle whose
+/// outward normal faces the sensor. Where a back face could still be met first, at an
+/// edge shared with a front face, the front face marks the cell a [`TIE`] and the ray
+/// caster settles it. The cull is kept to meshes where this holds: every edge (by
+/// vertices with the same `f32` coordinates) used once in each direction, and every
+/// connected piece enclosing a positive volume (outward normals), by more than
+/// [`MIN_RELATIVE_VOLUME`] of its bounding box (a flat double-sided sheet is closed too).
+const MIN_RELATIVE_VOLUME: f64 = 1e-6;
+
+/// A cluster whose normals' cone reaches within this of edge-on (as `a . s`) is
+/// drawn: a margin for the rounding of the normals.
+const CONE_MARGIN: f64 = 1e-6;
 
 /// Triangles per cluster of a [`RasterMesh`]: a cluster wholly behind the z-buffer
 /// filled so far is skipped.
@@ -126,16 +148,123 @@ impl RasterMesh {
                 ((lo + hi) / 2.0, (hi - lo) / 2.0)
             })
             .collect();
-        RasterMesh {
+        let mut mesh = RasterMesh {
             verts,
             tris: out,
             boxes,
+            cones: Vec::new(),
+        };
+        if mesh.is_closed_outward() {
+            mesh.cones = mesh.tris.chunks(CLUSTER).map(|c| mesh.cone(c)).collect();
         }
+        mesh
     }
 
     /// Number of triangles.
     pub fn triangles(&self) -> usize {
         self.tris.len()
+    }
+
+    /// Whether triangles facing away from the sensor are skipped: the mesh is closed
+    /// and each of its connected pieces faces outward (see [`MIN_RELATIVE_VOLUME`]).
+    pub fn culls_back_faces(&self) -> bool {
+        !self.cones.is_empty()
+    }
+
+    /// Every directed edge once and its reverse once; each connected piece with a
+    /// volume above [`MIN_RELATIVE_VOLUME`] of its bounding box.
+    fn is_closed_outward(&self) -> bool {
+        if self.tris.is_empty() {
+            return false;
+        }
+        // Each edge as `(lo, hi, lo is its start)`: closed when the sorted keys come in
+        // pairs, one per direction, and no key appears twice.
+        if self.verts.len() >= 1 << 31 {
+            return false;
+        }
+        let mut edges: Vec<u64> = Vec::with_capacity(3 * self.tris.len());
+        for t in &self.tris {
+            for e in 0..3 {
+                let (a, b) = (t[e], t[(e + 1) % 3]);
+                if a == b {
+                    return false;
+                }
+                let (lo, hi) = (u64::from(a.min(b)), u64::from(a.max(b)));
+                edges.push(lo << 33 | hi << 1 | u64::from(a < b));
+            }
+        }
+        edges.sort_unstable();
+        let paired = edges
+            .chunks(2)
+            .all(|p| p.len() == 2 && p[0] >> 1 == p[1] >> 1 && p[0] & 1 == 0 && p[1] & 1 == 1);
+        if !paired
+            || edges
+                .chunks(2)
+                .zip(edges.chunks(2).skip(1))
+                .any(|(p, q)| p[0] >> 1 == q[0] >> 1)
+        {
+            return false;
+        }
+        // Connected pieces (union-find over vertices), then each one's signed volume
+        // about its own bounding box's centre.
+        let mut parent: Vec<u32> = (0..self.verts.len() as u32).collect();
+        fn root(parent: &mut [u32], mut v: u32) -> u32 {
+            while parent[v as usize] != v {
+                let up = parent[parent[v as usize] as usize];
+                parent[v as usize] = up;
+                v = up;
+            }
+            v
+        }
+        for t in &self.tris {
+            for k in 1..3 {
+                let (a, b) = (root(&mut parent, t[0]), root(&mut parent, t[k]));
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+        let n = self.verts.len();
+        let (mut lo, mut hi) = (
+            vec![DVec3::splat(f64::INFINITY); n],
+            vec![DVec3::splat(f64::NEG_INFINITY); n],
+        );
+        for (v, &p) in self.verts.iter().enumerate() {
+            let r = root(&mut parent, v as u32) as usize;
+            lo[r] = lo[r].min(p);
+            hi[r] = hi[r].max(p);
+        }
+        let mut volume = vec![0.0f64; n];
+        for t in &self.tris {
+            let r = root(&mut parent, t[0]) as usize;
+            let c = (lo[r] + hi[r]) / 2.0;
+            let [a, b, d] = t.map(|k| self.verts[k as usize] - c);
+            volume[r] += a.dot(b.cross(d)) / 6.0;
+        }
+        (0..n).all(|r| {
+            let size = hi[r] - lo[r];
+            parent[r] as usize != r || volume[r] > MIN_RELATIVE_VOLUME * size.x * size.y * size.z
+        })
+    }
+
+    /// The cone of a cluster's unit normals (outward: counter-clockwise seen from
+    /// outside), as `(a, l)`: all its triangles face away from `s` when `a . s < l`.
+    fn cone(&self, c: &[[u32; 3]]) -> (DVec3, f64) {
+        let normals: Vec<DVec3> = c
+            .iter()
+            .filter_map(|t| {
+                let [a, b, d] = t.map(|k| self.verts[k as usize]);
+                (b - a).cross(d - a).try_normalize()
+            })
+            .collect();
+        let Some(axis) = normals.iter().sum::<DVec3>().try_normalize() else {
+            return (DVec3::Z, -2.0);
+        };
+        let cos = normals.iter().map(|n| n.dot(axis)).fold(1.0f64, f64::min);
+        if cos <= CONE_MARGIN {
+            return (axis, -2.0);
+        }
+        // Every normal within angle t of the axis faces away once the axis is beyond
+        // 90 degrees + t from s: a . s < cos(90 + t) = -sin t.
+        (axis, -(1.0 - cos * cos).max(0.0).sqrt() - CONE_MARGIN)
     }
 }
 
@@ -252,8 +381,22 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
     order.sort_unstable();
     let (aav, aan) = (av.abs(), an.abs());
     let pad = 2.0 * tie_lat + 1e-9;
+    // With back faces culled: a triangle faces the sensor when its projected area is
+    // positive in a right-handed (v, n, s) frame (counter-clockwise seen from outside).
+    let front = if mesh.cones.is_empty() {
+        0.0
+    } else if grid.v.cross(grid.n).dot(grid.s) > 0.0 {
+        1.0
+    } else {
+        -1.0
+    };
     for &(key, c) in order.iter() {
         let c = c as usize;
+        if let Some(&(a, l)) = mesh.cones.get(c)
+            && a.dot(grid.s) < l
+        {
+            continue;
+        }
         let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
         // The lattice points the cluster's box may reach, grown by the tie distance.
         let (mx, my) = (m.dot(av) - ov, m.dot(an) - on);
@@ -291,7 +434,7 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
             .enumerate()
             .map(|(k, idx)| (first + k, idx))
         {
-            draw(t, idx, xyz, grid, tie, tie_lat, (xmax, ymax), ids, depth);
+            draw(t, idx, xyz, grid, tie, tie_lat, (xmax, ymax), front, ids, depth);
         }
     }
 }
@@ -309,7 +452,8 @@ fn f64_of_key(k: u64) -> f64 {
     f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
 }
 
-/// Draws triangle `t` (vertex indices `idx` into the projected `xyz`) into the z-buffer.
+/// Draws triangle `t` (vertex indices `idx` into the projected `xyz`) into the z-buffer;
+/// with `front` non-zero, only when `front * area > 0` (it faces the sensor).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn draw(
@@ -320,6 +464,7 @@ fn draw(
     tie: f64,
     tie_lat: f64,
     (xmax, ymax): (f64, f64),
+    front: f64,
     ids: &mut [u32],
     depth: &mut [f64],
 ) {
@@ -342,7 +487,7 @@ fn draw(
     let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
     let (i0, i1, k0, k1) = (index(x0), index(fx), index(y0), index(fy));
     let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
-    if !area.is_finite() || area == 0.0 {
+    if !area.is_finite() || area == 0.0 || front * area < 0.0 {
         return;
     }
     if area < 0.0 {
@@ -472,6 +617,115 @@ mod tests {
             nv,
             nn,
         }
+    }
+
+    /// A cube of `n x n` quads a face, pushed onto the unit sphere: closed, every
+    /// triangle counter-clockwise seen from outside, normals varying within clusters.
+    fn ball(n: i32) -> Vec<Triangle> {
+        let faces: [([i32; 3], [i32; 3], [i32; 3]); 6] = [
+            ([1, 0, 0], [0, 1, 0], [0, 0, 1]),
+            ([-1, 0, 0], [0, 0, 1], [0, 1, 0]),
+            ([0, 1, 0], [0, 0, 1], [1, 0, 0]),
+            ([0, -1, 0], [1, 0, 0], [0, 0, 1]),
+            ([0, 0, 1], [1, 0, 0], [0, 1, 0]),
+            ([0, 0, -1], [0, 1, 0], [1, 0, 0]),
+        ];
+        let mut out = Vec::new();
+        for (nrm, u, w) in faces {
+            // Lattice points of the face, integers in [-n, n]: shared along cube edges.
+            let at = |i: i32, j: i32| {
+                let q: [i32; 3] = std::array::from_fn(|k| nrm[k] * n + u[k] * (2 * i - n) + w[k] * (2 * j - n));
+                let v = DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64).normalize();
+                [v.x as f32, v.y as f32, v.z as f32]
+            };
+            for i in 0..n {
+                for j in 0..n {
+                    let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                    out.push(tri(a, b, c));
+                    out.push(tri(a, c, d));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn only_closed_outward_meshes_cull_back_faces() {
+        let t = ball(4);
+        assert!(RasterMesh::new(&t).culls_back_faces());
+        // Inside out, open, or a closed sheet of no volume: drawn in full.
+        let flipped: Vec<Triangle> = t.iter().map(|x| tri(x.v0.into(), x.v2.into(), x.v1.into())).collect();
+        assert!(!RasterMesh::new(&flipped).culls_back_faces());
+        assert!(!RasterMesh::new(&t[1..]).culls_back_faces());
+        let sheet = [t[0], tri(t[0].v0.into(), t[0].v2.into(), t[0].v1.into())];
+        assert!(!RasterMesh::new(&sheet).culls_back_faces());
+        // A second piece inside out, or one triangle twice.
+        let mut two = t.clone();
+        two.extend(
+            flipped
+                .iter()
+                .map(|x| tri((x.v0 + 3.0).into(), (x.v1 + 3.0).into(), (x.v2 + 3.0).into())),
+        );
+        assert!(!RasterMesh::new(&two).culls_back_faces());
+        let mut twice = t.clone();
+        twice.push(t[5]);
+        assert!(!RasterMesh::new(&twice).culls_back_faces());
+        // Two outward pieces: culled.
+        let mut pair = t.clone();
+        pair.extend(
+            t.iter()
+                .map(|x| tri((x.v0 + 3.0).into(), (x.v1 + 3.0).into(), (x.v2 + 3.0).into())),
+        );
+        assert!(RasterMesh::new(&pair).culls_back_faces());
+    }
+
+    #[test]
+    fn culled_clusters_face_away_and_culling_keeps_every_hit() {
+        let t = ball(12);
+        let culled = RasterMesh::new(&t);
+        assert!(culled.culls_back_faces());
+        let mut full = culled.clone();
+        full.cones.clear();
+        let (mut skipped, mut differ) = (0, 0);
+        for k in 0..40 {
+            let (az, el) = (0.157 * k as f64, 0.7 * ((k % 9) as f64 / 9.0 - 0.5));
+            let s = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            let v = s.cross(DVec3::Z).normalize();
+            // Both handednesses of (v, n, s).
+            let n = if k % 2 == 0 { v.cross(s) } else { s.cross(v) };
+            for (c, &(a, l)) in culled.cones.iter().enumerate() {
+                if a.dot(s) < l {
+                    skipped += 1;
+                    for x in &t[c * CLUSTER..((c + 1) * CLUSTER).min(t.len())] {
+                        let nrm = (x.v1 - x.v0).cross(x.v2 - x.v0).as_dvec3();
+                        assert!(nrm.dot(s) < 0.0, "cluster {c} culled at {s:?}");
+                    }
+                }
+            }
+            let g = OrthoGrid {
+                s,
+                v,
+                n,
+                g_v: 0.03,
+                g_n: 0.021,
+                v0: -40.0,
+                n0: -55.0,
+                nv: 80,
+                nn: 110,
+            };
+            let (a, b) = (rasterize(&culled, &g, 1e-6), rasterize(&full, &g, 1e-6));
+            assert!(a.iter().any(|&id| id & !TIE != NO_TRIANGLE));
+            for (c, (&x, &y)) in a.iter().zip(&b).enumerate() {
+                // Where the culled z-buffer is sure, it names the full one's triangle.
+                if x & TIE == 0 {
+                    assert_eq!(x, y & !TIE, "look {k} cell {c}");
+                }
+                differ += usize::from(x != y);
+            }
+        }
+        assert!(skipped > 0);
+        // Only tie marks of hidden back faces' edges may differ.
+        assert!(differ < 40 * 80 * 110 / 50, "{differ}");
     }
 
     #[test]

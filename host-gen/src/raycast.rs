@@ -405,6 +405,12 @@ impl Scene {
         out
     }
 
+    /// Whether the z-buffer skips triangles facing away from the sensor (the mesh is
+    /// closed and faces outward: [`RasterMesh::culls_back_faces`]).
+    pub fn raster_culls_back_faces(&self) -> bool {
+        self.raster.culls_back_faces()
+    }
+
     /// How many cells of the grid of `spec` for `look` the z-buffer marks as ties
     /// ([`crate::raster::TIE`]), which [`Scene::cast_grid`] casts with the BVH.
     pub fn raster_ties(&self, look: Look, spec: &GridSpec) -> usize {

@@ -1,6 +1,7 @@
 //! The z-buffer first hits ([`Scene::cast_grid`]) against one BVH traversal per ray
 //! ([`Scene::cast_grid_bvh`]) on the built-in targets and the CC0 Kenney meshes (when
-//! `shared/meshes` exists): per ray the same triangle and a bit-identical hit, except on
+//! `shared/meshes` exists; the built-ins with back faces culled, the Kenney meshes are
+//! open and drawn in full): per ray the same triangle and a bit-identical hit, except on
 //! edge and depth ties (at most 0.1% of rays), and IG and SAL images whose Pearson
 //! correlation with the ray-cast ones is at least 0.9999. The SAL images compared are
 //! the coherent ones (unit speckle weights): speckle draws are indexed by scatterer, so
@@ -70,6 +71,11 @@ fn raster_and_bvh_agree_on_every_ray_but_edge_ties() {
     let (mut all_rays, mut all_diff) = (0usize, 0usize);
     for m in meshes() {
         let scene = Scene::new(&m);
+        // The built-ins are closed and outward-facing: their back faces are skipped,
+        // which the agreement below checks.
+        let builtin = host_gen::targets::builtin_names().contains(&m.name.as_str());
+        assert!(!builtin || scene.raster_culls_back_faces(), "{}", m.name);
+        println!("{}: back faces culled: {}", m.name, scene.raster_culls_back_faces());
         let (mut rays, mut diff, mut same) = (0usize, 0usize, 0usize);
         // Differing rays: BVH hit / raster miss, the reverse, both hit within 1 mm, farther.
         let mut kinds = [0usize; 4];
