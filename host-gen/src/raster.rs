@@ -25,7 +25,9 @@
 //! Triangles are drawn in clusters of [`CLUSTER`], nearest cluster first, and a cluster
 //! whose bounding box lies more than the tie distance behind everything already drawn
 //! where it could land is skipped (an occlusion cull: on a closed mesh about a third of
-//! the clusters at the IG grid).
+//! the clusters at the IG grid). On a closed, outward-facing mesh the triangles facing
+//! away from the sensor are skipped too, and clusters whose normals all face away are
+//! never sorted or read ([`RasterMesh::culls_back_faces`]).
 
 use glam::DVec3;
 use obvhs::triangle::Triangle;
@@ -115,7 +117,7 @@ const CONE_MARGIN: f64 = 1e-6;
 
 /// Triangles per cluster of a [`RasterMesh`]: a cluster wholly behind the z-buffer
 /// filled so far is skipped.
-pub const CLUSTER: usize = 16;
+pub const CLUSTER: usize = 32;
 
 /// Clusters whose projected box spans more lattice points than this are rasterized
 /// without an occlusion test.
@@ -370,12 +372,15 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
             .iter()
             .map(|p| (p.dot(av) - ov, p.dot(an) - on, p.dot(grid.s))),
     );
-    // Clusters nearest first; ties in depth keep the mesh order.
+    // Clusters nearest first, less those facing away (when back faces are culled);
+    // ties in depth keep the mesh order.
     order.clear();
+    let away = |c: usize| mesh.cones.get(c).is_some_and(|&(a, l)| a.dot(grid.s) < l);
     order.extend(
         mesh.boxes
             .iter()
             .enumerate()
+            .filter(|&(c, _)| !away(c))
             .map(|(c, &(m, h))| (order_key(-(m.dot(grid.s) + h.dot(grid.s.abs()))), c as u32)),
     );
     order.sort_unstable();
@@ -392,11 +397,6 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
     };
     for &(key, c) in order.iter() {
         let c = c as usize;
-        if let Some(&(a, l)) = mesh.cones.get(c)
-            && a.dot(grid.s) < l
-        {
-            continue;
-        }
         let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
         // The lattice points the cluster's box may reach, grown by the tie distance.
         let (mx, my) = (m.dot(av) - ov, m.dot(an) - on);
