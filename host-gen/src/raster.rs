@@ -428,15 +428,74 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
             continue;
         }
         let first = c * CLUSTER;
-        let last = (first + CLUSTER).min(mesh.tris.len());
-        for (t, idx) in mesh.tris[first..last]
-            .iter()
-            .enumerate()
-            .map(|(k, idx)| (first + k, idx))
-        {
-            draw(t, idx, xyz, grid, tie, tie_lat, (xmax, ymax), front, ids, depth);
+        let tris = mesh
+            .tris
+            .get(first..(first + CLUSTER).min(mesh.tris.len()))
+            .unwrap_or_default();
+        // Which triangles reach a lattice point, first for the whole cluster without a
+        // branch (a third of them do, in no predictable pattern), then drawn in order.
+        let mut todo = 0u64;
+        for (k, idx) in tris.iter().enumerate() {
+            todo |= u64::from(footprint(idx, xyz, tie_lat, (xmax, ymax), front).1) << k;
+        }
+        while todo != 0 {
+            let k = todo.trailing_zeros() as usize;
+            todo &= todo - 1;
+            if let Some(idx) = tris.get(k) {
+                draw(first + k, idx, xyz, grid, tie, tie_lat, (xmax, ymax), front, ids, depth);
+            }
         }
     }
+}
+
+/// A triangle's projected corners, the lattice range its bounding box (grown by the
+/// tie distance) spans in `f64` (`[x0, fx] x [y0, fy]`) and its projected area.
+struct Footprint {
+    p: [(f64, f64, f64); 3],
+    x0: f64,
+    y0: f64,
+    fx: f64,
+    fy: f64,
+    area: f64,
+}
+
+/// The [`Footprint`] of the triangle `idx` and whether it is drawn: its box holds a
+/// lattice point, its area is finite and non-zero and, with `front` non-zero, it
+/// faces the sensor (`front * area > 0`). Without branches.
+#[inline(always)]
+fn footprint(
+    idx: &[u32; 3],
+    xyz: &[(f64, f64, f64)],
+    tie_lat: f64,
+    (xmax, ymax): (f64, f64),
+    front: f64,
+) -> (Footprint, bool) {
+    let p = idx.map(|k| xyz.get(k as usize).copied().unwrap_or((f64::NAN, f64::NAN, f64::NAN)));
+    let [p0, p1, p2] = p;
+    // Most triangles are smaller than a cell: those around no lattice point are told
+    // in `f64` compares only (a float-to-integer conversion costs more than the rest).
+    let lo_x = max(min(min(p0.0, p1.0), p2.0) - tie_lat, 0.0);
+    let hi_x = min(max(max(p0.0, p1.0), p2.0) + tie_lat, xmax);
+    let lo_y = max(min(min(p0.1, p1.1), p2.1) - tie_lat, 0.0);
+    let hi_y = min(max(max(p0.1, p1.1), p2.1) + tie_lat, ymax);
+    // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN vertex (never in
+    // a `Scene`) gives the whole grid here and fails the area test.
+    let (fx, fy) = (floor(hi_x), floor(hi_y));
+    let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
+    let drawn = (fx >= lo_x) & (fy >= lo_y) & area.is_finite() & (area != 0.0) & !(front * area < 0.0);
+    // When drawn, 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact.
+    let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
+    (
+        Footprint {
+            p,
+            x0,
+            y0,
+            fx,
+            fy,
+            area,
+        },
+        drawn,
+    )
 }
 
 /// A `u64` whose unsigned order is [`f64::total_cmp`]'s order of `x`.
@@ -468,28 +527,20 @@ fn draw(
     ids: &mut [u32],
     depth: &mut [f64],
 ) {
-    let [p0, mut p1, mut p2] = idx.map(|k| xyz[k as usize]);
-    // Most triangles are smaller than a cell: skip those around no lattice point
-    // before anything else, in `f64` compares only (a float-to-integer conversion
-    // costs more than the rest of the test).
-    let lo_x = max(min(min(p0.0, p1.0), p2.0) - tie_lat, 0.0);
-    let hi_x = min(max(max(p0.0, p1.0), p2.0) + tie_lat, xmax);
-    let lo_y = max(min(min(p0.1, p1.1), p2.1) - tie_lat, 0.0);
-    let hi_y = min(max(max(p0.1, p1.1), p2.1) + tie_lat, ymax);
-    // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN vertex (never in
-    // a `Scene`) gives the whole grid here and fails the area test below.
-    let (fx, fy) = (floor(hi_x), floor(hi_y));
-    if !(fx >= lo_x && fy >= lo_y) {
+    let (f, drawn) = footprint(idx, xyz, tie_lat, (xmax, ymax), front);
+    if !drawn {
         return;
     }
-    // Now 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact, and so are the
-    // conversions of these integers.
-    let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
+    let Footprint {
+        p: [p0, mut p1, mut p2],
+        x0,
+        y0,
+        fx,
+        fy,
+        area,
+    } = f;
+    // The conversions of these integers are exact.
     let (i0, i1, k0, k1) = (index(x0), index(fx), index(y0), index(fy));
-    let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
-    if !area.is_finite() || area == 0.0 || front * area < 0.0 {
-        return;
-    }
     if area < 0.0 {
         std::mem::swap(&mut p1, &mut p2);
     }
