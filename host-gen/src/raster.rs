@@ -482,7 +482,7 @@ fn footprint(
     // a `Scene`) gives the whole grid here and fails the area test.
     let (fx, fy) = (floor(hi_x), floor(hi_y));
     let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
-    let drawn = (fx >= lo_x) & (fy >= lo_y) & area.is_finite() & (area != 0.0) & !(front * area < 0.0);
+    let drawn = (fx >= lo_x) & (fy >= lo_y) & area.is_finite() & (area != 0.0) & (front * area >= 0.0);
     // When drawn, 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact.
     let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
     (
