@@ -459,6 +459,32 @@ struct Footprint {
     area: f64,
 }
 
+impl Footprint {
+    /// Whether the box holds one lattice point only, `(x0, y0)`, and it lies outside
+    /// the triangle grown by the tie distance: [`draw`] would then leave every cell as
+    /// it was (its point fails the `-near` test). Told from edge functions evaluated
+    /// from the triangle's own corners, which differ from [`Edge::eval`]'s (from the
+    /// smaller end) by rounding: a relative `1e-12` of the terms' bound is kept as a
+    /// margin, thousands of times the worst rounding, so the answer only errs towards
+    /// drawing. Without branches.
+    #[inline(always)]
+    fn misses_its_point(&self, tie_lat: f64) -> bool {
+        let single = (self.x0 == self.fx) & (self.y0 == self.fy);
+        let [p0, p1, p2] = self.p;
+        let (x, y) = (self.x0, self.y0);
+        // Counter-clockwise edge functions: the raw ones times the sign of the area.
+        let sign = if self.area < 0.0 { -1.0 } else { 1.0 };
+        let out = |a: (f64, f64, f64), b: (f64, f64, f64)| {
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let e = sign * (dx * (y - a.1) - dy * (x - a.0));
+            let len = dx.abs() + dy.abs();
+            let reach = (y - a.1).abs() + (x - a.0).abs();
+            e < -(tie_lat * len + 1e-12 * len * (4.0 + reach))
+        };
+        single & (out(p1, p2) | out(p2, p0) | out(p0, p1))
+    }
+}
+
 /// The [`Footprint`] of the triangle `idx` and whether it is drawn: its box holds a
 /// lattice point, its area is finite and non-zero and, with `front` non-zero, it
 /// faces the sensor (`front * area > 0`). Without branches.
@@ -528,7 +554,7 @@ fn draw(
     depth: &mut [f64],
 ) {
     let (f, drawn) = footprint(idx, xyz, tie_lat, (xmax, ymax), front);
-    if !drawn {
+    if !drawn || f.misses_its_point(tie_lat) {
         return;
     }
     let Footprint {
@@ -777,6 +803,57 @@ mod tests {
         assert!(skipped > 0);
         // Only tie marks of hidden back faces' edges may differ.
         assert!(differ < 40 * 80 * 110 / 50, "{differ}");
+    }
+
+    #[test]
+    fn a_triangle_said_to_miss_its_lattice_point_misses_it_exactly() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let (tie_lat, lim) = (1e-6, (4095.0, 4095.0));
+        let (mut said, mut checked) = (0, 0);
+        for k in 0..200_000 {
+            // Small triangles about a lattice point far from the origin, some with an
+            // edge through the point or within rounding of it.
+            let c = (rng.random_range(100..4000) as f64, rng.random_range(100..4000) as f64);
+            let mut v: [(f64, f64, f64); 3] = std::array::from_fn(|_| {
+                (
+                    c.0 + rng.random_range(-0.9..0.9),
+                    c.1 + rng.random_range(-0.9..0.9),
+                    0.0,
+                )
+            });
+            if k % 2 == 0 {
+                // Vertex 2 on the line from vertex 1 through the lattice point, nudged.
+                let t = rng.random_range(-1.5..-0.2);
+                let e = [0.0, 1e-15, -1e-13, 1e-9, -1e-7, 1e-6][k / 2 % 6];
+                v[2] = (c.0 + t * (v[1].0 - c.0) + e, c.1 + t * (v[1].1 - c.1), 0.0);
+            }
+            let (f, drawn) = footprint(&[0, 1, 2], &v, tie_lat, lim, 0.0);
+            if !drawn || f.x0 != f.fx || f.y0 != f.fy {
+                continue;
+            }
+            checked += 1;
+            if !f.misses_its_point(tie_lat) {
+                continue;
+            }
+            said += 1;
+            // As `draw` orients and evaluates: some edge rejects the point.
+            let [p0, mut p1, mut p2] = v;
+            if f.area < 0.0 {
+                std::mem::swap(&mut p1, &mut p2);
+            }
+            let e = [
+                Edge::new((p1.0, p1.1), (p2.0, p2.1)),
+                Edge::new((p2.0, p2.1), (p0.0, p0.1)),
+                Edge::new((p0.0, p0.1), (p1.0, p1.1)),
+            ];
+            let out = e.iter().any(|e| {
+                let near = tie_lat * (e.dx.abs() + e.dy.abs());
+                e.eval(e.row(f.y0), f.x0) < -near
+            });
+            assert!(out, "triangle {v:?}");
+        }
+        assert!(said > 10_000 && checked > said, "{said} of {checked}");
     }
 
     #[test]
