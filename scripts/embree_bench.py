@@ -3,8 +3,12 @@
 Loads an OBJ written by `host-gen export-mesh` (already in the target frame), builds the
 same orthographic grids as `Scene::cast_grid` (el 17, az 0:2:358; the IG grid and the
 refine-2 SAL grid) and times `cast_rays` on 1 and 2 threads. Prints rays per second per
-thread, medians of RUNS. Usage: python3 embree_bench.py MESH.obj [RUNS]
+thread, medians of RUNS. Given `ig_bench --json` output and the target's name, also
+prints host-gen's z-buffer cells per second per thread on the same grids and the ratio.
+Usage: python3 embree_bench.py MESH.obj [RUNS] [IG_BENCH.json TARGET]
 """
+
+import json
 
 import math
 import sys
@@ -66,7 +70,13 @@ def main():
     verts, tris = load_obj(path)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(verts.astype(np.float32)), o3d.core.Tensor(tris.astype(np.uint32)))
+    ours = {}
+    if len(sys.argv) > 4:
+        with open(sys.argv[3]) as f:
+            t = json.load(f)["targets"][sys.argv[4]]
+        ours = {"IG": t["cells_per_s_1t"], "SAL refine-2": t["sal_cells_per_s_1t"]}
     for name, refine in (("IG", 1), ("SAL refine-2", 2)):
+        embree_1t = None
         grids = [o3d.core.Tensor(grid(verts, 2.0 * k, 17.0, refine)) for k in range(180)]
         cells = sum(g.shape[0] for g in grids)
         for threads in (1, 2):
@@ -79,9 +89,16 @@ def main():
                     hits += int(np.isfinite(r["t_hit"].numpy()).sum())
                 times.append(time.perf_counter() - t)
             med = sorted(times)[len(times) // 2]
+            if threads == 1:
+                embree_1t = cells / med
             print(
                 f"{path}: {name} grid, 180 looks at el 17, {cells // 180} rays/look, {hits // 180} hits/look: "
                 f"{threads} thread(s) {med:.4f} s = {cells / med / 1e6:.2f} M rays/s = {cells / med / threads / 1e6:.2f} M rays/s per thread"
+            )
+        if name in ours:
+            print(
+                f"host-gen z-buffer, {name} grid, one thread (ig_bench, same command): {ours[name] / 1e6:.2f} M cells/s "
+                f"= {ours[name] / embree_1t:.2f}x Embree's rays/s on one thread"
             )
 
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Bench only: Embree's rays/s per thread (Open3D RaycastingScene, open3d-cpu from PyPI in
-# a throwaway venv) on the same grids as host-gen's cast_grid, beside ig_bench/sal_bench.
+# a throwaway venv) on the same grids as host-gen's cast_grid, printed beside host-gen's
+# z-buffer cells/s per thread from `ig_bench --json` run in the same command.
 # Usage: scripts/embree_bench.sh [TARGET] [RUNS]   (default avalon, 5)
 set -euo pipefail
 target=${1:-avalon}
@@ -11,4 +12,5 @@ trap 'rm -rf "$tmp"' EXIT
 cargo run --quiet --release -p host-gen -- export-mesh --target "$target" --out "$tmp/$target.obj"
 python3 -m venv "$tmp/venv"
 "$tmp/venv/bin/pip" install --quiet open3d-cpu numpy
-"$tmp/venv/bin/python" "$root/scripts/embree_bench.py" "$tmp/$target.obj" "$runs"
+cargo run --quiet --release -p host-gen --example ig_bench -- "$runs" --json > "$tmp/ig_bench.json"
+"$tmp/venv/bin/python" "$root/scripts/embree_bench.py" "$tmp/$target.obj" "$runs" "$tmp/ig_bench.json" "$target"

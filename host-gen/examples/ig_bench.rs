@@ -6,8 +6,11 @@
 //! BVH ([`Scene::cast_grid_bvh`]) in the same run: the single-thread rate over the 180 IG
 //! ray grids (el 17, az 0:2:358; grid cells, so rays that miss included) and the seconds
 //! for a 180-look amplitude IG sweep on one thread and on all threads. Medians of RUNS
-//! (default 5). `--json` prints one JSON object instead, per target `rays_per_look`,
-//! `cells_per_s_1t`, `sweep_1t_s`, `sweep_all_s` and the same with a `bvh_` prefix.
+//! (default 5). Also the z-buffer's single-thread rate on the refine-2 SAL scatterer
+//! grids. `--json` prints one JSON object instead, per target `rays_per_look`,
+//! `cells_per_s_1t`, `sweep_1t_s`, `sweep_all_s`, `sal_cells_per_look`,
+//! `sal_cells_per_s_1t` and the first four with a `bvh_` prefix
+//! (`scripts/embree_bench.sh` sets Embree's rays per second beside them).
 
 use std::time::Instant;
 
@@ -45,7 +48,7 @@ fn main() {
             az.len()
         );
         println!(
-            "{:<8} {:>7} {:>9} {:>8} {:>8} {:>7} | {:>11} {:>10} {:>10} | {:>11} {:>10} {:>10} | {:>6} {:>6}",
+            "{:<8} {:>7} {:>9} {:>8} {:>8} {:>7} | {:>11} {:>10} {:>10} {:>11} | {:>11} {:>10} {:>10} | {:>6} {:>6}",
             "target",
             "tris",
             "build ms",
@@ -55,6 +58,7 @@ fn main() {
             "Mcells/s 1t",
             "sweep 1t s",
             "sweep all",
+            "SAL Mcell/s",
             "bvh Mrays/s",
             "bvh 1t s",
             "bvh all",
@@ -129,6 +133,21 @@ fn main() {
             }
         };
         let ras = figures(&|look| scene.cast_grid(look, &GridSpec::ig()));
+        // The z-buffer on the SAL scatterer grids (refine 2), one thread.
+        let mut sal_cells = 0;
+        let sal_rate = median(
+            (0..runs)
+                .map(|_| {
+                    let t = Instant::now();
+                    sal_cells = one.install(|| {
+                        az.iter()
+                            .map(|&a| scene.cast_grid(Look::new(a, el), &GridSpec::sal()).rays)
+                            .sum::<usize>()
+                    });
+                    sal_cells as f64 / t.elapsed().as_secs_f64()
+                })
+                .collect(),
+        );
         let bvh = figures(&|look| scene.cast_grid_bvh(look, &GridSpec::ig()));
         // The library's own sweep, to show it is the raster one.
         let lib_all = median(
@@ -149,18 +168,20 @@ fn main() {
             objs.push(format!(
                 "\"{name}\": {{\"triangles\": {}, \"rays_per_look\": {rpl}, \"hits_per_look\": {hpl}, \"ties_per_look\": {tpl:.1}, \
                  \"cells_per_s_1t\": {:.0}, \"sweep_1t_s\": {:.5}, \"sweep_all_s\": {:.5}, \"ig_sweep_all_s\": {lib_all:.5}, \
+                 \"sal_cells_per_look\": {}, \"sal_cells_per_s_1t\": {sal_rate:.0}, \
                  \"bvh_rays_per_s_1t\": {:.0}, \"bvh_sweep_1t_s\": {:.5}, \"bvh_sweep_all_s\": {:.5}}}",
                 scene.triangles(),
                 ras.rate,
                 ras.sweep_1t,
                 ras.sweep_all,
+                sal_cells / az.len(),
                 bvh.rate,
                 bvh.sweep_1t,
                 bvh.sweep_all
             ));
         } else {
             println!(
-                "{:<8} {:>7} {:>9.1} {:>8} {:>8} {:>7.1} | {:>11.2} {:>10.4} {:>10.4} | {:>11.2} {:>10.4} {:>10.4} | {:>6.2} {:>6.2}",
+                "{:<8} {:>7} {:>9.1} {:>8} {:>8} {:>7.1} | {:>11.2} {:>10.4} {:>10.4} {:>11.2} | {:>11.2} {:>10.4} {:>10.4} | {:>6.2} {:>6.2}",
                 name,
                 scene.triangles(),
                 median(build.clone()) * 1e3,
@@ -170,6 +191,7 @@ fn main() {
                 ras.rate / 1e6,
                 ras.sweep_1t,
                 ras.sweep_all,
+                sal_rate / 1e6,
                 bvh.rate / 1e6,
                 bvh.sweep_1t,
                 bvh.sweep_all,
