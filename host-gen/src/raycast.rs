@@ -366,6 +366,8 @@ impl Scene {
             let mut scratch = cell.borrow_mut();
             rasterize_into(&self.raster, &gr.grid, gr.tie, &mut scratch);
             let (s, dir) = (gr.grid.s, -gr.grid.s);
+            out.hits
+                .reserve_exact(scratch.ids.iter().filter(|&&id| id != NO_TRIANGLE).count());
             for (c, &id) in scratch.ids.iter().enumerate() {
                 if id != NO_TRIANGLE {
                     let origin = gr.origin(c % gr.grid.nv, c / gr.grid.nv);
