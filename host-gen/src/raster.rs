@@ -25,7 +25,9 @@
 //! Triangles are drawn in clusters of [`CLUSTER`], nearest cluster first, and a cluster
 //! whose bounding box lies more than the tie distance behind everything already drawn
 //! where it could land is skipped (an occlusion cull: on a closed mesh about a third of
-//! the clusters at the IG grid).
+//! the clusters at the IG grid). On a closed, outward-facing mesh the triangles facing
+//! away from the sensor are skipped too, and clusters whose normals all face away are
+//! never sorted or read ([`RasterMesh::culls_back_faces`]).
 
 use glam::DVec3;
 use obvhs::triangle::Triangle;
@@ -83,17 +85,39 @@ impl OrthoGrid {
 /// in the order of the triangle list they were built from, grouped into clusters of
 /// [`CLUSTER`] consecutive triangles with their bounding boxes (a mesh in BVH order
 /// gives compact clusters).
+///
+/// When the mesh is closed and outward-facing ([`RasterMesh::culls_back_faces`]), the
+/// triangles facing away from the sensor are skipped, one by one and, through a cone
+/// bounding each cluster's normals, a cluster at a time.
 #[derive(Clone, Debug, Default)]
 pub struct RasterMesh {
     verts: Vec<DVec3>,
     tris: Vec<[u32; 3]>,
     /// Per cluster: centre and half extent of its triangles' bounding box.
     boxes: Vec<(DVec3, DVec3)>,
+    /// Per cluster: a unit axis `a` and a bound `l` such that every triangle of the
+    /// cluster faces away from a sensor at unit `s` with `a . s < l` (`l = -2` when no
+    /// axis bounds them); empty unless back faces are culled.
+    cones: Vec<(DVec3, f64)>,
 }
+
+/// Why back faces may be skipped. A ray of the grid starts outside the mesh, so on a
+/// closed surface its first hit is where it enters a solid: through a triangle whose
+/// outward normal faces the sensor. Where a back face could still be met first, at an
+/// edge shared with a front face, the front face marks the cell a [`TIE`] and the ray
+/// caster settles it. The cull is kept to meshes where this holds: every edge (by
+/// vertices with the same `f32` coordinates) used once in each direction, and every
+/// connected piece enclosing a positive volume (outward normals), by more than
+/// [`MIN_RELATIVE_VOLUME`] of its bounding box (a flat double-sided sheet is closed too).
+const MIN_RELATIVE_VOLUME: f64 = 1e-6;
+
+/// A cluster whose normals' cone reaches within this of edge-on (as `a . s`) is
+/// drawn: a margin for the rounding of the normals.
+const CONE_MARGIN: f64 = 1e-6;
 
 /// Triangles per cluster of a [`RasterMesh`]: a cluster wholly behind the z-buffer
 /// filled so far is skipped.
-pub const CLUSTER: usize = 16;
+pub const CLUSTER: usize = 32;
 
 /// Clusters whose projected box spans more lattice points than this are rasterized
 /// without an occlusion test.
@@ -126,16 +150,123 @@ impl RasterMesh {
                 ((lo + hi) / 2.0, (hi - lo) / 2.0)
             })
             .collect();
-        RasterMesh {
+        let mut mesh = RasterMesh {
             verts,
             tris: out,
             boxes,
+            cones: Vec::new(),
+        };
+        if mesh.is_closed_outward() {
+            mesh.cones = mesh.tris.chunks(CLUSTER).map(|c| mesh.cone(c)).collect();
         }
+        mesh
     }
 
     /// Number of triangles.
     pub fn triangles(&self) -> usize {
         self.tris.len()
+    }
+
+    /// Whether triangles facing away from the sensor are skipped: the mesh is closed
+    /// and each of its connected pieces faces outward (see [`MIN_RELATIVE_VOLUME`]).
+    pub fn culls_back_faces(&self) -> bool {
+        !self.cones.is_empty()
+    }
+
+    /// Every directed edge once and its reverse once; each connected piece with a
+    /// volume above [`MIN_RELATIVE_VOLUME`] of its bounding box.
+    fn is_closed_outward(&self) -> bool {
+        if self.tris.is_empty() {
+            return false;
+        }
+        // Each edge as `(lo, hi, lo is its start)`: closed when the sorted keys come in
+        // pairs, one per direction, and no key appears twice.
+        if self.verts.len() >= 1 << 31 {
+            return false;
+        }
+        let mut edges: Vec<u64> = Vec::with_capacity(3 * self.tris.len());
+        for t in &self.tris {
+            for e in 0..3 {
+                let (a, b) = (t[e], t[(e + 1) % 3]);
+                if a == b {
+                    return false;
+                }
+                let (lo, hi) = (u64::from(a.min(b)), u64::from(a.max(b)));
+                edges.push(lo << 33 | hi << 1 | u64::from(a < b));
+            }
+        }
+        edges.sort_unstable();
+        let paired = edges
+            .chunks(2)
+            .all(|p| p.len() == 2 && p[0] >> 1 == p[1] >> 1 && p[0] & 1 == 0 && p[1] & 1 == 1);
+        if !paired
+            || edges
+                .chunks(2)
+                .zip(edges.chunks(2).skip(1))
+                .any(|(p, q)| p[0] >> 1 == q[0] >> 1)
+        {
+            return false;
+        }
+        // Connected pieces (union-find over vertices), then each one's signed volume
+        // about its own bounding box's centre.
+        let mut parent: Vec<u32> = (0..self.verts.len() as u32).collect();
+        fn root(parent: &mut [u32], mut v: u32) -> u32 {
+            while parent[v as usize] != v {
+                let up = parent[parent[v as usize] as usize];
+                parent[v as usize] = up;
+                v = up;
+            }
+            v
+        }
+        for t in &self.tris {
+            for k in 1..3 {
+                let (a, b) = (root(&mut parent, t[0]), root(&mut parent, t[k]));
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+        let n = self.verts.len();
+        let (mut lo, mut hi) = (
+            vec![DVec3::splat(f64::INFINITY); n],
+            vec![DVec3::splat(f64::NEG_INFINITY); n],
+        );
+        for (v, &p) in self.verts.iter().enumerate() {
+            let r = root(&mut parent, v as u32) as usize;
+            lo[r] = lo[r].min(p);
+            hi[r] = hi[r].max(p);
+        }
+        let mut volume = vec![0.0f64; n];
+        for t in &self.tris {
+            let r = root(&mut parent, t[0]) as usize;
+            let c = (lo[r] + hi[r]) / 2.0;
+            let [a, b, d] = t.map(|k| self.verts[k as usize] - c);
+            volume[r] += a.dot(b.cross(d)) / 6.0;
+        }
+        (0..n).all(|r| {
+            let size = hi[r] - lo[r];
+            parent[r] as usize != r || volume[r] > MIN_RELATIVE_VOLUME * size.x * size.y * size.z
+        })
+    }
+
+    /// The cone of a cluster's unit normals (outward: counter-clockwise seen from
+    /// outside), as `(a, l)`: all its triangles face away from `s` when `a . s < l`.
+    fn cone(&self, c: &[[u32; 3]]) -> (DVec3, f64) {
+        let normals: Vec<DVec3> = c
+            .iter()
+            .filter_map(|t| {
+                let [a, b, d] = t.map(|k| self.verts[k as usize]);
+                (b - a).cross(d - a).try_normalize()
+            })
+            .collect();
+        let Some(axis) = normals.iter().sum::<DVec3>().try_normalize() else {
+            return (DVec3::Z, -2.0);
+        };
+        let cos = normals.iter().map(|n| n.dot(axis)).fold(1.0f64, f64::min);
+        if cos <= CONE_MARGIN {
+            return (axis, -2.0);
+        }
+        // Every normal within angle t of the axis faces away once the axis is beyond
+        // 90 degrees + t from s: a . s < cos(90 + t) = -sin t.
+        (axis, -(1.0 - cos * cos).max(0.0).sqrt() - CONE_MARGIN)
     }
 }
 
@@ -241,17 +372,29 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
             .iter()
             .map(|p| (p.dot(av) - ov, p.dot(an) - on, p.dot(grid.s))),
     );
-    // Clusters nearest first; ties in depth keep the mesh order.
+    // Clusters nearest first, less those facing away (when back faces are culled);
+    // ties in depth keep the mesh order.
     order.clear();
+    let away = |c: usize| mesh.cones.get(c).is_some_and(|&(a, l)| a.dot(grid.s) < l);
     order.extend(
         mesh.boxes
             .iter()
             .enumerate()
+            .filter(|&(c, _)| !away(c))
             .map(|(c, &(m, h))| (order_key(-(m.dot(grid.s) + h.dot(grid.s.abs()))), c as u32)),
     );
     order.sort_unstable();
     let (aav, aan) = (av.abs(), an.abs());
     let pad = 2.0 * tie_lat + 1e-9;
+    // With back faces culled: a triangle faces the sensor when its projected area is
+    // positive in a right-handed (v, n, s) frame (counter-clockwise seen from outside).
+    let front = if mesh.cones.is_empty() {
+        0.0
+    } else if grid.v.cross(grid.n).dot(grid.s) > 0.0 {
+        1.0
+    } else {
+        -1.0
+    };
     for &(key, c) in order.iter() {
         let c = c as usize;
         let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
@@ -285,15 +428,100 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
             continue;
         }
         let first = c * CLUSTER;
-        let last = (first + CLUSTER).min(mesh.tris.len());
-        for (t, idx) in mesh.tris[first..last]
-            .iter()
-            .enumerate()
-            .map(|(k, idx)| (first + k, idx))
-        {
-            draw(t, idx, xyz, grid, tie, tie_lat, (xmax, ymax), ids, depth);
+        let tris = mesh
+            .tris
+            .get(first..(first + CLUSTER).min(mesh.tris.len()))
+            .unwrap_or_default();
+        // Which triangles reach a lattice point, first for the whole cluster without a
+        // branch (a third of them do, in no predictable pattern), then drawn in order.
+        let mut todo = 0u64;
+        for (k, idx) in tris.iter().enumerate() {
+            todo |= u64::from(footprint(idx, xyz, tie_lat, (xmax, ymax), front).1) << k;
+        }
+        while todo != 0 {
+            let k = todo.trailing_zeros() as usize;
+            todo &= todo - 1;
+            if let Some(idx) = tris.get(k) {
+                draw(first + k, idx, xyz, grid, tie, tie_lat, (xmax, ymax), front, ids, depth);
+            }
         }
     }
+}
+
+/// A triangle's projected corners, the lattice range its bounding box (grown by the
+/// tie distance) spans in `f64` (`[x0, fx] x [y0, fy]`) and its projected area.
+struct Footprint {
+    p: [(f64, f64, f64); 3],
+    x0: f64,
+    y0: f64,
+    fx: f64,
+    fy: f64,
+    area: f64,
+}
+
+impl Footprint {
+    /// Whether the box holds one lattice point only, `(x0, y0)`, and it lies outside
+    /// the triangle grown by the tie distance: [`draw`] would then leave every cell as
+    /// it was (its point fails the `-near` test). Told from edge functions evaluated
+    /// from the triangle's own corners, which differ from [`Edge::eval`]'s (from the
+    /// smaller end) by rounding: a relative `1e-12` of the terms' bound is kept as a
+    /// margin, thousands of times the worst rounding, so the answer only errs towards
+    /// drawing. Without branches.
+    #[inline(always)]
+    fn misses_its_point(&self, tie_lat: f64) -> bool {
+        let single = (self.x0 == self.fx) & (self.y0 == self.fy);
+        let [p0, p1, p2] = self.p;
+        let (x, y) = (self.x0, self.y0);
+        // Counter-clockwise edge functions: the raw ones times the sign of the area.
+        let sign = if self.area < 0.0 { -1.0 } else { 1.0 };
+        let out = |a: (f64, f64, f64), b: (f64, f64, f64)| {
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let e = sign * (dx * (y - a.1) - dy * (x - a.0));
+            let len = dx.abs() + dy.abs();
+            let reach = (y - a.1).abs() + (x - a.0).abs();
+            e < -(tie_lat * len + 1e-12 * len * (4.0 + reach))
+        };
+        single & (out(p1, p2) | out(p2, p0) | out(p0, p1))
+    }
+}
+
+/// The [`Footprint`] of the triangle `idx` and whether it is drawn: its box holds a
+/// lattice point, its area is finite and non-zero and, with `front` non-zero, it
+/// faces the sensor (`front * area > 0`). Without branches.
+#[inline(always)]
+fn footprint(
+    idx: &[u32; 3],
+    xyz: &[(f64, f64, f64)],
+    tie_lat: f64,
+    (xmax, ymax): (f64, f64),
+    front: f64,
+) -> (Footprint, bool) {
+    let p = idx.map(|k| xyz.get(k as usize).copied().unwrap_or((f64::NAN, f64::NAN, f64::NAN)));
+    let [p0, p1, p2] = p;
+    // Most triangles are smaller than a cell: those around no lattice point are told
+    // in `f64` compares only (a float-to-integer conversion costs more than the rest).
+    let lo_x = max(min(min(p0.0, p1.0), p2.0) - tie_lat, 0.0);
+    let hi_x = min(max(max(p0.0, p1.0), p2.0) + tie_lat, xmax);
+    let lo_y = max(min(min(p0.1, p1.1), p2.1) - tie_lat, 0.0);
+    let hi_y = min(max(max(p0.1, p1.1), p2.1) + tie_lat, ymax);
+    // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN vertex (never in
+    // a `Scene`) gives the whole grid here and fails the area test.
+    let (fx, fy) = (floor(hi_x), floor(hi_y));
+    let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
+    let drawn = (fx >= lo_x) & (fy >= lo_y) & area.is_finite() & (area != 0.0) & (front * area >= 0.0);
+    // When drawn, 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact.
+    let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
+    (
+        Footprint {
+            p,
+            x0,
+            y0,
+            fx,
+            fy,
+            area,
+        },
+        drawn,
+    )
 }
 
 /// A `u64` whose unsigned order is [`f64::total_cmp`]'s order of `x`.
@@ -309,7 +537,8 @@ fn f64_of_key(k: u64) -> f64 {
     f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
 }
 
-/// Draws triangle `t` (vertex indices `idx` into the projected `xyz`) into the z-buffer.
+/// Draws triangle `t` (vertex indices `idx` into the projected `xyz`) into the z-buffer;
+/// with `front` non-zero, only when `front * area > 0` (it faces the sensor).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn draw(
@@ -320,31 +549,24 @@ fn draw(
     tie: f64,
     tie_lat: f64,
     (xmax, ymax): (f64, f64),
+    front: f64,
     ids: &mut [u32],
     depth: &mut [f64],
 ) {
-    let [p0, mut p1, mut p2] = idx.map(|k| xyz[k as usize]);
-    // Most triangles are smaller than a cell: skip those around no lattice point
-    // before anything else, in `f64` compares only (a float-to-integer conversion
-    // costs more than the rest of the test).
-    let lo_x = max(min(min(p0.0, p1.0), p2.0) - tie_lat, 0.0);
-    let hi_x = min(max(max(p0.0, p1.0), p2.0) + tie_lat, xmax);
-    let lo_y = max(min(min(p0.1, p1.1), p2.1) - tie_lat, 0.0);
-    let hi_y = min(max(max(p0.1, p1.1), p2.1) + tie_lat, ymax);
-    // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN vertex (never in
-    // a `Scene`) gives the whole grid here and fails the area test below.
-    let (fx, fy) = (floor(hi_x), floor(hi_y));
-    if !(fx >= lo_x && fy >= lo_y) {
+    let (f, drawn) = footprint(idx, xyz, tie_lat, (xmax, ymax), front);
+    if !drawn || f.misses_its_point(tie_lat) {
         return;
     }
-    // Now 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact, and so are the
-    // conversions of these integers.
-    let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
+    let Footprint {
+        p: [p0, mut p1, mut p2],
+        x0,
+        y0,
+        fx,
+        fy,
+        area,
+    } = f;
+    // The conversions of these integers are exact.
     let (i0, i1, k0, k1) = (index(x0), index(fx), index(y0), index(fy));
-    let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
-    if !area.is_finite() || area == 0.0 {
-        return;
-    }
     if area < 0.0 {
         std::mem::swap(&mut p1, &mut p2);
     }
@@ -472,6 +694,166 @@ mod tests {
             nv,
             nn,
         }
+    }
+
+    /// A cube of `n x n` quads a face, pushed onto the unit sphere: closed, every
+    /// triangle counter-clockwise seen from outside, normals varying within clusters.
+    fn ball(n: i32) -> Vec<Triangle> {
+        let faces: [([i32; 3], [i32; 3], [i32; 3]); 6] = [
+            ([1, 0, 0], [0, 1, 0], [0, 0, 1]),
+            ([-1, 0, 0], [0, 0, 1], [0, 1, 0]),
+            ([0, 1, 0], [0, 0, 1], [1, 0, 0]),
+            ([0, -1, 0], [1, 0, 0], [0, 0, 1]),
+            ([0, 0, 1], [1, 0, 0], [0, 1, 0]),
+            ([0, 0, -1], [0, 1, 0], [1, 0, 0]),
+        ];
+        let mut out = Vec::new();
+        for (nrm, u, w) in faces {
+            // Lattice points of the face, integers in [-n, n]: shared along cube edges.
+            let at = |i: i32, j: i32| {
+                let q: [i32; 3] = std::array::from_fn(|k| nrm[k] * n + u[k] * (2 * i - n) + w[k] * (2 * j - n));
+                let v = DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64).normalize();
+                [v.x as f32, v.y as f32, v.z as f32]
+            };
+            for i in 0..n {
+                for j in 0..n {
+                    let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                    out.push(tri(a, b, c));
+                    out.push(tri(a, c, d));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn only_closed_outward_meshes_cull_back_faces() {
+        let t = ball(4);
+        assert!(RasterMesh::new(&t).culls_back_faces());
+        // Inside out, open, or a closed sheet of no volume: drawn in full.
+        let flipped: Vec<Triangle> = t.iter().map(|x| tri(x.v0.into(), x.v2.into(), x.v1.into())).collect();
+        assert!(!RasterMesh::new(&flipped).culls_back_faces());
+        assert!(!RasterMesh::new(&t[1..]).culls_back_faces());
+        let sheet = [t[0], tri(t[0].v0.into(), t[0].v2.into(), t[0].v1.into())];
+        assert!(!RasterMesh::new(&sheet).culls_back_faces());
+        // A second piece inside out, or one triangle twice.
+        let mut two = t.clone();
+        two.extend(
+            flipped
+                .iter()
+                .map(|x| tri((x.v0 + 3.0).into(), (x.v1 + 3.0).into(), (x.v2 + 3.0).into())),
+        );
+        assert!(!RasterMesh::new(&two).culls_back_faces());
+        let mut twice = t.clone();
+        twice.push(t[5]);
+        assert!(!RasterMesh::new(&twice).culls_back_faces());
+        // Two outward pieces: culled.
+        let mut pair = t.clone();
+        pair.extend(
+            t.iter()
+                .map(|x| tri((x.v0 + 3.0).into(), (x.v1 + 3.0).into(), (x.v2 + 3.0).into())),
+        );
+        assert!(RasterMesh::new(&pair).culls_back_faces());
+    }
+
+    #[test]
+    fn culled_clusters_face_away_and_culling_keeps_every_hit() {
+        let t = ball(12);
+        let culled = RasterMesh::new(&t);
+        assert!(culled.culls_back_faces());
+        let mut full = culled.clone();
+        full.cones.clear();
+        let (mut skipped, mut differ) = (0, 0);
+        for k in 0..40 {
+            let (az, el) = (0.157 * k as f64, 0.7 * ((k % 9) as f64 / 9.0 - 0.5));
+            let s = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            let v = s.cross(DVec3::Z).normalize();
+            // Both handednesses of (v, n, s).
+            let n = if k % 2 == 0 { v.cross(s) } else { s.cross(v) };
+            for (c, &(a, l)) in culled.cones.iter().enumerate() {
+                if a.dot(s) < l {
+                    skipped += 1;
+                    for x in &t[c * CLUSTER..((c + 1) * CLUSTER).min(t.len())] {
+                        let nrm = (x.v1 - x.v0).cross(x.v2 - x.v0).as_dvec3();
+                        assert!(nrm.dot(s) < 0.0, "cluster {c} culled at {s:?}");
+                    }
+                }
+            }
+            let g = OrthoGrid {
+                s,
+                v,
+                n,
+                g_v: 0.03,
+                g_n: 0.021,
+                v0: -40.0,
+                n0: -55.0,
+                nv: 80,
+                nn: 110,
+            };
+            let (a, b) = (rasterize(&culled, &g, 1e-6), rasterize(&full, &g, 1e-6));
+            assert!(a.iter().any(|&id| id & !TIE != NO_TRIANGLE));
+            for (c, (&x, &y)) in a.iter().zip(&b).enumerate() {
+                // Where the culled z-buffer is sure, it names the full one's triangle.
+                if x & TIE == 0 {
+                    assert_eq!(x, y & !TIE, "look {k} cell {c}");
+                }
+                differ += usize::from(x != y);
+            }
+        }
+        assert!(skipped > 0);
+        // Only tie marks of hidden back faces' edges may differ.
+        assert!(differ < 40 * 80 * 110 / 50, "{differ}");
+    }
+
+    #[test]
+    fn a_triangle_said_to_miss_its_lattice_point_misses_it_exactly() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let (tie_lat, lim) = (1e-6, (4095.0, 4095.0));
+        let (mut said, mut checked) = (0, 0);
+        for k in 0..200_000 {
+            // Small triangles about a lattice point far from the origin, some with an
+            // edge through the point or within rounding of it.
+            let c = (rng.random_range(100..4000) as f64, rng.random_range(100..4000) as f64);
+            let mut v: [(f64, f64, f64); 3] = std::array::from_fn(|_| {
+                (
+                    c.0 + rng.random_range(-0.9..0.9),
+                    c.1 + rng.random_range(-0.9..0.9),
+                    0.0,
+                )
+            });
+            if k % 2 == 0 {
+                // Vertex 2 on the line from vertex 1 through the lattice point, nudged.
+                let t = rng.random_range(-1.5..-0.2);
+                let e = [0.0, 1e-15, -1e-13, 1e-9, -1e-7, 1e-6][k / 2 % 6];
+                v[2] = (c.0 + t * (v[1].0 - c.0) + e, c.1 + t * (v[1].1 - c.1), 0.0);
+            }
+            let (f, drawn) = footprint(&[0, 1, 2], &v, tie_lat, lim, 0.0);
+            if !drawn || f.x0 != f.fx || f.y0 != f.fy {
+                continue;
+            }
+            checked += 1;
+            if !f.misses_its_point(tie_lat) {
+                continue;
+            }
+            said += 1;
+            // As `draw` orients and evaluates: some edge rejects the point.
+            let [p0, mut p1, mut p2] = v;
+            if f.area < 0.0 {
+                std::mem::swap(&mut p1, &mut p2);
+            }
+            let e = [
+                Edge::new((p1.0, p1.1), (p2.0, p2.1)),
+                Edge::new((p2.0, p2.1), (p0.0, p0.1)),
+                Edge::new((p0.0, p0.1), (p1.0, p1.1)),
+            ];
+            let out = e.iter().any(|e| {
+                let near = tie_lat * (e.dx.abs() + e.dy.abs());
+                e.eval(e.row(f.y0), f.x0) < -near
+            });
+            assert!(out, "triangle {v:?}");
+        }
+        assert!(said > 10_000 && checked > said, "{said} of {checked}");
     }
 
     #[test]

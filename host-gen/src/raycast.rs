@@ -366,6 +366,8 @@ impl Scene {
             let mut scratch = cell.borrow_mut();
             rasterize_into(&self.raster, &gr.grid, gr.tie, &mut scratch);
             let (s, dir) = (gr.grid.s, -gr.grid.s);
+            out.hits
+                .reserve_exact(scratch.ids.iter().filter(|&&id| id != NO_TRIANGLE).count());
             for (c, &id) in scratch.ids.iter().enumerate() {
                 if id != NO_TRIANGLE {
                     let origin = gr.origin(c % gr.grid.nv, c / gr.grid.nv);
@@ -403,6 +405,12 @@ impl Scene {
         out.rays = gr.grid.cells();
         out.hits = rows.concat();
         out
+    }
+
+    /// Whether the z-buffer skips triangles facing away from the sensor (the mesh is
+    /// closed and faces outward: [`RasterMesh::culls_back_faces`]).
+    pub fn raster_culls_back_faces(&self) -> bool {
+        self.raster.culls_back_faces()
     }
 
     /// How many cells of the grid of `spec` for `look` the z-buffer marks as ties
