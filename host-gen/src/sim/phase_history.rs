@@ -123,8 +123,45 @@ impl Waveform {
 pub fn cis(x: f64) -> Complex64 {
     // x - 2 pi round(x / 2 pi) is as exact as x itself (its error is one ulp of x,
     // 7.5e-9 rad at the largest SAL phases) and much cheaper than fmod.
-    let (s, c) = (x - TAU * (x / TAU).round()).sin_cos();
+    let (s, c) = (x - TAU * round(x / TAU)).sin_cos();
     Complex::new(c, s)
+}
+
+/// `(cis(x), cis(-x))`, bit for bit, with one `sin_cos` when the reduced phase of `-x`
+/// is the negated reduced phase of `x` (always, unless a reduction ends exactly on 0,
+/// where IEEE subtraction gives +0 for both, or is not finite): `sin_cos` is odd (glibc computes on `|x|`
+/// and restores the sign; `inline_round_and_odd_cis` checks it).
+pub fn cis_pm(x: f64) -> (Complex64, Complex64) {
+    let a = x - TAU * round(x / TAU);
+    let b = -x - TAU * round(-x / TAU);
+    let (s, c) = a.sin_cos();
+    if a.is_finite() && b.to_bits() == (-a).to_bits() {
+        (Complex::new(c, s), Complex::new(c, -s))
+    } else {
+        (Complex::new(c, s), cis(-x))
+    }
+}
+
+/// `y.round()` (half away from zero, sign of zero kept), the same bits, inline: on the
+/// baseline x86-64 target `f64::round` is a library call, a tenth of a SAL look's
+/// preparation. Below 2^52 in magnitude `y - trunc(y)` is exact, so the fraction
+/// decides exactly; larger values, infinities and NaN are their own `round`.
+#[inline]
+fn round(y: f64) -> f64 {
+    const BIG: f64 = 4_503_599_627_370_496.0; // 2^52
+    if !(y.abs() < BIG) {
+        return y.round();
+    }
+    let t = y as i64 as f64;
+    let f = y - t;
+    let r = if f >= 0.5 {
+        t + 1.0
+    } else if f <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    };
+    r.copysign(y)
 }
 
 /// A phase history, row-major: `data[n * n_slow + m]` is frequency `n`, slow time `m`.
@@ -402,12 +439,24 @@ pub struct Columns {
     r_step: Vec<Complex32>,
     /// `b_i` in column order.
     b: Vec<f32>,
-    /// `E_col(0, m)` and its frequency step, `[col * n_slow + m]`.
-    e0: Vec<Complex32>,
-    e_step: Vec<Complex32>,
-    /// `G(n, m)`, `[n * n_slow + m]`.
+    /// `E_col(0, m)` and its frequency step, real and imaginary planes,
+    /// `[col * n_slow4 + m]`, zero past `n_slow`.
+    e0_re: Vec<f32>,
+    e0_im: Vec<f32>,
+    es_re: Vec<f32>,
+    es_im: Vec<f32>,
+    /// `G(n, m)`, `[n * n_slow4 + m]`, zero past `n_slow`.
     g: Vec<f32>,
 }
+
+/// Slow-time samples advanced together in [`Columns::synth_into`] (one SSE register);
+/// the slow-time planes are padded to a multiple of it.
+const M_LANES: usize = 4;
+
+/// Four `f32`, 16-byte aligned: the SSE2 arithmetic takes them straight from memory.
+#[derive(Clone, Copy, Default)]
+#[repr(C, align(16))]
+struct F4([f32; M_LANES]);
 
 /// Cross-range values closer than this (metres) share a column: it moves a phase by
 /// at most `2 pi 25 / (51 res) 1e-9` = 2e-8 rad.
@@ -415,6 +464,70 @@ const COLUMN_TOL: f64 = 1e-9;
 
 /// Scatterers advanced together (one lane each) in [`Columns::synth_into`].
 const COL_LANES: usize = 8;
+
+/// The scatterer indices in column order and the column starts (`col_start[c]..col_start[c
+/// + 1]`, ending with `keys.len()`) of grouping by `keys`: columns by ascending key, each
+/// column's scatterers by ascending index, exactly the order of sorting `(key, index)`
+/// pairs. A hash of the distinct keys (a ray grid has about a hundred) and a counting
+/// sort: linear in the scatterers, where the sort was the largest part of a look's
+/// preparation.
+fn group_by_key(keys: &[i64]) -> (Vec<u32>, Vec<usize>) {
+    // Open addressing on a power-of-two table kept at most half full.
+    const EMPTY: u32 = u32::MAX;
+    let mut slots: Vec<u32> = vec![EMPTY; 256];
+    let mut distinct: Vec<i64> = Vec::new();
+    let mut col_of: Vec<u32> = Vec::with_capacity(keys.len());
+    let slot = |key: i64, mask: usize| ((key as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) as usize & mask;
+    for &key in keys {
+        if 2 * (distinct.len() + 1) > slots.len() {
+            let mask = 2 * slots.len() - 1;
+            slots = vec![EMPTY; mask + 1];
+            for (id, &k) in distinct.iter().enumerate() {
+                let mut s = slot(k, mask);
+                while slots[s] != EMPTY {
+                    s = (s + 1) & mask;
+                }
+                slots[s] = id as u32;
+            }
+        }
+        let mask = slots.len() - 1;
+        let mut s = slot(key, mask);
+        let id = loop {
+            match slots[s] {
+                EMPTY => {
+                    slots[s] = distinct.len() as u32;
+                    distinct.push(key);
+                    break distinct.len() as u32 - 1;
+                }
+                id if distinct[id as usize] == key => break id,
+                _ => s = (s + 1) & mask,
+            }
+        };
+        col_of.push(id);
+    }
+    // Rank of each distinct key, then the start of each column and a stable scatter.
+    let mut by_key: Vec<u32> = (0..distinct.len() as u32).collect();
+    by_key.sort_unstable_by_key(|&id| distinct[id as usize]);
+    let mut rank = vec![0u32; distinct.len()];
+    for (r, &id) in by_key.iter().enumerate() {
+        rank[id as usize] = r as u32;
+    }
+    let mut col_start = vec![0usize; distinct.len() + 1];
+    for &id in &col_of {
+        col_start[rank[id as usize] as usize + 1] += 1;
+    }
+    for c in 0..distinct.len() {
+        col_start[c + 1] += col_start[c];
+    }
+    let mut next = col_start.clone();
+    let mut order = vec![0u32; keys.len()];
+    for (i, &id) in col_of.iter().enumerate() {
+        let c = rank[id as usize] as usize;
+        order[next[c]] = i as u32;
+        next[c] += 1;
+    }
+    (order, col_start)
+}
 
 impl Columns {
     /// Groups scatterers at `pos` with real amplitudes `amp` by cross-range.
@@ -429,23 +542,15 @@ impl Columns {
         let (s_az, c_az) = wf.az0.sin_cos();
         let s_c = DVec3::new(wf.el.cos() * c_az, wf.el.cos() * s_az, wf.el.sin());
         let cross = |h: DVec3| -h.x * s_az + h.y * c_az;
-        let mut keyed: Vec<(i64, u32)> = (0..n_scat)
-            .map(|i| ((cross(pos[i]) / COLUMN_TOL).round() as i64, i as u32))
+        let keys: Vec<i64> = pos[..n_scat]
+            .iter()
+            .map(|&h| round(cross(h) / COLUMN_TOL) as i64)
             .collect();
-        keyed.sort_unstable();
-        let mut order = Vec::with_capacity(n_scat);
-        let mut col_start = Vec::new();
-        let mut col_c = Vec::new();
-        let mut last = None;
-        for (k, &(key, i)) in keyed.iter().enumerate() {
-            if last != Some(key) {
-                last = Some(key);
-                col_c.push(cross(pos[i as usize]));
-                col_start.push(k);
-            }
-            order.push(i);
-        }
-        col_start.push(n_scat);
+        let (order, col_start) = group_by_key(&keys);
+        let col_c: Vec<f64> = col_start[..col_start.len() - 1]
+            .iter()
+            .map(|&k| cross(pos[order[k] as usize]))
+            .collect();
         let (k_first, dk) = (wf.k(0), wf.dk());
         let c32 = |z: Complex64| Complex::new(z.re as f32, z.im as f32);
         let mut r0 = Vec::with_capacity(n_scat);
@@ -463,18 +568,56 @@ impl Columns {
         // cos(mu) - 1 = -2 sin^2(mu / 2), without cancellation.
         let cos_mu1: Vec<f64> = (0..nm).map(|m| -2.0 * (0.5 * wf.mu(m)).sin().powi(2)).collect();
         let q: Vec<Complex64> = (0..nm).map(|m| cis(wf.qpe_phase(m))).collect();
-        let mut e0 = Vec::with_capacity(col_c.len() * nm);
-        let mut e_step = Vec::with_capacity(col_c.len() * nm);
-        for &c in &col_c {
+        // Slow-time samples mirrored about the centre have opposite offsets, so the
+        // column phases of `2 mc - m` are the negated phases of `m` (exactly, when
+        // `sin_mu` is odd in the last bit, which is checked here): one `cis` pair per
+        // mirrored pair of samples ([`cis_pm`]).
+        let mc = wf.mc();
+        let partner: Vec<Option<usize>> = (0..nm)
+            .map(|m| {
+                let mm = (2 * mc).checked_sub(m)?;
+                (m > mc && sin_mu[mm].to_bits() == (-sin_mu[m]).to_bits()).then_some(mm)
+            })
+            .collect();
+        let mut mirrored = vec![false; nm];
+        for &mm in partner.iter().flatten() {
+            mirrored[mm] = true;
+        }
+        let nm4 = nm.div_ceil(M_LANES) * M_LANES;
+        let mut e0_re = vec![0f32; col_c.len() * nm4];
+        let mut e0_im = vec![0f32; col_c.len() * nm4];
+        let mut es_re = vec![0f32; col_c.len() * nm4];
+        let mut es_im = vec![0f32; col_c.len() * nm4];
+        let zero = Complex::new(0.0, 0.0);
+        let mut ez = vec![(zero, zero); nm];
+        for (ci, &c) in col_c.iter().enumerate() {
             for m in 0..nm {
+                if mirrored[m] {
+                    continue;
+                }
                 let y = ct * c * sin_mu[m];
-                e0.push(c32(cis(k_first * y) * q[m]));
-                e_step.push(c32(cis(dk * y)));
+                match partner[m] {
+                    Some(mm) => {
+                        let ((a, a_neg), (d, d_neg)) = (cis_pm(k_first * y), cis_pm(dk * y));
+                        ez[m] = (a, d);
+                        ez[mm] = (a_neg, d_neg);
+                    }
+                    None => ez[m] = (cis(k_first * y), cis(dk * y)),
+                }
+            }
+            for (m, &(a, d)) in ez.iter().enumerate() {
+                let (a, d) = (c32(a * q[m]), c32(d));
+                let o = ci * nm4 + m;
+                (e0_re[o], e0_im[o], es_re[o], es_im[o]) = (a.re, a.im, d.re, d.im);
             }
         }
-        let g = (0..nf * nm)
-            .map(|o| (wf.k(o / nm) * ct * cos_mu1[o % nm]) as f32)
-            .collect();
+        let mut g = vec![0f32; nf * nm4];
+        for (n, row) in g.chunks_exact_mut(nm4).enumerate() {
+            let kn = wf.k(n);
+            for (x, &cm) in row.iter_mut().zip(&cos_mu1) {
+                *x = (kn * ct * cm) as f32;
+            }
+        }
         Self {
             n_freq: nf,
             n_slow: nm,
@@ -483,8 +626,10 @@ impl Columns {
             r0,
             r_step,
             b,
-            e0,
-            e_step,
+            e0_re,
+            e0_im,
+            es_re,
+            es_im,
             g,
         }
     }
@@ -502,86 +647,159 @@ impl Columns {
     /// The phase history for per-scatterer complex weights `w` (indexed like the
     /// scatterers given to [`Columns::new`]; missing weights count as 0), written into
     /// `out` (`n_freq * n_slow`, row-major). `scratch` is reused between calls.
+    ///
+    /// Every sum is formed in the same order as one column at a time, one group of
+    /// [`COL_LANES`] scatterers at a time would: per lane, groups in order; per sample
+    /// of `S`, columns in order. Two groups and two columns go through the loops
+    /// together only so that the accumulators are loaded and stored once for both.
     pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
         let (nf, nm) = (self.n_freq, self.n_slow);
+        let nm4 = nm.div_ceil(M_LANES) * M_LANES;
         let n_cols = self.n_cols();
-        const L: usize = COL_LANES;
         scratch.clear();
-        scratch.resize(4 * nf * (L + 1) + 4 * nm + 2 * nf * nm, 0.0);
-        let (lanes, rest) = scratch.split_at_mut(4 * nf * L);
-        let (u, rest) = rest.split_at_mut(4 * nf);
-        let (u_re, rest_u) = u.split_at_mut(nf);
-        let (u_im, rest_u) = rest_u.split_at_mut(nf);
-        let (v_re, v_im) = rest_u.split_at_mut(nf);
-        let (e, s) = rest.split_at_mut(4 * nm);
-        let (e_re, rest_e) = e.split_at_mut(nm);
-        let (e_im, rest_e) = rest_e.split_at_mut(nm);
-        let (es_re, es_im) = rest_e.split_at_mut(nm);
-        let (s_re, s_im) = s.split_at_mut(nf * nm);
-        let zero = Complex::new(0.0f32, 0.0);
-        for c in 0..n_cols {
-            // U_col(n), V_col(n): lanes of scatterers advance along frequency together,
-            // each lane accumulating on its own (vectorisable); lanes are summed in a
-            // fixed order at the end of the column.
-            lanes.fill(0.0);
-            let (lo, hi) = (self.col_start[c], self.col_start[c + 1]);
-            for k0 in (lo..hi).step_by(L) {
-                let mut tr = [0f32; L];
-                let mut ti = [0f32; L];
-                let mut sr = [0f32; L];
-                let mut si = [0f32; L];
-                let mut bl = [0f32; L];
-                for (l, k) in (k0..(k0 + L).min(hi)).enumerate() {
-                    let wi = w.get(self.order[k] as usize).copied().unwrap_or(zero);
-                    let t = wi * self.r0[k];
-                    (tr[l], ti[l]) = (t.re, t.im);
-                    (sr[l], si[l]) = (self.r_step[k].re, self.r_step[k].im);
-                    bl[l] = self.b[k];
-                }
-                for lane in lanes.chunks_exact_mut(4 * L) {
-                    let (ar, rest) = lane.split_at_mut(L);
-                    let (ai, rest) = rest.split_at_mut(L);
-                    let (br, bi) = rest.split_at_mut(L);
-                    for l in 0..L {
-                        ar[l] += tr[l];
-                        ai[l] += ti[l];
-                        br[l] += bl[l] * tr[l];
-                        bi[l] += bl[l] * ti[l];
-                        let nr = tr[l] * sr[l] - ti[l] * si[l];
-                        ti[l] = tr[l] * si[l] + ti[l] * sr[l];
-                        tr[l] = nr;
-                    }
-                }
+        scratch.resize(4 * nf * COL_LANES + 2 * nf * nm4, 0.0);
+        let (lanes, s) = scratch.split_at_mut(4 * nf * COL_LANES);
+        let (lanes, _) = lanes.as_chunks_mut::<{ 4 * COL_LANES }>();
+        let (s_re, s_im) = s.split_at_mut(nf * nm4);
+        let mut uv = vec![[F4::default(); 4]; 2 * nf];
+        let (uv_a, uv_b) = uv.split_at_mut(nf);
+        let mut c = 0;
+        while c < n_cols {
+            self.column_sums(c, w, lanes, uv_a);
+            if c + 1 < n_cols {
+                self.column_sums(c + 1, w, lanes, uv_b);
+                self.accumulate([c, c + 1], [&*uv_a, &*uv_b], s_re, s_im);
+                c += 2;
+            } else {
+                self.accumulate([c], [&*uv_a], s_re, s_im);
+                c += 1;
             }
-            for (n, lane) in lanes.chunks_exact(4 * L).enumerate() {
-                u_re[n] = lane[..L].iter().sum();
-                u_im[n] = lane[L..2 * L].iter().sum();
-                v_re[n] = lane[2 * L..3 * L].iter().sum();
-                v_im[n] = lane[3 * L..].iter().sum();
+        }
+        for (n, row) in out.chunks_exact_mut(nm).enumerate().take(nf) {
+            let (r, i) = (&s_re[n * nm4..n * nm4 + nm], &s_im[n * nm4..n * nm4 + nm]);
+            for ((o, &r), &i) in row.iter_mut().zip(r).zip(i) {
+                *o = Complex::new(r, i);
             }
-            // S(n, m) += E_col(n, m) (U_col(n) + j G(n, m) V_col(n)).
-            for m in 0..nm {
-                let (z, d) = (self.e0[c * nm + m], self.e_step[c * nm + m]);
-                (e_re[m], e_im[m], es_re[m], es_im[m]) = (z.re, z.im, d.re, d.im);
-            }
-            for n in 0..nf {
-                let (ur, ui, vr, vi) = (u_re[n], u_im[n], v_re[n], v_im[n]);
-                let g = &self.g[n * nm..(n + 1) * nm];
-                let sr = &mut s_re[n * nm..(n + 1) * nm];
-                let si = &mut s_im[n * nm..(n + 1) * nm];
-                for m in 0..nm {
-                    let xr = ur - g[m] * vi;
-                    let xi = ui + g[m] * vr;
-                    let (er, ei) = (e_re[m], e_im[m]);
-                    sr[m] += er * xr - ei * xi;
-                    si[m] += er * xi + ei * xr;
-                    e_re[m] = er * es_re[m] - ei * es_im[m];
-                    e_im[m] = er * es_im[m] + ei * es_re[m];
+        }
+    }
+
+    /// `U_col(n)`, `V_col(n)` of column `c` into `uv[n]` (`[U.re, U.im, V.re, V.im]`,
+    /// each splat over [`M_LANES`]): lanes of scatterers advance along frequency
+    /// together, each lane accumulating on its own (vectorisable); lanes are summed in a
+    /// fixed order at the end of the column.
+    fn column_sums(&self, c: usize, w: &[Complex32], lanes: &mut [[f32; 4 * COL_LANES]], uv: &mut [[F4; 4]]) {
+        const L: usize = COL_LANES;
+        lanes.iter_mut().for_each(|x| *x = [0.0; 4 * L]);
+        let (lo, hi) = (self.col_start[c], self.col_start[c + 1]);
+        // Each half of the lanes on its own (four lanes, one SSE register per plane), two
+        // groups per pass: the accumulators are loaded and stored once for both.
+        for half in 0..L / M_LANES {
+            let mut k0 = lo;
+            while k0 < hi {
+                if k0 + L < hi {
+                    self.group_pass::<2>(k0, hi, half * M_LANES, w, lanes);
+                    k0 += 2 * L;
+                } else {
+                    self.group_pass::<1>(k0, hi, half * M_LANES, w, lanes);
+                    k0 += L;
                 }
             }
         }
-        for ((o, &r), &i) in out.iter_mut().zip(s_re.iter()).zip(s_im.iter()) {
-            *o = Complex::new(r, i);
+        for (acc, x) in lanes.iter().zip(uv.iter_mut()) {
+            let sum = |j: usize| F4([acc[j * L..(j + 1) * L].iter().sum(); M_LANES]);
+            *x = [sum(0), sum(1), sum(2), sum(3)];
+        }
+    }
+
+    /// Adds lanes `l0..l0 + M_LANES` of `G` consecutive groups of [`COL_LANES`]
+    /// scatterers from `k0` (those below `hi`; missing ones are zero) to the lane
+    /// accumulators, group by group for every lane and frequency.
+    #[inline(always)]
+    fn group_pass<const G: usize>(
+        &self,
+        k0: usize,
+        hi: usize,
+        l0: usize,
+        w: &[Complex32],
+        lanes: &mut [[f32; 4 * COL_LANES]],
+    ) {
+        const L: usize = COL_LANES;
+        const J: usize = M_LANES;
+        let zero = Complex::new(0.0f32, 0.0);
+        let mut tr = [[0f32; J]; G];
+        let mut ti = [[0f32; J]; G];
+        let mut sr = [F4::default(); G];
+        let mut si = [F4::default(); G];
+        let mut bl = [F4::default(); G];
+        for g in 0..G {
+            let first = k0 + g * L + l0;
+            for (l, k) in (first..(first + J).min(hi)).enumerate() {
+                let wi = w.get(self.order[k] as usize).copied().unwrap_or(zero);
+                let t = wi * self.r0[k];
+                (tr[g][l], ti[g][l]) = (t.re, t.im);
+                (sr[g].0[l], si[g].0[l]) = (self.r_step[k].re, self.r_step[k].im);
+                bl[g].0[l] = self.b[k];
+            }
+        }
+        for acc in lanes.iter_mut() {
+            for g in 0..G {
+                for l in 0..J {
+                    acc[l0 + l] += tr[g][l];
+                    acc[L + l0 + l] += ti[g][l];
+                    acc[2 * L + l0 + l] += bl[g].0[l] * tr[g][l];
+                    acc[3 * L + l0 + l] += bl[g].0[l] * ti[g][l];
+                }
+            }
+            for g in 0..G {
+                for l in 0..J {
+                    let nr = tr[g][l] * sr[g].0[l] - ti[g][l] * si[g].0[l];
+                    ti[g][l] = tr[g][l] * si[g].0[l] + ti[g][l] * sr[g].0[l];
+                    tr[g][l] = nr;
+                }
+            }
+        }
+    }
+
+    /// `S(n, m) += E_col(n, m) (U_col(n) + j G(n, m) V_col(n))` for the `C` columns
+    /// `cols` in order, [`M_LANES`] slow-time samples at a time with their `E_col`
+    /// recursions held in registers along frequency.
+    #[inline(always)]
+    fn accumulate<const C: usize>(&self, cols: [usize; C], uv: [&[[F4; 4]]; C], s_re: &mut [f32], s_im: &mut [f32]) {
+        const J: usize = M_LANES;
+        let nf = self.n_freq;
+        let nm4 = self.n_slow.div_ceil(J) * J;
+        let at = |v: &[f32], o: usize| -> [f32; J] { v[o..o + J].try_into().unwrap_or([0.0; J]) };
+        let uv = uv.map(|u| &u[..nf]);
+        for m0 in (0..nm4).step_by(J) {
+            let mut er = [[0f32; J]; C];
+            let mut ei = [[0f32; J]; C];
+            let mut esr = [[0f32; J]; C];
+            let mut esi = [[0f32; J]; C];
+            for (k, &c) in cols.iter().enumerate() {
+                let o = c * nm4 + m0;
+                (er[k], ei[k]) = (at(&self.e0_re, o), at(&self.e0_im, o));
+                (esr[k], esi[k]) = (at(&self.es_re, o), at(&self.es_im, o));
+            }
+            for n in 0..nf {
+                let o = n * nm4 + m0;
+                let g = at(&self.g, o);
+                let mut sr = at(s_re, o);
+                let mut si = at(s_im, o);
+                for k in 0..C {
+                    let [F4(ur), F4(ui), F4(vr), F4(vi)] = uv[k][n];
+                    for j in 0..J {
+                        let xr = ur[j] - g[j] * vi[j];
+                        let xi = ui[j] + g[j] * vr[j];
+                        let (a, b) = (er[k][j], ei[k][j]);
+                        sr[j] += a * xr - b * xi;
+                        si[j] += a * xi + b * xr;
+                        er[k][j] = a * esr[k][j] - b * esi[k][j];
+                        ei[k][j] = a * esi[k][j] + b * esr[k][j];
+                    }
+                }
+                s_re[o..o + J].copy_from_slice(&sr);
+                s_im[o..o + J].copy_from_slice(&si);
+            }
         }
     }
 
@@ -609,6 +827,92 @@ mod tests {
         assert!((wf.df * 51.0 - 749.48e6).abs() < 0.01e6);
         assert!((wf.daz * 51.0 - 3.921e-6).abs() < 0.001e-6);
         assert!((wf.dk() - std::f64::consts::TAU / (51.0 * 0.2)).abs() < 1e-9);
+    }
+
+    /// `group_by_key` orders exactly as sorting `(key, index)` pairs did: ray-grid-like
+    /// keys (few columns, rounding neighbours), all-distinct keys (table regrowth),
+    /// extremes and the empty set.
+    #[test]
+    fn grouping_matches_the_sort() {
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut sets: Vec<Vec<i64>> = vec![Vec::new(), vec![i64::MIN, i64::MAX, 0, -1, i64::MAX, 0]];
+        sets.push(
+            (0..5000)
+                .map(|_| (next() % 97) as i64 * 70_000_000 - 3_000_000_000)
+                .collect(),
+        );
+        sets.push(
+            (0..5000)
+                .map(|_| (next() % 97) as i64 * 7 + (next() % 2) as i64)
+                .collect(),
+        );
+        sets.push((0..3000).map(|_| next() as i64).collect());
+        for keys in &sets {
+            let mut pairs: Vec<(i64, u32)> = keys.iter().enumerate().map(|(i, &k)| (k, i as u32)).collect();
+            pairs.sort_unstable();
+            let (order, col_start) = group_by_key(keys);
+            assert_eq!(order, pairs.iter().map(|p| p.1).collect::<Vec<_>>());
+            let mut starts: Vec<usize> = (0..pairs.len())
+                .filter(|&k| k == 0 || pairs[k].0 != pairs[k - 1].0)
+                .collect();
+            starts.push(keys.len());
+            assert_eq!(col_start, starts);
+        }
+    }
+
+    /// `round` is `f64::round` bit for bit, and `cis_pm` is `(cis(x), cis(-x))` bit for
+    /// bit (`Columns::new` relies on it for mirrored slow-time samples).
+    #[test]
+    fn inline_round_and_odd_cis() {
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let specials = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -2.5,
+            0.499_999_999_999_999_94,
+            -0.499_999_999_999_999_94,
+            4_503_599_627_370_495.5,
+            4_503_599_627_370_496.0,
+            -9.3e18,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+        ];
+        for &y in &specials {
+            assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
+        }
+        for i in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let u = (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            let y = u * [1.0, 7.0, 1e3, 6e7, 1e16][i % 5];
+            assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
+            let (a, b) = cis_pm(y);
+            let bits = |z: Complex64| (z.re.to_bits(), z.im.to_bits());
+            assert_eq!((bits(a), bits(b)), (bits(cis(y)), bits(cis(-y))), "cis_pm({y:e})");
+        }
+        for y in [0.0, -0.0, TAU, -TAU, 1.4229499255407953e15] {
+            let (a, b) = cis_pm(y);
+            let bits = |z: Complex64| (z.re.to_bits(), z.im.to_bits());
+            assert_eq!((bits(a), bits(b)), (bits(cis(y)), bits(cis(-y))), "cis_pm({y:e})");
+        }
+        // NaN signs are not specified; both are NaN.
+        for y in [f64::INFINITY, f64::NAN] {
+            let (a, b) = cis_pm(y);
+            assert!(a.re.is_nan() && a.im.is_nan() && b.re.is_nan() && b.im.is_nan());
+        }
     }
 
     #[test]
