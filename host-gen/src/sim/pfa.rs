@@ -129,35 +129,42 @@ impl Pfa {
         let (nc, mc) = ((nf - 1) / 2, (nm - 1) / 2);
         let (pc, qc) = ((pf - 1) / 2, (pm - 1) / 2);
         let norm = 1.0 / (nf * nm) as f64;
-        // Slow time first: row n of S -> buf[(m - mc) mod P_m] -> FFT -> out[(q - qc) mod P_m].
+        // Slow time first: row n of S -> row[(m - mc) mod P_m] -> FFT -> out[(q - qc) mod P_m].
+        // Rows are rotated by slice copies and transformed in one batched call (rustfft
+        // runs the same algorithm on each `P_m` chunk, so the bits are those of one call
+        // per row).
         let mut tmp = vec![zero; nf * pm];
-        let mut buf = vec![zero; pm];
         let mut scratch = vec![
             zero;
             self.fwd_m
                 .get_inplace_scratch_len()
                 .max(self.inv_f.get_inplace_scratch_len())
         ];
-        for n in 0..nf {
-            buf.iter_mut().for_each(|x| *x = zero);
-            for m in 0..nm {
-                buf[(m + pm - mc) % pm] = ph.data[n * nm + m] * norm;
+        for (row, src) in tmp.chunks_exact_mut(pm).zip(ph.data.chunks_exact(nm)) {
+            let (before, after) = src.split_at(mc);
+            for (d, &x) in row.iter_mut().zip(after) {
+                *d = x * norm;
             }
-            self.fwd_m.process_with_scratch(&mut buf, &mut scratch);
-            buf.rotate_right(qc);
-            tmp[n * pm..(n + 1) * pm].copy_from_slice(&buf);
+            for (d, &x) in row[pm - mc..].iter_mut().zip(before) {
+                *d = x * norm;
+            }
         }
-        // Then frequency, per output column.
-        let mut col = vec![zero; pf];
-        for q in 0..pm {
-            col.iter_mut().for_each(|x| *x = zero);
-            for n in 0..nf {
-                col[(n + pf - nc) % pf] = tmp[n * pm + q];
+        self.fwd_m.process_with_scratch(&mut tmp, &mut scratch);
+        // Then frequency, per output column: column q of the rotated rows, placed at
+        // (n - nc) mod P_f.
+        let q_at: Vec<usize> = (0..pm).map(|q| ((q + qc) % pm) * pf).collect();
+        let p_at: Vec<usize> = (0..pf).map(|p| ((p + pc) % pf) * pm).collect();
+        let mut cols = vec![zero; pm * pf];
+        for (n, row) in tmp.chunks_exact(pm).enumerate() {
+            let p = (n + pf - nc) % pf;
+            for (&o, &x) in q_at.iter().zip(row) {
+                cols[o + p] = x;
             }
-            self.inv_f.process_with_scratch(&mut col, &mut scratch);
-            col.rotate_right(pc);
-            for p in 0..pf {
-                img[p * pm + q] = col[p];
+        }
+        self.inv_f.process_with_scratch(&mut cols, &mut scratch);
+        for (q, col) in cols.chunks_exact(pf).enumerate() {
+            for (&o, &x) in p_at.iter().zip(col) {
+                img[o + q] = x;
             }
         }
         img
