@@ -445,7 +445,8 @@ pub struct Columns {
     e0_im: Vec<f32>,
     es_re: Vec<f32>,
     es_im: Vec<f32>,
-    /// `G(n, m)`, `[n * n_slow4 + m]`, zero past `n_slow`.
+    /// `G(n, m)` in blocks of [`M_LANES`] slow-time samples, `[((m / 4) * n_freq + n) * 4
+    /// + m % 4]`, zero past `n_slow`.
     g: Vec<f32>,
 }
 
@@ -612,10 +613,10 @@ impl Columns {
             }
         }
         let mut g = vec![0f32; nf * nm4];
-        for (n, row) in g.chunks_exact_mut(nm4).enumerate() {
+        for n in 0..nf {
             let kn = wf.k(n);
-            for (x, &cm) in row.iter_mut().zip(&cos_mu1) {
-                *x = (kn * ct * cm) as f32;
+            for (m, &cm) in cos_mu1.iter().enumerate() {
+                g[((m / M_LANES) * nf + n) * M_LANES + m % M_LANES] = (kn * ct * cm) as f32;
             }
         }
         Self {
@@ -661,33 +662,42 @@ impl Columns {
         let (lanes, s) = scratch.split_at_mut(4 * nf * COL_LANES);
         let (lanes, _) = lanes.as_chunks_mut::<{ 4 * COL_LANES }>();
         let (s_re, s_im) = s.split_at_mut(nf * nm4);
-        let mut uv = vec![[F4::default(); 4]; 2 * nf];
-        let (uv_a, uv_b) = uv.split_at_mut(nf);
+        let (s_re, _) = s_re.as_chunks_mut::<M_LANES>();
+        let (s_im, _) = s_im.as_chunks_mut::<M_LANES>();
+        let mut uv = vec![[[F4::default(); 4]; 2]; nf];
         let mut c = 0;
         while c < n_cols {
-            self.column_sums(c, w, lanes, uv_a);
+            self.column_sums(c, w, lanes, &mut uv, 0);
             if c + 1 < n_cols {
-                self.column_sums(c + 1, w, lanes, uv_b);
-                self.accumulate([c, c + 1], [&*uv_a, &*uv_b], s_re, s_im);
+                self.column_sums(c + 1, w, lanes, &mut uv, 1);
+                self.accumulate([c, c + 1], &uv, s_re, s_im);
                 c += 2;
             } else {
-                self.accumulate([c], [&*uv_a], s_re, s_im);
+                self.accumulate([c], &uv, s_re, s_im);
                 c += 1;
             }
         }
+        // S is held in blocks of M_LANES slow-time samples, `[(m / 4) * n_freq + n][m % 4]`.
         for (n, row) in out.chunks_exact_mut(nm).enumerate().take(nf) {
-            let (r, i) = (&s_re[n * nm4..n * nm4 + nm], &s_im[n * nm4..n * nm4 + nm]);
-            for ((o, &r), &i) in row.iter_mut().zip(r).zip(i) {
-                *o = Complex::new(r, i);
+            for (m, o) in row.iter_mut().enumerate() {
+                let (k, j) = ((m / M_LANES) * nf + n, m % M_LANES);
+                *o = Complex::new(s_re[k][j], s_im[k][j]);
             }
         }
     }
 
-    /// `U_col(n)`, `V_col(n)` of column `c` into `uv[n]` (`[U.re, U.im, V.re, V.im]`,
+    /// `U_col(n)`, `V_col(n)` of column `c` into `uv[n][slot]` (`[U.re, U.im, V.re, V.im]`,
     /// each splat over [`M_LANES`]): lanes of scatterers advance along frequency
     /// together, each lane accumulating on its own (vectorisable); lanes are summed in a
     /// fixed order at the end of the column.
-    fn column_sums(&self, c: usize, w: &[Complex32], lanes: &mut [[f32; 4 * COL_LANES]], uv: &mut [[F4; 4]]) {
+    fn column_sums(
+        &self,
+        c: usize,
+        w: &[Complex32],
+        lanes: &mut [[f32; 4 * COL_LANES]],
+        uv: &mut [[[F4; 4]; 2]],
+        slot: usize,
+    ) {
         const L: usize = COL_LANES;
         lanes.iter_mut().for_each(|x| *x = [0.0; 4 * L]);
         let (lo, hi) = (self.col_start[c], self.col_start[c + 1]);
@@ -707,7 +717,7 @@ impl Columns {
         }
         for (acc, x) in lanes.iter().zip(uv.iter_mut()) {
             let sum = |j: usize| F4([acc[j * L..(j + 1) * L].iter().sum(); M_LANES]);
-            *x = [sum(0), sum(1), sum(2), sum(3)];
+            x[slot] = [sum(0), sum(1), sum(2), sum(3)];
         }
     }
 
@@ -761,32 +771,44 @@ impl Columns {
     }
 
     /// `S(n, m) += E_col(n, m) (U_col(n) + j G(n, m) V_col(n))` for the `C` columns
-    /// `cols` in order, [`M_LANES`] slow-time samples at a time with their `E_col`
-    /// recursions held in registers along frequency.
+    /// `cols` in order (their sums in `uv[n][0..C]`), [`M_LANES`] slow-time samples at
+    /// a time with their `E_col` recursions held in registers along frequency. `S` and
+    /// `G` are in blocks of `M_LANES` samples, so each block runs over contiguous rows.
     #[inline(always)]
-    fn accumulate<const C: usize>(&self, cols: [usize; C], uv: [&[[F4; 4]]; C], s_re: &mut [f32], s_im: &mut [f32]) {
+    fn accumulate<const C: usize>(
+        &self,
+        cols: [usize; C],
+        uv: &[[[F4; 4]; 2]],
+        s_re: &mut [[f32; M_LANES]],
+        s_im: &mut [[f32; M_LANES]],
+    ) {
         const J: usize = M_LANES;
         let nf = self.n_freq;
-        let nm4 = self.n_slow.div_ceil(J) * J;
-        let at = |v: &[f32], o: usize| -> [f32; J] { v[o..o + J].try_into().unwrap_or([0.0; J]) };
-        let uv = uv.map(|u| &u[..nf]);
-        for m0 in (0..nm4).step_by(J) {
+        let q = self.n_slow.div_ceil(J);
+        let (g4, _) = self.g.as_chunks::<J>();
+        let at = |v: &[f32], o: usize| v.as_chunks::<J>().0.get(o).copied().unwrap_or([0.0; J]);
+        for (mq, ((g, sr), si)) in g4
+            .chunks_exact(nf)
+            .zip(s_re.chunks_exact_mut(nf))
+            .zip(s_im.chunks_exact_mut(nf))
+            .enumerate()
+            .take(q)
+        {
             let mut er = [[0f32; J]; C];
             let mut ei = [[0f32; J]; C];
             let mut esr = [[0f32; J]; C];
             let mut esi = [[0f32; J]; C];
             for (k, &c) in cols.iter().enumerate() {
-                let o = c * nm4 + m0;
+                let o = c * q + mq;
                 (er[k], ei[k]) = (at(&self.e0_re, o), at(&self.e0_im, o));
                 (esr[k], esi[k]) = (at(&self.es_re, o), at(&self.es_im, o));
             }
-            for n in 0..nf {
-                let o = n * nm4 + m0;
-                let g = at(&self.g, o);
-                let mut sr = at(s_re, o);
-                let mut si = at(s_im, o);
+            for (((&g, s_r), s_i), uvn) in g.iter().zip(sr.iter_mut()).zip(si.iter_mut()).zip(uv) {
+                // Local copies: through the references the compiler no longer
+                // vectorises the four samples.
+                let (mut sr, mut si) = (*s_r, *s_i);
                 for k in 0..C {
-                    let [F4(ur), F4(ui), F4(vr), F4(vi)] = uv[k][n];
+                    let [F4(ur), F4(ui), F4(vr), F4(vi)] = uvn[k];
                     for j in 0..J {
                         let xr = ur[j] - g[j] * vi[j];
                         let xi = ui[j] + g[j] * vr[j];
@@ -797,8 +819,7 @@ impl Columns {
                         ei[k][j] = a * esi[k][j] + b * esr[k][j];
                     }
                 }
-                s_re[o..o + J].copy_from_slice(&sr);
-                s_im[o..o + J].copy_from_slice(&si);
+                (*s_r, *s_i) = (sr, si);
             }
         }
     }
