@@ -699,20 +699,21 @@ impl Columns {
         slot: usize,
     ) {
         const L: usize = COL_LANES;
-        lanes.iter_mut().for_each(|x| *x = [0.0; 4 * L]);
         let (lo, hi) = (self.col_start[c], self.col_start[c + 1]);
         // Each half of the lanes on its own (four lanes, one SSE register per plane), two
         // groups per pass: the accumulators are loaded and stored once for both.
         for half in 0..L / M_LANES {
+            // The first pass starts the accumulators from 0.0 itself (no separate fill).
+            let l0 = half * M_LANES;
             let mut k0 = lo;
-            while k0 < hi {
-                if k0 + L < hi {
-                    self.group_pass::<2>(k0, hi, half * M_LANES, w, lanes);
-                    k0 += 2 * L;
-                } else {
-                    self.group_pass::<1>(k0, hi, half * M_LANES, w, lanes);
-                    k0 += L;
+            while k0 < hi || k0 == lo {
+                match (k0 == lo, k0 + L < hi) {
+                    (true, true) => self.group_pass::<2, true>(k0, hi, l0, w, lanes),
+                    (true, false) => self.group_pass::<1, true>(k0, hi, l0, w, lanes),
+                    (false, true) => self.group_pass::<2, false>(k0, hi, l0, w, lanes),
+                    (false, false) => self.group_pass::<1, false>(k0, hi, l0, w, lanes),
                 }
+                k0 += if k0 + L < hi { 2 * L } else { L };
             }
         }
         for (acc, x) in lanes.iter().zip(uv.iter_mut()) {
@@ -723,9 +724,10 @@ impl Columns {
 
     /// Adds lanes `l0..l0 + M_LANES` of `G` consecutive groups of [`COL_LANES`]
     /// scatterers from `k0` (those below `hi`; missing ones are zero) to the lane
-    /// accumulators, group by group for every lane and frequency.
+    /// accumulators, group by group for every lane and frequency; with `INIT` the
+    /// accumulators start from 0.0 (the column's first pass).
     #[inline(always)]
-    fn group_pass<const G: usize>(
+    fn group_pass<const G: usize, const INIT: bool>(
         &self,
         k0: usize,
         hi: usize,
@@ -752,6 +754,11 @@ impl Columns {
             }
         }
         for acc in lanes.iter_mut() {
+            if INIT {
+                for plane in 0..4 {
+                    acc[plane * L + l0..plane * L + l0 + J].fill(0.0);
+                }
+            }
             for g in 0..G {
                 for l in 0..J {
                     acc[l0 + l] += tr[g][l];
