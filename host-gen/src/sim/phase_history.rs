@@ -149,19 +149,20 @@ pub fn cis_pm(x: f64) -> (Complex64, Complex64) {
 #[inline]
 fn round(y: f64) -> f64 {
     const BIG: f64 = 4_503_599_627_370_496.0; // 2^52
-    if !(y.abs() < BIG) {
-        return y.round();
+    // Written so that NaN takes the library path too.
+    if y.abs() < BIG {
+        let t = y as i64 as f64;
+        let f = y - t;
+        let r = if f >= 0.5 {
+            t + 1.0
+        } else if f <= -0.5 {
+            t - 1.0
+        } else {
+            t
+        };
+        return r.copysign(y);
     }
-    let t = y as i64 as f64;
-    let f = y - t;
-    let r = if f >= 0.5 {
-        t + 1.0
-    } else if f <= -0.5 {
-        t - 1.0
-    } else {
-        t
-    };
-    r.copysign(y)
+    y.round()
 }
 
 /// A phase history, row-major: `data[n * n_slow + m]` is frequency `n`, slow time `m`.
@@ -466,8 +467,8 @@ const COLUMN_TOL: f64 = 1e-9;
 /// Scatterers advanced together (one lane each) in [`Columns::synth_into`].
 const COL_LANES: usize = 8;
 
-/// The scatterer indices in column order and the column starts (`col_start[c]..col_start[c
-/// + 1]`, ending with `keys.len()`) of grouping by `keys`: columns by ascending key, each
+/// The scatterer indices in column order and the column starts (column `c` is
+/// `col_start[c]..col_start[c + 1]`, the last entry `keys.len()`) of grouping by `keys`: columns by ascending key, each
 /// column's scatterers by ascending index, exactly the order of sorting `(key, index)`
 /// pairs. A hash of the distinct keys (a ray grid has about a hundred) and a counting
 /// sort: linear in the scatterers, where the sort was the largest part of a look's
