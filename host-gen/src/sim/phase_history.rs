@@ -944,6 +944,159 @@ mod tests {
         }
     }
 
+    /// The grouped factors and history as `Columns` formed them before the speed-up
+    /// (sorted `(key, index)` pairs, `f64::round`, one `cis` pair per column and
+    /// sample, one column and one group of lanes at a time), for the bit-for-bit
+    /// comparison below.
+    fn reference_columns(pos: &[DVec3], amp: &[f64], wf: &Waveform, w: &[Complex32]) -> (Vec<u32>, Vec<Complex32>) {
+        let n_scat = pos.len().min(amp.len());
+        let (nf, nm) = (wf.n_freq, wf.n_slow);
+        let (s_az, c_az) = wf.az0.sin_cos();
+        let s_c = DVec3::new(wf.el.cos() * c_az, wf.el.cos() * s_az, wf.el.sin());
+        let cross = |h: DVec3| -h.x * s_az + h.y * c_az;
+        let cis_old = |x: f64| {
+            let (s, c) = (x - TAU * (x / TAU).round()).sin_cos();
+            Complex::new(c, s)
+        };
+        let mut keyed: Vec<(i64, u32)> = (0..n_scat)
+            .map(|i| ((cross(pos[i]) / COLUMN_TOL).round() as i64, i as u32))
+            .collect();
+        keyed.sort_unstable();
+        let (mut order, mut col_start, mut col_c, mut last) = (Vec::new(), Vec::new(), Vec::new(), None);
+        for (k, &(key, i)) in keyed.iter().enumerate() {
+            if last != Some(key) {
+                last = Some(key);
+                col_c.push(cross(pos[i as usize]));
+                col_start.push(k);
+            }
+            order.push(i);
+        }
+        col_start.push(n_scat);
+        let (k_first, dk) = (wf.k(0), wf.dk());
+        let c32 = |z: Complex64| Complex::new(z.re as f32, z.im as f32);
+        let (mut r0, mut r_step, mut b) = (Vec::new(), Vec::new(), Vec::new());
+        for &i in &order {
+            let h = pos[i as usize];
+            let x = h.dot(s_c);
+            r0.push(c32(cis_old(k_first * x) * amp[i as usize]));
+            r_step.push(c32(cis_old(dk * x)));
+            b.push((h.x * c_az + h.y * s_az) as f32);
+        }
+        let ct = wf.el.cos();
+        let sin_mu: Vec<f64> = (0..nm).map(|m| wf.mu(m).sin()).collect();
+        let cos_mu1: Vec<f64> = (0..nm).map(|m| -2.0 * (0.5 * wf.mu(m)).sin().powi(2)).collect();
+        let q: Vec<Complex64> = (0..nm).map(|m| cis_old(wf.qpe_phase(m))).collect();
+        let (mut e0, mut e_step) = (Vec::new(), Vec::new());
+        for &c in &col_c {
+            for m in 0..nm {
+                let y = ct * c * sin_mu[m];
+                e0.push(c32(cis_old(k_first * y) * q[m]));
+                e_step.push(c32(cis_old(dk * y)));
+            }
+        }
+        let g: Vec<f32> = (0..nf * nm)
+            .map(|o| (wf.k(o / nm) * ct * cos_mu1[o % nm]) as f32)
+            .collect();
+        const L: usize = COL_LANES;
+        let zero = Complex::new(0.0f32, 0.0);
+        let mut s = vec![zero; nf * nm];
+        for c in 0..col_c.len() {
+            let mut lanes = vec![[0f32; 4 * L]; nf];
+            let (lo, hi) = (col_start[c], col_start[c + 1]);
+            for k0 in (lo..hi).step_by(L) {
+                let (mut tr, mut ti, mut sr, mut si, mut bl) = ([0f32; L], [0f32; L], [0f32; L], [0f32; L], [0f32; L]);
+                for (l, k) in (k0..(k0 + L).min(hi)).enumerate() {
+                    let t = w.get(order[k] as usize).copied().unwrap_or(zero) * r0[k];
+                    (tr[l], ti[l], sr[l], si[l], bl[l]) = (t.re, t.im, r_step[k].re, r_step[k].im, b[k]);
+                }
+                for acc in lanes.iter_mut() {
+                    for l in 0..L {
+                        acc[l] += tr[l];
+                        acc[L + l] += ti[l];
+                        acc[2 * L + l] += bl[l] * tr[l];
+                        acc[3 * L + l] += bl[l] * ti[l];
+                        let nr = tr[l] * sr[l] - ti[l] * si[l];
+                        ti[l] = tr[l] * si[l] + ti[l] * sr[l];
+                        tr[l] = nr;
+                    }
+                }
+            }
+            let mut e: Vec<Complex32> = e0[c * nm..(c + 1) * nm].to_vec();
+            for (n, acc) in lanes.iter().enumerate() {
+                let sum = |j: usize| acc[j * L..(j + 1) * L].iter().sum::<f32>();
+                let (ur, ui, vr, vi) = (sum(0), sum(1), sum(2), sum(3));
+                for m in 0..nm {
+                    let gm = g[n * nm + m];
+                    let (xr, xi) = (ur - gm * vi, ui + gm * vr);
+                    let (er, ei) = (e[m].re, e[m].im);
+                    let d = e_step[c * nm + m];
+                    s[n * nm + m].re += er * xr - ei * xi;
+                    s[n * nm + m].im += er * xi + ei * xr;
+                    e[m] = Complex::new(er * d.re - ei * d.im, er * d.im + ei * d.re);
+                }
+            }
+        }
+        (order, s)
+    }
+
+    /// `Columns` gives the same bits as the reference on odd and even history sizes
+    /// (mirrored samples with and without a centre, slow time not a multiple of the
+    /// SSE width), single-scatterer and partial-group columns, an odd and an even
+    /// column count, and weights missing for some scatterers.
+    #[test]
+    fn columns_match_the_reference_bit_for_bit() {
+        let mut x: u64 = 0x0123_4567_89ab_cdef;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for (k, &(nf, nm, n_cols, qpe)) in [
+            (51, 51, 59, 0.0),
+            (2, 2, 1, 0.5),
+            (7, 5, 4, 2.0),
+            (64, 63, 12, 0.0),
+            (33, 64, 7, 1.0),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let look = Look::new(17.0 + 40.0 * k as f64, 11.0 + 7.0 * k as f64);
+            let wf = Waveform::new(look, 1.5e-6, 0.2, nf, nm, qpe);
+            let mut pos = Vec::new();
+            for c in 0..n_cols {
+                // Column sizes 1, 3, 8, 9, 16, 17, ... (partial groups, exact groups).
+                let size = [1, 3, 8, 9, 16, 17, 40, 70][c % 8];
+                let cc = (c as f64 - n_cols as f64 / 2.0) * 0.07;
+                for _ in 0..size {
+                    let p = DVec3::new(4.0 * next() - 2.0, 4.0 * next() - 2.0, 2.0 * next());
+                    pos.push(p + (cc - p.dot(look.v())) * look.v());
+                }
+            }
+            // Interleave the columns as a ray grid's row-major hits do.
+            let n = pos.len();
+            let perm: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
+            let pos: Vec<DVec3> = if n % 7919 == 0 {
+                pos
+            } else {
+                perm.iter().map(|&i| pos[i]).collect()
+            };
+            let amp: Vec<f64> = (0..n).map(|_| 0.2 + next()).collect();
+            let w: Vec<Complex32> = (0..n.saturating_sub(2))
+                .map(|_| Complex::new(next() as f32 - 0.5, next() as f32 - 0.5))
+                .collect();
+            let cols = Columns::new(&pos, &amp, &wf);
+            assert_eq!(cols.n_cols(), n_cols, "{nf} x {nm}");
+            let (order, want) = reference_columns(&pos, &amp, &wf, &w);
+            assert_eq!(cols.order, order);
+            let mut got = vec![Complex::new(0.0f32, 0.0); nf * nm];
+            cols.synth_into(&w, &mut Vec::new(), &mut got);
+            let bits = |v: &[Complex32]| v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{nf} x {nm}, {n_cols} columns");
+        }
+    }
+
     #[test]
     fn separable_matches_exact_for_sal() {
         let wf = Waveform::new(Look::new(33.0, 17.0), 1.5e-6, 0.2, 51, 51, 1.0);
