@@ -144,22 +144,17 @@ pub fn cis_pm(x: f64) -> (Complex64, Complex64) {
 
 /// `y.round()` (half away from zero, sign of zero kept), the same bits, inline: on the
 /// baseline x86-64 target `f64::round` is a library call, a tenth of a SAL look's
-/// preparation. Below 2^52 in magnitude `y - trunc(y)` is exact, so the fraction
-/// decides exactly; larger values, infinities and NaN are their own `round`.
+/// preparation. Below 2^52 in magnitude, `(|y| + 2^52) - 2^52` is `|y|` rounded to the
+/// nearest integer, ties to even, exactly; a tie rounded down is then moved up. Larger
+/// values, infinities and NaN are their own `round`.
 #[inline]
 fn round(y: f64) -> f64 {
     const BIG: f64 = 4_503_599_627_370_496.0; // 2^52
+    let a = y.abs();
     // Written so that NaN takes the library path too.
-    if y.abs() < BIG {
-        let t = y as i64 as f64;
-        let f = y - t;
-        let r = if f >= 0.5 {
-            t + 1.0
-        } else if f <= -0.5 {
-            t - 1.0
-        } else {
-            t
-        };
+    if a < BIG {
+        let r = (a + BIG) - BIG;
+        let r = if a - r == 0.5 { r + 1.0 } else { r };
         return r.copysign(y);
     }
     y.round()
@@ -920,6 +915,13 @@ mod tests {
         ];
         for &y in &specials {
             assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
+        }
+        // Ties and their neighbours.
+        for k in -3000i32..3000 {
+            let t = f64::from(k) + 0.5;
+            for y in [t, t.next_down(), t.next_up(), t * 1e9 + 0.5] {
+                assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
+            }
         }
         for i in 0..200_000 {
             x ^= x << 13;
