@@ -127,15 +127,15 @@ pub fn cis(x: f64) -> Complex64 {
     Complex::new(c, s)
 }
 
-/// `(cis(x), cis(-x))`, bit for bit, with one `sin_cos` when the reduced phase of `-x`
-/// is the negated reduced phase of `x` (always, unless a reduction ends exactly on 0,
-/// where IEEE subtraction gives +0 for both, or is not finite): `sin_cos` is odd (glibc computes on `|x|`
-/// and restores the sign; `inline_round_and_odd_cis` checks it).
+/// `(cis(x), cis(-x))`, bit for bit, from one `sin_cos`: `round` and the IEEE
+/// operations of the reduction are odd, so the reduced phase of `-x` is the negated
+/// reduced phase `a` of `x`, except when `a` is 0 (`-x + 2 pi r` is then +0, not -0) or
+/// not finite; and `sin_cos` is odd (glibc computes on `|x|` and restores the sign;
+/// `inline_round_and_odd_cis` checks both).
 pub fn cis_pm(x: f64) -> (Complex64, Complex64) {
     let a = x - TAU * round(x / TAU);
-    let b = -x - TAU * round(-x / TAU);
     let (s, c) = a.sin_cos();
-    if a.is_finite() && b.to_bits() == (-a).to_bits() {
+    if a != 0.0 && a.is_finite() {
         (Complex::new(c, s), Complex::new(c, -s))
     } else {
         (Complex::new(c, s), cis(-x))
