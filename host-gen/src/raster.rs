@@ -168,7 +168,10 @@ impl RasterMesh {
     }
 
     /// Whether triangles facing away from the sensor are skipped: the mesh is closed
-    /// and each of its connected pieces faces outward (see [`MIN_RELATIVE_VOLUME`]).
+    /// (every edge, by vertices with the same `f32` coordinates, used once in each
+    /// direction) and each of its connected pieces encloses a positive volume (outward
+    /// normals) by more than a millionth of its bounding box. A grid ray starts outside
+    /// such a mesh, so its first hit is on a triangle facing the sensor.
     pub fn culls_back_faces(&self) -> bool {
         !self.cones.is_empty()
     }

@@ -646,7 +646,7 @@ impl Columns {
     /// `out` (`n_freq * n_slow`, row-major). `scratch` is reused between calls.
     ///
     /// Every sum is formed in the same order as one column at a time, one group of
-    /// [`COL_LANES`] scatterers at a time would: per lane, groups in order; per sample
+    /// `COL_LANES` (8) scatterers at a time would: per lane, groups in order; per sample
     /// of `S`, columns in order. Two groups and two columns go through the loops
     /// together only so that the accumulators are loaded and stored once for both.
     pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
