@@ -119,6 +119,9 @@ const CONE_MARGIN: f64 = 1e-6;
 /// filled so far is skipped.
 pub const CLUSTER: usize = 32;
 
+// A cluster's drawn triangles are told as the bits of a `u64` in `rasterize_into`.
+const _: () = assert!(CLUSTER <= 64);
+
 /// Clusters whose projected box spans more lattice points than this are rasterized
 /// without an occlusion test.
 const CULL_MAX_CELLS: usize = 256;
