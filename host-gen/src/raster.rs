@@ -439,23 +439,24 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
             .get(first..(first + CLUSTER).min(mesh.tris.len()))
             .unwrap_or_default();
         // Which triangles reach a lattice point, first for the whole cluster without a
-        // branch (a third of them do, in no predictable pattern), then drawn in order.
-        let mut todo = 0u64;
+        // branch (a third of them do, in no predictable pattern): their footprints are
+        // kept in order, then drawn.
+        let mut drawn = [(0usize, Footprint::EMPTY); CLUSTER];
+        let mut n = 0;
         for (k, idx) in tris.iter().enumerate() {
-            todo |= u64::from(footprint(idx, xyz, tie_lat, (xmax, ymax), front).1) << k;
+            let (f, d) = footprint(idx, xyz, tie_lat, (xmax, ymax), front);
+            drawn[n] = (first + k, f);
+            n += usize::from(d);
         }
-        while todo != 0 {
-            let k = todo.trailing_zeros() as usize;
-            todo &= todo - 1;
-            if let Some(idx) = tris.get(k) {
-                draw(first + k, idx, xyz, grid, tie, tie_lat, (xmax, ymax), front, ids, depth);
-            }
+        for &(t, f) in &drawn[..n] {
+            draw(t, f, grid, tie, tie_lat, ids, depth);
         }
     }
 }
 
 /// A triangle's projected corners, the lattice range its bounding box (grown by the
 /// tie distance) spans in `f64` (`[x0, fx] x [y0, fy]`) and its projected area.
+#[derive(Clone, Copy)]
 struct Footprint {
     p: [(f64, f64, f64); 3],
     x0: f64,
@@ -466,6 +467,15 @@ struct Footprint {
 }
 
 impl Footprint {
+    const EMPTY: Footprint = Footprint {
+        p: [(0.0, 0.0, 0.0); 3],
+        x0: 0.0,
+        y0: 0.0,
+        fx: 0.0,
+        fy: 0.0,
+        area: 0.0,
+    };
+
     /// Whether the box holds one lattice point only, `(x0, y0)`, and it lies outside
     /// the triangle grown by the tie distance: [`draw`] would then leave every cell as
     /// it was (its point fails the `-near` test). Told from edge functions evaluated
@@ -543,24 +553,11 @@ fn f64_of_key(k: u64) -> f64 {
     f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
 }
 
-/// Draws triangle `t` (vertex indices `idx` into the projected `xyz`) into the z-buffer;
-/// with `front` non-zero, only when `front * area > 0` (it faces the sensor).
-#[allow(clippy::too_many_arguments)]
+/// Draws triangle `t`, of footprint `f` ([`footprint`] said it is drawn), into the
+/// z-buffer.
 #[inline(always)]
-fn draw(
-    t: usize,
-    idx: &[u32; 3],
-    xyz: &[(f64, f64, f64)],
-    grid: &OrthoGrid,
-    tie: f64,
-    tie_lat: f64,
-    (xmax, ymax): (f64, f64),
-    front: f64,
-    ids: &mut [u32],
-    depth: &mut [f64],
-) {
-    let (f, drawn) = footprint(idx, xyz, tie_lat, (xmax, ymax), front);
-    if !drawn || f.misses_its_point(tie_lat) {
+fn draw(t: usize, f: Footprint, grid: &OrthoGrid, tie: f64, tie_lat: f64, ids: &mut [u32], depth: &mut [f64]) {
+    if f.misses_its_point(tie_lat) {
         return;
     }
     let Footprint {
