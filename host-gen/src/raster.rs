@@ -401,6 +401,9 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
     } else {
         -1.0
     };
+    // A cluster's drawn triangles and their footprints (entries past the cluster's
+    // count are stale).
+    let mut drawn = [(0usize, Footprint::EMPTY); CLUSTER];
     for &(key, c) in order.iter() {
         let c = c as usize;
         let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
@@ -441,7 +444,6 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
         // Which triangles reach a lattice point, first for the whole cluster without a
         // branch (a third of them do, in no predictable pattern): their footprints are
         // kept in order, then drawn.
-        let mut drawn = [(0usize, Footprint::EMPTY); CLUSTER];
         let mut n = 0;
         for (k, idx) in tris.iter().enumerate() {
             let (f, d) = footprint(idx, xyz, tie_lat, (xmax, ymax), front);
