@@ -32,6 +32,7 @@ use rayon::prelude::*;
 use crate::geometry::{ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, Plane, check_extent};
 pub use crate::image::Image;
 use crate::mesh::Mesh;
+use crate::num::{order_key, round};
 use crate::raycast::{GridSpec, Hit, Scene};
 
 /// What a pixel holds.
@@ -196,15 +197,34 @@ impl Trig {
 /// pixel 0, using `table`'s `(sin, cos)(pi k / n)` so each call costs three
 /// transcendental evaluations instead of `n`.
 fn psf_row(u: f64, table: &Trig, out: &mut [f64]) {
-    let n = table.sin.len();
+    psf_row_with(u, table, out, |o, p| *o = p);
+}
+
+/// `out[k] += w |h(k - u)|^2`, `k = 0..n`: the same additions as [`psf_row`] into a
+/// buffer then `out[k] += w * buf[k]`, without the buffer.
+fn psf_row_add(u: f64, w: f64, table: &Trig, out: &mut [f64]) {
+    psf_row_with(u, table, out, |o, p| *o += w * p);
+}
+
+/// [`psf_row`]'s values `p_k`, each handed to `put(&mut out[k], p_k)`.
+#[inline(always)]
+fn psf_row_with(u: f64, table: &Trig, out: &mut [f64], put: impl Fn(&mut f64, f64)) {
+    let n = table.sin.len().min(out.len());
     let nf = n as f64;
-    let m = u.round();
+    let m = round(u);
     let f = u - m; // in [-1/2, 1/2]
-    // Integer shift of pixel 0 relative to the nearest sample, mod n.
-    let shift = (m.rem_euclid(nf)) as usize % n.max(1);
+    // Integer shift of pixel 0 relative to the nearest sample, mod n: `m` is an
+    // integer, so below 2^53 the integer remainder is `m.rem_euclid(nf)` exactly.
+    let shift = if m.abs() < 9_007_199_254_740_992.0 {
+        (m as i64).rem_euclid(n.max(1) as i64) as usize
+    } else {
+        (m.rem_euclid(nf)) as usize % n.max(1)
+    };
+    let out = &mut out[..n];
     if f.abs() < 1e-9 {
-        out.iter_mut().for_each(|o| *o = 0.0);
-        out[shift] = 1.0;
+        for (k, o) in out.iter_mut().enumerate() {
+            put(o, if k == shift { 1.0 } else { 0.0 });
+        }
         return;
     }
     let pi = std::f64::consts::PI;
@@ -218,7 +238,7 @@ fn psf_row(u: f64, table: &Trig, out: &mut [f64]) {
     let fill = |o: &mut [f64], sk: &[f64], ck: &[f64]| {
         for ((o, &sk), &ck) in o.iter_mut().zip(sk).zip(ck) {
             let den = sk * cf - ck * sf; // sin(pi (kk - f) / n)
-            *o = num2 / (den * den);
+            put(o, num2 / (den * den));
         }
     };
     fill(high, &table.sin[..n - shift], &table.cos[..n - shift]);
@@ -354,9 +374,12 @@ pub fn image_from_hits(
                     n = 0;
                 }
             }
-            // The last partial block, hit by hit in the same order.
-            for b in 0..n {
-                accumulate::<1>(&mut img.data, g.cols, g.rows, &hr[b * g.rows..], &hc[b * g.cols..]);
+            // The last partial block, its unused slots zero (adding `0 * 0` to a
+            // pixel leaves it as it is).
+            if n > 0 {
+                hr[n * g.rows..].iter_mut().for_each(|x| *x = 0.0);
+                hc[n * g.cols..].iter_mut().for_each(|x| *x = 0.0);
+                accumulate::<BLOCK>(&mut img.data, g.cols, g.rows, &hr, &hc);
             }
             img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
         }
@@ -391,19 +414,27 @@ pub fn amplitude_by_columns(
     let report = check_extent(look, g, pts.iter().map(|&(r, c, _)| (r, c)), p.extent)?;
     // (c, r, w) in pixel offsets from pixel 0, sorted by column (stable: ties keep
     // hit order, so the sums run in a fixed order).
-    let mut v: Vec<(f64, f64, f64)> = pts
+    let v: Vec<(f64, f64, f64)> = pts
         .iter()
         .filter(|&&(r, c, _)| g.contains(r, c))
         .map(|&(r, c, f)| (c / g.pitch + g.jc(), r / g.pitch + g.ic(), f * f * a_ray))
         .filter(|&(_, _, w)| w != 0.0)
         .collect();
-    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // A stable sort by `c`, as an unstable one by (`c`, position): integer keys
+    // compare in one instruction.
+    let mut keys: Vec<u128> = v
+        .iter()
+        .enumerate()
+        .map(|(k, x)| u128::from(order_key(x.0)) << 64 | k as u128)
+        .collect();
+    keys.sort_unstable();
+    let v: Vec<(f64, f64, f64)> = keys.iter().map(|&k| v[k as u64 as usize]).collect();
     let (trow, tcol) = (Trig::new(g.rows), Trig::new(g.cols));
     let mut img = Image::zeros(g.rows, g.cols);
     // Blocks of `BLOCK` columns: their summed row vectors and column vectors side by
     // side, accumulated as a column-by-column loop would (the same additions in the
     // same order per pixel).
-    let (mut acc, mut hr, mut hc) = (vec![0.0; BLOCK * g.rows], vec![0.0; g.rows], vec![0.0; BLOCK * g.cols]);
+    let (mut acc, mut hc) = (vec![0.0; BLOCK * g.rows], vec![0.0; BLOCK * g.cols]);
     let (mut n, mut start) = (0, 0);
     while start < v.len() {
         // One column: hits within 1e-9 pixel of its first one.
@@ -412,10 +443,7 @@ pub fn amplitude_by_columns(
         let a = &mut acc[n * g.rows..(n + 1) * g.rows];
         a.iter_mut().for_each(|a| *a = 0.0);
         for &(_, r, w) in &v[start..end] {
-            psf_row(r, &trow, &mut hr);
-            for (a, h) in a.iter_mut().zip(&hr) {
-                *a += w * h;
-            }
+            psf_row_add(r, w, &trow, a);
         }
         psf_row(c0, &tcol, &mut hc[n * g.cols..(n + 1) * g.cols]);
         n += 1;
@@ -425,8 +453,12 @@ pub fn amplitude_by_columns(
         }
         start = end;
     }
-    for b in 0..n {
-        accumulate::<1>(&mut img.data, g.cols, g.rows, &acc[b * g.rows..], &hc[b * g.cols..]);
+    // The last partial block, its unused slots zero (adding `0 * 0` to a pixel leaves
+    // it as it is: pixels are sums of non-negative terms, never `-0`).
+    if n > 0 {
+        acc[n * g.rows..].iter_mut().for_each(|x| *x = 0.0);
+        hc[n * g.cols..].iter_mut().for_each(|x| *x = 0.0);
+        accumulate::<BLOCK>(&mut img.data, g.cols, g.rows, &acc, &hc);
     }
     img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
     Ok((img, report))

@@ -4,7 +4,7 @@
 //! outside [`cli`] uses [`cli`]):
 //!
 //! - [`geometry`]: frames, units and axes of `DESIGN.md` section 2; [`image`]: the one
-//!   image type.
+//!   image type; `num`: exact inline stand-ins for libm calls on hot paths.
 //! - [`io`]: files: `.npy` images ([`io::npy`]), PNG previews ([`io::png`]), atomic
 //!   writes ([`io::atomic`]), progress bars ([`io::progress`]).
 //! - [`mesh`]: CAD meshes in (OBJ, STL, facet), normalised into the target frame, and
@@ -28,6 +28,7 @@ pub mod ig;
 pub mod image;
 pub mod io;
 pub mod mesh;
+mod num;
 pub mod provenance;
 pub mod raster;
 pub mod raycast;

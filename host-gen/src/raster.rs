@@ -32,6 +32,8 @@
 use glam::DVec3;
 use obvhs::triangle::Triangle;
 
+use crate::num::{f64_of_key, order_key};
+
 /// The low 31 bits of a cell of [`rasterize`]'s output when no triangle covers it.
 pub const NO_TRIANGLE: u32 = 0x7fff_ffff;
 
@@ -540,19 +542,6 @@ fn footprint(
         },
         drawn,
     )
-}
-
-/// A `u64` whose unsigned order is [`f64::total_cmp`]'s order of `x`.
-#[inline(always)]
-fn order_key(x: f64) -> u64 {
-    let b = x.to_bits();
-    if b >> 63 == 1 { !b } else { b | 1 << 63 }
-}
-
-/// The inverse of [`order_key`].
-#[inline(always)]
-fn f64_of_key(k: u64) -> f64 {
-    f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
 }
 
 /// Draws triangle `t`, of footprint `f` ([`footprint`] said it is drawn), into the

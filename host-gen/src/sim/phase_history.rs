@@ -18,6 +18,7 @@ use glam::DVec3;
 use rustfft::num_complex::{Complex, Complex32, Complex64};
 
 use crate::geometry::Look;
+use crate::num::round;
 
 /// Speed of light, m/s.
 pub const C: f64 = 299_792_458.0;
@@ -140,24 +141,6 @@ pub fn cis_pm(x: f64) -> (Complex64, Complex64) {
     } else {
         (Complex::new(c, s), cis(-x))
     }
-}
-
-/// `y.round()` (half away from zero, sign of zero kept), the same bits, inline: on the
-/// baseline x86-64 target `f64::round` is a library call, a tenth of a SAL look's
-/// preparation. Below 2^52 in magnitude, `(|y| + 2^52) - 2^52` is `|y|` rounded to the
-/// nearest integer, ties to even, exactly; a tie rounded down is then moved up. Larger
-/// values, infinities and NaN are their own `round`.
-#[inline]
-fn round(y: f64) -> f64 {
-    const BIG: f64 = 4_503_599_627_370_496.0; // 2^52
-    let a = y.abs();
-    // Written so that NaN takes the library path too.
-    if a < BIG {
-        let r = (a + BIG) - BIG;
-        let r = if a - r == 0.5 { r + 1.0 } else { r };
-        return r.copysign(y);
-    }
-    y.round()
 }
 
 /// A phase history, row-major: `data[n * n_slow + m]` is frequency `n`, slow time `m`.
@@ -890,46 +873,17 @@ mod tests {
         }
     }
 
-    /// `round` is `f64::round` bit for bit, and `cis_pm` is `(cis(x), cis(-x))` bit for
-    /// bit (`Columns::new` relies on it for mirrored slow-time samples).
+    /// `cis_pm` is `(cis(x), cis(-x))` bit for bit (`Columns::new` relies on it for
+    /// mirrored slow-time samples).
     #[test]
-    fn inline_round_and_odd_cis() {
+    fn odd_cis() {
         let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
-        let specials = [
-            0.0,
-            -0.0,
-            0.5,
-            -0.5,
-            1.5,
-            -2.5,
-            0.499_999_999_999_999_94,
-            -0.499_999_999_999_999_94,
-            4_503_599_627_370_495.5,
-            4_503_599_627_370_496.0,
-            -9.3e18,
-            1e300,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NAN,
-            f64::MIN_POSITIVE,
-        ];
-        for &y in &specials {
-            assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
-        }
-        // Ties and their neighbours.
-        for k in -3000i32..3000 {
-            let t = f64::from(k) + 0.5;
-            for y in [t, t.next_down(), t.next_up(), t * 1e9 + 0.5] {
-                assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
-            }
-        }
         for i in 0..200_000 {
             x ^= x << 13;
             x ^= x >> 7;
             x ^= x << 17;
             let u = (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
             let y = u * [1.0, 7.0, 1e3, 6e7, 1e16][i % 5];
-            assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
             let (a, b) = cis_pm(y);
             let bits = |z: Complex64| (z.re.to_bits(), z.im.to_bits());
             assert_eq!((bits(a), bits(b)), (bits(cis(y)), bits(cis(-y))), "cis_pm({y:e})");
