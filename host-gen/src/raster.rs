@@ -84,17 +84,26 @@ impl OrthoGrid {
 }
 
 /// Triangles as indices into shared vertices (each vertex projected once per grid),
-/// in the order of the triangle list they were built from, grouped into clusters of
-/// [`CLUSTER`] consecutive triangles with their bounding boxes (a mesh in BVH order
-/// gives compact clusters).
+/// grouped into clusters of at most [`CLUSTER`] triangles with their bounding boxes.
+/// Triangle `t` (as [`rasterize`] reports it) is entry `t` of the list the mesh was
+/// built from, whatever its cluster.
 ///
 /// When the mesh is closed and outward-facing ([`RasterMesh::culls_back_faces`]), the
 /// triangles facing away from the sensor are skipped, one by one and, through a cone
-/// bounding each cluster's normals, a cluster at a time.
+/// bounding each cluster's normals, a cluster at a time. Such a mesh is clustered by
+/// the direction of its normals ([`BINS`] x [`BINS`] cells of an octahedral map of the
+/// sphere, consecutive in the list within a cell), so that narrow cones cull whole
+/// clusters; other meshes in list order (a mesh in BVH order gives compact clusters).
+/// Which cluster a triangle is drawn in changes only the order of drawing, which
+/// decides nothing but tie marks ([`rasterize_into`]).
 #[derive(Clone, Debug, Default)]
 pub struct RasterMesh {
     verts: Vec<DVec3>,
     tris: Vec<[u32; 3]>,
+    /// The index in the list the mesh was built from of each entry of `tris`.
+    ids: Vec<u32>,
+    /// Cluster `c` is `tris[starts[c]..starts[c + 1]]`.
+    starts: Vec<u32>,
     /// Per cluster: centre and half extent of its triangles' bounding box.
     boxes: Vec<(DVec3, DVec3)>,
     /// Per cluster: a unit axis `a` and a bound `l` such that every triangle of the
@@ -128,6 +137,10 @@ const _: () = assert!(CLUSTER <= 64);
 /// without an occlusion test.
 const CULL_MAX_CELLS: usize = 256;
 
+/// Cells per axis of the octahedral map of normal directions that clusters a closed
+/// mesh (of 4, 8 and 12, 12 left the fewest triangles to test).
+const BINS: usize = 12;
+
 impl RasterMesh {
     /// Indexes `tris`, merging vertices with the same `f32` coordinates (bit for bit).
     /// Triangle `t` of the result is `tris[t]`; at most [`NO_TRIANGLE`] of them are kept.
@@ -144,25 +157,72 @@ impl RasterMesh {
                 })
             }));
         }
-        let boxes = out
-            .chunks(CLUSTER)
+        let ids: Vec<u32> = (0..out.len() as u32).collect();
+        let mut mesh = RasterMesh {
+            verts,
+            tris: out,
+            ids,
+            starts: Vec::new(),
+            boxes: Vec::new(),
+            cones: Vec::new(),
+        };
+        let closed = mesh.is_closed_outward();
+        if closed {
+            // Clusters of like-facing triangles: by a bin of the normal's direction,
+            // in the given order within a bin.
+            let bin = |t: &[u32; 3]| {
+                let [a, b, d] = t.map(|k| mesh.verts[k as usize]);
+                let n = (b - a).cross(d - a);
+                let l = n.x.abs() + n.y.abs() + n.z.abs();
+                if !(l > 0.0 && l.is_finite()) {
+                    return 0usize;
+                }
+                let (mut x, mut y) = (n.x / l, n.y / l);
+                if n.z < 0.0 {
+                    (x, y) = ((1.0 - y.abs()) * x.signum(), (1.0 - x.abs()) * y.signum());
+                }
+                let q = |u: f64| (((u + 1.0) / 2.0 * BINS as f64) as usize).min(BINS - 1);
+                1 + q(x) * BINS + q(y)
+            };
+            let keys: Vec<usize> = mesh.tris.iter().map(bin).collect();
+            let mut perm: Vec<u32> = (0..mesh.tris.len() as u32).collect();
+            perm.sort_by_key(|&t| keys[t as usize]);
+            let mut starts = Vec::new();
+            let mut prev = usize::MAX;
+            let mut run = 0;
+            for (slot, &t) in perm.iter().enumerate() {
+                let k = keys[t as usize];
+                if k != prev || run == CLUSTER {
+                    starts.push(slot as u32);
+                    prev = k;
+                    run = 0;
+                }
+                run += 1;
+            }
+            starts.push(perm.len() as u32);
+            mesh.tris = perm.iter().map(|&t| mesh.tris[t as usize]).collect();
+            mesh.ids = perm;
+            mesh.starts = starts;
+        } else {
+            mesh.starts = (0..mesh.tris.len().div_ceil(CLUSTER))
+                .map(|c| (c * CLUSTER) as u32)
+                .chain([mesh.tris.len() as u32])
+                .collect();
+        }
+        let cluster = |c: usize| &mesh.tris[mesh.starts[c] as usize..mesh.starts[c + 1] as usize];
+        let n_clusters = mesh.starts.len() - 1;
+        mesh.boxes = (0..n_clusters)
             .map(|c| {
                 let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-                for &k in c.iter().flatten() {
-                    lo = lo.min(verts[k as usize]);
-                    hi = hi.max(verts[k as usize]);
+                for &k in cluster(c).iter().flatten() {
+                    lo = lo.min(mesh.verts[k as usize]);
+                    hi = hi.max(mesh.verts[k as usize]);
                 }
                 ((lo + hi) / 2.0, (hi - lo) / 2.0)
             })
             .collect();
-        let mut mesh = RasterMesh {
-            verts,
-            tris: out,
-            boxes,
-            cones: Vec::new(),
-        };
-        if mesh.is_closed_outward() {
-            mesh.cones = mesh.tris.chunks(CLUSTER).map(|c| mesh.cone(c)).collect();
+        if closed {
+            mesh.cones = (0..n_clusters).map(|c| mesh.cone(cluster(c))).collect();
         }
         mesh
     }
@@ -438,18 +498,16 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
         {
             continue;
         }
-        let first = c * CLUSTER;
-        let tris = mesh
-            .tris
-            .get(first..(first + CLUSTER).min(mesh.tris.len()))
-            .unwrap_or_default();
+        let first = mesh.starts.get(c).map_or(0, |&x| x as usize);
+        let last = mesh.starts.get(c + 1).map_or(0, |&x| x as usize);
+        let tris = mesh.tris.get(first..last).unwrap_or_default();
         // Which triangles reach a lattice point, first for the whole cluster without a
         // branch (a third of them do, in no predictable pattern): their footprints are
         // kept in order, then drawn.
         let mut n = 0;
         for (k, idx) in tris.iter().enumerate() {
             let (f, d) = footprint(idx, xyz, tie_lat, (xmax, ymax), front);
-            drawn[n] = (first + k, f);
+            drawn[n] = (mesh.ids.get(first + k).map_or(0, |&x| x as usize), f);
             n += usize::from(d);
         }
         for &(t, f) in &drawn[..n] {
@@ -755,6 +813,17 @@ mod tests {
         let t = ball(12);
         let culled = RasterMesh::new(&t);
         assert!(culled.culls_back_faces());
+        // The clusters hold every triangle once, at most `CLUSTER` of them each.
+        let mut ids = culled.ids.clone();
+        ids.sort_unstable();
+        assert!(ids.iter().copied().eq(0..t.len() as u32));
+        assert!(
+            culled
+                .starts
+                .windows(2)
+                .all(|w| w[0] < w[1] && w[1] - w[0] <= CLUSTER as u32)
+        );
+        assert_eq!(culled.starts.last().copied(), Some(t.len() as u32));
         let mut full = culled.clone();
         full.cones.clear();
         let (mut skipped, mut differ) = (0, 0);
@@ -767,7 +836,8 @@ mod tests {
             for (c, &(a, l)) in culled.cones.iter().enumerate() {
                 if a.dot(s) < l {
                     skipped += 1;
-                    for x in &t[c * CLUSTER..((c + 1) * CLUSTER).min(t.len())] {
+                    let slots = culled.starts[c] as usize..culled.starts[c + 1] as usize;
+                    for x in culled.ids[slots].iter().map(|&i| &t[i as usize]) {
                         let nrm = (x.v1 - x.v0).cross(x.v2 - x.v0).as_dvec3();
                         assert!(nrm.dot(s) < 0.0, "cluster {c} culled at {s:?}");
                     }
