@@ -83,8 +83,10 @@ impl OrthoGrid {
     }
 }
 
-/// Triangles as indices into shared vertices (each vertex projected once per grid),
-/// grouped into clusters of at most [`CLUSTER`] triangles with their bounding boxes.
+/// Triangles grouped into clusters of at most [`CLUSTER`] with their bounding boxes,
+/// each cluster's corners kept lane by lane ([`Lanes`]) and projected onto a grid only
+/// when the cluster may be seen (a corner projects to the same bits in every triangle
+/// it belongs to, which keeps shared edges watertight).
 /// Triangle `t` (as [`rasterize`] reports it) is entry `t` of the list the mesh was
 /// built from, whatever its cluster.
 ///
@@ -104,12 +106,23 @@ pub struct RasterMesh {
     ids: Vec<u32>,
     /// Cluster `c` is `tris[starts[c]..starts[c + 1]]`.
     starts: Vec<u32>,
+    /// Per cluster: its triangles' corners, lane by lane ([`Lanes`]).
+    lanes: Vec<Lanes>,
     /// Per cluster: centre and half extent of its triangles' bounding box.
     boxes: Vec<(DVec3, DVec3)>,
     /// Per cluster: a unit axis `a` and a bound `l` such that every triangle of the
     /// cluster faces away from a sensor at unit `s` with `a . s < l` (`l = -2` when no
     /// axis bounds them); empty unless back faces are culled.
     cones: Vec<(DVec3, f64)>,
+}
+
+/// A cluster's triangles as structure of arrays: `c[axis][corner][k]` is coordinate
+/// `axis` of corner `corner` of the cluster's triangle `k` (as `f32`, the precision the
+/// mesh has); lanes past the cluster's triangles are NaN, which no test draws. The
+/// per-look pass over a cluster then runs two triangles an instruction.
+#[derive(Clone, Debug)]
+struct Lanes {
+    c: [[[f32; CLUSTER]; 3]; 3],
 }
 
 /// Why back faces may be skipped. A ray of the grid starts outside the mesh, so on a
@@ -163,6 +176,7 @@ impl RasterMesh {
             tris: out,
             ids,
             starts: Vec::new(),
+            lanes: Vec::new(),
             boxes: Vec::new(),
             cones: Vec::new(),
         };
@@ -219,6 +233,21 @@ impl RasterMesh {
                     hi = hi.max(mesh.verts[k as usize]);
                 }
                 ((lo + hi) / 2.0, (hi - lo) / 2.0)
+            })
+            .collect();
+        mesh.lanes = (0..n_clusters)
+            .map(|c| {
+                let mut l = Lanes {
+                    c: [[[f32::NAN; CLUSTER]; 3]; 3],
+                };
+                for (k, t) in cluster(c).iter().enumerate() {
+                    for (j, &v) in t.iter().enumerate() {
+                        // The vertices are `f32` values widened, so this is exact.
+                        let p = mesh.verts[v as usize].as_vec3();
+                        (l.c[0][j][k], l.c[1][j][k], l.c[2][j][k]) = (p.x, p.y, p.z);
+                    }
+                }
+                l
             })
             .collect();
         if closed {
@@ -338,21 +367,19 @@ impl RasterMesh {
     }
 }
 
-/// Reusable buffers of [`rasterize_into`]: the z-buffer, the projected vertices and
-/// the cluster order.
+/// Reusable buffers of [`rasterize_into`]: the z-buffer and the cluster order.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     /// Per cell: the triangle index and [`TIE`] bit (the output).
     pub ids: Vec<u32>,
     depth: Vec<f64>,
-    xyz: Vec<(f64, f64, f64)>,
     order: Vec<(u64, u32)>,
 }
 
 impl Scratch {
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.xyz.capacity() * 24 + self.order.capacity() * 16
+        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.order.capacity() * 16
     }
 }
 
@@ -418,7 +445,7 @@ impl Edge {
 /// sends the cell to the ray caster anyway; a tie mark a skipped triangle would have
 /// left next to its edge is one the ray caster never needs.
 pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
-    let Scratch { ids, depth, xyz, order } = scratch;
+    let Scratch { ids, depth, order } = scratch;
     let cells = grid.cells();
     ids.clear();
     ids.resize(cells, NO_TRIANGLE);
@@ -430,16 +457,11 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
     let (xmax, ymax) = ((grid.nv - 1) as f64, (grid.nn - 1) as f64);
     // The tie distance in lattice units (the finer spacing, so never less than `tie`).
     let tie_lat = tie / grid.g_v.min(grid.g_n);
-    // Every vertex in lattice units, once: cell (i, k) at (i, k), with its depth
+    // Vertices in lattice units: cell (i, k) at (i, k) (`Proj`), with the depth
     // `z = p . s` (larger is nearer the sensor).
     let (av, an) = (grid.v / grid.g_v, grid.n / grid.g_n);
     let (ov, on) = (grid.v0 + 0.5, grid.n0 + 0.5);
-    xyz.clear();
-    xyz.extend(
-        mesh.verts
-            .iter()
-            .map(|p| (p.dot(av) - ov, p.dot(an) - on, p.dot(grid.s))),
-    );
+    let proj = Proj { av, an, ov, on };
     // Clusters nearest first, less those facing away (when back faces are culled);
     // ties in depth keep the mesh order.
     order.clear();
@@ -463,9 +485,10 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
     } else {
         -1.0
     };
-    // A cluster's drawn triangles and their footprints (entries past the cluster's
-    // count are stale).
-    let mut drawn = [(0usize, Footprint::EMPTY); CLUSTER];
+    // A cluster's footprints, and the lanes of its drawn triangles (entries past the
+    // cluster's count are stale).
+    let mut fp = Footprints::EMPTY;
+    let mut drawn = [0u8; CLUSTER];
     for &(key, c) in order.iter() {
         let c = c as usize;
         let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
@@ -498,20 +521,24 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
         {
             continue;
         }
-        let first = mesh.starts.get(c).map_or(0, |&x| x as usize);
-        let last = mesh.starts.get(c + 1).map_or(0, |&x| x as usize);
-        let tris = mesh.tris.get(first..last).unwrap_or_default();
+        let (Some(lanes), Some(&first), Some(&last)) = (mesh.lanes.get(c), mesh.starts.get(c), mesh.starts.get(c + 1))
+        else {
+            continue;
+        };
+        let (first, last) = (first as usize, last as usize);
         // Which triangles reach a lattice point, first for the whole cluster without a
-        // branch (a third of them do, in no predictable pattern): their footprints are
-        // kept in order, then drawn.
+        // branch (a third of them do, in no predictable pattern), two lanes at a time;
+        // then the drawn ones in order.
+        fp.fill(lanes, &proj, tie_lat, (xmax, ymax), front);
         let mut n = 0;
-        for (k, idx) in tris.iter().enumerate() {
-            let (f, d) = footprint(idx, xyz, tie_lat, (xmax, ymax), front);
-            drawn[n] = (mesh.ids.get(first + k).map_or(0, |&x| x as usize), f);
+        for (k, &d) in fp.drawn[..(last - first).min(CLUSTER)].iter().enumerate() {
+            drawn[n] = k as u8;
             n += usize::from(d);
         }
-        for &(t, f) in &drawn[..n] {
-            draw(t, f, grid, tie, tie_lat, ids, depth);
+        for &k in &drawn[..n] {
+            let k = usize::from(k);
+            let t = mesh.ids.get(first + k).map_or(0, |&x| x as usize);
+            draw(t, fp.get(lanes, k, grid.s), grid, tie, tie_lat, ids, depth);
         }
     }
 }
@@ -529,15 +556,6 @@ struct Footprint {
 }
 
 impl Footprint {
-    const EMPTY: Footprint = Footprint {
-        p: [(0.0, 0.0, 0.0); 3],
-        x0: 0.0,
-        y0: 0.0,
-        fx: 0.0,
-        fy: 0.0,
-        area: 0.0,
-    };
-
     /// Whether the box holds one lattice point only, `(x0, y0)`, and it lies outside
     /// the triangle grown by the tie distance: [`draw`] would then leave every cell as
     /// it was (its point fails the `-near` test). Told from edge functions evaluated
@@ -563,43 +581,151 @@ impl Footprint {
     }
 }
 
-/// The [`Footprint`] of the triangle `idx` and whether it is drawn: its box holds a
-/// lattice point, its area is finite and non-zero and, with `front` non-zero, it
-/// faces the sensor (`front * area > 0`). Without branches.
+/// The map from mesh coordinates to lattice units of one grid: `(p . av - ov,
+/// p . an - on)`.
+struct Proj {
+    av: DVec3,
+    an: DVec3,
+    ov: f64,
+    on: f64,
+}
+
+/// The footprints of one cluster's triangles, lane by lane: the projected corners
+/// `(px, py)` and the fields of their [`Bound`] (`x0, y0` its `lo`).
+struct Footprints {
+    px: [[f64; CLUSTER]; 3],
+    py: [[f64; CLUSTER]; 3],
+    x0: [f64; CLUSTER],
+    y0: [f64; CLUSTER],
+    fx: [f64; CLUSTER],
+    fy: [f64; CLUSTER],
+    area: [f64; CLUSTER],
+    drawn: [bool; CLUSTER],
+}
+
+impl Footprints {
+    const EMPTY: Footprints = Footprints {
+        px: [[0.0; CLUSTER]; 3],
+        py: [[0.0; CLUSTER]; 3],
+        x0: [0.0; CLUSTER],
+        y0: [0.0; CLUSTER],
+        fx: [0.0; CLUSTER],
+        fy: [0.0; CLUSTER],
+        area: [0.0; CLUSTER],
+        drawn: [false; CLUSTER],
+    };
+
+    /// Projects every lane of `l` by `pr` and [`bound`]s it. Without branches (unused
+    /// lanes are NaN and never drawn), so that the lanes run two at a time.
+    #[inline(always)]
+    fn fill(&mut self, l: &Lanes, pr: &Proj, tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) {
+        for k in 0..CLUSTER {
+            let mut p = [(0.0, 0.0); 3];
+            for (j, p) in p.iter_mut().enumerate() {
+                let (x, y, z) = (
+                    f64::from(l.c[0][j][k]),
+                    f64::from(l.c[1][j][k]),
+                    f64::from(l.c[2][j][k]),
+                );
+                // `DVec3::dot` (x, y, z in that order), so every corner projects to
+                // the same bits in every triangle.
+                *p = (
+                    x * pr.av.x + y * pr.av.y + z * pr.av.z - pr.ov,
+                    x * pr.an.x + y * pr.an.y + z * pr.an.z - pr.on,
+                );
+                self.px[j][k] = p.0;
+                self.py[j][k] = p.1;
+            }
+            let b = bound(p, tie_lat, (xmax, ymax), front);
+            self.x0[k] = b.lo.0;
+            self.y0[k] = b.lo.1;
+            self.fx[k] = b.fx;
+            self.fy[k] = b.fy;
+            self.area[k] = b.area;
+            self.drawn[k] = b.drawn;
+        }
+    }
+
+    /// Lane `k`'s [`Footprint`], with its corners' depths `p . s`.
+    #[inline(always)]
+    fn get(&self, l: &Lanes, k: usize, s: DVec3) -> Footprint {
+        let p = std::array::from_fn(|j| {
+            let c = DVec3::new(
+                f64::from(l.c[0][j][k]),
+                f64::from(l.c[1][j][k]),
+                f64::from(l.c[2][j][k]),
+            );
+            (self.px[j][k], self.py[j][k], c.dot(s))
+        });
+        Bound {
+            lo: (self.x0[k], self.y0[k]),
+            fx: self.fx[k],
+            fy: self.fy[k],
+            area: self.area[k],
+            drawn: self.drawn[k],
+        }
+        .footprint(p)
+    }
+}
+
+/// What [`bound`] tells of one projected triangle.
+#[derive(Clone, Copy, Debug)]
+struct Bound {
+    /// The low corner of the triangle's bounding box grown by the tie distance, clamped
+    /// to the grid (`>= 0`).
+    lo: (f64, f64),
+    /// `floor` of the high corner, clamped to the grid's last lattice point.
+    fx: f64,
+    fy: f64,
+    /// The projected area (twice the signed area).
+    area: f64,
+    /// The box holds a lattice point, the area is finite and non-zero and, with `front`
+    /// non-zero, the triangle faces the sensor.
+    drawn: bool,
+}
+
+impl Bound {
+    /// The [`Footprint`] of a drawn triangle of projected corners `p` (with depths).
+    #[inline(always)]
+    fn footprint(self, p: [(f64, f64, f64); 3]) -> Footprint {
+        // When drawn, 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact.
+        Footprint {
+            p,
+            x0: -floor(-self.lo.0),
+            y0: -floor(-self.lo.1),
+            fx: self.fx,
+            fy: self.fy,
+            area: self.area,
+        }
+    }
+}
+
+/// The lattice range and area of the triangle of projected corners `p` (lattice
+/// units), and whether it is drawn: its box holds a lattice point, its area is finite
+/// and non-zero and, with `front` non-zero, it faces the sensor (`front * area > 0`).
+/// Without branches, so that [`Footprints::fill`] runs two triangles at a time.
 #[inline(always)]
-fn footprint(
-    idx: &[u32; 3],
-    xyz: &[(f64, f64, f64)],
-    tie_lat: f64,
-    (xmax, ymax): (f64, f64),
-    front: f64,
-) -> (Footprint, bool) {
-    let p = idx.map(|k| xyz.get(k as usize).copied().unwrap_or((f64::NAN, f64::NAN, f64::NAN)));
+fn bound(p: [(f64, f64); 3], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) -> Bound {
     let [p0, p1, p2] = p;
-    // Most triangles are smaller than a cell: those around no lattice point are told
-    // in `f64` compares only (a float-to-integer conversion costs more than the rest).
+    // Most triangles are smaller than a cell: those around no lattice point are told in
+    // `f64` compares only.
     let lo_x = max(min(min(p0.0, p1.0), p2.0) - tie_lat, 0.0);
     let hi_x = min(max(max(p0.0, p1.0), p2.0) + tie_lat, xmax);
     let lo_y = max(min(min(p0.1, p1.1), p2.1) - tie_lat, 0.0);
     let hi_y = min(max(max(p0.1, p1.1), p2.1) + tie_lat, ymax);
-    // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN vertex (never in
-    // a `Scene`) gives the whole grid here and fails the area test.
+    // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN corner (an unused
+    // lane) gives the whole grid here and fails the area test.
     let (fx, fy) = (floor(hi_x), floor(hi_y));
     let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
-    let drawn = (fx >= lo_x) & (fy >= lo_y) & area.is_finite() & (area != 0.0) & (front * area >= 0.0);
-    // When drawn, 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact.
-    let (x0, y0) = (-floor(-lo_x), -floor(-lo_y));
-    (
-        Footprint {
-            p,
-            x0,
-            y0,
-            fx,
-            fy,
-            area,
-        },
+    // Finite (`area * 0` is NaN otherwise) and non-zero, as two float compares.
+    let drawn = (fx >= lo_x) & (fy >= lo_y) & (area * 0.0 == 0.0) & (area != 0.0) & (front * area >= 0.0);
+    Bound {
+        lo: (lo_x, lo_y),
+        fx,
+        fy,
+        area,
         drawn,
-    )
+    }
 }
 
 /// Draws triangle `t`, of footprint `f` ([`footprint`] said it is drawn), into the
@@ -892,8 +1018,9 @@ mod tests {
                 let e = [0.0, 1e-15, -1e-13, 1e-9, -1e-7, 1e-6][k / 2 % 6];
                 v[2] = (c.0 + t * (v[1].0 - c.0) + e, c.1 + t * (v[1].1 - c.1), 0.0);
             }
-            let (f, drawn) = footprint(&[0, 1, 2], &v, tie_lat, lim, 0.0);
-            if !drawn || f.x0 != f.fx || f.y0 != f.fy {
+            let b = bound(v.map(|p| (p.0, p.1)), tie_lat, lim, 0.0);
+            let f = b.footprint(v);
+            if !b.drawn || f.x0 != f.fx || f.y0 != f.fy {
                 continue;
             }
             checked += 1;
