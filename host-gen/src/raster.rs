@@ -151,8 +151,9 @@ const _: () = assert!(CLUSTER <= 64);
 const CULL_MAX_CELLS: usize = 256;
 
 /// Cells per axis of the octahedral map of normal directions that clusters a closed
-/// mesh (of 4, 8 and 12, 12 left the fewest triangles to test).
-const BINS: usize = 12;
+/// mesh (with clusters drawn lane by lane, 6 to 10 cost the fewest instructions per
+/// look, within 1% of each other; 4, 12 and 16 more).
+const BINS: usize = 8;
 
 impl RasterMesh {
     /// Indexes `tris`, merging vertices with the same `f32` coordinates (bit for bit).
