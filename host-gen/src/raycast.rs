@@ -261,8 +261,15 @@ impl Scene {
     /// traversal computes it (`f32` Moeller-Trumbore, point rebuilt in `f64`); when that
     /// test misses the triangle (the ray grazes one of its edges within `f32` rounding),
     /// the BVH answers for the ray instead.
-    fn hit_on(&self, id: usize, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
-        let ray = Self::ray(origin, dir);
+    ///
+    /// `along` is the ray along `dir` ([`Scene::ray`]) with any origin, which is
+    /// replaced by `origin` (a grid's rays share their direction, so its inverse is
+    /// found once).
+    fn hit_on(&self, id: usize, origin: DVec3, along: &Ray, dir: DVec3, s: DVec3) -> Option<Hit> {
+        let ray = Ray {
+            origin: Vec3A::from(origin.as_vec3()),
+            ..*along
+        };
         let t = self.tris.get(id).map_or(f32::INFINITY, |tri| tri.intersect(&ray));
         if t >= ray.tmax {
             return self.trace(origin, dir, s);
@@ -279,11 +286,11 @@ impl Scene {
 
     /// The hit of one rasterized cell: a [`TIE`] is settled by the BVH, as the ray
     /// caster would settle it; otherwise the hit on the z-buffer's triangle.
-    fn hit_of(&self, id: u32, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
+    fn hit_of(&self, id: u32, origin: DVec3, along: &Ray, dir: DVec3, s: DVec3) -> Option<Hit> {
         if id & TIE != 0 {
             self.trace(origin, dir, s)
         } else {
-            self.hit_on(id as usize, origin, dir, s)
+            self.hit_on(id as usize, origin, along, dir, s)
         }
     }
 
@@ -366,12 +373,13 @@ impl Scene {
             let mut scratch = cell.borrow_mut();
             rasterize_into(&self.raster, &gr.grid, gr.tie, &mut scratch);
             let (s, dir) = (gr.grid.s, -gr.grid.s);
+            let along = Self::ray(DVec3::ZERO, dir);
             out.hits
                 .reserve_exact(scratch.ids.iter().filter(|&&id| id != NO_TRIANGLE).count());
             for (c, &id) in scratch.ids.iter().enumerate() {
                 if id != NO_TRIANGLE {
                     let origin = gr.origin(c % gr.grid.nv, c / gr.grid.nv);
-                    if let Some(h) = self.hit_of(id, origin, dir, s) {
+                    if let Some(h) = self.hit_of(id, origin, &along, dir, s) {
                         out.hits.push(h);
                     }
                 }
@@ -431,6 +439,7 @@ impl Scene {
             return Vec::new();
         };
         let (nv, s, dir) = (gr.grid.nv, gr.grid.s, -gr.grid.s);
+        let along = Self::ray(DVec3::ZERO, dir);
         match caster {
             Caster::Bvh => (0..gr.grid.cells())
                 .into_par_iter()
@@ -443,7 +452,7 @@ impl Scene {
                     if id == NO_TRIANGLE {
                         None
                     } else {
-                        self.hit_of(id, gr.origin(c % nv, c / nv), dir, s)
+                        self.hit_of(id, gr.origin(c % nv, c / nv), &along, dir, s)
                     }
                 })
                 .collect(),
