@@ -420,15 +420,7 @@ pub fn amplitude_by_columns(
         .map(|&(r, c, f)| (c / g.pitch + g.jc(), r / g.pitch + g.ic(), f * f * a_ray))
         .filter(|&(_, _, w)| w != 0.0)
         .collect();
-    // A stable sort by `c`, as an unstable one by (`c`, position): integer keys
-    // compare in one instruction.
-    let mut keys: Vec<u128> = v
-        .iter()
-        .enumerate()
-        .map(|(k, x)| u128::from(order_key(x.0)) << 64 | k as u128)
-        .collect();
-    keys.sort_unstable();
-    let v: Vec<(f64, f64, f64)> = keys.iter().map(|&k| v[k as u64 as usize]).collect();
+    let v = sorted_by_column(&v, g.cols);
     let (trow, tcol) = (Trig::new(g.rows), Trig::new(g.cols));
     let mut img = Image::zeros(g.rows, g.cols);
     // Blocks of `BLOCK` columns: their summed row vectors and column vectors side by
@@ -462,6 +454,65 @@ pub fn amplitude_by_columns(
     }
     img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
     Ok((img, report))
+}
+
+/// `v` in the order of a stable sort by `.0` ([`f64::total_cmp`]): a counting sort
+/// into whole pixels of `.0` (`cols` of them and one bucket past each end, an order
+/// that agrees with `total_cmp`), then a stable insertion sort of each bucket, whose
+/// entries come nearly in order (the hits of a ray-grid column, in row order), with
+/// branches that are easy to predict. A bucket above 64 entries is sorted by (`.0`,
+/// position) instead.
+fn sorted_by_column(v: &[(f64, f64, f64)], cols: usize) -> Vec<(f64, f64, f64)> {
+    let nb = cols + 2;
+    let bucket = |c: f64| {
+        if c >= 0.0 {
+            // Truncation is `floor` here; `+inf` saturates.
+            (c as usize).saturating_add(1).min(nb - 1)
+        } else if c.is_nan() && c.is_sign_positive() {
+            nb - 1
+        } else {
+            0
+        }
+    };
+    let mut start = vec![0usize; nb + 1];
+    for x in v {
+        start[bucket(x.0) + 1] += 1;
+    }
+    for b in 0..nb {
+        start[b + 1] += start[b];
+    }
+    let mut next = start.clone();
+    let mut out = vec![(0.0, 0.0, 0.0); v.len()];
+    for &x in v {
+        let b = bucket(x.0);
+        out[next[b]] = x;
+        next[b] += 1;
+    }
+    for b in 0..nb {
+        let run = &mut out[start[b]..start[b + 1]];
+        if run.len() > 64 {
+            let mut keys: Vec<u128> = run
+                .iter()
+                .enumerate()
+                .map(|(k, x)| u128::from(order_key(x.0)) << 64 | k as u128)
+                .collect();
+            keys.sort_unstable();
+            let sorted: Vec<(f64, f64, f64)> = keys.iter().map(|&k| run[k as u64 as usize]).collect();
+            run.copy_from_slice(&sorted);
+            continue;
+        }
+        for i in 1..run.len() {
+            let x = run[i];
+            let key = order_key(x.0);
+            let mut j = i;
+            while j > 0 && order_key(run[j - 1].0) > key {
+                run[j] = run[j - 1];
+                j -= 1;
+            }
+            run[j] = x;
+        }
+    }
+    out
 }
 
 /// [`amplitude_by_columns`] of the hits of `p.spec`'s ray grid (the scene's first
@@ -586,6 +637,46 @@ mod tests {
                     assert!((o - want).abs() < 1e-12, "n {n} u {u} k {k}: {o} vs {want}");
                 }
             }
+        }
+    }
+
+    /// `sorted_by_column` is a stable sort by `total_cmp`, bucket edges, signed zeros,
+    /// infinities, NaNs and crowded buckets included.
+    #[test]
+    fn column_sort_is_the_stable_total_order_sort() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let specials = [0.0, -0.0, 1.0, 2.0 - 1e-16, 50.999, 51.0, 52.5, -0.4, f64::INFINITY];
+        for trial in 0..400 {
+            let cols = [51, 1, 7][trial % 3];
+            let n = rng.random_range(0..300);
+            let mut v: Vec<(f64, f64, f64)> = (0..n)
+                .map(|k| {
+                    let c = match rng.random_range(0..10) {
+                        0 => specials[rng.random_range(0..specials.len())],
+                        1 => f64::NEG_INFINITY,
+                        2 => f64::NAN.copysign(if rng.random() { 1.0 } else { -1.0 }),
+                        // A ray-grid column: a few values equal to rounding.
+                        3..=6 => {
+                            (rng.random_range(0..8) as f64 * 0.7 + 3.0) * (1.0 + rng.random_range(-2..3) as f64 * 1e-15)
+                        }
+                        _ => rng.random_range(-2.0..cols as f64 + 2.0),
+                    };
+                    (c, k as f64, 0.0)
+                })
+                .collect();
+            if trial % 50 == 0 {
+                // One crowded bucket.
+                v.extend((0..100).map(|k| (3.25 + (k % 7) as f64 * 1e-3, k as f64, 1.0)));
+            }
+            let mut want = v.clone();
+            want.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let bits = |v: &[(f64, f64, f64)]| {
+                v.iter()
+                    .map(|x| (x.0.to_bits(), x.1.to_bits(), x.2.to_bits()))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&sorted_by_column(&v, cols)), bits(&want), "trial {trial}");
         }
     }
 
