@@ -84,7 +84,7 @@ impl OrthoGrid {
 }
 
 /// Triangles grouped into clusters of at most [`CLUSTER`] with their bounding boxes,
-/// each cluster's corners kept lane by lane ([`Lanes`]) and projected onto a grid only
+/// each cluster's corners kept lane by lane (structure of arrays) and projected onto a grid only
 /// when the cluster may be seen (a corner projects to the same bits in every triangle
 /// it belongs to, which keeps shared edges watertight).
 /// Triangle `t` (as [`rasterize`] reports it) is entry `t` of the list the mesh was
@@ -93,7 +93,7 @@ impl OrthoGrid {
 /// When the mesh is closed and outward-facing ([`RasterMesh::culls_back_faces`]), the
 /// triangles facing away from the sensor are skipped, one by one and, through a cone
 /// bounding each cluster's normals, a cluster at a time. Such a mesh is clustered by
-/// the direction of its normals ([`BINS`] x [`BINS`] cells of an octahedral map of the
+/// the direction of its normals (8 x 8 cells of an octahedral map of the
 /// sphere, consecutive in the list within a cell), so that narrow cones cull whole
 /// clusters; other meshes in list order (a mesh in BVH order gives compact clusters).
 /// Which cluster a triangle is drawn in changes only the order of drawing, which
