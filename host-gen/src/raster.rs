@@ -83,10 +83,10 @@ impl OrthoGrid {
     }
 }
 
-/// Triangles grouped into clusters of at most [`CLUSTER`] with their bounding boxes,
-/// each cluster's corners kept lane by lane (structure of arrays) and projected onto a grid only
-/// when the cluster may be seen (a corner projects to the same bits in every triangle
-/// it belongs to, which keeps shared edges watertight).
+/// Triangles as indices into shared vertices (each vertex projected once per grid, so a
+/// corner has the same bits in every triangle it belongs to, which keeps shared edges
+/// watertight), grouped into clusters of at most [`CLUSTER`] with their bounding boxes
+/// and their corners' indices lane by lane (structure of arrays).
 /// Triangle `t` (as [`rasterize`] reports it) is entry `t` of the list the mesh was
 /// built from, whatever its cluster.
 ///
@@ -116,13 +116,14 @@ pub struct RasterMesh {
     cones: Vec<(DVec3, f64)>,
 }
 
-/// A cluster's triangles as structure of arrays: `c[axis][corner][k]` is coordinate
-/// `axis` of corner `corner` of the cluster's triangle `k` (as `f32`, the precision the
-/// mesh has); lanes past the cluster's triangles are NaN, which no test draws. The
-/// per-look pass over a cluster then runs two triangles an instruction.
+/// A cluster's triangles as structure of arrays: `v[corner][k]` is the vertex of
+/// corner `corner` of the cluster's triangle `k`; lanes past the cluster's triangles
+/// name the NaN vertex after the last one, which no test draws. The per-look pass over
+/// a cluster gathers the lanes' projected corners, then bounds two triangles an
+/// instruction.
 #[derive(Clone, Debug)]
 struct Lanes {
-    c: [[[f32; CLUSTER]; 3]; 3],
+    v: [[u32; CLUSTER]; 3],
 }
 
 /// Why back faces may be skipped. A ray of the grid starts outside the mesh, so on a
@@ -238,14 +239,13 @@ impl RasterMesh {
             .collect();
         mesh.lanes = (0..n_clusters)
             .map(|c| {
+                // Unused lanes name the NaN vertex past the last one.
                 let mut l = Lanes {
-                    c: [[[f32::NAN; CLUSTER]; 3]; 3],
+                    v: [[mesh.verts.len() as u32; CLUSTER]; 3],
                 };
                 for (k, t) in cluster(c).iter().enumerate() {
                     for (j, &v) in t.iter().enumerate() {
-                        // The vertices are `f32` values widened, so this is exact.
-                        let p = mesh.verts[v as usize].as_vec3();
-                        (l.c[0][j][k], l.c[1][j][k], l.c[2][j][k]) = (p.x, p.y, p.z);
+                        l.v[j][k] = v;
                     }
                 }
                 l
@@ -374,13 +374,14 @@ pub struct Scratch {
     /// Per cell: the triangle index and [`TIE`] bit (the output).
     pub ids: Vec<u32>,
     depth: Vec<f64>,
+    xyz: Vec<(f64, f64, f64)>,
     order: Vec<(u64, u32)>,
 }
 
 impl Scratch {
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.order.capacity() * 16
+        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.xyz.capacity() * 24 + self.order.capacity() * 16
     }
 }
 
@@ -446,7 +447,7 @@ impl Edge {
 /// sends the cell to the ray caster anyway; a tie mark a skipped triangle would have
 /// left next to its edge is one the ray caster never needs.
 pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
-    let Scratch { ids, depth, order } = scratch;
+    let Scratch { ids, depth, xyz, order } = scratch;
     let cells = grid.cells();
     ids.clear();
     ids.resize(cells, NO_TRIANGLE);
@@ -458,11 +459,17 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
     let (xmax, ymax) = ((grid.nv - 1) as f64, (grid.nn - 1) as f64);
     // The tie distance in lattice units (the finer spacing, so never less than `tie`).
     let tie_lat = tie / grid.g_v.min(grid.g_n);
-    // Vertices in lattice units: cell (i, k) at (i, k) (`Proj`), with the depth
-    // `z = p . s` (larger is nearer the sensor).
+    // Every vertex in lattice units, once: cell (i, k) at (i, k), with its depth
+    // `z = p . s` (larger is nearer the sensor); then the NaN vertex unused lanes name.
     let (av, an) = (grid.v / grid.g_v, grid.n / grid.g_n);
     let (ov, on) = (grid.v0 + 0.5, grid.n0 + 0.5);
-    let proj = Proj { av, an, ov, on };
+    xyz.clear();
+    xyz.extend(
+        mesh.verts
+            .iter()
+            .map(|p| (p.dot(av) - ov, p.dot(an) - on, p.dot(grid.s)))
+            .chain([(f64::NAN, f64::NAN, f64::NAN)]),
+    );
     // Clusters nearest first, less those facing away (when back faces are culled);
     // ties in depth keep the mesh order.
     order.clear();
@@ -530,7 +537,7 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
         // Which triangles reach a lattice point, first for the whole cluster without a
         // branch (a third of them do, in no predictable pattern), two lanes at a time;
         // then the drawn ones in order.
-        fp.fill(lanes, &proj, tie_lat, (xmax, ymax), front);
+        fp.fill(lanes, xyz, tie_lat, (xmax, ymax), front);
         let mut n = 0;
         for (k, &d) in fp.drawn[..(last - first).min(CLUSTER)].iter().enumerate() {
             drawn[n] = k as u8;
@@ -539,7 +546,7 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
         for &k in &drawn[..n] {
             let k = usize::from(k);
             let t = mesh.ids.get(first + k).map_or(0, |&x| x as usize);
-            draw(t, fp.get(lanes, k, grid.s), grid, tie, tie_lat, ids, depth);
+            draw(t, fp.get(lanes, xyz, k), grid, tie, tie_lat, ids, depth);
         }
     }
 }
@@ -582,15 +589,6 @@ impl Footprint {
     }
 }
 
-/// The map from mesh coordinates to lattice units of one grid: `(p . av - ov,
-/// p . an - on)`.
-struct Proj {
-    av: DVec3,
-    an: DVec3,
-    ov: f64,
-    on: f64,
-}
-
 /// The footprints of one cluster's triangles, lane by lane: the projected corners
 /// `(px, py)` and the fields of their [`Bound`] (`x0, y0` its `lo`).
 struct Footprints {
@@ -616,27 +614,20 @@ impl Footprints {
         drawn: [false; CLUSTER],
     };
 
-    /// Projects every lane of `l` by `pr` and [`bound`]s it. Without branches (unused
-    /// lanes are NaN and never drawn), so that the lanes run two at a time.
+    /// Gathers every lane of `l`'s projected corners from `xyz` and [`bound`]s it.
+    /// The bounds run without branches (unused lanes are NaN and never drawn), two
+    /// lanes at a time.
     #[inline(always)]
-    fn fill(&mut self, l: &Lanes, pr: &Proj, tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) {
-        for k in 0..CLUSTER {
-            let mut p = [(0.0, 0.0); 3];
-            for (j, p) in p.iter_mut().enumerate() {
-                let (x, y, z) = (
-                    f64::from(l.c[0][j][k]),
-                    f64::from(l.c[1][j][k]),
-                    f64::from(l.c[2][j][k]),
-                );
-                // `DVec3::dot` (x, y, z in that order), so every corner projects to
-                // the same bits in every triangle.
-                *p = (
-                    x * pr.av.x + y * pr.av.y + z * pr.av.z - pr.ov,
-                    x * pr.an.x + y * pr.an.y + z * pr.an.z - pr.on,
-                );
+    fn fill(&mut self, l: &Lanes, xyz: &[(f64, f64, f64)], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) {
+        for j in 0..3 {
+            for k in 0..CLUSTER {
+                let p = xyz.get(l.v[j][k] as usize).map_or((f64::NAN, f64::NAN), |p| (p.0, p.1));
                 self.px[j][k] = p.0;
                 self.py[j][k] = p.1;
             }
+        }
+        for k in 0..CLUSTER {
+            let p: [(f64, f64); 3] = std::array::from_fn(|j| (self.px[j][k], self.py[j][k]));
             let b = bound(p, tie_lat, (xmax, ymax), front);
             self.x0[k] = b.lo.0;
             self.y0[k] = b.lo.1;
@@ -647,16 +638,12 @@ impl Footprints {
         }
     }
 
-    /// Lane `k`'s [`Footprint`], with its corners' depths `p . s`.
+    /// Lane `k`'s [`Footprint`], with its corners' depths.
     #[inline(always)]
-    fn get(&self, l: &Lanes, k: usize, s: DVec3) -> Footprint {
+    fn get(&self, l: &Lanes, xyz: &[(f64, f64, f64)], k: usize) -> Footprint {
         let p = std::array::from_fn(|j| {
-            let c = DVec3::new(
-                f64::from(l.c[0][j][k]),
-                f64::from(l.c[1][j][k]),
-                f64::from(l.c[2][j][k]),
-            );
-            (self.px[j][k], self.py[j][k], c.dot(s))
+            let z = xyz.get(l.v[j][k] as usize).map_or(f64::NAN, |p| p.2);
+            (self.px[j][k], self.py[j][k], z)
         });
         Bound {
             lo: (self.x0[k], self.y0[k]),
