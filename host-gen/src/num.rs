@@ -32,6 +32,20 @@ pub(crate) fn f64_of_key(k: u64) -> f64 {
     f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k })
 }
 
+/// Test values of every magnitude: `n` xorshift draws in (-1/2, 1/2), scaled in turn by
+/// 1, 7, 1e3, 6e7 and 1e16.
+#[cfg(test)]
+pub(crate) fn spread_values(n: usize) -> impl Iterator<Item = f64> {
+    let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+    (0..n).map(move |i| {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let u = (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        u * [1.0, 7.0, 1e3, 6e7, 1e16][i % 5]
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -40,7 +54,6 @@ mod tests {
     /// neighbours, and random values of every magnitude.
     #[test]
     fn inline_round_is_f64_round() {
-        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
         let specials = [
             0.0,
             -0.0,
@@ -69,12 +82,7 @@ mod tests {
                 assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
             }
         }
-        for i in 0..200_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let u = (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-            let y = u * [1.0, 7.0, 1e3, 6e7, 1e16][i % 5];
+        for y in spread_values(200_000) {
             assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
         }
     }

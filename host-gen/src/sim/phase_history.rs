@@ -877,13 +877,7 @@ mod tests {
     /// mirrored slow-time samples).
     #[test]
     fn odd_cis() {
-        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
-        for i in 0..200_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let u = (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-            let y = u * [1.0, 7.0, 1e3, 6e7, 1e16][i % 5];
+        for y in crate::num::spread_values(200_000) {
             let (a, b) = cis_pm(y);
             let bits = |z: Complex64| (z.re.to_bits(), z.im.to_bits());
             assert_eq!((bits(a), bits(b)), (bits(cis(y)), bits(cis(-y))), "cis_pm({y:e})");
