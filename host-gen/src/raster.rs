@@ -106,7 +106,7 @@ pub struct RasterMesh {
     ids: Vec<u32>,
     /// Cluster `c` is `tris[starts[c]..starts[c + 1]]`.
     starts: Vec<u32>,
-    /// Per cluster: its triangles' corners, lane by lane ([`Lanes`]).
+    /// Per cluster: its triangles' corner vertices, lane by lane ([`Lanes`]).
     lanes: Vec<Lanes>,
     /// Per cluster: centre and half extent of its triangles' bounding box.
     boxes: Vec<(DVec3, DVec3)>,
