@@ -9,7 +9,6 @@ Usage: python3 embree_bench.py MESH.obj [RUNS] [IG_BENCH.json TARGET]
 """
 
 import json
-
 import math
 import sys
 import time

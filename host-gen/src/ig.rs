@@ -460,8 +460,8 @@ pub fn amplitude_by_columns(
 /// into whole pixels of `.0` (`cols` of them and one bucket past each end, an order
 /// that agrees with `total_cmp`), then a stable insertion sort of each bucket, whose
 /// entries come nearly in order (the hits of a ray-grid column, in row order), with
-/// branches that are easy to predict. A bucket above 64 entries is sorted by (`.0`,
-/// position) instead.
+/// branches that are easy to predict. A bucket above 64 entries gets the library's
+/// stable sort instead.
 fn sorted_by_column(v: &[(f64, f64, f64)], cols: usize) -> Vec<(f64, f64, f64)> {
     let nb = cols + 2;
     let bucket = |c: f64| {
@@ -491,14 +491,7 @@ fn sorted_by_column(v: &[(f64, f64, f64)], cols: usize) -> Vec<(f64, f64, f64)> 
     for b in 0..nb {
         let run = &mut out[start[b]..start[b + 1]];
         if run.len() > 64 {
-            let mut keys: Vec<u128> = run
-                .iter()
-                .enumerate()
-                .map(|(k, x)| u128::from(order_key(x.0)) << 64 | k as u128)
-                .collect();
-            keys.sort_unstable();
-            let sorted: Vec<(f64, f64, f64)> = keys.iter().map(|&k| run[k as u64 as usize]).collect();
-            run.copy_from_slice(&sorted);
+            run.sort_by(|a, b| a.0.total_cmp(&b.0));
             continue;
         }
         for i in 1..run.len() {

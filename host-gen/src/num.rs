@@ -3,9 +3,10 @@
 
 /// `y.round()` (half away from zero, sign of zero kept), the same bits, inline: on the
 /// baseline x86-64 target `f64::round` is a library call (a tenth of a SAL look's
-/// preparation, and a fixed cost of every IG point-spread row). Below 2^52 in magnitude, `(|y| + 2^52) - 2^52` is `|y|` rounded to the
-/// nearest integer, ties to even, exactly; a tie rounded down is then moved up. Larger
-/// values, infinities and NaN are their own `round`.
+/// preparation, and a fixed cost of every IG point-spread row). Below 2^52 in
+/// magnitude, `(|y| + 2^52) - 2^52` is `|y|` rounded to the nearest integer, ties to
+/// even, exactly; a tie rounded down is then moved up. Larger values, infinities and
+/// NaN are their own `round`.
 #[inline]
 pub(crate) fn round(y: f64) -> f64 {
     const BIG: f64 = 4_503_599_627_370_496.0; // 2^52

@@ -187,8 +187,7 @@ impl RasterMesh {
             // Clusters of like-facing triangles: by a bin of the normal's direction,
             // in the given order within a bin.
             let bin = |t: &[u32; 3]| {
-                let [a, b, d] = t.map(|k| mesh.verts[k as usize]);
-                let n = (b - a).cross(d - a);
+                let n = mesh.normal(t);
                 let l = n.x.abs() + n.y.abs() + n.z.abs();
                 if !(l > 0.0 && l.is_finite()) {
                     return 0usize;
@@ -345,16 +344,17 @@ impl RasterMesh {
         })
     }
 
+    /// Triangle `t`'s normal, unnormalised (outward on a closed outward mesh:
+    /// counter-clockwise seen from outside).
+    fn normal(&self, t: &[u32; 3]) -> DVec3 {
+        let [a, b, d] = t.map(|k| self.verts[k as usize]);
+        (b - a).cross(d - a)
+    }
+
     /// The cone of a cluster's unit normals (outward: counter-clockwise seen from
     /// outside), as `(a, l)`: all its triangles face away from `s` when `a . s < l`.
     fn cone(&self, c: &[[u32; 3]]) -> (DVec3, f64) {
-        let normals: Vec<DVec3> = c
-            .iter()
-            .filter_map(|t| {
-                let [a, b, d] = t.map(|k| self.verts[k as usize]);
-                (b - a).cross(d - a).try_normalize()
-            })
-            .collect();
+        let normals: Vec<DVec3> = c.iter().filter_map(|t| self.normal(t).try_normalize()).collect();
         let Some(axis) = normals.iter().sum::<DVec3>().try_normalize() else {
             return (DVec3::Z, -2.0);
         };
@@ -368,7 +368,8 @@ impl RasterMesh {
     }
 }
 
-/// Reusable buffers of [`rasterize_into`]: the z-buffer and the cluster order.
+/// Reusable buffers of [`rasterize_into`]: the z-buffer, the projected vertices and
+/// the cluster order.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     /// Per cell: the triangle index and [`TIE`] bit (the output).
@@ -716,7 +717,7 @@ fn bound(p: [(f64, f64); 3], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64)
     }
 }
 
-/// Draws triangle `t`, of footprint `f` ([`footprint`] said it is drawn), into the
+/// Draws triangle `t`, of footprint `f` ([`bound`] said it is drawn), into the
 /// z-buffer.
 #[inline(always)]
 fn draw(t: usize, f: Footprint, grid: &OrthoGrid, tie: f64, tie_lat: f64, ids: &mut [u32], depth: &mut [f64]) {

@@ -132,7 +132,7 @@ pub fn cis(x: f64) -> Complex64 {
 /// operations of the reduction are odd, so the reduced phase of `-x` is the negated
 /// reduced phase `a` of `x`, except when `a` is 0 (`-x + 2 pi r` is then +0, not -0) or
 /// not finite; and `sin_cos` is odd (glibc computes on `|x|` and restores the sign;
-/// `inline_round_and_odd_cis` checks both).
+/// `num`'s `inline_round_is_f64_round` and `odd_cis` here check both).
 pub fn cis_pm(x: f64) -> (Complex64, Complex64) {
     let a = x - TAU * round(x / TAU);
     let (s, c) = a.sin_cos();
@@ -446,8 +446,8 @@ const COLUMN_TOL: f64 = 1e-9;
 const COL_LANES: usize = 8;
 
 /// The scatterer indices in column order and the column starts (column `c` is
-/// `col_start[c]..col_start[c + 1]`, the last entry `keys.len()`) of grouping by `keys`: columns by ascending key, each
-/// column's scatterers by ascending index, exactly the order of sorting `(key, index)`
+/// `col_start[c]..col_start[c + 1]`, the last entry `keys.len()`) of grouping by
+/// `keys`: columns by ascending key, each column's scatterers by ascending index, exactly the order of sorting `(key, index)`
 /// pairs. A hash of the distinct keys (a ray grid has about a hundred) and a counting
 /// sort: linear in the scatterers, where the sort was the largest part of a look's
 /// preparation.
