@@ -4,7 +4,7 @@
 //! `cargo run --release -p host-gen --example speed_profile -- MODE [TARGET] [LOOKS]`:
 //! `ig` forms LOOKS (default 18) amplitude IG images of TARGET (default avalon) at el 17,
 //! az 0, 20, ... ([`ig_image`]); `igcol` the same by [`ig_image_by_columns`], `ighits`
-//! hit by hit ([`image_from_hits`]); `cast` only casts their ray grids; `sal` forms LOOKS SA = 1 SAL images;
+//! hit by hit ([`image_from_hits`]); `cast` only casts their ray grids; `sal` forms LOOKS SA = 1 SAL images, `sal80` SA = 80 ones;
 //! `salcast` only casts their refine-2 grids. Prints a checksum of the results, so two
 //! builds can also be compared for identical output, and the loop's wall time (without
 //! the scene build).
@@ -54,11 +54,12 @@ fn main() {
                     fold(h.point.x + h.point.y + h.point.z + f64::from(h.tri));
                 }
             }
-            "sal" => {
-                let img = sim.image(look, &SalParams::sal()).expect("sal");
+            "sal" | "sal80" => {
+                let sa = if mode == "sal" { 1 } else { 80 };
+                let img = sim.image(look, &SalParams { sa, ..SalParams::sal() }).expect("sal");
                 img.data.iter().for_each(|&x| fold(x));
             }
-            _ => panic!("mode: ig, igcol, ighits, cast, sal or salcast"),
+            _ => panic!("mode: ig, igcol, ighits, cast, sal, sal80 or salcast"),
         }
     }
     let ms = t.elapsed().as_secs_f64() * 1e3;

@@ -20,6 +20,140 @@ pub(crate) fn round(y: f64) -> f64 {
     y.round()
 }
 
+/// The bound on `|sin_cos_near(a) - a.sin_cos()|`, per component `v` (the library's),
+/// is `SIN_COS_NEAR_REL |v| + SIN_COS_NEAR_TINY` over the range `sin_cos_near`
+/// accepts. Its own error: the reduction by `pi / 2` is exact up to two roundings of
+/// half an ulp of `r` and the 1e-37 left of the three-part `pi / 2` (times `|j| <= 4`);
+/// the Taylor tails beyond `r^15` and `r^16` are below 5e-17 on `|r| <= pi / 4`, and the
+/// Horner sums add about two ulps (`sin r` keeps its relative precision near 0,
+/// `cos r >= 0.7`). The library's `sin_cos` is within one ulp of the true values. The
+/// bound is about twice their sum; `sin_cos_near_is_within_its_bound_of_the_library`
+/// checks that the measured gap is below a third of it.
+pub(crate) const SIN_COS_NEAR_REL: f64 = 1e-15;
+
+/// The absolute part of the bound on `sin_cos_near`'s gap ([`SIN_COS_NEAR_REL`]),
+/// for components within an ulp of zero and the remainder of the reduction.
+pub(crate) const SIN_COS_NEAR_TINY: f64 = 1e-30;
+
+/// `sin a` and `cos a` for phases `|a| <= 7` (a reduced phase, or one turn of one),
+/// within [`SIN_COS_NEAR_REL`] of `a.sin_cos()`, without a branch so that a loop over
+/// it runs two lanes to a register; NaN for phases beyond 7, infinities and NaN.
+/// With `REDUCE`, the input is any phase `x`, taken first to
+/// `x - 2 pi round(x / 2 pi)` exactly as `sim::phase_history::cis` does (NaN where
+/// `|x / 2 pi| >= 2^52`, where `round` is not inline).
+///
+/// A quadrant `j` (-4..=4; `a 2 / pi` rounded by adding and taking away 1.5 2^52, whose
+/// low bits are then `j mod 4`); `pi / 2` in three parts of which the first two have
+/// 33 bits (`j P1` and `j P2` are exact, `a - j P1` is exact by Sterbenz's lemma, and so
+/// is the next step when `r` is small); the Taylor polynomials of `sin` and `cos` on
+/// `|r| <= pi / 4`; the quadrant's swap and signs by bit masks. Not the library's
+/// bits: callers keep only what rounds to the library's `f32` ([`f32_within`]) and
+/// ask the library otherwise.
+#[inline(always)]
+pub(crate) fn sin_cos_near<const REDUCE: bool>(x: f64) -> (f64, f64) {
+    const TAU: f64 = std::f64::consts::TAU;
+    const BIG: f64 = 4_503_599_627_370_496.0; // 2^52
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 2^52
+    const P1: f64 = 1.570_796_326_734_125_6;
+    const P2: f64 = 6.077_100_506_303_966e-11;
+    const P3: f64 = 2.022_266_248_795_950_6e-21;
+    let (a, in_range) = if REDUCE {
+        // `round`, for |y| < 2^52, as selects.
+        let y = x / TAU;
+        let ya = y.abs();
+        let r = (ya + BIG) - BIG;
+        let r = r + if ya - r == 0.5 { 1.0 } else { 0.0 };
+        (x - TAU * r.copysign(y), ya < BIG)
+    } else {
+        (x, x.abs() <= 7.0)
+    };
+    let t = a * std::f64::consts::FRAC_2_PI + MAGIC;
+    let j = t - MAGIC;
+    let q = t.to_bits();
+    let r = ((a - j * P1) - j * P2) - j * P3;
+    let z = r * r;
+    // 1/3!, 1/5!, ..., 1/15! and 1/4!, ..., 1/16!, alternating in sign.
+    let sp = -1.666_666_666_666_666_6e-1
+        + z * (8.333_333_333_333_333e-3
+            + z * (-1.984_126_984_126_984e-4
+                + z * (2.755_731_922_398_589_3e-6
+                    + z * (-2.505_210_838_544_172e-8
+                        + z * (1.605_904_383_682_161_3e-10 + z * -7.647_163_731_819_816e-13)))));
+    let cp = 4.166_666_666_666_666_4e-2
+        + z * (-1.388_888_888_888_889e-3
+            + z * (2.480_158_730_158_73e-5
+                + z * (-2.755_731_922_398_589e-7
+                    + z * (2.087_675_698_786_81e-9
+                        + z * (-1.147_074_559_772_972_5e-11 + z * 4.779_477_332_387_385e-14)))));
+    let (sb, cb) = ((r + r * z * sp).to_bits(), (1.0 - (0.5 * z - z * z * cp)).to_bits());
+    // j = 0, 1, 2, 3 (mod 4): (s, c), (c, -s), (-s, -c), (-c, s).
+    let swap = (q & 1).wrapping_neg();
+    let sin = ((sb & !swap) | (cb & swap)) ^ ((q & 2) << 62);
+    let cos = ((cb & !swap) | (sb & swap)) ^ ((q.wrapping_add(1) & 2) << 62);
+    let ok = in_range & (a.abs() <= 7.0);
+    (
+        if ok { f64::from_bits(sin) } else { f64::NAN },
+        if ok { f64::from_bits(cos) } else { f64::NAN },
+    )
+}
+
+/// The bound on `|ln_near(u) - u.ln()|` is `LN_NEAR_REL |u.ln()|`, for every `u` in
+/// `[2^-1000, 1]`: the split `u = 2^k m` is exact; `s = (m - 1) / (m + 1)` is within
+/// an ulp and a half (`m - 1` is exact); the series tail beyond `s^19` is below
+/// 3e-17 of the result; the sum `k ln 2 + ln m` adds an ulp or two (`|ln m| <= 0.35`
+/// while `|k ln 2| >= 0.69` for `k != 0`, so it does not cancel); the library's `ln`
+/// is within one ulp. The bound is about twice their sum; `ln_near_is_within_its_bound_of_the_library`
+/// checks that the measured gap is below a third of it.
+pub(crate) const LN_NEAR_REL: f64 = 1e-15;
+
+/// `ln u` for `u` in `[2^-1000, 1]` (NaN outside), within [`LN_NEAR_REL`] of `u.ln()`,
+/// without a branch so that a loop over it runs two lanes to a register: `u = 2^k m`
+/// with `m` in `[sqrt(1/2), sqrt(2))` by integer operations on the bits, then
+/// `ln m = 2 atanh(s)`, `s = (m - 1) / (m + 1)`, by its odd series to `s^19`
+/// (`|s| <= 0.172`), and `k ln 2` in two parts of which the first has 46 bits (so
+/// `k ln2_hi` is exact). Not the library's bits: see [`sin_cos_near`].
+#[inline(always)]
+pub(crate) fn ln_near(u: f64) -> f64 {
+    const SQRT_HALF_BITS: u64 = 0x3fe6_a09e_667f_3bcd;
+    const LN2_HI: f64 = 0.693_147_180_559_933;
+    const LN2_LO: f64 = 1.234_666_604_147_77e-14;
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 2^52
+    let b = u.to_bits();
+    // k = floor(log2(u / sqrt(1/2))), from the exponent field after the offset.
+    let k = (b.wrapping_sub(SQRT_HALF_BITS) as i64) >> 52;
+    let m = f64::from_bits(b.wrapping_sub((k as u64) << 52));
+    // k as f64 by the 1.5 2^52 trick (|k| < 2^31), free of a scalar conversion.
+    let kf = f64::from_bits(MAGIC.to_bits().wrapping_add(k as u64)) - MAGIC;
+    let s = (m - 1.0) / (m + 1.0);
+    let z = s * s;
+    let p = 6.666_666_666_666_666e-1
+        + z * (4e-1
+            + z * (2.857_142_857_142_857e-1
+                + z * (2.222_222_222_222_222e-1
+                    + z * (1.818_181_818_181_818_2e-1
+                        + z * (1.538_461_538_461_538_5e-1
+                            + z * (1.333_333_333_333_333_3e-1
+                                + z * (1.176_470_588_235_294_1e-1 + z * 1.052_631_578_947_368_4e-1)))))));
+    let ln_m = 2.0 * s + s * z * p;
+    let v = kf * LN2_HI + (kf * LN2_LO + ln_m);
+    let ok = (u >= f64::from_bits(0x0170_0000_0000_0000)) & (u <= 1.0);
+    if ok { v } else { f64::NAN }
+}
+
+/// `v as f32`, and whether every `f64` within `tol` of `v` rounds to that same
+/// nonzero `f32` (then any value known to lie within `tol` of `v` rounds to it too),
+/// without a branch. Not vouched for: NaN, `tol <= 0`, an `f32` rounding boundary
+/// (a midpoint between `f32`s, overflow) within `tol` of `v`, and zero (whose sign
+/// a value within `tol` need not share). `tol` should cover the rounding of
+/// `v +- tol`, half an ulp of `v`.
+#[inline(always)]
+pub(crate) fn f32_within(v: f64, tol: f64) -> (f32, bool) {
+    let f = v as f32;
+    let fd = f64::from(f);
+    let ok = (tol > 0.0) & (fd != 0.0) & (f64::from((v - tol) as f32) == fd) & (f64::from((v + tol) as f32) == fd);
+    (f, ok)
+}
+
 /// A `u64` whose unsigned order is [`f64::total_cmp`]'s order of `x`.
 #[inline(always)]
 pub(crate) fn order_key(x: f64) -> u64 {
@@ -86,5 +220,159 @@ mod tests {
         for y in spread_values(200_000) {
             assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
         }
+    }
+
+    /// `sin_cos_near` keeps well inside its bound of the library's `sin_cos` on
+    /// random phases over the accepted range, quadrant edges and their neighbours
+    /// (multiples of `pi / 4`), tiny and zero phases, and (reducing) on phases of every
+    /// magnitude against the reduction `cis` makes; it gives NaN for NaN, infinities,
+    /// phases beyond 7 and (reducing) beyond 2^52 turns.
+    #[test]
+    fn sin_cos_near_is_within_its_bound_of_the_library() {
+        let mut worst = 0.0f64;
+        let mut gap = |(s, c): (f64, f64), (ls, lc): (f64, f64), a: f64| {
+            for (v, lv) in [(s, ls), (c, lc)] {
+                assert!(!v.is_nan(), "sin_cos_near({a:e}) declined");
+                worst = worst.max((v - lv).abs() / (SIN_COS_NEAR_REL * lv.abs() + SIN_COS_NEAR_TINY));
+            }
+        };
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        for _ in 0..2_000_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let a = ((x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * 7.0;
+            gap(sin_cos_near::<false>(a), a.sin_cos(), a);
+        }
+        for k in -8i32..=8 {
+            let q = f64::from(k) * std::f64::consts::FRAC_PI_4;
+            let (mut lo, mut hi) = (q, q);
+            for _ in 0..2000 {
+                (lo, hi) = (lo.next_down(), hi.next_up());
+                gap(sin_cos_near::<false>(lo), lo.sin_cos(), lo);
+                gap(sin_cos_near::<false>(hi), hi.sin_cos(), hi);
+            }
+        }
+        for a in [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            1e-9,
+            7.0,
+            -7.0,
+            std::f64::consts::TAU,
+            6.283_185_307_179_585,
+        ] {
+            gap(sin_cos_near::<false>(a), a.sin_cos(), a);
+        }
+        let tau = std::f64::consts::TAU;
+        for y in spread_values(500_000).chain([0.5 * tau, -0.5 * tau, 2.5 * tau, 1e15 * tau]) {
+            gap(sin_cos_near::<true>(y), (y - tau * round(y / tau)).sin_cos(), y);
+        }
+        assert!(worst <= 1.0 / 3.0, "worst gap {worst} of the bound");
+        for a in [
+            7.000_000_000_000_001,
+            -7.5,
+            1e3,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ] {
+            let (s, c) = sin_cos_near::<false>(a);
+            assert!(s.is_nan() && c.is_nan(), "sin_cos_near({a:e})");
+        }
+        for y in [2.9e16, -1e300, f64::INFINITY, f64::NAN] {
+            let (s, c) = sin_cos_near::<true>(y);
+            assert!(s.is_nan() && c.is_nan(), "sin_cos_near::<true>({y:e})");
+        }
+    }
+
+    /// `ln_near` keeps well inside its bound of the library's `ln` on random
+    /// values over `(0, 1]` of every magnitude down to 2^-1000, the split points
+    /// `2^k sqrt(1/2)` and their neighbours, powers of two and 1; NaN outside.
+    #[test]
+    fn ln_near_is_within_its_bound_of_the_library() {
+        let mut worst = 0.0f64;
+        let mut check = |u: f64| {
+            let (v, lv) = (ln_near(u), u.ln());
+            assert!(!v.is_nan(), "ln_near({u:e}) declined");
+            if lv != 0.0 {
+                worst = worst.max((v - lv).abs() / (LN_NEAR_REL * lv.abs()));
+            } else {
+                assert_eq!(v, 0.0, "ln_near(1)");
+            }
+        };
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        for i in 0..2_000_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let u = ((x >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
+            // Every fifth in (2^-33, 1], as the speckle draws make them; the rest anywhere down to 2^-1000.
+            let u = if i % 5 == 0 {
+                (((x >> 32) as f64) + 1.0) / 4_294_967_296.0
+            } else {
+                u.powf(1.0 + (i % 997) as f64)
+            };
+            if u >= 2f64.powi(-1000) {
+                check(u);
+            }
+        }
+        for k in -999i32..=0 {
+            let q = std::f64::consts::FRAC_1_SQRT_2 * 2f64.powi(k);
+            let (mut lo, mut hi) = (q, q);
+            for _ in 0..20 {
+                (lo, hi) = (lo.next_down(), hi.next_up());
+                if hi <= 1.0 {
+                    check(hi);
+                }
+                check(lo);
+            }
+            check(2f64.powi(k));
+        }
+        assert!(worst <= 1.0 / 3.0, "worst gap {worst} of the bound");
+        for u in [
+            0.0,
+            -0.5,
+            1.000_000_000_000_000_2,
+            2.0,
+            2f64.powi(-1001),
+            f64::INFINITY,
+            f64::NAN,
+        ] {
+            assert!(ln_near(u).is_nan(), "ln_near({u:e})");
+        }
+    }
+
+    /// `f32_within` vouches for the `f32` only when no rounding boundary (a midpoint
+    /// between `f32`s, the sign of zero, overflow) lies within `tol`.
+    #[test]
+    fn f32_within_declines_every_rounding_boundary() {
+        let vouched = |v: f64, tol: f64| {
+            let (f, ok) = f32_within(v, tol);
+            assert_eq!(f.to_bits(), (v as f32).to_bits());
+            ok.then_some(f)
+        };
+        for f in [1.0f32, 0.75, -3.25e-3, 1.5e-30, -2.0, f32::MAX.next_down()] {
+            let v = f64::from(f);
+            let mid_up = (v + f64::from(f.next_up())) / 2.0;
+            let mid_down = (v + f64::from(f.next_down())) / 2.0;
+            let gap = mid_up - v;
+            assert_eq!(vouched(v, gap / 2.0), Some(f), "{f:e}");
+            assert_eq!(vouched(v + gap / 2.0, gap / 4.0), Some(f), "{f:e}");
+            // The boundary itself, and values within `tol` of it on either side.
+            for w in [mid_up, mid_down, mid_up.next_down(), mid_down.next_up()] {
+                assert_eq!(vouched(w, gap / 1e6), None, "{w:e} near a midpoint of {f:e}");
+            }
+            assert_eq!(vouched(v, 0.0), None);
+            assert_eq!(vouched(v, -1.0), None);
+        }
+        // Either sign of zero within reach, zero itself, overflow within reach, NaN.
+        assert_eq!(vouched(1e-50, 1e-60), None);
+        assert_eq!(vouched(0.0, 1e-300), None);
+        assert_eq!(vouched(-0.0, 1e-300), None);
+        assert_eq!(vouched(f64::from(f32::MAX), 2e31), None);
+        assert_eq!(vouched(f64::NAN, 1e-9), None);
     }
 }

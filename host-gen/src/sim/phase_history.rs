@@ -18,7 +18,7 @@ use glam::DVec3;
 use rustfft::num_complex::{Complex, Complex32, Complex64};
 
 use crate::geometry::Look;
-use crate::num::round;
+use crate::num::{SIN_COS_NEAR_REL, SIN_COS_NEAR_TINY, f32_within, round, sin_cos_near};
 
 /// Speed of light, m/s.
 pub const C: f64 = 299_792_458.0;
@@ -140,6 +140,66 @@ pub fn cis_pm(x: f64) -> (Complex64, Complex64) {
         (Complex::new(c, s), Complex::new(c, -s))
     } else {
         (Complex::new(c, s), cis(-x))
+    }
+}
+
+/// Twice (for the roundings of the products and sums, each within an ulp, and of
+/// `v +- tol`) the gap [`sin_cos_near`]'s bound propagates into a sum `v` of
+/// products `t1 + t2` of its values with exact factors, `REL (|t1| + |t2|) + TINY w`,
+/// `w` the factors' sum of magnitudes.
+#[inline(always)]
+fn near_tol(t1: f64, t2: f64, w: f64) -> f64 {
+    2.0 * SIN_COS_NEAR_REL * (t1.abs() + t2.abs()) + 2.0 * SIN_COS_NEAR_TINY * w
+}
+
+/// `c32(cis(x[i]) * amp[i])` into `re[i]`, `im[i]` for every `i` (as far as the
+/// shortest slice goes) from [`sin_cos_near`], with `ok[i]` whether [`f32_within`]
+/// vouches that both are the library's bits. No branch: two lanes to a register.
+fn scaled_lanes(x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
+    let n = x.len().min(amp.len()).min(re.len()).min(im.len()).min(ok.len());
+    let (x, amp, re, im, ok) = (&x[..n], &amp[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
+    for i in 0..n {
+        let (s, c) = sin_cos_near::<true>(x[i]);
+        let a = amp[i];
+        let (vr, vi) = (c * a, s * a);
+        let (fr, ok_r) = f32_within(vr, near_tol(vr, 0.0, a.abs()));
+        let (fi, ok_i) = f32_within(vi, near_tol(vi, 0.0, a.abs()));
+        (re[i], im[i], ok[i]) = (fr, fi, ok_r & ok_i);
+    }
+}
+
+/// `c32(cis(x[i]) * p[i])` into `a[i]` and `c32(cis(-x[i]) * q[i])` into `b[i]`
+/// (products formed as `Complex64 * Complex64` forms them; `cis_pm` takes `cis(-x)`
+/// from the same `sin_cos` by its oddness) for every `i`, from [`sin_cos_near`],
+/// with `ok` whether [`f32_within`] vouches that each pair is the library's bits. The
+/// complex values as `(re, im)` pairs of slices. No branch: two lanes to a register.
+#[allow(clippy::type_complexity)]
+fn mirrored_lanes(
+    x: &[f64],
+    (p_re, p_im): (&[f64], &[f64]),
+    (q_re, q_im): (&[f64], &[f64]),
+    (a_re, a_im): (&mut [f32], &mut [f32]),
+    (b_re, b_im): (&mut [f32], &mut [f32]),
+    (ok_a, ok_b): (&mut [bool], &mut [bool]),
+) {
+    let n = [p_re.len(), p_im.len(), q_re.len(), q_im.len(), a_re.len(), a_im.len()]
+        .into_iter()
+        .chain([b_re.len(), b_im.len(), ok_a.len(), ok_b.len()])
+        .fold(x.len(), usize::min);
+    let (x, p_re, p_im, q_re, q_im) = (&x[..n], &p_re[..n], &p_im[..n], &q_re[..n], &q_im[..n]);
+    let (a_re, a_im, b_re, b_im) = (&mut a_re[..n], &mut a_im[..n], &mut b_re[..n], &mut b_im[..n]);
+    let (ok_a, ok_b) = (&mut ok_a[..n], &mut ok_b[..n]);
+    for i in 0..n {
+        let (s, c) = sin_cos_near::<true>(x[i]);
+        let factor = |zi: f64, wr: f64, wi: f64| {
+            let (t1, t2, t3, t4) = (c * wr, zi * wi, c * wi, zi * wr);
+            let w = wr.abs() + wi.abs();
+            let (re, ok_re) = f32_within(t1 - t2, near_tol(t1, t2, w));
+            let (im, ok_im) = f32_within(t3 + t4, near_tol(t3, t4, w));
+            (re, im, ok_re & ok_im)
+        };
+        (a_re[i], a_im[i], ok_a[i]) = factor(s, p_re[i], p_im[i]);
+        (b_re[i], b_im[i], ok_b[i]) = factor(-s, q_re[i], q_im[i]);
     }
 }
 
@@ -533,14 +593,25 @@ impl Columns {
             .collect();
         let (k_first, dk) = (wf.k(0), wf.dk());
         let c32 = |z: Complex64| Complex::new(z.re as f32, z.im as f32);
+        // Each scatterer's starting factor (times its amplitude) and step, in column
+        // order, in one branch-free pass; the library only where that cannot vouch.
+        let x: Vec<f64> = order.iter().map(|&i| pos[i as usize].dot(s_c)).collect();
+        let phases: Vec<f64> = x.iter().flat_map(|&x| [k_first * x, dk * x]).collect();
+        let scales: Vec<f64> = order.iter().flat_map(|&i| [amp[i as usize], 1.0]).collect();
+        let (mut re, mut im, mut vouched) = (
+            vec![0f32; phases.len()],
+            vec![0f32; phases.len()],
+            vec![false; phases.len()],
+        );
+        scaled_lanes(&phases, &scales, &mut re, &mut im, &mut vouched);
+        let near = |o: usize| vouched[o].then(|| Complex::new(re[o], im[o]));
         let mut r0 = Vec::with_capacity(n_scat);
         let mut r_step = Vec::with_capacity(n_scat);
         let mut b = Vec::with_capacity(n_scat);
-        for &i in &order {
-            let h = pos[i as usize];
-            let x = h.dot(s_c);
-            r0.push(c32(cis(k_first * x) * amp[i as usize]));
-            r_step.push(c32(cis(dk * x)));
+        for (k, (&i, &x)) in order.iter().zip(&x).enumerate() {
+            let (h, a) = (pos[i as usize], amp[i as usize]);
+            r0.push(near(2 * k).unwrap_or_else(|| c32(cis(k_first * x) * a)));
+            r_step.push(near(2 * k + 1).unwrap_or_else(|| c32(cis(dk * x))));
             b.push((h.x * c_az + h.y * s_az) as f32);
         }
         let ct = wf.el.cos();
@@ -568,25 +639,63 @@ impl Columns {
         let mut e0_im = vec![0f32; col_c.len() * nm4];
         let mut es_re = vec![0f32; col_c.len() * nm4];
         let mut es_im = vec![0f32; col_c.len() * nm4];
+        // Every column's factors at the samples not mirrored and at their mirror
+        // images, in branch-free passes; the library only where they cannot vouch.
+        // `E` takes `cis(k_first y) q[m]` and its mirror `cis(-k_first y) q[mm]`; the
+        // step `cis(dk y)`'s mirror is its conjugate (in `f32` too: rounding is odd).
+        let own: Vec<usize> = (0..nm).filter(|&m| !mirrored[m]).collect();
+        let n_own = col_c.len() * own.len();
+        let (mut ya, mut yd) = (Vec::with_capacity(n_own), Vec::with_capacity(n_own));
+        for &c in &col_c {
+            for &m in &own {
+                let y = ct * c * sin_mu[m];
+                ya.push(k_first * y);
+                yd.push(dk * y);
+            }
+        }
+        let one = Complex::new(1.0, 0.0);
+        let q_mirror: Vec<Complex64> = (0..nm).map(|m| partner[m].map_or(one, |mm| q[mm])).collect();
+        let per_col = |v: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..n_own).map(|o| v(own[o % own.len()])).collect() };
+        let (p_re, p_im) = (per_col(&|m| q[m].re), per_col(&|m| q[m].im));
+        let (q_re, q_im) = (per_col(&|m| q_mirror[m].re), per_col(&|m| q_mirror[m].im));
+        let zeros = || vec![0f32; n_own];
+        let (mut a_re, mut a_im, mut b_re, mut b_im) = (zeros(), zeros(), zeros(), zeros());
+        let (mut ok_a, mut ok_b) = (vec![false; n_own], vec![false; n_own]);
+        mirrored_lanes(
+            &ya,
+            (&p_re, &p_im),
+            (&q_re, &q_im),
+            (&mut a_re, &mut a_im),
+            (&mut b_re, &mut b_im),
+            (&mut ok_a, &mut ok_b),
+        );
+        let (mut d_re, mut d_im, mut ok_d) = (zeros(), zeros(), vec![false; n_own]);
+        scaled_lanes(&yd, &vec![1.0; n_own], &mut d_re, &mut d_im, &mut ok_d);
         let zero = Complex::new(0.0, 0.0);
         let mut ez = vec![(zero, zero); nm];
-        for (ci, &c) in col_c.iter().enumerate() {
-            for m in 0..nm {
-                if mirrored[m] {
-                    continue;
-                }
-                let y = ct * c * sin_mu[m];
+        for ci in 0..col_c.len() {
+            for (k, &m) in own.iter().enumerate() {
+                let o = ci * own.len() + k;
+                let (a, d) = (Complex::new(a_re[o], a_im[o]), Complex::new(d_re[o], d_im[o]));
                 match partner[m] {
                     Some(mm) => {
-                        let ((a, a_neg), (d, d_neg)) = (cis_pm(k_first * y), cis_pm(dk * y));
-                        ez[m] = (a, d);
-                        ez[mm] = (a_neg, d_neg);
+                        (ez[m], ez[mm]) = if ok_a[o] & ok_b[o] & ok_d[o] {
+                            ((a, d), (Complex::new(b_re[o], b_im[o]), d.conj()))
+                        } else {
+                            let ((a, a_neg), (d, d_neg)) = (cis_pm(ya[o]), cis_pm(yd[o]));
+                            ((c32(a * q[m]), c32(d)), (c32(a_neg * q[mm]), c32(d_neg)))
+                        };
                     }
-                    None => ez[m] = (cis(k_first * y), cis(dk * y)),
+                    None => {
+                        ez[m] = if ok_a[o] & ok_d[o] {
+                            (a, d)
+                        } else {
+                            (c32(cis(ya[o]) * q[m]), c32(cis(yd[o])))
+                        };
+                    }
                 }
             }
             for (m, &(a, d)) in ez.iter().enumerate() {
-                let (a, d) = (c32(a * q[m]), c32(d));
                 let o = ci * nm4 + m;
                 (e0_re[o], e0_im[o], es_re[o], es_im[o]) = (a.re, a.im, d.re, d.im);
             }
@@ -1014,7 +1123,11 @@ mod tests {
         {
             let look = Look::new(17.0 + 40.0 * k as f64, 11.0 + 7.0 * k as f64);
             let wf = Waveform::new(look, 1.5e-6, 0.2, nf, nm, qpe);
-            let mut pos = Vec::new();
+            // In the first case, one more column at cross-range exactly 0 (points on
+            // the z axis), one of them at the origin: phases of exactly 0, which the
+            // branch-free factors never vouch for, so the library forms them.
+            let extra = if k == 0 { 4 } else { 0 };
+            let mut pos: Vec<DVec3> = (0..extra).map(|z| DVec3::new(0.0, 0.0, 0.3 * z as f64)).collect();
             for c in 0..n_cols {
                 // Column sizes 1, 3, 8, 9, 16, 17, ... (partial groups, exact groups).
                 let size = [1, 3, 8, 9, 16, 17, 40, 70][c % 8];
@@ -1027,7 +1140,7 @@ mod tests {
             // Interleave the columns as a ray grid's row-major hits do.
             let n = pos.len();
             let perm: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
-            let pos: Vec<DVec3> = if n % 7919 == 0 {
+            let pos: Vec<DVec3> = if n.is_multiple_of(7919) {
                 pos
             } else {
                 perm.iter().map(|&i| pos[i]).collect()
@@ -1037,7 +1150,7 @@ mod tests {
                 .map(|_| Complex::new(next() as f32 - 0.5, next() as f32 - 0.5))
                 .collect();
             let cols = Columns::new(&pos, &amp, &wf);
-            assert_eq!(cols.n_cols(), n_cols, "{nf} x {nm}");
+            assert_eq!(cols.n_cols(), n_cols + usize::from(extra > 0), "{nf} x {nm}");
             let (order, want) = reference_columns(&pos, &amp, &wf, &w);
             assert_eq!(cols.order, order);
             let mut got = vec![Complex::new(0.0f32, 0.0); nf * nm];

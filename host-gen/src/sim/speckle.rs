@@ -12,6 +12,8 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rustfft::num_complex::{Complex, Complex32};
 
+use crate::num::{LN_NEAR_REL, SIN_COS_NEAR_REL, SIN_COS_NEAR_TINY, f32_within, ln_near, sin_cos_near};
+
 /// The random stream of speckle look `look` of an image seeded `seed`.
 pub fn look_rng(seed: u64, look: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -19,16 +21,62 @@ pub fn look_rng(seed: u64, look: u64) -> ChaCha8Rng {
     rng
 }
 
-/// Fills `out` with independent `CN(0, 1)` samples from `rng`.
+/// Fills `out` with independent `CN(0, 1)` samples from `rng`, one 64-bit draw each
+/// ([`cn01_of`]). The draws go in blocks through a branch-free form of the same
+/// arithmetic ([`ln_near`], [`sin_cos_near`]) that keeps a sample only where
+/// [`f32_within`] vouches for its bits; the rest (about one in ten million) take
+/// [`cn01_of`] itself. The output is [`cn01_of`]'s, bit for bit.
 pub fn fill_cn01(rng: &mut ChaCha8Rng, out: &mut [Complex32]) {
-    for a in out.iter_mut() {
-        let x = rng.next_u64();
-        // 32 bits each: u1 in (0, 1] (never 0, so ln is finite), u2 in [0, 1).
-        let u1 = ((x >> 32) as f64 + 1.0) * (1.0 / 4_294_967_296.0);
-        let u2 = (x & 0xffff_ffff) as f64 * (1.0 / 4_294_967_296.0);
-        let rad = (-u1.ln()).sqrt();
-        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
-        *a = Complex::new((rad * c) as f32, (rad * s) as f32);
+    const N: usize = 64;
+    for chunk in out.chunks_mut(N) {
+        let mut x = [0u64; N];
+        for v in &mut x[..chunk.len()] {
+            *v = rng.next_u64();
+        }
+        let (mut re, mut im, mut ok) = ([0f32; N], [0f32; N], [false; N]);
+        cn01_lanes(&x, &mut re, &mut im, &mut ok);
+        for (i, a) in chunk.iter_mut().enumerate() {
+            *a = if ok[i] {
+                Complex::new(re[i], im[i])
+            } else {
+                cn01_of(x[i])
+            };
+        }
+    }
+}
+
+/// The `CN(0, 1)` sample of one 64-bit draw `x` by Box-Muller in polar form: 32 bits
+/// each for `u1` in (0, 1] (never 0, so ln is finite) and `u2` in [0, 1).
+pub fn cn01_of(x: u64) -> Complex32 {
+    let u1 = ((x >> 32) as f64 + 1.0) * (1.0 / 4_294_967_296.0);
+    let u2 = (x & 0xffff_ffff) as f64 * (1.0 / 4_294_967_296.0);
+    let rad = (-u1.ln()).sqrt();
+    let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+    Complex::new((rad * c) as f32, (rad * s) as f32)
+}
+
+/// [`cn01_of`] of each draw as `re[i]`, `im[i]`, with `ok[i]` whether both are
+/// vouched for, without a branch. The gap to the library's values: `ln` within
+/// [`LN_NEAR_REL`], so `rad` within half that plus its square root's rounding;
+/// `sin`, `cos` within [`SIN_COS_NEAR_REL`] and [`SIN_COS_NEAR_TINY`]; the product's
+/// rounding; twice their sum, and the rounding of `v +- tol`, is the tolerance.
+fn cn01_lanes(x: &[u64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
+    const REL: f64 = 2.0 * (0.5 * LN_NEAR_REL + SIN_COS_NEAR_REL + 4.5e-16);
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    // An integer below 2^52 as f64: its bits under the exponent of 2^52, less 2^52.
+    let exact = |v: u64| f64::from_bits(TWO_52.to_bits() | v) - TWO_52;
+    let n = x.len().min(re.len()).min(im.len()).min(ok.len());
+    let (x, re, im, ok) = (&x[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
+    for i in 0..n {
+        let u1 = (exact(x[i] >> 32) + 1.0) * (1.0 / 4_294_967_296.0);
+        let u2 = exact(x[i] & 0xffff_ffff) * (1.0 / 4_294_967_296.0);
+        let rad = (-ln_near(u1)).sqrt();
+        let (s, c) = sin_cos_near::<false>(std::f64::consts::TAU * u2);
+        let (vr, vi) = (rad * c, rad * s);
+        let tiny = 2.0 * SIN_COS_NEAR_TINY * rad;
+        let (fr, ok_r) = f32_within(vr, REL * vr.abs() + tiny);
+        let (fi, ok_i) = f32_within(vi, REL * vi.abs() + tiny);
+        (re[i], im[i], ok[i]) = (fr, fi, ok_r & ok_i);
     }
 }
 
@@ -71,6 +119,47 @@ mod tests {
         assert!((mean - 1.0).abs() < 0.01, "E|A|^2 {mean}");
         assert!((var.sqrt() / mean - 1.0).abs() < 0.02, "intensity contrast");
         assert!(pseudo.norm() < 0.01, "not circular: E[A^2] = {pseudo}");
+    }
+
+    /// `fill_cn01` gives `cn01_of` of each draw bit for bit, over blocks of every
+    /// length and draws whose `u1` is 1 (radius 0), tiny, or whose `u2` puts the
+    /// phase on a quadrant edge.
+    #[test]
+    fn blocks_give_the_library_bits() {
+        let mut rng = look_rng(11, 5);
+        let mut v = vec![Complex::new(0.0f32, 0.0); 2_000_003];
+        fill_cn01(&mut rng, &mut v);
+        let mut again = look_rng(11, 5);
+        for (i, a) in v.iter().enumerate() {
+            let b = cn01_of(again.next_u64());
+            assert_eq!(
+                (a.re.to_bits(), a.im.to_bits()),
+                (b.re.to_bits(), b.im.to_bits()),
+                "draw {i}"
+            );
+        }
+        let edges = [0u64, 1 << 30, 1 << 31, 3 << 30, 0xffff_ffff];
+        let xs: Vec<u64> = [0u64, 1, 0xffff_fffe, 0xffff_ffff]
+            .iter()
+            .flat_map(|&hi| edges.iter().map(move |&lo| hi << 32 | lo))
+            .collect();
+        for len in [1, 5, 63, 64, 65] {
+            let xs: Vec<u64> = xs.iter().cycle().take(len).copied().collect();
+            let (mut re, mut im, mut ok) = (vec![0f32; len], vec![0f32; len], vec![false; len]);
+            cn01_lanes(&xs, &mut re, &mut im, &mut ok);
+            for (i, &x) in xs.iter().enumerate() {
+                let b = cn01_of(x);
+                if ok[i] {
+                    assert_eq!(
+                        (re[i].to_bits(), im[i].to_bits()),
+                        (b.re.to_bits(), b.im.to_bits()),
+                        "{x:#x}"
+                    );
+                }
+            }
+            // A radius of 0 is never vouched for (its signs of zero are the library's to give).
+            assert!(xs.iter().zip(&ok).all(|(&x, &ok)| x >> 32 != 0xffff_ffff || !ok));
+        }
     }
 
     #[test]
