@@ -645,19 +645,21 @@ impl Columns {
         // step `cis(dk y)`'s mirror is its conjugate (in `f32` too: rounding is odd).
         let own: Vec<usize> = (0..nm).filter(|&m| !mirrored[m]).collect();
         let n_own = col_c.len() * own.len();
-        let (mut ya, mut yd) = (Vec::with_capacity(n_own), Vec::with_capacity(n_own));
+        let one = Complex::new(1.0, 0.0);
+        let q_mirror: Vec<Complex64> = (0..nm).map(|m| partner[m].map_or(one, |mm| q[mm])).collect();
+        let lane = || Vec::with_capacity(n_own);
+        let (mut ya, mut yd, mut p_re, mut p_im, mut q_re, mut q_im) = (lane(), lane(), lane(), lane(), lane(), lane());
         for &c in &col_c {
             for &m in &own {
                 let y = ct * c * sin_mu[m];
                 ya.push(k_first * y);
                 yd.push(dk * y);
+                p_re.push(q[m].re);
+                p_im.push(q[m].im);
+                q_re.push(q_mirror[m].re);
+                q_im.push(q_mirror[m].im);
             }
         }
-        let one = Complex::new(1.0, 0.0);
-        let q_mirror: Vec<Complex64> = (0..nm).map(|m| partner[m].map_or(one, |mm| q[mm])).collect();
-        let per_col = |v: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..n_own).map(|o| v(own[o % own.len()])).collect() };
-        let (p_re, p_im) = (per_col(&|m| q[m].re), per_col(&|m| q[m].im));
-        let (q_re, q_im) = (per_col(&|m| q_mirror[m].re), per_col(&|m| q_mirror[m].im));
         let zeros = || vec![0f32; n_own];
         let (mut a_re, mut a_im, mut b_re, mut b_im) = (zeros(), zeros(), zeros(), zeros());
         let (mut ok_a, mut ok_b) = (vec![false; n_own], vec![false; n_own]);
