@@ -23,8 +23,8 @@ pub fn look_rng(seed: u64, look: u64) -> ChaCha8Rng {
 
 /// Fills `out` with independent `CN(0, 1)` samples from `rng`, one 64-bit draw each
 /// ([`cn01_of`]). The draws go in blocks through a branch-free form of the same
-/// arithmetic ([`ln_near`], [`sin_cos_near`]) that keeps a sample only where
-/// [`f32_within`] vouches for its bits; the rest (about one in ten million) take
+/// arithmetic (`num::ln_near`, `num::sin_cos_near`) that keeps a sample only where
+/// `num::f32_within` vouches for its bits; the rest (about one in ten million) take
 /// [`cn01_of`] itself. The output is [`cn01_of`]'s, bit for bit.
 pub fn fill_cn01(rng: &mut ChaCha8Rng, out: &mut [Complex32]) {
     const N: usize = 64;
