@@ -44,7 +44,7 @@ pub(crate) const SIN_COS_NEAR_TINY: f64 = 1e-30;
 ///
 /// A quadrant `j` (-4..=4; `a 2 / pi` rounded by adding and taking away 1.5 2^52, whose
 /// low bits are then `j mod 4`); `pi / 2` in three parts of which the first two have
-/// 33 bits (`j P1` and `j P2` are exact, `a - j P1` is exact by Sterbenz's lemma, and so
+/// 31 and 32 bits (`j P1` and `j P2` are exact, `a - j P1` is exact by Sterbenz's lemma, and so
 /// is the next step when `r` is small); the Taylor polynomials of `sin` and `cos` on
 /// `|r| <= pi / 4`; the quadrant's swap and signs by bit masks. Not the library's
 /// bits: callers keep only what rounds to the library's `f32` ([`f32_within`]) and
@@ -111,7 +111,9 @@ pub(crate) const LN_NEAR_REL: f64 = 1e-15;
 /// with `m` in `[sqrt(1/2), sqrt(2))` by integer operations on the bits, then
 /// `ln m = 2 atanh(s)`, `s = (m - 1) / (m + 1)`, by its odd series to `s^19`
 /// (`|s| <= 0.172`), and `k ln 2` in two parts of which the first has 46 bits (so
-/// `k ln2_hi` is exact). Not the library's bits: see [`sin_cos_near`].
+/// `k ln2_hi` is exact for `|k| < 128`, the speckle draws' `k >= -32`; below, one more
+/// rounding of half an ulp, where the sum does not cancel). Not the library's bits:
+/// see [`sin_cos_near`].
 #[inline(always)]
 pub(crate) fn ln_near(u: f64) -> f64 {
     const SQRT_HALF_BITS: u64 = 0x3fe6_a09e_667f_3bcd;

@@ -1126,8 +1126,9 @@ mod tests {
             let look = Look::new(17.0 + 40.0 * k as f64, 11.0 + 7.0 * k as f64);
             let wf = Waveform::new(look, 1.5e-6, 0.2, nf, nm, qpe);
             // In the first case, one more column at cross-range exactly 0 (points on
-            // the z axis), one of them at the origin: phases of exactly 0, which the
-            // branch-free factors never vouch for, so the library forms them.
+            // the z axis), one of them at the origin: phases of exactly 0, whose zero
+            // sines are never vouched for (a column's pair falls back on its step), so
+            // the library forms them.
             let extra = if k == 0 { 4 } else { 0 };
             let mut pos: Vec<DVec3> = (0..extra).map(|z| DVec3::new(0.0, 0.0, 0.3 * z as f64)).collect();
             for c in 0..n_cols {
