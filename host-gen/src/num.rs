@@ -1,21 +1,41 @@
 //! Exact inline replacements for library calls on the hot paths (the baseline
 //! x86-64 target has no rounding instruction, so `f64::round` is a call into libm).
 
+/// 2^52: below it, `(a + 2^52) - 2^52` rounds a non-negative `a` to an integer, ties
+/// to even, exactly.
+pub(crate) const TWO_52: f64 = 4_503_599_627_370_496.0;
+
+/// 1.5 2^52: `(x + R) - R` rounds `|x| < 2^51` to an integer, ties to even, exactly, and
+/// `R + k` holds an integer `|k| < 2^51` in its low mantissa bits.
+pub(crate) const ROUNDER: f64 = 6_755_399_441_055_744.0;
+
+/// `a` rounded half away from zero, for `0 <= a < 2^52` (no branch): to the nearest
+/// integer, ties to even, then a tie rounded down moved up. [`round`] and
+/// [`sin_cos_near`]'s reduction share it.
+#[inline(always)]
+fn round_abs(a: f64) -> f64 {
+    let r = (a + TWO_52) - TWO_52;
+    r + if a - r == 0.5 { 1.0 } else { 0.0 }
+}
+
+/// The integer `k` (`|k| < 2^51`) as `f64`, exactly and without a scalar conversion:
+/// the bits of [`ROUNDER`] plus `k`, less [`ROUNDER`].
+#[inline(always)]
+pub(crate) fn f64_of_int(k: i64) -> f64 {
+    f64::from_bits(ROUNDER.to_bits().wrapping_add(k as u64)) - ROUNDER
+}
+
 /// `y.round()` (half away from zero, sign of zero kept), the same bits, inline: on the
 /// baseline x86-64 target `f64::round` is a library call (a tenth of a SAL look's
 /// preparation, and a fixed cost of every IG point-spread row). Below 2^52 in
-/// magnitude, `(|y| + 2^52) - 2^52` is `|y|` rounded to the nearest integer, ties to
-/// even, exactly; a tie rounded down is then moved up. Larger values, infinities and
+/// magnitude, [`round_abs`] of `|y|` with `y`'s sign; larger values, infinities and
 /// NaN are their own `round`.
 #[inline]
 pub(crate) fn round(y: f64) -> f64 {
-    const BIG: f64 = 4_503_599_627_370_496.0; // 2^52
     let a = y.abs();
     // Written so that NaN takes the library path too.
-    if a < BIG {
-        let r = (a + BIG) - BIG;
-        let r = if a - r == 0.5 { r + 1.0 } else { r };
-        return r.copysign(y);
+    if a < TWO_52 {
+        return round_abs(a).copysign(y);
     }
     y.round()
 }
@@ -52,23 +72,19 @@ pub(crate) const SIN_COS_NEAR_TINY: f64 = 1e-30;
 #[inline(always)]
 pub(crate) fn sin_cos_near<const REDUCE: bool>(x: f64) -> (f64, f64) {
     const TAU: f64 = std::f64::consts::TAU;
-    const BIG: f64 = 4_503_599_627_370_496.0; // 2^52
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 2^52
     const P1: f64 = 1.570_796_326_734_125_6;
     const P2: f64 = 6.077_100_506_303_966e-11;
     const P3: f64 = 2.022_266_248_795_950_6e-21;
     let (a, in_range) = if REDUCE {
-        // `round`, for |y| < 2^52, as selects.
+        // `round`'s inline path, without its branch.
         let y = x / TAU;
         let ya = y.abs();
-        let r = (ya + BIG) - BIG;
-        let r = r + if ya - r == 0.5 { 1.0 } else { 0.0 };
-        (x - TAU * r.copysign(y), ya < BIG)
+        (x - TAU * round_abs(ya).copysign(y), ya < TWO_52)
     } else {
         (x, x.abs() <= 7.0)
     };
-    let t = a * std::f64::consts::FRAC_2_PI + MAGIC;
-    let j = t - MAGIC;
+    let t = a * std::f64::consts::FRAC_2_PI + ROUNDER;
+    let j = t - ROUNDER;
     let q = t.to_bits();
     let r = ((a - j * P1) - j * P2) - j * P3;
     let z = r * r;
@@ -119,13 +135,11 @@ pub(crate) fn ln_near(u: f64) -> f64 {
     const SQRT_HALF_BITS: u64 = 0x3fe6_a09e_667f_3bcd;
     const LN2_HI: f64 = 0.693_147_180_559_933;
     const LN2_LO: f64 = 1.234_666_604_147_77e-14;
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 2^52
     let b = u.to_bits();
     // k = floor(log2(u / sqrt(1/2))), from the exponent field after the offset.
     let k = (b.wrapping_sub(SQRT_HALF_BITS) as i64) >> 52;
     let m = f64::from_bits(b.wrapping_sub((k as u64) << 52));
-    // k as f64 by the 1.5 2^52 trick (|k| < 2^31), free of a scalar conversion.
-    let kf = f64::from_bits(MAGIC.to_bits().wrapping_add(k as u64)) - MAGIC;
+    let kf = f64_of_int(k);
     let s = (m - 1.0) / (m + 1.0);
     let z = s * s;
     let p = 6.666_666_666_666_666e-1

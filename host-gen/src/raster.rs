@@ -32,7 +32,7 @@
 use glam::DVec3;
 use obvhs::triangle::Triangle;
 
-use crate::num::{f64_of_key, order_key};
+use crate::num::{ROUNDER, TWO_52, f64_of_key, order_key};
 
 /// The low 31 bits of a cell of [`rasterize`]'s output when no triangle covers it.
 pub const NO_TRIANGLE: u32 = 0x7fff_ffff;
@@ -802,8 +802,7 @@ fn ceil(x: f64) -> usize {
 /// (such bounds are clamped to the grid first).
 #[inline(always)]
 fn floor(x: f64) -> f64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let r = (x + MAGIC) - MAGIC;
+    let r = (x + ROUNDER) - ROUNDER;
     if r > x { r - 1.0 } else { r }
 }
 
@@ -811,8 +810,7 @@ fn floor(x: f64) -> f64 {
 /// in its low mantissa bits, which spares the checked float-to-`usize` conversion.
 #[inline(always)]
 fn index(v: f64) -> usize {
-    const TWO52: f64 = 4_503_599_627_370_496.0;
-    ((v + TWO52).to_bits() & ((1 << 52) - 1)) as usize
+    ((v + TWO_52).to_bits() & ((1 << 52) - 1)) as usize
 }
 
 /// The smaller of `a` and `b` (either when one is NaN): one `minsd`, where

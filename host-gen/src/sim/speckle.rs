@@ -12,7 +12,7 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rustfft::num_complex::{Complex, Complex32};
 
-use crate::num::{LN_NEAR_REL, SIN_COS_NEAR_REL, SIN_COS_NEAR_TINY, f32_within, ln_near, sin_cos_near};
+use crate::num::{LN_NEAR_REL, SIN_COS_NEAR_REL, SIN_COS_NEAR_TINY, f32_within, f64_of_int, ln_near, sin_cos_near};
 
 /// The random stream of speckle look `look` of an image seeded `seed`.
 pub fn look_rng(seed: u64, look: u64) -> ChaCha8Rng {
@@ -62,9 +62,8 @@ pub fn cn01_of(x: u64) -> Complex32 {
 /// rounding; twice their sum, and the rounding of `v +- tol`, is the tolerance.
 fn cn01_lanes(x: &[u64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
     const REL: f64 = 2.0 * (0.5 * LN_NEAR_REL + SIN_COS_NEAR_REL + 4.5e-16);
-    const TWO_52: f64 = 4_503_599_627_370_496.0;
-    // An integer below 2^52 as f64: its bits under the exponent of 2^52, less 2^52.
-    let exact = |v: u64| f64::from_bits(TWO_52.to_bits() | v) - TWO_52;
+    // The 32-bit halves as f64, exactly, without a scalar conversion.
+    let exact = |v: u64| f64_of_int(v as i64);
     let n = x.len().min(re.len()).min(im.len()).min(ok.len());
     let (x, re, im, ok) = (&x[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
     for i in 0..n {
