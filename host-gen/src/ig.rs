@@ -270,6 +270,21 @@ fn accumulate<const M: usize>(img: &mut [f64], cols: usize, stride: usize, wa: &
     }
 }
 
+/// The last, partial block of `n` (< [`BLOCK`]) entries of `wa` (row vectors of
+/// `img.len() / cols` values) and `hc` (column vectors of `cols`), if any: its unused
+/// slots set to zero and the block [`accumulate`]d whole, which is vectorised where a
+/// one-wide tail is not. Adding `0 * 0` leaves a pixel as it is (pixels are sums of
+/// non-negative terms, never `-0`).
+fn accumulate_partial(img: &mut [f64], cols: usize, n: usize, wa: &mut [f64], hc: &mut [f64]) {
+    if n == 0 {
+        return;
+    }
+    let rows = img.len() / cols.max(1);
+    wa[n * rows..].iter_mut().for_each(|x| *x = 0.0);
+    hc[n * cols..].iter_mut().for_each(|x| *x = 0.0);
+    accumulate::<BLOCK>(img, cols, rows, wa, hc);
+}
+
 /// `fc` of a hit: `|cos gamma| f_m` (two-sided), or 0 on a back face when
 /// `one_sided`.
 pub fn fc(cos_gamma: f64, one_sided: bool, material: &Material) -> f64 {
@@ -374,13 +389,7 @@ pub fn image_from_hits(
                     n = 0;
                 }
             }
-            // The last partial block, its unused slots zero (adding `0 * 0` to a
-            // pixel leaves it as it is).
-            if n > 0 {
-                hr[n * g.rows..].iter_mut().for_each(|x| *x = 0.0);
-                hc[n * g.cols..].iter_mut().for_each(|x| *x = 0.0);
-                accumulate::<BLOCK>(&mut img.data, g.cols, g.rows, &hr, &hc);
-            }
+            accumulate_partial(&mut img.data, g.cols, n, &mut hr, &mut hc);
             img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
         }
     }
@@ -445,13 +454,7 @@ pub fn amplitude_by_columns(
         }
         start = end;
     }
-    // The last partial block, its unused slots zero (adding `0 * 0` to a pixel leaves
-    // it as it is: pixels are sums of non-negative terms, never `-0`).
-    if n > 0 {
-        acc[n * g.rows..].iter_mut().for_each(|x| *x = 0.0);
-        hc[n * g.cols..].iter_mut().for_each(|x| *x = 0.0);
-        accumulate::<BLOCK>(&mut img.data, g.cols, g.rows, &acc, &hc);
-    }
+    accumulate_partial(&mut img.data, g.cols, n, &mut acc, &mut hc);
     img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
     Ok((img, report))
 }
