@@ -196,12 +196,14 @@ impl Trig {
 /// Fills `out[k]` with `|h(k - u)|^2`, `k = 0..n` for an offset `u` in pixels from
 /// pixel 0, using `table`'s `(sin, cos)(pi k / n)` so each call costs three
 /// transcendental evaluations instead of `n`.
+#[inline(always)]
 fn psf_row(u: f64, table: &Trig, out: &mut [f64]) {
     psf_row_with(u, table, out, |o, p| *o = p);
 }
 
 /// `out[k] += w |h(k - u)|^2`, `k = 0..n`: the same additions as [`psf_row`] into a
 /// buffer then `out[k] += w * buf[k]`, without the buffer.
+#[inline(always)]
 fn psf_row_add(u: f64, w: f64, table: &Trig, out: &mut [f64]) {
     psf_row_with(u, table, out, |o, p| *o += w * p);
 }
@@ -253,6 +255,7 @@ const BLOCK: usize = 8;
 /// every element sees exactly the additions of a hit-by-hit loop. `wa` holds the
 /// hits' weighted `rows`-vectors `w_h hr_h` every `stride` values, `hc` their
 /// `cols`-vectors back to back.
+#[inline(always)]
 fn accumulate<const M: usize>(img: &mut [f64], cols: usize, stride: usize, wa: &[f64], hc: &[f64]) {
     let rows = img.len() / cols.max(1);
     let h: [&[f64]; M] = std::array::from_fn(|b| &hc[b * cols..(b + 1) * cols]);
@@ -275,6 +278,7 @@ fn accumulate<const M: usize>(img: &mut [f64], cols: usize, stride: usize, wa: &
 /// slots set to zero and the block [`accumulate`]d whole, which is vectorised where a
 /// one-wide tail is not. Adding `0 * 0` leaves a pixel as it is (pixels are sums of
 /// non-negative terms, never `-0`).
+#[inline(always)]
 fn accumulate_partial(img: &mut [f64], cols: usize, n: usize, wa: &mut [f64], hc: &mut [f64]) {
     if n == 0 {
         return;
@@ -436,26 +440,31 @@ pub fn amplitude_by_columns(
     // side, accumulated as a column-by-column loop would (the same additions in the
     // same order per pixel).
     let (mut acc, mut hc) = (vec![0.0; BLOCK * g.rows], vec![0.0; BLOCK * g.cols]);
-    let (mut n, mut start) = (0, 0);
-    while start < v.len() {
-        // One column: hits within 1e-9 pixel of its first one.
-        let c0 = v[start].0;
-        let end = start + v[start..].iter().take_while(|x| x.0 - c0 < 1e-9).count();
-        let a = &mut acc[n * g.rows..(n + 1) * g.rows];
-        a.iter_mut().for_each(|a| *a = 0.0);
-        for &(_, r, w) in &v[start..end] {
-            psf_row_add(r, w, &trow, a);
-        }
-        psf_row(c0, &tcol, &mut hc[n * g.cols..(n + 1) * g.cols]);
-        n += 1;
-        if n == BLOCK {
-            accumulate::<BLOCK>(&mut img.data, g.cols, g.rows, &acc, &hc);
-            n = 0;
-        }
-        start = end;
-    }
-    accumulate_partial(&mut img.data, g.cols, n, &mut acc, &mut hc);
-    img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
+    crate::wide::wide(
+        #[inline(always)]
+        || {
+            let (mut n, mut start) = (0, 0);
+            while start < v.len() {
+                // One column: hits within 1e-9 pixel of its first one.
+                let c0 = v[start].0;
+                let end = start + v[start..].iter().take_while(|x| x.0 - c0 < 1e-9).count();
+                let a = &mut acc[n * g.rows..(n + 1) * g.rows];
+                a.iter_mut().for_each(|a| *a = 0.0);
+                for &(_, r, w) in &v[start..end] {
+                    psf_row_add(r, w, &trow, a);
+                }
+                psf_row(c0, &tcol, &mut hc[n * g.cols..(n + 1) * g.cols]);
+                n += 1;
+                if n == BLOCK {
+                    accumulate::<BLOCK>(&mut img.data, g.cols, g.rows, &acc, &hc);
+                    n = 0;
+                }
+                start = end;
+            }
+            accumulate_partial(&mut img.data, g.cols, n, &mut acc, &mut hc);
+            img.data.iter_mut().for_each(|x| *x = x.max(0.0).sqrt());
+        },
+    );
     Ok((img, report))
 }
 

@@ -37,5 +37,6 @@ pub mod sim;
 pub mod source;
 pub mod targets;
 pub mod train;
+pub mod wide;
 
 pub use error::Error;

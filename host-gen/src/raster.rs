@@ -402,6 +402,7 @@ struct Edge {
 }
 
 impl Edge {
+    #[inline(always)]
     fn new(a: (f64, f64), b: (f64, f64)) -> Edge {
         let a_first = a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
         let (p, q) = if a_first { (a, b) } else { (b, a) };
@@ -448,6 +449,15 @@ impl Edge {
 /// sends the cell to the ray caster anyway; a tie mark a skipped triangle would have
 /// left next to its edge is one the ray caster never needs.
 pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
+    crate::wide::wide(
+        #[inline(always)]
+        || rasterize_body(mesh, grid, tie, scratch),
+    );
+}
+
+/// [`rasterize_into`]'s work, inlined into its wide dispatch.
+#[inline(always)]
+fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
     let Scratch { ids, depth, xyz, order } = scratch;
     let cells = grid.cells();
     ids.clear();

@@ -19,6 +19,7 @@ use rustfft::num_complex::{Complex, Complex32, Complex64};
 
 use crate::geometry::Look;
 use crate::num::{SIN_COS_NEAR_REL, SIN_COS_NEAR_TINY, f32_within, round, sin_cos_near};
+use crate::wide::{is_wide, wide};
 
 /// Speed of light, m/s.
 pub const C: f64 = 299_792_458.0;
@@ -156,6 +157,15 @@ fn near_tol(t1: f64, t2: f64, w: f64) -> f64 {
 /// shortest slice goes) from [`sin_cos_near`], with `ok[i]` whether [`f32_within`]
 /// vouches that both are the library's bits. No branch: two lanes to a register.
 fn scaled_lanes(x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
+    crate::wide::wide(
+        #[inline(always)]
+        || scaled_lanes_body(x, amp, re, im, ok),
+    );
+}
+
+/// [`scaled_lanes`]' loop, inlined into its wide dispatch.
+#[inline(always)]
+fn scaled_lanes_body(x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
     let n = x.len().min(amp.len()).min(re.len()).min(im.len()).min(ok.len());
     let (x, amp, re, im, ok) = (&x[..n], &amp[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
     for i in 0..n {
@@ -175,6 +185,23 @@ fn scaled_lanes(x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut
 /// complex values as `(re, im)` pairs of slices. No branch: two lanes to a register.
 #[allow(clippy::type_complexity)]
 fn mirrored_lanes(
+    x: &[f64],
+    (p_re, p_im): (&[f64], &[f64]),
+    (q_re, q_im): (&[f64], &[f64]),
+    (a_re, a_im): (&mut [f32], &mut [f32]),
+    (b_re, b_im): (&mut [f32], &mut [f32]),
+    (ok_a, ok_b): (&mut [bool], &mut [bool]),
+) {
+    crate::wide::wide(
+        #[inline(always)]
+        || mirrored_lanes_body(x, (p_re, p_im), (q_re, q_im), (a_re, a_im), (b_re, b_im), (ok_a, ok_b)),
+    );
+}
+
+/// [`mirrored_lanes`]' loop, inlined into its wide dispatch.
+#[allow(clippy::type_complexity)]
+#[inline(always)]
+fn mirrored_lanes_body(
     x: &[f64],
     (p_re, p_im): (&[f64], &[f64]),
     (q_re, q_im): (&[f64], &[f64]),
@@ -757,13 +784,31 @@ impl Columns {
         let mut uv = vec![[[F4::default(); 4]; 2]; nf];
         let mut c = 0;
         while c < n_cols {
-            self.column_sums(c, w, lanes, &mut uv, 0);
+            // All eight lanes in one pass with AVX2, four at a time with SSE2 (each lane
+            // adds the same terms in the same order either way).
+            let sums = |c: usize, uv: &mut [[[F4; 4]; 2]], lanes: &mut [[f32; 4 * COL_LANES]], slot: usize| {
+                if is_wide() {
+                    wide(
+                        #[inline(always)]
+                        || self.column_sums::<8>(c, w, lanes, uv, slot),
+                    );
+                } else {
+                    self.column_sums::<4>(c, w, lanes, uv, slot);
+                }
+            };
+            sums(c, &mut uv, lanes, 0);
             if c + 1 < n_cols {
-                self.column_sums(c + 1, w, lanes, &mut uv, 1);
-                self.accumulate([c, c + 1], &uv, s_re, s_im);
+                sums(c + 1, &mut uv, lanes, 1);
+                wide(
+                    #[inline(always)]
+                    || self.accumulate([c, c + 1], &uv, s_re, s_im),
+                );
                 c += 2;
             } else {
-                self.accumulate([c], &uv, s_re, s_im);
+                wide(
+                    #[inline(always)]
+                    || self.accumulate([c], &uv, s_re, s_im),
+                );
                 c += 1;
             }
         }
@@ -780,7 +825,8 @@ impl Columns {
     /// each splat over [`M_LANES`]): lanes of scatterers advance along frequency
     /// together, each lane accumulating on its own (vectorisable); lanes are summed in a
     /// fixed order at the end of the column.
-    fn column_sums(
+    #[inline(always)]
+    fn column_sums<const J: usize>(
         &self,
         c: usize,
         w: &[Complex32],
@@ -792,16 +838,16 @@ impl Columns {
         let (lo, hi) = (self.col_start[c], self.col_start[c + 1]);
         // Each half of the lanes on its own (four lanes, one SSE register per plane), two
         // groups per pass: the accumulators are loaded and stored once for both.
-        for half in 0..L / M_LANES {
+        for half in 0..L / J {
             // The first pass starts the accumulators from 0.0 itself (no separate fill).
-            let l0 = half * M_LANES;
+            let l0 = half * J;
             let mut k0 = lo;
             while k0 < hi || k0 == lo {
                 match (k0 == lo, k0 + L < hi) {
-                    (true, true) => self.group_pass::<2, true>(k0, hi, l0, w, lanes),
-                    (true, false) => self.group_pass::<1, true>(k0, hi, l0, w, lanes),
-                    (false, true) => self.group_pass::<2, false>(k0, hi, l0, w, lanes),
-                    (false, false) => self.group_pass::<1, false>(k0, hi, l0, w, lanes),
+                    (true, true) => self.group_pass::<2, true, J>(k0, hi, l0, w, lanes),
+                    (true, false) => self.group_pass::<1, true, J>(k0, hi, l0, w, lanes),
+                    (false, true) => self.group_pass::<2, false, J>(k0, hi, l0, w, lanes),
+                    (false, false) => self.group_pass::<1, false, J>(k0, hi, l0, w, lanes),
                 }
                 k0 += if k0 + L < hi { 2 * L } else { L };
             }
@@ -817,7 +863,7 @@ impl Columns {
     /// accumulators, group by group for every lane and frequency; with `INIT` the
     /// accumulators start from 0.0 (the column's first pass).
     #[inline(always)]
-    fn group_pass<const G: usize, const INIT: bool>(
+    fn group_pass<const G: usize, const INIT: bool, const J: usize>(
         &self,
         k0: usize,
         hi: usize,
@@ -826,21 +872,20 @@ impl Columns {
         lanes: &mut [[f32; 4 * COL_LANES]],
     ) {
         const L: usize = COL_LANES;
-        const J: usize = M_LANES;
         let zero = Complex::new(0.0f32, 0.0);
         let mut tr = [[0f32; J]; G];
         let mut ti = [[0f32; J]; G];
-        let mut sr = [F4::default(); G];
-        let mut si = [F4::default(); G];
-        let mut bl = [F4::default(); G];
+        let mut sr = [[0f32; J]; G];
+        let mut si = [[0f32; J]; G];
+        let mut bl = [[0f32; J]; G];
         for g in 0..G {
             let first = k0 + g * L + l0;
             for (l, k) in (first..(first + J).min(hi)).enumerate() {
                 let wi = w.get(self.order[k] as usize).copied().unwrap_or(zero);
                 let t = wi * self.r0[k];
                 (tr[g][l], ti[g][l]) = (t.re, t.im);
-                (sr[g].0[l], si[g].0[l]) = (self.r_step[k].re, self.r_step[k].im);
-                bl[g].0[l] = self.b[k];
+                (sr[g][l], si[g][l]) = (self.r_step[k].re, self.r_step[k].im);
+                bl[g][l] = self.b[k];
             }
         }
         for acc in lanes.iter_mut() {
@@ -853,14 +898,14 @@ impl Columns {
                 for l in 0..J {
                     acc[l0 + l] += tr[g][l];
                     acc[L + l0 + l] += ti[g][l];
-                    acc[2 * L + l0 + l] += bl[g].0[l] * tr[g][l];
-                    acc[3 * L + l0 + l] += bl[g].0[l] * ti[g][l];
+                    acc[2 * L + l0 + l] += bl[g][l] * tr[g][l];
+                    acc[3 * L + l0 + l] += bl[g][l] * ti[g][l];
                 }
             }
             for g in 0..G {
                 for l in 0..J {
-                    let nr = tr[g][l] * sr[g].0[l] - ti[g][l] * si[g].0[l];
-                    ti[g][l] = tr[g][l] * si[g].0[l] + ti[g][l] * sr[g].0[l];
+                    let nr = tr[g][l] * sr[g][l] - ti[g][l] * si[g][l];
+                    ti[g][l] = tr[g][l] * si[g][l] + ti[g][l] * sr[g][l];
                     tr[g][l] = nr;
                 }
             }

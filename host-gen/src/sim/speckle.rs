@@ -27,6 +27,15 @@ pub fn look_rng(seed: u64, look: u64) -> ChaCha8Rng {
 /// `num::f32_within` vouches for its bits; the rest (about one in ten million) take
 /// [`cn01_of`] itself. The output is [`cn01_of`]'s, bit for bit.
 pub fn fill_cn01(rng: &mut ChaCha8Rng, out: &mut [Complex32]) {
+    crate::wide::wide(
+        #[inline(always)]
+        || fill_cn01_body(rng, out),
+    );
+}
+
+/// [`fill_cn01`]'s work, inlined into its wide dispatch ([`crate::wide`]).
+#[inline(always)]
+fn fill_cn01_body(rng: &mut ChaCha8Rng, out: &mut [Complex32]) {
     const N: usize = 64;
     for chunk in out.chunks_mut(N) {
         let mut x = [0u64; N];
@@ -60,6 +69,7 @@ pub fn cn01_of(x: u64) -> Complex32 {
 /// [`LN_NEAR_REL`], so `rad` within half that plus its square root's rounding;
 /// `sin`, `cos` within [`SIN_COS_NEAR_REL`] and [`SIN_COS_NEAR_TINY`]; the product's
 /// rounding; twice their sum, and the rounding of `v +- tol`, is the tolerance.
+#[inline(always)]
 fn cn01_lanes(x: &[u64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
     const REL: f64 = 2.0 * (0.5 * LN_NEAR_REL + SIN_COS_NEAR_REL + 4.5e-16);
     // The 32-bit halves as f64, exactly, without a scalar conversion.

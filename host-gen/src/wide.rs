@@ -1,0 +1,140 @@
+//! The widest vector instructions the CPU has, chosen at run time.
+//!
+//! The hot loops of the z-buffer ([`crate::raster`]), the IG point-spread sums
+//! ([`crate::ig`]), the SAL phase-history kernels and the speckle draws are written so
+//! that the compiler vectorises them. The baseline x86-64 build has SSE2 only (two
+//! `f64` or four `f32` lanes to a register); the crate-private `wide` runs such a loop
+//! compiled for x86-64-v3 (AVX2: four `f64` or eight `f32` lanes) when the CPU has it,
+//! through `pulp`'s dispatch. The `unsafe` call of a `#[target_feature]` function lives
+//! in that crate, behind its feature check, so this workspace keeps `unsafe_code =
+//! "forbid"`. Code reached from the closure gets the wide instructions only where it is
+//! inlined into it (`#[inline(always)]` closures and callees).
+//!
+//! Only the instructions differ, never the arithmetic: each lane sees the same IEEE
+//! operations in the same order (Rust never fuses a multiply and an add by itself, and
+//! no kernel asks for `mul_add`; glam's own choice of instructions is fixed when glam is
+//! compiled), so both paths give the same bits. `wide_paths_give_the_same_bits` checks
+//! that on whole IG and SAL images; `SALATR_SIMD=baseline` in the environment (or
+//! [`set_enabled`]) runs the baseline path, for comparison. Other architectures always
+//! run as compiled.
+
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The dispatcher, detected once; the baseline when the environment sets
+/// `SALATR_SIMD=baseline`.
+static ARCH: OnceLock<pulp::Arch> = OnceLock::new();
+
+/// Cleared by [`set_enabled`]`(false)`: every kernel then runs the baseline build.
+static ENABLED: AtomicBool = AtomicBool::new(true);
+
+fn detect() -> pulp::Arch {
+    if std::env::var_os("SALATR_SIMD").is_some_and(|v| v == "baseline") {
+        pulp::Arch::Scalar
+    } else {
+        pulp::Arch::new()
+    }
+}
+
+/// The wide dispatcher, or `None` for the baseline path.
+#[inline(always)]
+fn arch() -> Option<pulp::Arch> {
+    if !ENABLED.load(Ordering::Relaxed) {
+        return None;
+    }
+    match *ARCH.get_or_init(detect) {
+        #[cfg(target_arch = "x86_64")]
+        a @ pulp::Arch::V3(_) => Some(a),
+        _ => None,
+    }
+}
+
+/// Runs `f` compiled for the widest instruction set available (see the module docs);
+/// pass an `#[inline(always)]` closure.
+#[inline(always)]
+pub(crate) fn wide<R>(f: impl FnOnce() -> R) -> R {
+    match arch() {
+        Some(a) => a.dispatch(f),
+        None => f(),
+    }
+}
+
+/// Whether [`wide`] takes the wide path now: for a kernel whose best lane count
+/// differs between the two (which changes nothing but speed).
+#[inline(always)]
+pub(crate) fn is_wide() -> bool {
+    arch().is_some()
+}
+
+/// Whether the kernels may use instructions beyond the baseline (they do by default,
+/// unless `SALATR_SIMD=baseline`); `false` runs every kernel as the baseline build,
+/// for comparing the two in one process. The results are the same either way.
+pub fn set_enabled(on: bool) {
+    ENABLED.store(on, Ordering::Relaxed);
+}
+
+/// The instruction set the kernels use now: `"x86-64-v3"` (AVX2) or `"baseline"`.
+pub fn instruction_set() -> &'static str {
+    if is_wide() { "x86-64-v3" } else { "baseline" }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Look;
+    use crate::ig::{IgParams, ig_image};
+    use crate::raycast::GridSpec;
+    use crate::sim::{SalParams, Simulator};
+    use crate::targets::builtin;
+
+    /// Every kernel behind [`wide`] on both paths, on whole images: IG images, the SAL
+    /// scatterer grid's hits, SAL images at SA 1 and SA 4 (speckle, phase history,
+    /// polar format). Other tests may run meanwhile on either path; their results do
+    /// not depend on it, which is what this checks.
+    #[test]
+    fn wide_paths_give_the_same_bits() {
+        let mesh = builtin("tacoma").expect("built-in");
+        let sim = Simulator::new(&mesh);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        let run = |on: bool| {
+            set_enabled(on);
+            let mut out = Vec::new();
+            for k in 0..6 {
+                let look = Look::new(37.0 + 61.0 * k as f64, 12.0 + 4.0 * k as f64);
+                out.push(bits(
+                    &ig_image(sim.scene(), &mesh, look, &IgParams::default())
+                        .expect("ig")
+                        .data,
+                ));
+                let hits = sim.scene().cast_grid(look, &SalParams::sal().grid_spec()).hits;
+                out.push(
+                    hits.iter()
+                        .flat_map(|h| [h.point.x, h.point.y, h.point.z].map(f64::to_bits))
+                        .collect(),
+                );
+                for sa in [1, 4] {
+                    let p = SalParams {
+                        sa,
+                        seed: 11 + k,
+                        ..SalParams::sal()
+                    };
+                    out.push(bits(&sim.image(look, &p).expect("sal").data));
+                }
+            }
+            let _ = GridSpec::ig();
+            out
+        };
+        let wide_name = {
+            set_enabled(true);
+            instruction_set()
+        };
+        let (a, b) = (run(true), run(false));
+        set_enabled(true);
+        assert!(["x86-64-v3", "baseline"].contains(&wide_name));
+        assert_eq!(a.len(), b.len());
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert!(!x.is_empty(), "output {k} is empty");
+            assert!(x == y, "output {k} differs between {wide_name} and the baseline");
+        }
+    }
+}
