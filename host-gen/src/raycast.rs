@@ -376,11 +376,14 @@ impl Scene {
             let along = Self::ray(DVec3::ZERO, dir);
             out.hits
                 .reserve_exact(scratch.ids.iter().filter(|&&id| id != NO_TRIANGLE).count());
-            for (c, &id) in scratch.ids.iter().enumerate() {
-                if id != NO_TRIANGLE {
-                    let origin = gr.origin(c % gr.grid.nv, c / gr.grid.nv);
-                    if let Some(h) = self.hit_of(id, origin, &along, dir, s) {
-                        out.hits.push(h);
+            // Row by row (no division per cell for its lattice indices).
+            for (k, row) in scratch.ids.chunks_exact(gr.grid.nv.max(1)).enumerate() {
+                for (i, &id) in row.iter().enumerate() {
+                    if id != NO_TRIANGLE {
+                        let origin = gr.origin(i, k);
+                        if let Some(h) = self.hit_of(id, origin, &along, dir, s) {
+                            out.hits.push(h);
+                        }
                     }
                 }
             }
