@@ -113,12 +113,12 @@ pub struct Scene {
     bvh: Option<CwBvh>,
     /// Triangles in BVH primitive order (reordered so no indirection is needed).
     tris: Vec<Triangle>,
-    /// Per BVH primitive: the triangle index in the mesh.
-    tri_id: Vec<u32>,
+    /// Per BVH primitive: its unit normal in `f64` and the triangle index in the mesh
+    /// (side by side and in `tris`' order: a hit reads both from where it reads its
+    /// triangle, not from a second, mesh-ordered array).
+    prims: Vec<(DVec3, u32)>,
     /// `tris` indexed for the z-buffer (triangle `k` is `tris[k]`).
     raster: RasterMesh,
-    /// Per mesh triangle: unit normal in `f64` (zero for a degenerate triangle).
-    normals: Vec<DVec3>,
     /// Corners of the mesh's bounding box (all zero for an empty mesh).
     corners: [DVec3; 8],
     /// Bounding-sphere centre and radius.
@@ -177,9 +177,8 @@ impl Scene {
             return Scene {
                 bvh: None,
                 tris,
-                tri_id: ids,
+                prims: Vec::new(),
                 raster: RasterMesh::default(),
-                normals,
                 corners: [DVec3::ZERO; 8],
                 centre: DVec3::ZERO,
                 radius: 0.0,
@@ -192,7 +191,11 @@ impl Scene {
         );
         // Reorder the primitives into BVH order so traversal indexes them directly.
         let ordered: Vec<Triangle> = bvh.primitive_indices.iter().map(|&k| tris[k as usize]).collect();
-        let tri_id: Vec<u32> = bvh.primitive_indices.iter().map(|&k| ids[k as usize]).collect();
+        let prims: Vec<(DVec3, u32)> = bvh
+            .primitive_indices
+            .iter()
+            .map(|&k| (normals[ids[k as usize] as usize], ids[k as usize]))
+            .collect();
         let corners = std::array::from_fn(|k| {
             DVec3::new(
                 if k & 1 == 0 { lo.x } else { hi.x },
@@ -204,8 +207,7 @@ impl Scene {
             bvh: Some(bvh),
             raster: RasterMesh::new(&ordered),
             tris: ordered,
-            tri_id,
-            normals,
+            prims,
             corners,
             centre: (lo + hi) / 2.0,
             radius: (hi - lo).length() / 2.0,
@@ -234,8 +236,7 @@ impl Scene {
         if !bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
             return None;
         }
-        let tri = *self.tri_id.get(hit.primitive_id as usize)?;
-        let normal = self.normals[tri as usize];
+        let (normal, tri) = *self.prims.get(hit.primitive_id as usize)?;
         Some(Hit {
             point: origin + f64::from(hit.t) * dir,
             normal,
@@ -274,8 +275,7 @@ impl Scene {
         if t >= ray.tmax {
             return self.trace(origin, dir, s);
         }
-        let tri = *self.tri_id.get(id)?;
-        let normal = self.normals[tri as usize];
+        let (normal, tri) = *self.prims.get(id)?;
         Some(Hit {
             point: origin + f64::from(t) * dir,
             normal,
