@@ -83,10 +83,10 @@ impl OrthoGrid {
     }
 }
 
-/// Triangles as indices into shared vertices (each vertex projected once per grid, so a
-/// corner has the same bits in every triangle it belongs to, which keeps shared edges
-/// watertight), grouped into clusters of at most [`CLUSTER`] with their bounding boxes
-/// and their corners' indices lane by lane (structure of arrays).
+/// Triangles grouped into clusters of at most [`CLUSTER`], with their bounding boxes
+/// and their corners lane by lane (structure of arrays). Every corner is projected by
+/// the same operations from the same `f32` coordinates, so a vertex has the same bits
+/// in every triangle it belongs to, which keeps shared edges watertight.
 /// Triangle `t` (as [`rasterize`] reports it) is entry `t` of the list the mesh was
 /// built from, whatever its cluster.
 ///
@@ -100,14 +100,13 @@ impl OrthoGrid {
 /// decides nothing but tie marks ([`rasterize_into`]).
 #[derive(Clone, Debug, Default)]
 pub struct RasterMesh {
-    verts: Vec<DVec3>,
-    tris: Vec<[u32; 3]>,
-    /// The index in the list the mesh was built from of each entry of `tris`.
+    /// Per slot (clusters' triangles in order): the triangle's index in the list the
+    /// mesh was built from.
     ids: Vec<u32>,
-    /// Cluster `c` is `tris[starts[c]..starts[c + 1]]`.
+    /// Cluster `c` holds slots `starts[c]..starts[c + 1]`.
     starts: Vec<u32>,
-    /// Per cluster: its triangles' corner vertices, lane by lane ([`Lanes`]).
-    lanes: Vec<Lanes>,
+    /// Per cluster: its triangles' corners, lane by lane ([`Soup`]).
+    soup: Vec<Soup>,
     /// Per cluster: centre and half extent of its triangles' bounding box.
     boxes: Vec<(DVec3, DVec3)>,
     /// Per cluster: a unit axis `a` and a bound `l` such that every triangle of the
@@ -116,14 +115,14 @@ pub struct RasterMesh {
     cones: Vec<(DVec3, f64)>,
 }
 
-/// A cluster's triangles as structure of arrays: `v[corner][k]` is the vertex of
-/// corner `corner` of the cluster's triangle `k`; lanes past the cluster's triangles
-/// name the NaN vertex after the last one, which no test draws. The per-look pass over
-/// a cluster gathers the lanes' projected corners, then bounds two triangles an
-/// instruction.
+/// A cluster's triangles as structure of arrays: `p[corner][axis][k]` is coordinate
+/// `axis` of corner `corner` of the cluster's triangle `k`, as the `f32` it came in
+/// (lanes past the cluster's triangles are NaN, which no test draws). The per-look pass
+/// over a cluster projects every lane's corners and bounds them, two to four
+/// triangles an instruction.
 #[derive(Clone, Debug)]
-struct Lanes {
-    v: [[u32; CLUSTER]; 3],
+struct Soup {
+    p: [[[f32; CLUSTER]; 3]; 3],
 }
 
 /// Why back faces may be skipped. A ray of the grid starts outside the mesh, so on a
@@ -144,8 +143,8 @@ const CONE_MARGIN: f64 = 1e-6;
 /// filled so far is skipped.
 pub const CLUSTER: usize = 32;
 
-// A cluster's drawn triangles are told as the bits of a `u64` in `rasterize_into`.
-const _: () = assert!(CLUSTER <= 64);
+// A cluster's drawn flags are read eight to a `u64` in `rasterize_into`.
+const _: () = assert!(CLUSTER <= 64 && CLUSTER.is_multiple_of(8));
 
 /// Clusters whose projected box spans more lattice points than this are rasterized
 /// without an occlusion test.
@@ -172,22 +171,17 @@ impl RasterMesh {
                 })
             }));
         }
-        let ids: Vec<u32> = (0..out.len() as u32).collect();
+        let mut ix = Indexed { verts, tris: out };
         let mut mesh = RasterMesh {
-            verts,
-            tris: out,
-            ids,
-            starts: Vec::new(),
-            lanes: Vec::new(),
-            boxes: Vec::new(),
-            cones: Vec::new(),
+            ids: (0..ix.tris.len() as u32).collect(),
+            ..RasterMesh::default()
         };
-        let closed = mesh.is_closed_outward();
+        let closed = ix.is_closed_outward();
         if closed {
             // Clusters of like-facing triangles: by a bin of the normal's direction,
             // in the given order within a bin.
             let bin = |t: &[u32; 3]| {
-                let n = mesh.normal(t);
+                let n = ix.normal(t);
                 let l = n.x.abs() + n.y.abs() + n.z.abs();
                 if !(l > 0.0 && l.is_finite()) {
                     return 0usize;
@@ -199,8 +193,8 @@ impl RasterMesh {
                 let q = |u: f64| (((u + 1.0) / 2.0 * BINS as f64) as usize).min(BINS - 1);
                 1 + q(x) * BINS + q(y)
             };
-            let keys: Vec<usize> = mesh.tris.iter().map(bin).collect();
-            let mut perm: Vec<u32> = (0..mesh.tris.len() as u32).collect();
+            let keys: Vec<usize> = ix.tris.iter().map(bin).collect();
+            let mut perm: Vec<u32> = (0..ix.tris.len() as u32).collect();
             perm.sort_by_key(|&t| keys[t as usize]);
             let mut starts = Vec::new();
             let mut prev = usize::MAX;
@@ -215,50 +209,54 @@ impl RasterMesh {
                 run += 1;
             }
             starts.push(perm.len() as u32);
-            mesh.tris = perm.iter().map(|&t| mesh.tris[t as usize]).collect();
+            ix.tris = perm.iter().map(|&t| ix.tris[t as usize]).collect();
             mesh.ids = perm;
             mesh.starts = starts;
         } else {
-            mesh.starts = (0..mesh.tris.len().div_ceil(CLUSTER))
+            mesh.starts = (0..ix.tris.len().div_ceil(CLUSTER))
                 .map(|c| (c * CLUSTER) as u32)
-                .chain([mesh.tris.len() as u32])
+                .chain([ix.tris.len() as u32])
                 .collect();
         }
-        let cluster = |c: usize| &mesh.tris[mesh.starts[c] as usize..mesh.starts[c + 1] as usize];
+        let cluster = |c: usize| &ix.tris[mesh.starts[c] as usize..mesh.starts[c + 1] as usize];
         let n_clusters = mesh.starts.len() - 1;
         mesh.boxes = (0..n_clusters)
             .map(|c| {
                 let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
                 for &k in cluster(c).iter().flatten() {
-                    lo = lo.min(mesh.verts[k as usize]);
-                    hi = hi.max(mesh.verts[k as usize]);
+                    lo = lo.min(ix.verts[k as usize]);
+                    hi = hi.max(ix.verts[k as usize]);
                 }
                 ((lo + hi) / 2.0, (hi - lo) / 2.0)
             })
             .collect();
-        mesh.lanes = (0..n_clusters)
+        mesh.soup = (0..n_clusters)
             .map(|c| {
-                // Unused lanes name the NaN vertex past the last one.
-                let mut l = Lanes {
-                    v: [[mesh.verts.len() as u32; CLUSTER]; 3],
+                // Unused lanes are NaN.
+                let mut l = Soup {
+                    p: [[[f32::NAN; CLUSTER]; 3]; 3],
                 };
                 for (k, t) in cluster(c).iter().enumerate() {
                     for (j, &v) in t.iter().enumerate() {
-                        l.v[j][k] = v;
+                        let q = ix.verts[v as usize];
+                        // Exact: the vertices came from `f32`.
+                        l.p[j][0][k] = q.x as f32;
+                        l.p[j][1][k] = q.y as f32;
+                        l.p[j][2][k] = q.z as f32;
                     }
                 }
                 l
             })
             .collect();
         if closed {
-            mesh.cones = (0..n_clusters).map(|c| mesh.cone(cluster(c))).collect();
+            mesh.cones = (0..n_clusters).map(|c| ix.cone(cluster(c))).collect();
         }
         mesh
     }
 
     /// Number of triangles.
     pub fn triangles(&self) -> usize {
-        self.tris.len()
+        self.ids.len()
     }
 
     /// Whether triangles facing away from the sensor are skipped: the mesh is closed
@@ -269,7 +267,16 @@ impl RasterMesh {
     pub fn culls_back_faces(&self) -> bool {
         !self.cones.is_empty()
     }
+}
 
+/// A triangle list as shared vertices (merged by their `f32` bits) and corner indices:
+/// what [`RasterMesh::new`] clusters and tests for closure, dropped once it is built.
+struct Indexed {
+    verts: Vec<DVec3>,
+    tris: Vec<[u32; 3]>,
+}
+
+impl Indexed {
     /// Every directed edge once and its reverse once; each connected piece with a
     /// volume above [`MIN_RELATIVE_VOLUME`] of its bounding box.
     fn is_closed_outward(&self) -> bool {
@@ -368,21 +375,19 @@ impl RasterMesh {
     }
 }
 
-/// Reusable buffers of [`rasterize_into`]: the z-buffer, the projected vertices and
-/// the cluster order.
+/// Reusable buffers of [`rasterize_into`]: the z-buffer and the cluster order.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     /// Per cell: the triangle index and [`TIE`] bit (the output).
     pub ids: Vec<u32>,
     depth: Vec<f64>,
-    xyz: Vec<(f64, f64, f64)>,
     order: Vec<(u64, u32)>,
 }
 
 impl Scratch {
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.xyz.capacity() * 24 + self.order.capacity() * 16
+        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.order.capacity() * 16
     }
 }
 
@@ -458,7 +463,7 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
 /// [`rasterize_into`]'s work, inlined into its wide dispatch.
 #[inline(always)]
 fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
-    let Scratch { ids, depth, xyz, order } = scratch;
+    let Scratch { ids, depth, order } = scratch;
     let cells = grid.cells();
     ids.clear();
     ids.resize(cells, NO_TRIANGLE);
@@ -470,17 +475,17 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
     let (xmax, ymax) = ((grid.nv - 1) as f64, (grid.nn - 1) as f64);
     // The tie distance in lattice units (the finer spacing, so never less than `tie`).
     let tie_lat = tie / grid.g_v.min(grid.g_n);
-    // Every vertex in lattice units, once: cell (i, k) at (i, k), with its depth
-    // `z = p . s` (larger is nearer the sensor); then the NaN vertex unused lanes name.
+    // Corners in lattice units (cell (i, k) at (i, k)) and depth `z = p . s` (larger is
+    // nearer the sensor).
     let (av, an) = (grid.v / grid.g_v, grid.n / grid.g_n);
     let (ov, on) = (grid.v0 + 0.5, grid.n0 + 0.5);
-    xyz.clear();
-    xyz.extend(
-        mesh.verts
-            .iter()
-            .map(|p| (p.dot(av) - ov, p.dot(an) - on, p.dot(grid.s)))
-            .chain([(f64::NAN, f64::NAN, f64::NAN)]),
-    );
+    let proj = Projection {
+        av,
+        an,
+        ov,
+        on,
+        s: grid.s,
+    };
     // Clusters nearest first, less those facing away (when back faces are culled);
     // ties in depth keep the mesh order.
     order.clear();
@@ -507,7 +512,6 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
     // A cluster's footprints, and the lanes of its drawn triangles (entries past the
     // cluster's count are stale).
     let mut fp = Footprints::EMPTY;
-    let mut drawn = [0u8; CLUSTER];
     for &(key, c) in order.iter() {
         let c = c as usize;
         let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
@@ -540,7 +544,7 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
         {
             continue;
         }
-        let (Some(lanes), Some(&first), Some(&last)) = (mesh.lanes.get(c), mesh.starts.get(c), mesh.starts.get(c + 1))
+        let (Some(soup), Some(&first), Some(&last)) = (mesh.soup.get(c), mesh.starts.get(c), mesh.starts.get(c + 1))
         else {
             continue;
         };
@@ -548,16 +552,26 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
         // Which triangles reach a lattice point, first for the whole cluster without a
         // branch (a third of them do, in no predictable pattern), two lanes at a time;
         // then the drawn ones in order.
-        fp.fill(lanes, xyz, tie_lat, (xmax, ymax), front);
-        let mut n = 0;
-        for (k, &d) in fp.drawn[..(last - first).min(CLUSTER)].iter().enumerate() {
-            drawn[n] = k as u8;
-            n += usize::from(d);
-        }
-        for &k in &drawn[..n] {
-            let k = usize::from(k);
-            let t = mesh.ids.get(first + k).map_or(0, |&x| x as usize);
-            draw(t, fp.get(lanes, xyz, k), grid, tie, tie_lat, ids, depth);
+        fp.fill(soup, &proj, tie_lat, (xmax, ymax), front);
+        // The drawn lanes in order, eight flags (bytes of 0 or 1) to a word.
+        for (w, flags) in fp.drawn.chunks_exact(8).enumerate() {
+            let mut bits = u64::from_le_bytes(std::array::from_fn(|b| u8::from(flags[b])));
+            while bits != 0 {
+                let b = bits.trailing_zeros() / 8;
+                bits &= !(0xff << (8 * b));
+                let k = 8 * w + b as usize;
+                if k >= last - first {
+                    break;
+                }
+                // Depths only for triangles that reach a lattice point.
+                let mut f = fp.get(k);
+                if f.misses_its_point(tie_lat) {
+                    continue;
+                }
+                f.set_depths(soup, &proj, k);
+                let t = mesh.ids.get(first + k).map_or(0, |&x| x as usize);
+                draw(t, f, grid, tie, tie_lat, ids, depth);
+            }
         }
     }
 }
@@ -575,6 +589,15 @@ struct Footprint {
 }
 
 impl Footprint {
+    /// The corners' depths, from lane `k` of `l`.
+    #[inline(always)]
+    fn set_depths(&mut self, l: &Soup, proj: &Projection, k: usize) {
+        for (j, p) in self.p.iter_mut().enumerate() {
+            let [x, y, z] = &l.p[j];
+            p.2 = proj.z((f64::from(x[k]), f64::from(y[k]), f64::from(z[k])));
+        }
+    }
+
     /// Whether the box holds one lattice point only, `(x0, y0)`, and it lies outside
     /// the triangle grown by the tie distance: [`draw`] would then leave every cell as
     /// it was (its point fails the `-near` test). Told from edge functions evaluated
@@ -625,16 +648,17 @@ impl Footprints {
         drawn: [false; CLUSTER],
     };
 
-    /// Gathers every lane of `l`'s projected corners from `xyz` and [`bound`]s it.
-    /// The bounds run without branches (unused lanes are NaN and never drawn), two
-    /// lanes at a time.
+    /// Projects every lane of `l`'s corners and [`bound`]s it. Without branches
+    /// (unused lanes are NaN and never drawn), so the loops run two (SSE2) or four
+    /// (AVX2) lanes at a time.
     #[inline(always)]
-    fn fill(&mut self, l: &Lanes, xyz: &[(f64, f64, f64)], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) {
+    fn fill(&mut self, l: &Soup, proj: &Projection, tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) {
         for j in 0..3 {
+            let [x, y, z] = &l.p[j];
             for k in 0..CLUSTER {
-                let p = xyz.get(l.v[j][k] as usize).map_or((f64::NAN, f64::NAN), |p| (p.0, p.1));
-                self.px[j][k] = p.0;
-                self.py[j][k] = p.1;
+                let p = (f64::from(x[k]), f64::from(y[k]), f64::from(z[k]));
+                self.px[j][k] = proj.x(p);
+                self.py[j][k] = proj.y(p);
             }
         }
         for k in 0..CLUSTER {
@@ -649,13 +673,10 @@ impl Footprints {
         }
     }
 
-    /// Lane `k`'s [`Footprint`], with its corners' depths.
+    /// Lane `k`'s [`Footprint`], its corners' depths 0 ([`Footprint::set_depths`]).
     #[inline(always)]
-    fn get(&self, l: &Lanes, xyz: &[(f64, f64, f64)], k: usize) -> Footprint {
-        let p = std::array::from_fn(|j| {
-            let z = xyz.get(l.v[j][k] as usize).map_or(f64::NAN, |p| p.2);
-            (self.px[j][k], self.py[j][k], z)
-        });
+    fn get(&self, k: usize) -> Footprint {
+        let p = std::array::from_fn(|j| (self.px[j][k], self.py[j][k], 0.0));
         Bound {
             lo: (self.x0[k], self.y0[k]),
             fx: self.fx[k],
@@ -665,6 +686,39 @@ impl Footprints {
         }
         .footprint(p)
     }
+}
+
+/// The projection of a point `p` into lattice units and depth:
+/// `(p . av - ov, p . an - on, p . s)`, each dot product as [`DVec3::dot`] forms it.
+struct Projection {
+    av: DVec3,
+    an: DVec3,
+    ov: f64,
+    on: f64,
+    s: DVec3,
+}
+
+impl Projection {
+    #[inline(always)]
+    fn x(&self, p: (f64, f64, f64)) -> f64 {
+        dot(p, self.av) - self.ov
+    }
+
+    #[inline(always)]
+    fn y(&self, p: (f64, f64, f64)) -> f64 {
+        dot(p, self.an) - self.on
+    }
+
+    #[inline(always)]
+    fn z(&self, p: (f64, f64, f64)) -> f64 {
+        dot(p, self.s)
+    }
+}
+
+/// `p . a` with [`DVec3::dot`]'s operations.
+#[inline(always)]
+fn dot(p: (f64, f64, f64), a: DVec3) -> f64 {
+    (p.0 * a.x) + (p.1 * a.y) + (p.2 * a.z)
 }
 
 /// What [`bound`] tells of one projected triangle.
@@ -728,12 +782,10 @@ fn bound(p: [(f64, f64); 3], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64)
 }
 
 /// Draws triangle `t`, of footprint `f` ([`bound`] said it is drawn), into the
-/// z-buffer.
+/// z-buffer. A triangle that [`Footprint::misses_its_point`] would leave every cell
+/// as it was.
 #[inline(always)]
 fn draw(t: usize, f: Footprint, grid: &OrthoGrid, tie: f64, tie_lat: f64, ids: &mut [u32], depth: &mut [f64]) {
-    if f.misses_its_point(tie_lat) {
-        return;
-    }
     let Footprint {
         p: [p0, mut p1, mut p2],
         x0,
