@@ -7,9 +7,13 @@
 //! ray grids (el 17, az 0:2:358; grid cells, so rays that miss included) and the seconds
 //! for a 180-look amplitude IG sweep on one thread and on all threads. Medians of RUNS
 //! (default 5). Also the z-buffer's single-thread rate on the refine-2 SAL scatterer
-//! grids. `--json` prints one JSON object instead, per target `rays_per_look`,
+//! grids, and the z-buffer sweep on all threads on the baseline instruction set
+//! ([`host_gen::wide::set_enabled`]`(false)`, runs alternating with the default path) with
+//! the ratio. `--json` prints one JSON object instead (`isa`: the default path's
+//! instruction set), per target `rays_per_look`,
 //! `cells_per_s_1t`, `sweep_1t_s`, `sweep_all_s`, `sal_cells_per_look`,
-//! `sal_cells_per_s_1t` and the first four with a `bvh_` prefix
+//! `sal_cells_per_s_1t`, `baseline_sweep_all_s`, `wide_sweep_all_s` (the same sweep, paired)
+//! and the first four with a `bvh_` prefix
 //! (`scripts/embree_bench.sh` sets Embree's rays per second beside them).
 
 use std::time::Instant;
@@ -44,11 +48,12 @@ fn main() {
     let all = rayon::current_num_threads();
     if !json {
         println!(
-            "IG bench: el {el}, {} looks, medians of {runs} runs, {all} threads available; raster = z-buffer, bvh = one traversal per ray",
-            az.len()
+            "IG bench: el {el}, {} looks, medians of {runs} runs, {all} threads available; raster = z-buffer, bvh = one traversal per ray; instruction set {} (base = baseline SSE2)",
+            az.len(),
+            host_gen::wide::instruction_set()
         );
         println!(
-            "{:<8} {:>7} {:>9} {:>8} {:>8} {:>7} | {:>11} {:>10} {:>10} {:>11} | {:>11} {:>10} {:>10} | {:>6} {:>6}",
+            "{:<8} {:>7} {:>9} {:>8} {:>8} {:>7} | {:>11} {:>10} {:>10} {:>11} | {:>11} {:>10} {:>10} | {:>6} {:>6} | {:>9} {:>6}",
             "target",
             "tris",
             "build ms",
@@ -63,7 +68,9 @@ fn main() {
             "bvh 1t s",
             "bvh all",
             "x 1t",
-            "x all"
+            "x all",
+            "base all",
+            "x base"
         );
     }
     let mut objs = Vec::new();
@@ -149,6 +156,21 @@ fn main() {
                 .collect(),
         );
         let bvh = figures(&|look| scene.cast_grid_bvh(look, &GridSpec::ig()));
+        // The library's sweep on all threads, the default and the baseline instruction
+        // set run by run in turn: (default, baseline) medians.
+        let (wide_all, base_all) = {
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            for _ in 0..runs {
+                for (on, v) in [(true, &mut a), (false, &mut b)] {
+                    host_gen::wide::set_enabled(on);
+                    let t = Instant::now();
+                    let _ = ig_sweep(&scene, &mesh, el, &az, &p, false);
+                    v.push(t.elapsed().as_secs_f64());
+                }
+            }
+            host_gen::wide::set_enabled(true);
+            (median(a), median(b))
+        };
         // The library's own sweep, to show it is the raster one.
         let lib_all = median(
             (0..runs)
@@ -169,6 +191,7 @@ fn main() {
                 "\"{name}\": {{\"triangles\": {}, \"rays_per_look\": {rpl}, \"hits_per_look\": {hpl}, \"ties_per_look\": {tpl:.1}, \
                  \"cells_per_s_1t\": {:.0}, \"sweep_1t_s\": {:.5}, \"sweep_all_s\": {:.5}, \"ig_sweep_all_s\": {lib_all:.5}, \
                  \"sal_cells_per_look\": {}, \"sal_cells_per_s_1t\": {sal_rate:.0}, \
+                 \"baseline_sweep_all_s\": {base_all:.5}, \"wide_sweep_all_s\": {wide_all:.5}, \
                  \"bvh_rays_per_s_1t\": {:.0}, \"bvh_sweep_1t_s\": {:.5}, \"bvh_sweep_all_s\": {:.5}}}",
                 scene.triangles(),
                 ras.rate,
@@ -181,7 +204,7 @@ fn main() {
             ));
         } else {
             println!(
-                "{:<8} {:>7} {:>9.1} {:>8} {:>8} {:>7.1} | {:>11.2} {:>10.4} {:>10.4} {:>11.2} | {:>11.2} {:>10.4} {:>10.4} | {:>6.2} {:>6.2}",
+                "{:<8} {:>7} {:>9.1} {:>8} {:>8} {:>7.1} | {:>11.2} {:>10.4} {:>10.4} {:>11.2} | {:>11.2} {:>10.4} {:>10.4} | {:>6.2} {:>6.2} | {:>9.4} {:>6.3}",
                 name,
                 scene.triangles(),
                 median(build.clone()) * 1e3,
@@ -196,14 +219,17 @@ fn main() {
                 bvh.sweep_1t,
                 bvh.sweep_all,
                 bvh.sweep_1t / ras.sweep_1t,
-                bvh.sweep_all / ras.sweep_all
+                bvh.sweep_all / ras.sweep_all,
+                base_all,
+                wide_all / base_all
             );
         }
     }
     if json {
         println!(
-            "{{\"el_deg\": {el}, \"looks\": {}, \"runs\": {runs}, \"threads\": {all}, \"targets\": {{{}}}}}",
+            "{{\"el_deg\": {el}, \"looks\": {}, \"runs\": {runs}, \"threads\": {all}, \"isa\": \"{}\", \"targets\": {{{}}}}}",
             az.len(),
+            host_gen::wide::instruction_set(),
             objs.join(", ")
         );
     }

@@ -5,6 +5,10 @@
 //! image with the scatterers ray cast by the BVH, and the refine-2 grid cast alone by
 //! both, one thread.
 //!
+//! With the SA = 1 and SA = 80 images, the same images on the baseline instruction
+//! set ([`host_gen::wide::set_enabled`]`(false)`), runs alternating with the default
+//! path, and their ratio.
+//!
 //! `cargo run --release -p host-gen --example sal_bench [-- --corr] [--runs N] [--sar]`
 
 use std::time::Instant;
@@ -36,7 +40,11 @@ fn main() {
     }
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
     let all = rayon::ThreadPoolBuilder::new().build().expect("pool");
-    println!("threads: 1 and {}", all.current_num_threads());
+    println!(
+        "threads: 1 and {}; instruction set {} (baseline: SSE2)",
+        all.current_num_threads(),
+        host_gen::wide::instruction_set()
+    );
     let sar = args.iter().any(|a| a == "--sar");
     for name in builtin_names() {
         let mesh = builtin(name).expect("built-in target");
@@ -84,6 +92,31 @@ fn main() {
             cast_bvh * 1e3,
             cells as f64 / cast_bvh / 1e6,
             cast_bvh / cast
+        );
+        // The default and the baseline instruction set, run by run in turn.
+        let paired = |f: &dyn Fn()| {
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            for _ in 0..runs {
+                for (on, v) in [(true, &mut a), (false, &mut b)] {
+                    host_gen::wide::set_enabled(on);
+                    let t = Instant::now();
+                    f();
+                    v.push(t.elapsed().as_secs_f64());
+                }
+            }
+            host_gen::wide::set_enabled(true);
+            (median(a), median(b))
+        };
+        let (w1, b1) = one.install(|| paired(&|| drop(sim.image(look, &p1).expect("image"))));
+        let (w80, b80) = one.install(|| paired(&|| drop(sim.image(look, &p80).expect("image"))));
+        println!(
+            "{name:>10}: instruction sets, one thread: SA=1 {:6.2} ms, baseline {:6.2} ms (x{:.3}) | SA=80 {:7.1} ms, baseline {:7.1} ms (x{:.3})",
+            w1 * 1e3,
+            b1 * 1e3,
+            w1 / b1,
+            w80 * 1e3,
+            b80 * 1e3,
+            w80 / b80
         );
         let t80 = one.install(|| time(&|| drop(sim.image(look, &p80).expect("image"))));
         let sweep1 = one.install(|| time(&|| drop(sim.sweep(17.0, &azimuths, &p1).expect("sweep"))));
