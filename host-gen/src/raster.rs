@@ -550,8 +550,8 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
         };
         let (first, last) = (first as usize, last as usize);
         // Which triangles reach a lattice point, first for the whole cluster without a
-        // branch (a third of them do, in no predictable pattern), two lanes at a time;
-        // then the drawn ones in order.
+        // branch (a third of them do, in no predictable pattern), two or four lanes at
+        // a time; then the drawn ones in order.
         fp.fill(soup, &proj, tie_lat, (xmax, ymax), front);
         // The drawn lanes in order, eight flags (bytes of 0 or 1) to a word.
         for (w, flags) in fp.drawn.chunks_exact(8).enumerate() {
@@ -756,7 +756,8 @@ impl Bound {
 /// The lattice range and area of the triangle of projected corners `p` (lattice
 /// units), and whether it is drawn: its box holds a lattice point, its area is finite
 /// and non-zero and, with `front` non-zero, it faces the sensor (`front * area > 0`).
-/// Without branches, so that [`Footprints::fill`] runs two triangles at a time.
+/// Without branches, so that [`Footprints::fill`] runs two (SSE2) or four (AVX2)
+/// triangles at a time.
 #[inline(always)]
 fn bound(p: [(f64, f64); 3], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) -> Bound {
     let [p0, p1, p2] = p;

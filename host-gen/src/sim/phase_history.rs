@@ -155,34 +155,32 @@ fn near_tol(t1: f64, t2: f64, w: f64) -> f64 {
 
 /// `c32(cis(x[i]) * amp[i])` into `re[i]`, `im[i]` for every `i` (as far as the
 /// shortest slice goes) from [`sin_cos_near`], with `ok[i]` whether [`f32_within`]
-/// vouches that both are the library's bits. No branch: two lanes to a register.
+/// vouches that both are the library's bits. No branch: two (SSE2) or four (AVX2)
+/// lanes to a register ([`crate::wide`]).
 fn scaled_lanes(x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
-    crate::wide::wide(
+    wide(
         #[inline(always)]
-        || scaled_lanes_body(x, amp, re, im, ok),
+        || {
+            let n = x.len().min(amp.len()).min(re.len()).min(im.len()).min(ok.len());
+            let (x, amp, re, im, ok) = (&x[..n], &amp[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
+            for i in 0..n {
+                let (s, c) = sin_cos_near::<true>(x[i]);
+                let a = amp[i];
+                let (vr, vi) = (c * a, s * a);
+                let (fr, ok_r) = f32_within(vr, near_tol(vr, 0.0, a.abs()));
+                let (fi, ok_i) = f32_within(vi, near_tol(vi, 0.0, a.abs()));
+                (re[i], im[i], ok[i]) = (fr, fi, ok_r & ok_i);
+            }
+        },
     );
-}
-
-/// [`scaled_lanes`]' loop, inlined into its wide dispatch.
-#[inline(always)]
-fn scaled_lanes_body(x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
-    let n = x.len().min(amp.len()).min(re.len()).min(im.len()).min(ok.len());
-    let (x, amp, re, im, ok) = (&x[..n], &amp[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
-    for i in 0..n {
-        let (s, c) = sin_cos_near::<true>(x[i]);
-        let a = amp[i];
-        let (vr, vi) = (c * a, s * a);
-        let (fr, ok_r) = f32_within(vr, near_tol(vr, 0.0, a.abs()));
-        let (fi, ok_i) = f32_within(vi, near_tol(vi, 0.0, a.abs()));
-        (re[i], im[i], ok[i]) = (fr, fi, ok_r & ok_i);
-    }
 }
 
 /// `c32(cis(x[i]) * p[i])` into `a[i]` and `c32(cis(-x[i]) * q[i])` into `b[i]`
 /// (products formed as `Complex64 * Complex64` forms them; `cis_pm` takes `cis(-x)`
 /// from the same `sin_cos` by its oddness) for every `i`, from [`sin_cos_near`],
 /// with `ok` whether [`f32_within`] vouches that each pair is the library's bits. The
-/// complex values as `(re, im)` pairs of slices. No branch: two lanes to a register.
+/// complex values as `(re, im)` pairs of slices. No branch: two (SSE2) or four (AVX2)
+/// lanes to a register.
 #[allow(clippy::type_complexity)]
 fn mirrored_lanes(
     x: &[f64],
@@ -192,42 +190,30 @@ fn mirrored_lanes(
     (b_re, b_im): (&mut [f32], &mut [f32]),
     (ok_a, ok_b): (&mut [bool], &mut [bool]),
 ) {
-    crate::wide::wide(
+    wide(
         #[inline(always)]
-        || mirrored_lanes_body(x, (p_re, p_im), (q_re, q_im), (a_re, a_im), (b_re, b_im), (ok_a, ok_b)),
+        || {
+            let n = [p_re.len(), p_im.len(), q_re.len(), q_im.len(), a_re.len(), a_im.len()]
+                .into_iter()
+                .chain([b_re.len(), b_im.len(), ok_a.len(), ok_b.len()])
+                .fold(x.len(), usize::min);
+            let (x, p_re, p_im, q_re, q_im) = (&x[..n], &p_re[..n], &p_im[..n], &q_re[..n], &q_im[..n]);
+            let (a_re, a_im, b_re, b_im) = (&mut a_re[..n], &mut a_im[..n], &mut b_re[..n], &mut b_im[..n]);
+            let (ok_a, ok_b) = (&mut ok_a[..n], &mut ok_b[..n]);
+            for i in 0..n {
+                let (s, c) = sin_cos_near::<true>(x[i]);
+                let factor = |zi: f64, wr: f64, wi: f64| {
+                    let (t1, t2, t3, t4) = (c * wr, zi * wi, c * wi, zi * wr);
+                    let w = wr.abs() + wi.abs();
+                    let (re, ok_re) = f32_within(t1 - t2, near_tol(t1, t2, w));
+                    let (im, ok_im) = f32_within(t3 + t4, near_tol(t3, t4, w));
+                    (re, im, ok_re & ok_im)
+                };
+                (a_re[i], a_im[i], ok_a[i]) = factor(s, p_re[i], p_im[i]);
+                (b_re[i], b_im[i], ok_b[i]) = factor(-s, q_re[i], q_im[i]);
+            }
+        },
     );
-}
-
-/// [`mirrored_lanes`]' loop, inlined into its wide dispatch.
-#[allow(clippy::type_complexity)]
-#[inline(always)]
-fn mirrored_lanes_body(
-    x: &[f64],
-    (p_re, p_im): (&[f64], &[f64]),
-    (q_re, q_im): (&[f64], &[f64]),
-    (a_re, a_im): (&mut [f32], &mut [f32]),
-    (b_re, b_im): (&mut [f32], &mut [f32]),
-    (ok_a, ok_b): (&mut [bool], &mut [bool]),
-) {
-    let n = [p_re.len(), p_im.len(), q_re.len(), q_im.len(), a_re.len(), a_im.len()]
-        .into_iter()
-        .chain([b_re.len(), b_im.len(), ok_a.len(), ok_b.len()])
-        .fold(x.len(), usize::min);
-    let (x, p_re, p_im, q_re, q_im) = (&x[..n], &p_re[..n], &p_im[..n], &q_re[..n], &q_im[..n]);
-    let (a_re, a_im, b_re, b_im) = (&mut a_re[..n], &mut a_im[..n], &mut b_re[..n], &mut b_im[..n]);
-    let (ok_a, ok_b) = (&mut ok_a[..n], &mut ok_b[..n]);
-    for i in 0..n {
-        let (s, c) = sin_cos_near::<true>(x[i]);
-        let factor = |zi: f64, wr: f64, wi: f64| {
-            let (t1, t2, t3, t4) = (c * wr, zi * wi, c * wi, zi * wr);
-            let w = wr.abs() + wi.abs();
-            let (re, ok_re) = f32_within(t1 - t2, near_tol(t1, t2, w));
-            let (im, ok_im) = f32_within(t3 + t4, near_tol(t3, t4, w));
-            (re, im, ok_re & ok_im)
-        };
-        (a_re[i], a_im[i], ok_a[i]) = factor(s, p_re[i], p_im[i]);
-        (b_re[i], b_im[i], ok_b[i]) = factor(-s, q_re[i], q_im[i]);
-    }
 }
 
 /// A phase history, row-major: `data[n * n_slow + m]` is frequency `n`, slow time `m`.
@@ -823,8 +809,9 @@ impl Columns {
 
     /// `U_col(n)`, `V_col(n)` of column `c` into `uv[n][slot]` (`[U.re, U.im, V.re, V.im]`,
     /// each splat over [`M_LANES`]): lanes of scatterers advance along frequency
-    /// together, each lane accumulating on its own (vectorisable); lanes are summed in a
-    /// fixed order at the end of the column.
+    /// together, `J` (4 or 8) at a time, each lane accumulating on its own
+    /// (vectorisable; `J` changes the instructions, not the sums); lanes are summed in
+    /// a fixed order at the end of the column.
     #[inline(always)]
     fn column_sums<const J: usize>(
         &self,
@@ -836,8 +823,9 @@ impl Columns {
     ) {
         const L: usize = COL_LANES;
         let (lo, hi) = (self.col_start[c], self.col_start[c + 1]);
-        // Each half of the lanes on its own (four lanes, one SSE register per plane), two
-        // groups per pass: the accumulators are loaded and stored once for both.
+        // `J` lanes at a time (all eight, one AVX2 register per plane, or each half of
+        // four, one SSE2 register), two groups per pass: the accumulators are loaded and
+        // stored once for both.
         for half in 0..L / J {
             // The first pass starts the accumulators from 0.0 itself (no separate fill).
             let l0 = half * J;
@@ -858,7 +846,7 @@ impl Columns {
         }
     }
 
-    /// Adds lanes `l0..l0 + M_LANES` of `G` consecutive groups of [`COL_LANES`]
+    /// Adds lanes `l0..l0 + J` of `G` consecutive groups of [`COL_LANES`]
     /// scatterers from `k0` (those below `hi`; missing ones are zero) to the lane
     /// accumulators, group by group for every lane and frequency; with `INIT` the
     /// accumulators start from 0.0 (the column's first pass).
