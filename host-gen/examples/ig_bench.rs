@@ -160,8 +160,11 @@ fn main() {
         // set run by run in turn: (default, baseline) medians.
         let (wide_all, base_all) = {
             let (mut a, mut b) = (Vec::new(), Vec::new());
-            for _ in 0..runs {
-                for (on, v) in [(true, &mut a), (false, &mut b)] {
+            for r in 0..runs {
+                // Which path goes first alternates from run to run.
+                let order = if r % 2 == 0 { [true, false] } else { [false, true] };
+                for on in order {
+                    let v = if on { &mut a } else { &mut b };
                     host_gen::wide::set_enabled(on);
                     let t = Instant::now();
                     let _ = ig_sweep(&scene, &mesh, el, &az, &p, false);

@@ -96,8 +96,11 @@ fn main() {
         // The default and the baseline instruction set, run by run in turn.
         let paired = |f: &dyn Fn()| {
             let (mut a, mut b) = (Vec::new(), Vec::new());
-            for _ in 0..runs {
-                for (on, v) in [(true, &mut a), (false, &mut b)] {
+            for r in 0..runs {
+                // Which path goes first alternates from run to run.
+                let order = if r % 2 == 0 { [true, false] } else { [false, true] };
+                for on in order {
+                    let v = if on { &mut a } else { &mut b };
                     host_gen::wide::set_enabled(on);
                     let t = Instant::now();
                     f();

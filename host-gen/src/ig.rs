@@ -178,7 +178,7 @@ pub fn dirichlet_power(x: f64, n: usize) -> f64 {
 }
 
 /// `(sin, cos)(pi k / n)` for `k = 0..n`, as two arrays (so [`psf_row`]'s loops run
-/// two lanes at a time).
+/// two or four lanes at a time).
 struct Trig {
     sin: Vec<f64>,
     cos: Vec<f64>,

@@ -509,8 +509,7 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
     } else {
         -1.0
     };
-    // A cluster's footprints, and the lanes of its drawn triangles (entries past the
-    // cluster's count are stale).
+    // A cluster's footprints (lanes past the cluster's count are NaN, never drawn).
     let mut fp = Footprints::EMPTY;
     for &(key, c) in order.iter() {
         let c = c as usize;
@@ -738,7 +737,9 @@ struct Bound {
 }
 
 impl Bound {
-    /// The [`Footprint`] of a drawn triangle of projected corners `p` (with depths).
+    /// The [`Footprint`] of a drawn triangle of projected corners `p` (`p.2`, the
+    /// depths, as given: [`Footprint::set_depths`] sets them once the triangle is known
+    /// to reach a lattice point).
     #[inline(always)]
     fn footprint(self, p: [(f64, f64, f64); 3]) -> Footprint {
         // When drawn, 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact.

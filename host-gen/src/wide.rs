@@ -22,18 +22,28 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The dispatcher, detected once; the baseline when the environment sets
-/// `SALATR_SIMD=baseline`.
+/// `SALATR_SIMD=baseline` (any case). Any other value is reported once on stderr and
+/// ignored.
 static ARCH: OnceLock<pulp::Arch> = OnceLock::new();
 
 /// Cleared by [`set_enabled`]`(false)`: every kernel then runs the baseline build.
 static ENABLED: AtomicBool = AtomicBool::new(true);
 
 fn detect() -> pulp::Arch {
-    if std::env::var_os("SALATR_SIMD").is_some_and(|v| v == "baseline") {
-        pulp::Arch::Scalar
-    } else {
-        pulp::Arch::new()
+    match std::env::var("SALATR_SIMD") {
+        Ok(v) if v.eq_ignore_ascii_case("baseline") => return pulp::Arch::Scalar,
+        Ok(v) if !v.is_empty() => {
+            eprintln!("warning: SALATR_SIMD={v}: the one value read is \"baseline\"; using the widest instruction set")
+        }
+        _ => {}
     }
+    pulp::Arch::new()
+}
+
+/// Whether the environment asks for the baseline (`SALATR_SIMD=baseline`).
+#[cfg(test)]
+fn baseline_asked() -> bool {
+    std::env::var("SALATR_SIMD").is_ok_and(|v| v.eq_ignore_ascii_case("baseline"))
 }
 
 /// The wide dispatcher, or `None` for the baseline path.
@@ -83,21 +93,31 @@ mod tests {
     use super::*;
     use crate::geometry::Look;
     use crate::ig::{IgParams, ig_image};
-    use crate::raycast::GridSpec;
     use crate::sim::{SalParams, Simulator};
     use crate::targets::builtin;
 
     /// Every kernel behind [`wide`] on both paths, on whole images: IG images, the SAL
     /// scatterer grid's hits, SAL images at SA 1 and SA 4 (speckle, phase history,
     /// polar format). Other tests may run meanwhile on either path; their results do
-    /// not depend on it, which is what this checks.
+    /// not depend on it, which is what this checks. On an x86-64 CPU with AVX2 (and
+    /// no `SALATR_SIMD=baseline`) the first path must be the wide one; elsewhere the
+    /// test compares the baseline with itself and says so.
     #[test]
     fn wide_paths_give_the_same_bits() {
+        /// Turns the wide path back on however the test ends.
+        struct Restore;
+        impl Drop for Restore {
+            fn drop(&mut self) {
+                set_enabled(true);
+            }
+        }
+        let _restore = Restore;
         let mesh = builtin("tacoma").expect("built-in");
         let sim = Simulator::new(&mesh);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
         let run = |on: bool| {
             set_enabled(on);
+            let name = instruction_set();
             let mut out = Vec::new();
             for k in 0..6 {
                 let look = Look::new(37.0 + 61.0 * k as f64, 12.0 + 4.0 * k as f64);
@@ -109,7 +129,10 @@ mod tests {
                 let hits = sim.scene().cast_grid(look, &SalParams::sal().grid_spec()).hits;
                 out.push(
                     hits.iter()
-                        .flat_map(|h| [h.point.x, h.point.y, h.point.z].map(f64::to_bits))
+                        .flat_map(|h| {
+                            let [p, n] = [h.point, h.normal].map(|v| v.to_array().map(f64::to_bits));
+                            p.into_iter().chain(n).chain([u64::from(h.tri), h.cos_gamma.to_bits()])
+                        })
                         .collect(),
                 );
                 for sa in [1, 4] {
@@ -121,16 +144,20 @@ mod tests {
                     out.push(bits(&sim.image(look, &p).expect("sal").data));
                 }
             }
-            let _ = GridSpec::ig();
-            out
+            (name, out)
         };
-        let wide_name = {
-            set_enabled(true);
-            instruction_set()
-        };
-        let (a, b) = (run(true), run(false));
-        set_enabled(true);
-        assert!(["x86-64-v3", "baseline"].contains(&wide_name));
+        let ((wide_name, a), (base_name, b)) = (run(true), run(false));
+        assert_eq!(base_name, "baseline");
+        #[cfg(target_arch = "x86_64")]
+        if pulp::x86::V3::try_new().is_some() && !baseline_asked() {
+            assert_eq!(
+                wide_name, "x86-64-v3",
+                "this CPU has AVX2 but the kernels did not use it"
+            );
+        }
+        if wide_name == "baseline" {
+            eprintln!("wide_paths_give_the_same_bits: no wide path here; the baseline compared with itself");
+        }
         assert_eq!(a.len(), b.len());
         for (k, (x, y)) in a.iter().zip(&b).enumerate() {
             assert!(!x.is_empty(), "output {k} is empty");
