@@ -8,7 +8,7 @@
 //! for a 180-look amplitude IG sweep on one thread and on all threads. Medians of RUNS
 //! (default 5). Also the z-buffer's single-thread rate on the refine-2 SAL scatterer
 //! grids, and the z-buffer sweep on all threads on the baseline instruction set
-//! ([`host_gen::wide::set_enabled`]`(false)`, runs alternating with the default path) with
+//! ([`host_gen::wide::time_both_paths`]: runs alternating with the default path) with
 //! the ratio. `--json` prints one JSON object instead (`isa`: the default path's
 //! instruction set), per target `rays_per_look`,
 //! `cells_per_s_1t`, `sweep_1t_s`, `sweep_all_s`, `sal_cells_per_look`,
@@ -159,19 +159,7 @@ fn main() {
         // The library's sweep on all threads, the default and the baseline instruction
         // set run by run in turn: (default, baseline) medians.
         let (wide_all, base_all) = {
-            let (mut a, mut b) = (Vec::new(), Vec::new());
-            for r in 0..runs {
-                // Which path goes first alternates from run to run.
-                let order = if r % 2 == 0 { [true, false] } else { [false, true] };
-                for on in order {
-                    let v = if on { &mut a } else { &mut b };
-                    host_gen::wide::set_enabled(on);
-                    let t = Instant::now();
-                    let _ = ig_sweep(&scene, &mesh, el, &az, &p, false);
-                    v.push(t.elapsed().as_secs_f64());
-                }
-            }
-            host_gen::wide::set_enabled(true);
+            let (a, b) = host_gen::wide::time_both_paths(runs, || drop(ig_sweep(&scene, &mesh, el, &az, &p, false)));
             (median(a), median(b))
         };
         // The library's own sweep, to show it is the raster one.

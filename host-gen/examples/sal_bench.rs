@@ -6,8 +6,8 @@
 //! both, one thread.
 //!
 //! With the SA = 1 and SA = 80 images, the same images on the baseline instruction
-//! set ([`host_gen::wide::set_enabled`]`(false)`), runs alternating with the default
-//! path, and their ratio.
+//! set ([`host_gen::wide::time_both_paths`]: runs alternating with the default
+//! path) and their ratio.
 //!
 //! `cargo run --release -p host-gen --example sal_bench [-- --corr] [--runs N] [--sar]`
 
@@ -95,19 +95,7 @@ fn main() {
         );
         // The default and the baseline instruction set, run by run in turn.
         let paired = |f: &dyn Fn()| {
-            let (mut a, mut b) = (Vec::new(), Vec::new());
-            for r in 0..runs {
-                // Which path goes first alternates from run to run.
-                let order = if r % 2 == 0 { [true, false] } else { [false, true] };
-                for on in order {
-                    let v = if on { &mut a } else { &mut b };
-                    host_gen::wide::set_enabled(on);
-                    let t = Instant::now();
-                    f();
-                    v.push(t.elapsed().as_secs_f64());
-                }
-            }
-            host_gen::wide::set_enabled(true);
+            let (a, b) = host_gen::wide::time_both_paths(runs, f);
             (median(a), median(b))
         };
         let (w1, b1) = one.install(|| paired(&|| drop(sim.image(look, &p1).expect("image"))));

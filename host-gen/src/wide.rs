@@ -83,6 +83,26 @@ pub fn set_enabled(on: bool) {
     ENABLED.store(on, Ordering::Relaxed);
 }
 
+/// Seconds of `runs` calls of `f` on the default path and of `runs` on the baseline
+/// `(default, baseline)`, the two in turn and which goes first alternating from run to
+/// run: for benches, so that a speed-up is quoted against a baseline timed in the same
+/// process on the same (perhaps busy) machine. Leaves [`set_enabled`] as it found it.
+pub fn time_both_paths(runs: usize, mut f: impl FnMut()) -> (Vec<f64>, Vec<f64>) {
+    let was = ENABLED.load(Ordering::Relaxed);
+    let (mut wide, mut base) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
+    for r in 0..runs {
+        for on in if r % 2 == 0 { [true, false] } else { [false, true] } {
+            set_enabled(on);
+            let t = std::time::Instant::now();
+            f();
+            let s = t.elapsed().as_secs_f64();
+            if on { wide.push(s) } else { base.push(s) }
+        }
+    }
+    set_enabled(was);
+    (wide, base)
+}
+
 /// The instruction set the kernels use now: `"x86-64-v3"` (AVX2) or `"baseline"`.
 pub fn instruction_set() -> &'static str {
     if is_wide() { "x86-64-v3" } else { "baseline" }
@@ -101,7 +121,8 @@ mod tests {
     /// polar format). Other tests may run meanwhile on either path; their results do
     /// not depend on it, which is what this checks. On an x86-64 CPU with AVX2 (and
     /// no `SALATR_SIMD=baseline`) the first path must be the wide one; elsewhere the
-    /// test compares the baseline with itself and says so.
+    /// test compares the baseline with itself and says so. It is the one test that
+    /// switches paths, so its paired-timing check sees only its own switches.
     #[test]
     fn wide_paths_give_the_same_bits() {
         /// Turns the wide path back on however the test ends.
@@ -163,5 +184,14 @@ mod tests {
             assert!(!x.is_empty(), "output {k} is empty");
             assert!(x == y, "output {k} differs between {wide_name} and the baseline");
         }
+        // The benches' paired timing (here, where nothing else switches paths): runs in
+        // turn, the first path alternating, and the switch left as it was.
+        set_enabled(true);
+        let mut seen = Vec::new();
+        let (w, b) = time_both_paths(3, || seen.push(instruction_set()));
+        assert_eq!((w.len(), b.len()), (3, 3));
+        let (x, y) = (wide_name, "baseline");
+        assert_eq!(seen, [x, y, y, x, x, y]);
+        assert_eq!(instruction_set(), wide_name);
     }
 }
