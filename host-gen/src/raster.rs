@@ -592,8 +592,7 @@ impl Footprint {
     #[inline(always)]
     fn set_depths(&mut self, l: &Soup, proj: &Projection, k: usize) {
         for (j, p) in self.p.iter_mut().enumerate() {
-            let [x, y, z] = &l.p[j];
-            p.2 = proj.z((f64::from(x[k]), f64::from(y[k]), f64::from(z[k])));
+            p.2 = proj.z(l.corner(j, k));
         }
     }
 
@@ -653,9 +652,8 @@ impl Footprints {
     #[inline(always)]
     fn fill(&mut self, l: &Soup, proj: &Projection, tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) {
         for j in 0..3 {
-            let [x, y, z] = &l.p[j];
             for k in 0..CLUSTER {
-                let p = (f64::from(x[k]), f64::from(y[k]), f64::from(z[k]));
+                let p = l.corner(j, k);
                 self.px[j][k] = proj.x(p);
                 self.py[j][k] = proj.y(p);
             }
@@ -688,7 +686,7 @@ impl Footprints {
 }
 
 /// The projection of a point `p` into lattice units and depth:
-/// `(p . av - ov, p . an - on, p . s)`, each dot product as [`DVec3::dot`] forms it.
+/// `(p . av - ov, p . an - on, p . s)`.
 struct Projection {
     av: DVec3,
     an: DVec3,
@@ -699,25 +697,28 @@ struct Projection {
 
 impl Projection {
     #[inline(always)]
-    fn x(&self, p: (f64, f64, f64)) -> f64 {
-        dot(p, self.av) - self.ov
+    fn x(&self, p: DVec3) -> f64 {
+        p.dot(self.av) - self.ov
     }
 
     #[inline(always)]
-    fn y(&self, p: (f64, f64, f64)) -> f64 {
-        dot(p, self.an) - self.on
+    fn y(&self, p: DVec3) -> f64 {
+        p.dot(self.an) - self.on
     }
 
     #[inline(always)]
-    fn z(&self, p: (f64, f64, f64)) -> f64 {
-        dot(p, self.s)
+    fn z(&self, p: DVec3) -> f64 {
+        p.dot(self.s)
     }
 }
 
-/// `p . a` with [`DVec3::dot`]'s operations.
-#[inline(always)]
-fn dot(p: (f64, f64, f64), a: DVec3) -> f64 {
-    (p.0 * a.x) + (p.1 * a.y) + (p.2 * a.z)
+impl Soup {
+    /// Corner `j` of lane `k`, exactly (`f32` to `f64`).
+    #[inline(always)]
+    fn corner(&self, j: usize, k: usize) -> DVec3 {
+        let [x, y, z] = &self.p[j];
+        DVec3::new(f64::from(x[k]), f64::from(y[k]), f64::from(z[k]))
+    }
 }
 
 /// What [`bound`] tells of one projected triangle.
