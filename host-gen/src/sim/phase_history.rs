@@ -759,7 +759,6 @@ impl Columns {
     pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
         let (nf, nm) = (self.n_freq, self.n_slow);
         let nm4 = nm.div_ceil(M_LANES) * M_LANES;
-        let n_cols = self.n_cols();
         scratch.clear();
         scratch.resize(4 * nf * COL_LANES + 2 * nf * nm4, 0.0);
         let (lanes, s) = scratch.split_at_mut(4 * nf * COL_LANES);
@@ -768,41 +767,47 @@ impl Columns {
         let (s_re, _) = s_re.as_chunks_mut::<M_LANES>();
         let (s_im, _) = s_im.as_chunks_mut::<M_LANES>();
         let mut uv = vec![[[F4::default(); 4]; 2]; nf];
-        let mut c = 0;
-        while c < n_cols {
-            // All eight lanes in one pass with AVX2, four at a time with SSE2 (each lane
-            // adds the same terms in the same order either way).
-            let sums = |c: usize, uv: &mut [[[F4; 4]; 2]], lanes: &mut [[f32; 4 * COL_LANES]], slot: usize| {
-                if is_wide() {
-                    wide(
-                        #[inline(always)]
-                        || self.column_sums::<8>(c, w, lanes, uv, slot),
-                    );
-                } else {
-                    self.column_sums::<4>(c, w, lanes, uv, slot);
-                }
-            };
-            sums(c, &mut uv, lanes, 0);
-            if c + 1 < n_cols {
-                sums(c + 1, &mut uv, lanes, 1);
-                wide(
-                    #[inline(always)]
-                    || self.accumulate([c, c + 1], &uv, s_re, s_im),
-                );
-                c += 2;
-            } else {
-                wide(
-                    #[inline(always)]
-                    || self.accumulate([c], &uv, s_re, s_im),
-                );
-                c += 1;
-            }
+        // All eight lanes of a column in one pass with AVX2, four at a time with SSE2
+        // (each lane adds the same terms in the same order either way).
+        if is_wide() {
+            wide(
+                #[inline(always)]
+                || self.sum_columns::<8>(w, lanes, &mut uv, s_re, s_im),
+            );
+        } else {
+            self.sum_columns::<4>(w, lanes, &mut uv, s_re, s_im);
         }
         // S is held in blocks of M_LANES slow-time samples, `[(m / 4) * n_freq + n][m % 4]`.
         for (n, row) in out.chunks_exact_mut(nm).enumerate().take(nf) {
             for (m, o) in row.iter_mut().enumerate() {
                 let (k, j) = ((m / M_LANES) * nf + n, m % M_LANES);
                 *o = Complex::new(s_re[k][j], s_im[k][j]);
+            }
+        }
+    }
+
+    /// Every column's sums ([`Columns::column_sums`], `J` lanes at a time) added into
+    /// `S` ([`Columns::accumulate`]), two columns at a time.
+    #[inline(always)]
+    fn sum_columns<const J: usize>(
+        &self,
+        w: &[Complex32],
+        lanes: &mut [[f32; 4 * COL_LANES]],
+        uv: &mut [[[F4; 4]; 2]],
+        s_re: &mut [[f32; M_LANES]],
+        s_im: &mut [[f32; M_LANES]],
+    ) {
+        let n_cols = self.n_cols();
+        let mut c = 0;
+        while c < n_cols {
+            self.column_sums::<J>(c, w, lanes, uv, 0);
+            if c + 1 < n_cols {
+                self.column_sums::<J>(c + 1, w, lanes, uv, 1);
+                self.accumulate([c, c + 1], uv, s_re, s_im);
+                c += 2;
+            } else {
+                self.accumulate([c], uv, s_re, s_im);
+                c += 1;
             }
         }
     }
