@@ -284,6 +284,15 @@ impl Scene {
         })
     }
 
+    /// Asks for the cache lines [`Scene::hit_on`] reads of BVH primitive `id`.
+    #[inline(always)]
+    fn prefetch_prim(&self, id: usize) {
+        if let (Some(t), Some(p)) = (self.tris.get(id), self.prims.get(id)) {
+            crate::wide::prefetch(t);
+            crate::wide::prefetch(p);
+        }
+    }
+
     /// The hit of one rasterized cell: a [`TIE`] is settled by the BVH, as the ray
     /// caster would settle it; otherwise the hit on the z-buffer's triangle.
     fn hit_of(&self, id: u32, origin: DVec3, along: &Ray, dir: DVec3, s: DVec3) -> Option<Hit> {
@@ -370,25 +379,36 @@ impl Scene {
         let mut out = Self::empty_grid(look, spec);
         out.rays = gr.grid.cells();
         SCRATCH.with(|cell| {
-            let mut scratch = cell.borrow_mut();
-            rasterize_into(&self.raster, &gr.grid, gr.tie, &mut scratch);
+            let (scratch, cells) = &mut *cell.borrow_mut();
+            rasterize_into(&self.raster, &gr.grid, gr.tie, scratch);
             let (s, dir) = (gr.grid.s, -gr.grid.s);
             let along = Self::ray(DVec3::ZERO, dir);
-            out.hits
-                .reserve_exact(scratch.ids.iter().filter(|&&id| id != NO_TRIANGLE).count());
-            // Row by row (no division per cell for its lattice indices).
+            // The covered cells, row by row (no division per cell for its lattice
+            // indices).
+            cells.clear();
             for (k, row) in scratch.ids.chunks_exact(gr.grid.nv.max(1)).enumerate() {
                 for (i, &id) in row.iter().enumerate() {
                     if id != NO_TRIANGLE {
-                        let origin = gr.origin(i, k);
-                        if let Some(h) = self.hit_of(id, origin, &along, dir, s) {
-                            out.hits.push(h);
-                        }
+                        cells.push((id, i as u32, k as u32));
                     }
                 }
             }
-            if scratch.bytes() > SCRATCH_KEEP {
+            out.hits.reserve_exact(cells.len());
+            // A hit reads its primitive from memory (the z-buffer reads its own copy
+            // of the corners): asked for PREFETCH_AHEAD cells ahead, the loads of
+            // several hits overlap instead of waiting one after another.
+            for (j, &(id, i, k)) in cells.iter().enumerate() {
+                if let Some(&(next, _, _)) = cells.get(j + PREFETCH_AHEAD) {
+                    self.prefetch_prim((next & !TIE) as usize);
+                }
+                let origin = gr.origin(i as usize, k as usize);
+                if let Some(h) = self.hit_of(id, origin, &along, dir, s) {
+                    out.hits.push(h);
+                }
+            }
+            if scratch.bytes() + cells.capacity() * 12 > SCRATCH_KEEP {
                 *scratch = Scratch::default();
+                *cells = Vec::new();
             }
         });
         out
@@ -470,9 +490,18 @@ pub const RASTER_MAX_CELLS: usize = 1 << 24;
 /// Z-buffers above this many bytes are freed after use rather than kept per thread.
 const SCRATCH_KEEP: usize = 16 << 20;
 
+/// How many covered cells ahead [`Scene::cast_grid`] asks for a hit's primitive: a
+/// few hits' work hides most of a load from memory.
+const PREFETCH_AHEAD: usize = 12;
+
+/// A covered cell of the z-buffer: its triangle id (with the [`TIE`] bit) and lattice
+/// indices `(i, k)`.
+type Covered = (u32, u32, u32);
+
 thread_local! {
-    /// Per-thread z-buffer (triangle ids and depths), reused across looks.
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+    /// Per-thread z-buffer (triangle ids and depths) and its covered cells, reused
+    /// across looks.
+    static SCRATCH: std::cell::RefCell<(Scratch, Vec<Covered>)> = std::cell::RefCell::new(Default::default());
 }
 
 /// Which first-hit method [`Scene::cell_hits`] uses.

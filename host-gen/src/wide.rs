@@ -76,6 +76,24 @@ pub(crate) fn is_wide() -> bool {
     arch().is_some()
 }
 
+/// Hints the cache lines holding `x` into every cache level, so that a load of `x` a
+/// little later does not wait for memory. Only a hint: it changes no result, and does
+/// nothing where the CPU has no SSE (every x86-64 CPU has it) or on other
+/// architectures. `pulp`'s SSE token makes the intrinsic a safe call.
+#[inline(always)]
+pub(crate) fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(sse) = pulp::core_arch::x86::Sse::try_new() {
+        use std::arch::x86_64::_MM_HINT_T0;
+        let p: *const i8 = std::ptr::from_ref(x).cast();
+        sse._mm_prefetch::<_MM_HINT_T0>(p);
+        // The last byte's line too, where `x` straddles two.
+        sse._mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(std::mem::size_of::<T>().max(1) - 1));
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// Whether the kernels may use instructions beyond the baseline (they do by default,
 /// unless `SALATR_SIMD=baseline`); `false` runs every kernel as the baseline build,
 /// for comparing the two in one process. The results are the same either way.
