@@ -12,5 +12,12 @@ trap 'rm -rf "$tmp"' EXIT
 cargo run --quiet --release -p host-gen -- export-mesh --target "$target" --out "$tmp/$target.obj"
 python3 -m venv "$tmp/venv"
 "$tmp/venv/bin/pip" install --quiet open3d-cpu numpy
+# open3d's wheel links system libraries that a bare machine may lack (libusb-1.0 on
+# Debian): say which, rather than a Python traceback after the build.
+if ! err=$("$tmp/venv/bin/python" -c "import open3d" 2>&1); then
+    echo "embree_bench: open3d-cpu from PyPI does not import: $(printf '%s\n' "$err" | tail -n 1)" >&2
+    echo "embree_bench: install the library it names (Debian: apt-get install libusb-1.0-0 for libusb-1.0.so.0)" >&2
+    exit 1
+fi
 cargo run --quiet --release -p host-gen --example ig_bench -- "$runs" --json > "$tmp/ig_bench.json"
 "$tmp/venv/bin/python" "$root/scripts/embree_bench.py" "$tmp/$target.obj" "$runs" "$tmp/ig_bench.json" "$target"
