@@ -534,7 +534,10 @@ fn project_hits(hits: &[Hit], mesh: &Mesh, look: Look, p: &IgParams) -> Result<V
     // Per group: its material factor (groups are few; looked up once per image).
     let group_mat: Vec<Material> = mesh.groups.iter().map(|name| p.materials.get(name)).collect();
     let mut pts: Vec<(f64, f64, f64)> = Vec::with_capacity(hits.len());
-    for h in hits {
+    for (j, h) in hits.iter().enumerate() {
+        if let Some(next) = hits.get(j + crate::wide::PREFETCH_AHEAD) {
+            mesh.prefetch_group(next.tri);
+        }
         let t = h.tri as usize;
         let point = match p.point {
             Point::Hit => h.point,

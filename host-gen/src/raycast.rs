@@ -395,10 +395,10 @@ impl Scene {
             }
             out.hits.reserve_exact(cells.len());
             // A hit reads its primitive from memory (the z-buffer reads its own copy
-            // of the corners): asked for PREFETCH_AHEAD cells ahead, the loads of
-            // several hits overlap instead of waiting one after another.
+            // of the corners): asked for a few cells ahead, the loads of several hits
+            // overlap instead of waiting one after another.
             for (j, &(id, i, k)) in cells.iter().enumerate() {
-                if let Some(&(next, _, _)) = cells.get(j + PREFETCH_AHEAD) {
+                if let Some(&(next, _, _)) = cells.get(j + crate::wide::PREFETCH_AHEAD) {
                     self.prefetch_prim((next & !TIE) as usize);
                 }
                 let origin = gr.origin(i as usize, k as usize);
@@ -489,10 +489,6 @@ pub const RASTER_MAX_CELLS: usize = 1 << 24;
 
 /// Z-buffers above this many bytes are freed after use rather than kept per thread.
 const SCRATCH_KEEP: usize = 16 << 20;
-
-/// How many covered cells ahead [`Scene::cast_grid`] asks for a hit's primitive: a
-/// few hits' work hides most of a load from memory.
-const PREFETCH_AHEAD: usize = 12;
 
 /// A covered cell of the z-buffer: its triangle id (with the [`TIE`] bit) and lattice
 /// indices `(i, k)`.

@@ -76,6 +76,10 @@ pub(crate) fn is_wide() -> bool {
     arch().is_some()
 }
 
+/// How many items ahead a loop over hits asks for what a later item reads from memory
+/// ([`prefetch`]): a few items' work hides most of a load from memory.
+pub(crate) const PREFETCH_AHEAD: usize = 12;
+
 /// Hints the cache lines holding `x` into every cache level, so that a load of `x` a
 /// little later does not wait for memory. Only a hint: it changes no result, and does
 /// nothing where the CPU has no SSE (every x86-64 CPU has it) or on other

@@ -39,6 +39,16 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    /// Asks for the cache line of triangle `tri`'s group index, for a loop over hits a
+    /// few hits ahead of its lookup (hits come in ray order, groups in mesh order, so
+    /// the lookups are scattered). Only a hint.
+    #[inline(always)]
+    pub(crate) fn prefetch_group(&self, tri: u32) {
+        if let Some(g) = self.tri_group.get(tri as usize) {
+            crate::wide::prefetch(g);
+        }
+    }
+
     /// The three corners of triangle `t`.
     pub fn triangle(&self, t: usize) -> [DVec3; 3] {
         let [a, b, c] = self.triangles[t];

@@ -36,7 +36,10 @@ pub fn from_hits(
     let group_mat: Vec<Material> = mesh.groups.iter().map(|g| p.materials.get(g)).collect();
     let sqrt_a = a_ray.max(0.0).sqrt();
     let mut out = Vec::with_capacity(hits.len());
-    for h in hits {
+    for (j, h) in hits.iter().enumerate() {
+        if let Some(next) = hits.get(j + crate::wide::PREFETCH_AHEAD) {
+            mesh.prefetch_group(next.tri);
+        }
         let t = h.tri as usize;
         if t >= mesh.triangles.len() {
             return Err(SimError::Params(format!(
