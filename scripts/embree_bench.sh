@@ -16,7 +16,9 @@ python3 -m venv "$tmp/venv"
 # Debian): say which, rather than a Python traceback after the build.
 if ! err=$("$tmp/venv/bin/python" -c "import open3d" 2>&1); then
     echo "embree_bench: open3d-cpu from PyPI does not import: $(printf '%s\n' "$err" | tail -n 1)" >&2
-    echo "embree_bench: install the library it names (Debian: apt-get install libusb-1.0-0 for libusb-1.0.so.0)" >&2
+    case $err in
+    *libusb-1.0*) echo "embree_bench: on Debian, apt-get install libusb-1.0-0 provides libusb-1.0.so.0" >&2 ;;
+    esac
     exit 1
 fi
 cargo run --quiet --release -p host-gen --example ig_bench -- "$runs" --json > "$tmp/ig_bench.json"

@@ -398,15 +398,18 @@ impl Scene {
             // of the corners): asked for a few cells ahead, the loads of several hits
             // overlap instead of waiting one after another.
             for (j, &(id, i, k)) in cells.iter().enumerate() {
-                if let Some(&(next, _, _)) = cells.get(j + crate::wide::PREFETCH_AHEAD) {
-                    self.prefetch_prim((next & !TIE) as usize);
+                // (A tie goes to the BVH: nothing to ask for.)
+                if let Some(&(next, _, _)) = cells.get(j + crate::wide::PREFETCH_AHEAD)
+                    && next & TIE == 0
+                {
+                    self.prefetch_prim(next as usize);
                 }
                 let origin = gr.origin(i as usize, k as usize);
                 if let Some(h) = self.hit_of(id, origin, &along, dir, s) {
                     out.hits.push(h);
                 }
             }
-            if scratch.bytes() + cells.capacity() * 12 > SCRATCH_KEEP {
+            if scratch.bytes() + cells.capacity() * std::mem::size_of::<Covered>() > SCRATCH_KEEP {
                 *scratch = Scratch::default();
                 *cells = Vec::new();
             }
@@ -483,11 +486,12 @@ impl Scene {
     }
 }
 
-/// Largest grid [`Scene::cast_grid`] rasterizes (its z-buffer takes 12 bytes a cell);
-/// larger grids go to the BVH.
+/// Largest grid [`Scene::cast_grid`] rasterizes (its z-buffer takes 12 bytes a cell,
+/// and its list of covered cells up to 12 more); larger grids go to the BVH.
 pub const RASTER_MAX_CELLS: usize = 1 << 24;
 
-/// Z-buffers above this many bytes are freed after use rather than kept per thread.
+/// A thread's z-buffer and covered-cell list are freed after use rather than kept when
+/// they hold more than this many bytes.
 const SCRATCH_KEEP: usize = 16 << 20;
 
 /// A covered cell of the z-buffer: its triangle id (with the [`TIE`] bit) and lattice

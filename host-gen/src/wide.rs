@@ -80,8 +80,9 @@ pub(crate) fn is_wide() -> bool {
 /// ([`prefetch`]): a few items' work hides most of a load from memory.
 pub(crate) const PREFETCH_AHEAD: usize = 12;
 
-/// Hints the cache lines holding `x` into every cache level, so that a load of `x` a
-/// little later does not wait for memory. Only a hint: it changes no result, and does
+/// Hints the first and last cache lines of `x` (all of it, for the small values this
+/// is used on) into every cache level, so that a load of `x` a little later does not
+/// wait for memory. Only a hint: it changes no result, and does
 /// nothing where the CPU has no SSE (every x86-64 CPU has it) or on other
 /// architectures. `pulp`'s SSE token makes the intrinsic a safe call.
 #[inline(always)]
@@ -91,8 +92,11 @@ pub(crate) fn prefetch<T>(x: &T) {
         use std::arch::x86_64::_MM_HINT_T0;
         let p: *const i8 = std::ptr::from_ref(x).cast();
         sse._mm_prefetch::<_MM_HINT_T0>(p);
-        // The last byte's line too, where `x` straddles two.
-        sse._mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(std::mem::size_of::<T>().max(1) - 1));
+        // The last byte's line too, where `x` may straddle two (a value no larger than
+        // its alignment lies within one line).
+        if std::mem::size_of::<T>() > std::mem::align_of::<T>() {
+            sse._mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(std::mem::size_of::<T>() - 1));
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = x;
