@@ -550,7 +550,8 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
         let (first, last) = (first as usize, last as usize);
         // Which triangles reach a lattice point, first for the whole cluster without a
         // branch (a third of them do, in no predictable pattern), two or four lanes at
-        // a time; then the drawn ones in order.
+        // a time ([`Footprints::fill`], which also drops those whose only lattice point
+        // is outside them: [`Footprint::misses_its_point`]); then the drawn ones in order.
         fp.fill(soup, &proj, tie_lat, (xmax, ymax), front);
         // The drawn lanes in order, eight flags (bytes of 0 or 1) to a word.
         for (w, flags) in fp.drawn.chunks_exact(8).enumerate() {
@@ -564,9 +565,6 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
                 }
                 // Depths only for triangles that reach a lattice point.
                 let mut f = fp.get(k);
-                if f.misses_its_point(tie_lat) {
-                    continue;
-                }
                 f.set_depths(soup, &proj, k);
                 let t = mesh.ids.get(first + k).map_or(0, |&x| x as usize);
                 draw(t, f, grid, tie, tie_lat, ids, depth);
@@ -622,7 +620,8 @@ impl Footprint {
 }
 
 /// The footprints of one cluster's triangles, lane by lane: the projected corners
-/// `(px, py)` and the fields of their [`Bound`] (`x0, y0` its `lo`).
+/// `(px, py)` and the fields of their [`Footprint`]; `drawn` as [`Bound`]'s, less
+/// the triangles that [`Footprint::misses_its_point`].
 struct Footprints {
     px: [[f64; CLUSTER]; 3],
     py: [[f64; CLUSTER]; 3],
@@ -646,9 +645,10 @@ impl Footprints {
         drawn: [false; CLUSTER],
     };
 
-    /// Projects every lane of `l`'s corners and [`bound`]s it. Without branches
-    /// (unused lanes are NaN and never drawn), so the loops run two (SSE2) or four
-    /// (AVX2) lanes at a time.
+    /// Projects every lane of `l`'s corners, [`bound`]s it and tells whether it
+    /// [`Footprint::misses_its_point`]. Without branches (unused lanes are NaN and
+    /// never drawn; the footprints of lanes not drawn are formed too, and never read),
+    /// so the loops run two (SSE2) or four (AVX2) lanes at a time.
     #[inline(always)]
     fn fill(&mut self, l: &Soup, proj: &Projection, tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) {
         for j in 0..3 {
@@ -661,27 +661,27 @@ impl Footprints {
         for k in 0..CLUSTER {
             let p: [(f64, f64); 3] = std::array::from_fn(|j| (self.px[j][k], self.py[j][k]));
             let b = bound(p, tie_lat, (xmax, ymax), front);
-            self.x0[k] = b.lo.0;
-            self.y0[k] = b.lo.1;
-            self.fx[k] = b.fx;
-            self.fy[k] = b.fy;
-            self.area[k] = b.area;
-            self.drawn[k] = b.drawn;
+            let f = b.footprint(std::array::from_fn(|j| (p[j].0, p[j].1, 0.0)));
+            self.x0[k] = f.x0;
+            self.y0[k] = f.y0;
+            self.fx[k] = f.fx;
+            self.fy[k] = f.fy;
+            self.area[k] = f.area;
+            self.drawn[k] = b.drawn & !f.misses_its_point(tie_lat);
         }
     }
 
     /// Lane `k`'s [`Footprint`], its corners' depths 0 ([`Footprint::set_depths`]).
     #[inline(always)]
     fn get(&self, k: usize) -> Footprint {
-        let p = std::array::from_fn(|j| (self.px[j][k], self.py[j][k], 0.0));
-        Bound {
-            lo: (self.x0[k], self.y0[k]),
+        Footprint {
+            p: std::array::from_fn(|j| (self.px[j][k], self.py[j][k], 0.0)),
+            x0: self.x0[k],
+            y0: self.y0[k],
             fx: self.fx[k],
             fy: self.fy[k],
             area: self.area[k],
-            drawn: self.drawn[k],
         }
-        .footprint(p)
     }
 }
 
