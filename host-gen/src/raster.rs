@@ -409,15 +409,17 @@ struct Edge {
 impl Edge {
     #[inline(always)]
     fn new(a: (f64, f64), b: (f64, f64)) -> Edge {
-        let a_first = a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
-        let (p, q) = if a_first { (a, b) } else { (b, a) };
+        // Without branches (which end is first follows no pattern): bit selects.
+        let a_first = (a.0 < b.0) | ((a.0 == b.0) & (a.1 < b.1));
+        let pick = |x: f64, y: f64| select(a_first, x, y);
+        let (px, py, qx, qy) = (pick(a.0, b.0), pick(a.1, b.1), pick(b.0, a.0), pick(b.1, a.1));
         Edge {
-            px: p.0,
-            py: p.1,
-            dx: q.0 - p.0,
-            dy: q.1 - p.1,
-            sign: if a_first { 1.0 } else { -1.0 },
-            owns: b.1 > a.1 || (b.1 == a.1 && b.0 < a.0),
+            px,
+            py,
+            dx: qx - px,
+            dy: qy - py,
+            sign: pick(1.0, -1.0),
+            owns: (b.1 > a.1) | ((b.1 == a.1) & (b.0 < a.0)),
         }
     }
 
@@ -852,6 +854,13 @@ fn draw(t: usize, f: Footprint, grid: &OrthoGrid, tie: f64, tie_lat: f64, ids: &
             }
         }
     }
+}
+
+/// `x` when `c`, else `y`, by masking their bits (no branch).
+#[inline(always)]
+fn select(c: bool, x: f64, y: f64) -> f64 {
+    let m = u64::from(c).wrapping_neg();
+    f64::from_bits((x.to_bits() & m) | (y.to_bits() & !m))
 }
 
 /// `ceil(x)` of a finite `x >= 0` below `usize::MAX` (without a libm call).
