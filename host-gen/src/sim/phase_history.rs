@@ -492,24 +492,26 @@ pub struct Columns {
     /// `b_i` in column order.
     b: Vec<f32>,
     /// `E_col(0, m)` and its frequency step, real and imaginary planes,
-    /// `[col * n_slow4 + m]`, zero past `n_slow`.
+    /// `[col * n_pad + m]` (`n_slow` rounded up to a multiple of [`M_LANES`]), zero
+    /// past `n_slow`.
     e0_re: Vec<f32>,
     e0_im: Vec<f32>,
     es_re: Vec<f32>,
     es_im: Vec<f32>,
-    /// `G(n, m)` in blocks of [`M_LANES`] slow-time samples, `[((m / 4) * n_freq + n) * 4
-    /// + m % 4]`, zero past `n_slow`.
+    /// `G(n, m)` in blocks of [`M_LANES`] (`L`) slow-time samples,
+    /// `[((m / L) * n_freq + n) * L + m % L]`, zero past `n_slow`.
     g: Vec<f32>,
 }
 
-/// Slow-time samples advanced together in [`Columns::synth_into`] (one SSE register);
-/// the slow-time planes are padded to a multiple of it.
-const M_LANES: usize = 4;
+/// Slow-time samples advanced together in [`Columns::synth_into`] (one AVX register,
+/// two SSE2 ones); the slow-time planes are padded to a multiple of it. Which samples
+/// go together changes no sum: each sample adds the same terms in the same order.
+const M_LANES: usize = 8;
 
-/// Four `f32`, 16-byte aligned: the SSE2 arithmetic takes them straight from memory.
+/// [`M_LANES`] `f32`, 32-byte aligned: the arithmetic takes them straight from memory.
 #[derive(Clone, Copy, Default)]
-#[repr(C, align(16))]
-struct F4([f32; M_LANES]);
+#[repr(C, align(32))]
+struct FM([f32; M_LANES]);
 
 /// Cross-range values closer than this (metres) share a column: it moves a phase by
 /// at most `2 pi 25 / (51 res) 1e-9` = 2e-8 rad.
@@ -647,11 +649,11 @@ impl Columns {
         for &mm in partner.iter().flatten() {
             mirrored[mm] = true;
         }
-        let nm4 = nm.div_ceil(M_LANES) * M_LANES;
-        let mut e0_re = vec![0f32; col_c.len() * nm4];
-        let mut e0_im = vec![0f32; col_c.len() * nm4];
-        let mut es_re = vec![0f32; col_c.len() * nm4];
-        let mut es_im = vec![0f32; col_c.len() * nm4];
+        let nm_pad = nm.div_ceil(M_LANES) * M_LANES;
+        let mut e0_re = vec![0f32; col_c.len() * nm_pad];
+        let mut e0_im = vec![0f32; col_c.len() * nm_pad];
+        let mut es_re = vec![0f32; col_c.len() * nm_pad];
+        let mut es_im = vec![0f32; col_c.len() * nm_pad];
         // Every column's factors at the samples not mirrored and at their mirror
         // images, in branch-free passes; the library only where they cannot vouch.
         // `E` takes `cis(k_first y) q[m]` and its mirror `cis(-k_first y) q[mm]`; the
@@ -711,11 +713,11 @@ impl Columns {
                 }
             }
             for (m, &(a, d)) in ez.iter().enumerate() {
-                let o = ci * nm4 + m;
+                let o = ci * nm_pad + m;
                 (e0_re[o], e0_im[o], es_re[o], es_im[o]) = (a.re, a.im, d.re, d.im);
             }
         }
-        let mut g = vec![0f32; nf * nm4];
+        let mut g = vec![0f32; nf * nm_pad];
         for n in 0..nf {
             let kn = wf.k(n);
             for (m, &cm) in cos_mu1.iter().enumerate() {
@@ -758,15 +760,15 @@ impl Columns {
     /// together only so that the accumulators are loaded and stored once for both.
     pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
         let (nf, nm) = (self.n_freq, self.n_slow);
-        let nm4 = nm.div_ceil(M_LANES) * M_LANES;
+        let nm_pad = nm.div_ceil(M_LANES) * M_LANES;
         scratch.clear();
-        scratch.resize(4 * nf * COL_LANES + 2 * nf * nm4, 0.0);
+        scratch.resize(4 * nf * COL_LANES + 2 * nf * nm_pad, 0.0);
         let (lanes, s) = scratch.split_at_mut(4 * nf * COL_LANES);
         let (lanes, _) = lanes.as_chunks_mut::<{ 4 * COL_LANES }>();
-        let (s_re, s_im) = s.split_at_mut(nf * nm4);
+        let (s_re, s_im) = s.split_at_mut(nf * nm_pad);
         let (s_re, _) = s_re.as_chunks_mut::<M_LANES>();
         let (s_im, _) = s_im.as_chunks_mut::<M_LANES>();
-        let mut uv = vec![[[F4::default(); 4]; 2]; nf];
+        let mut uv = vec![[[FM::default(); 4]; 2]; nf];
         // All eight lanes of a column in one pass with AVX2, four at a time with SSE2
         // (each lane adds the same terms in the same order either way).
         if is_wide() {
@@ -777,7 +779,7 @@ impl Columns {
         } else {
             self.sum_columns::<4>(w, lanes, &mut uv, s_re, s_im);
         }
-        // S is held in blocks of M_LANES slow-time samples, `[(m / 4) * n_freq + n][m % 4]`.
+        // S is held in blocks of M_LANES (L) slow-time samples, `[(m / L) * n_freq + n][m % L]`.
         for (n, row) in out.chunks_exact_mut(nm).enumerate().take(nf) {
             for (m, o) in row.iter_mut().enumerate() {
                 let (k, j) = ((m / M_LANES) * nf + n, m % M_LANES);
@@ -793,7 +795,7 @@ impl Columns {
         &self,
         w: &[Complex32],
         lanes: &mut [[f32; 4 * COL_LANES]],
-        uv: &mut [[[F4; 4]; 2]],
+        uv: &mut [[[FM; 4]; 2]],
         s_re: &mut [[f32; M_LANES]],
         s_im: &mut [[f32; M_LANES]],
     ) {
@@ -823,7 +825,7 @@ impl Columns {
         c: usize,
         w: &[Complex32],
         lanes: &mut [[f32; 4 * COL_LANES]],
-        uv: &mut [[[F4; 4]; 2]],
+        uv: &mut [[[FM; 4]; 2]],
         slot: usize,
     ) {
         const L: usize = COL_LANES;
@@ -846,7 +848,7 @@ impl Columns {
             }
         }
         for (acc, x) in lanes.iter().zip(uv.iter_mut()) {
-            let sum = |j: usize| F4([acc[j * L..(j + 1) * L].iter().sum(); M_LANES]);
+            let sum = |j: usize| FM([acc[j * L..(j + 1) * L].iter().sum(); M_LANES]);
             x[slot] = [sum(0), sum(1), sum(2), sum(3)];
         }
     }
@@ -913,7 +915,7 @@ impl Columns {
     fn accumulate<const C: usize>(
         &self,
         cols: [usize; C],
-        uv: &[[[F4; 4]; 2]],
+        uv: &[[[FM; 4]; 2]],
         s_re: &mut [[f32; M_LANES]],
         s_im: &mut [[f32; M_LANES]],
     ) {
@@ -940,10 +942,10 @@ impl Columns {
             }
             for (((&g, s_r), s_i), uvn) in g.iter().zip(sr.iter_mut()).zip(si.iter_mut()).zip(uv) {
                 // Local copies: through the references the compiler no longer
-                // vectorises the four samples.
+                // vectorises the block of samples.
                 let (mut sr, mut si) = (*s_r, *s_i);
                 for k in 0..C {
-                    let [F4(ur), F4(ui), F4(vr), F4(vi)] = uvn[k];
+                    let [FM(ur), FM(ui), FM(vr), FM(vi)] = uvn[k];
                     for j in 0..J {
                         let xr = ur[j] - g[j] * vi[j];
                         let xi = ui[j] + g[j] * vr[j];
