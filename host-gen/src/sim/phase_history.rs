@@ -492,7 +492,7 @@ pub struct Columns {
     /// `b_i` in column order.
     b: Vec<f32>,
     /// `E_col(0, m)` and its frequency step, real and imaginary planes,
-    /// `[col * n_pad + m]` (`n_slow` rounded up to a multiple of [`M_LANES`]), zero
+    /// `[col * nm_pad + m]` (`n_slow` rounded up to a multiple of [`M_LANES`]), zero
     /// past `n_slow`.
     e0_re: Vec<f32>,
     e0_im: Vec<f32>,
@@ -1141,8 +1141,8 @@ mod tests {
     }
 
     /// `Columns` gives the same bits as the reference on odd and even history sizes
-    /// (mirrored samples with and without a centre, slow time not a multiple of the
-    /// SSE width), single-scatterer and partial-group columns, an odd and an even
+    /// (mirrored samples with and without a centre, slow time not a multiple of
+    /// [`M_LANES`]), single-scatterer and partial-group columns, an odd and an even
     /// column count, and weights missing for some scatterers.
     #[test]
     fn columns_match_the_reference_bit_for_bit() {
