@@ -382,12 +382,56 @@ pub struct Scratch {
     pub ids: Vec<u32>,
     depth: Vec<f64>,
     order: Vec<(u64, u32)>,
+    nearest: Vec<(u64, u32)>,
+    counts: Vec<u32>,
 }
 
 impl Scratch {
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.ids.capacity() * 4 + self.depth.capacity() * 8 + self.order.capacity() * 16
+        self.ids.capacity() * 4
+            + self.depth.capacity() * 8
+            + (self.order.capacity() + self.nearest.capacity()) * 16
+            + self.counts.capacity() * 4
+    }
+}
+
+/// `order` (`(order_key(-z), cluster)`, `z` a cluster's nearest depth) rearranged into
+/// `out` nearest first, approximately: a counting sort into as many equal depth
+/// intervals as there are clusters, mesh order within an interval (linear time, where
+/// the exact sort was 1-2 % of an IG look). The order decides which clusters the depth
+/// cull skips and which tie marks are left, never a hit (see [`rasterize_into`]), so
+/// it need not be exact. Depths that are not all finite take the exact sort.
+fn nearest_first(order: &[(u64, u32)], counts: &mut Vec<u32>, out: &mut Vec<(u64, u32)>) {
+    out.clear();
+    let z = |k: u64| -f64_of_key(k);
+    let (mut lo, mut hi, mut finite) = (f64::INFINITY, f64::NEG_INFINITY, true);
+    for &(k, _) in order {
+        let d = z(k);
+        (lo, hi, finite) = (min(lo, d), max(hi, d), finite & d.is_finite());
+    }
+    let n = order.len();
+    let scale = n.saturating_sub(1) as f64 / (hi - lo);
+    if n < 2 || !(finite && scale.is_finite()) {
+        out.extend_from_slice(order);
+        out.sort_unstable();
+        return;
+    }
+    // Interval 0 holds the nearest (the largest z); the index is in 0..n.
+    let bucket = |k: u64| (((hi - z(k)) * scale) as usize).min(n - 1);
+    counts.clear();
+    counts.resize(n + 1, 0);
+    for &(k, _) in order {
+        counts[bucket(k) + 1] += 1;
+    }
+    for b in 0..n {
+        counts[b + 1] += counts[b];
+    }
+    out.resize(n, (0, 0));
+    for &(k, c) in order {
+        let b = bucket(k);
+        out[counts[b] as usize] = (k, c);
+        counts[b] += 1;
     }
 }
 
@@ -465,7 +509,13 @@ pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &m
 /// [`rasterize_into`]'s work, inlined into its wide dispatch.
 #[inline(always)]
 fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
-    let Scratch { ids, depth, order } = scratch;
+    let Scratch {
+        ids,
+        depth,
+        order,
+        nearest,
+        counts,
+    } = scratch;
     let cells = grid.cells();
     ids.clear();
     ids.resize(cells, NO_TRIANGLE);
@@ -499,7 +549,7 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
             .filter(|&(c, _)| !away(c))
             .map(|(c, &(m, h))| (order_key(-(m.dot(grid.s) + h.dot(grid.s.abs()))), c as u32)),
     );
-    order.sort_unstable();
+    nearest_first(order, counts, nearest);
     let (aav, aan) = (av.abs(), an.abs());
     let pad = 2.0 * tie_lat + 1e-9;
     // With back faces culled: a triangle faces the sensor when its projected area is
@@ -513,7 +563,7 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
     };
     // A cluster's footprints (lanes past the cluster's count are NaN, never drawn).
     let mut fp = Footprints::EMPTY;
-    for &(key, c) in order.iter() {
+    for &(key, c) in nearest.iter() {
         let c = c as usize;
         let Some(&(m, h)) = mesh.boxes.get(c) else { continue };
         // The lattice points the cluster's box may reach, grown by the tie distance.
