@@ -1183,6 +1183,53 @@ mod tests {
         }
     }
 
+    /// `nearest_first` is a permutation, nearest first to within one depth interval
+    /// (`(hi - lo) / (n - 1)`), mesh order within an interval; depths that are not all
+    /// finite get the exact order.
+    #[test]
+    fn clusters_come_nearest_first_to_within_one_interval() {
+        let (mut counts, mut out) = (Vec::new(), Vec::new());
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        for n in [0usize, 1, 2, 3, 17, 400] {
+            let z: Vec<f64> = (0..n)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    (x >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
+                })
+                .collect();
+            let order: Vec<(u64, u32)> = z.iter().enumerate().map(|(c, &d)| (order_key(-d), c as u32)).collect();
+            nearest_first(&order, &mut counts, &mut out);
+            let mut seen: Vec<u32> = out.iter().map(|&(_, c)| c).collect();
+            seen.sort_unstable();
+            assert_eq!(seen, (0..n as u32).collect::<Vec<_>>(), "a permutation, n {n}");
+            if n < 2 {
+                continue;
+            }
+            let (lo, hi) = (
+                z.iter().copied().fold(f64::INFINITY, f64::min),
+                z.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            );
+            let width = (hi - lo) / (n - 1) as f64;
+            for w in out.windows(2) {
+                let (a, b) = (z[w[0].1 as usize], z[w[1].1 as usize]);
+                assert!(a >= b - width * (1.0 + 1e-12), "n {n}: {a} before {b}");
+                if a < b {
+                    assert!(w[0].1 < w[1].1, "within an interval the mesh order");
+                }
+            }
+        }
+        // An infinite depth: the exact sort.
+        let order = vec![
+            (order_key(-1.0), 0),
+            (order_key(f64::NEG_INFINITY), 1),
+            (order_key(-2.0), 2),
+        ];
+        nearest_first(&order, &mut counts, &mut out);
+        assert_eq!(out.iter().map(|&(_, c)| c).collect::<Vec<_>>(), [1, 2, 0]);
+    }
+
     #[test]
     fn order_keys_sort_as_total_cmp_and_invert() {
         let xs = [f64::NEG_INFINITY, -3.5, -1e-300, -0.0, 0.0, 1e-300, 2.0, f64::INFINITY];
