@@ -147,3 +147,65 @@ fn bad_arguments_are_one_line_errors() {
         assert!(e[0].contains(want), "{args:?}: {err}");
     }
 }
+
+/// `--dtype f64` writes the image as computed, bit for bit (`host-gen ig` against
+/// `ig_image`, `host-gen sal` against `Simulator::image`), and the default `f32` file
+/// holds the same values rounded to `f32`; the headers say which.
+#[test]
+fn dtype_f64_keeps_every_bit_and_f32_rounds() {
+    use host_gen::geometry::Look;
+    use host_gen::ig::{IgParams, ig_image};
+    use host_gen::sim::{SalParams, Simulator};
+    let mesh = host_gen::targets::builtin("sentra").unwrap();
+    let sim = Simulator::new(&mesh);
+    let look = Look::new(50.0, 17.0);
+    let ig = ig_image(sim.scene(), &mesh, look, &IgParams::default()).unwrap();
+    let sal = sim
+        .image(
+            look,
+            &SalParams {
+                sa: 2,
+                seed: 3,
+                ..SalParams::sal()
+            },
+        )
+        .unwrap();
+    for (cmd, want, extra) in [("ig", &ig, &[][..]), ("sal", &sal, &["--sa", "2", "--seed", "3"][..])] {
+        for dtype in ["f64", "f32"] {
+            let out = tmp(&format!("{cmd}-{dtype}.npy"));
+            let out_s = out.to_str().unwrap();
+            let args = [
+                &[
+                    cmd, "--target", "sentra", "--az", "50", "--el", "17", "--out", out_s, "--dtype", dtype,
+                ][..],
+                extra,
+            ]
+            .concat();
+            let (ok, _, err) = common::host_gen(&args);
+            assert!(ok, "{cmd} --dtype {dtype}: {err}");
+            let bytes = std::fs::read(&out).unwrap();
+            let descr = if dtype == "f64" { "'<f8'" } else { "'<f4'" };
+            assert!(
+                String::from_utf8_lossy(&bytes[..128]).contains(descr),
+                "{cmd} {dtype}: header"
+            );
+            let got = host_gen::io::npy::read(&out).unwrap();
+            assert_eq!((got.rows, got.cols), (want.rows, want.cols));
+            let round = |x: f64| if dtype == "f64" { x } else { x as f32 as f64 };
+            let differ = got
+                .data
+                .iter()
+                .zip(&want.data)
+                .filter(|(g, w)| g.to_bits() != round(**w).to_bits())
+                .count();
+            assert_eq!(
+                differ, 0,
+                "{cmd} --dtype {dtype}: {differ} pixels differ from the library's image"
+            );
+            assert!(
+                want.data.iter().any(|&w| round(w) != w) || dtype == "f64",
+                "{cmd}: f32 should round something"
+            );
+        }
+    }
+}

@@ -1,10 +1,11 @@
-//! `host-gen ig`: one IG image of a built-in target or a mesh file, as an f32 `.npy`
-//! (linear amplitude for `--value amplitude`), with an optional PNG preview.
+//! `host-gen ig`: one IG image of a built-in target or a mesh file, as an f32 (or, with
+//! `--dtype f64`, f64) `.npy` (linear amplitude for `--value amplitude`), with an
+//! optional PNG preview.
 //!
 //! ```text
 //! host-gen ig (--target NAME | --mesh F [--units U] [--up A] [--forward A]) --az D --el D
 //!             --out F.npy [--value amplitude|sum] [--plane slant|ground] [--point hit|center]
-//!             [--one-sided] [--png F.png] [--allow-outside]
+//!             [--one-sided] [--png F.png] [--allow-outside] [--dtype f32|f64]
 //!             [--speckle-sa N [--seed S] [--qpe RAD] [--speckle-model first-order|correlated]]
 //! ```
 //!
@@ -65,9 +66,12 @@ pub struct Args {
     /// Elevation, degrees above the ground, in (0, 90].
     #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
     pub el: f64,
-    /// Output image, NumPy .npy (f32, shape (51, 51), row 0 nearest range).
+    /// Output image, NumPy .npy (shape (51, 51), row 0 nearest range).
     #[arg(long, value_name = "F.npy")]
     pub out: PathBuf,
+    /// Sample type of --out: f32, or f64 (the image as computed, bit for bit).
+    #[arg(long, value_enum, default_value_t)]
+    pub dtype: Dtype,
     /// Pixel value.
     #[arg(long, value_enum, default_value_t)]
     pub value: ValueArg,
@@ -192,7 +196,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         })?,
         None => out.image.clone(),
     };
-    npy::write(&args.out, &image, Dtype::F32)?;
+    npy::write(&args.out, &image, args.dtype)?;
     if let Some(png) = &args.png {
         write_png(png, &image, PngScale::default())?;
     }

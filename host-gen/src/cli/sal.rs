@@ -1,10 +1,12 @@
 //! `host-gen sal`: one simulated SAL (or SAR) image of a built-in target or a mesh
-//! file, as an f32 `.npy` of linear amplitude, with an optional PNG preview.
+//! file, as an f32 (or, with `--dtype f64`, f64) `.npy` of linear amplitude, with an
+//! optional PNG preview.
 //!
 //! ```text
 //! host-gen sal (--target NAME | --mesh F [--units U] [--up A] [--forward A]) --az D --el D
 //!              --out F.npy [--sa N] [--qpe RAD] [--seed S] [--mode sal|sar] [--png F.png]
 //!              [--refine 2] [--one-sided] [--allow-outside] [--autofocus none|pga|pga-joint|pga-quadratic]
+//!              [--dtype f32|f64]
 //! ```
 //!
 //! The image is a function of the mesh, the look, the parameters and `--seed`: the
@@ -32,9 +34,12 @@ pub struct Args {
     /// Elevation, degrees above the ground, in (0, 90).
     #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
     pub el: f64,
-    /// Output image, NumPy .npy (f32 linear amplitude, shape (51, 51), row 0 nearest range).
+    /// Output image, NumPy .npy (linear amplitude, shape (51, 51), row 0 nearest range).
     #[arg(long, value_name = "F.npy")]
     pub out: PathBuf,
+    /// Sample type of --out: f32, or f64 (the image as computed, bit for bit).
+    #[arg(long, value_enum, default_value_t)]
+    pub dtype: Dtype,
     /// Speckle looks averaged in intensity (SAL).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub sa: usize,
@@ -131,7 +136,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     if img.max() == 0.0 {
         eprintln!("warning: {label}: nothing of the target is lit; the image is all zero");
     }
-    npy::write(&args.out, &img, Dtype::F32)?;
+    npy::write(&args.out, &img, args.dtype)?;
     if let Some(png) = &args.png {
         write_png(png, &img, PngScale::default())?;
     }

@@ -16,13 +16,13 @@ use crate::io::atomic::{AtomicWriteError, write_atomic};
 
 const MAGIC: &[u8; 6] = b"\x93NUMPY";
 
-/// The element type written to a `.npy` file.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+/// The element type written to a `.npy` file (`--dtype` of `host-gen ig` and `sal`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Dtype {
     /// `<f4`, little-endian `f32` (the default for images).
     #[default]
     F32,
-    /// `<f8`, little-endian `f64`.
+    /// `<f8`, little-endian `f64`: the image as computed, bit for bit.
     F64,
 }
 
