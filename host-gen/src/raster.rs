@@ -492,13 +492,14 @@ impl Edge {
 /// edge-on to the grid (zero projected area) and non-finite ones cover nothing.
 /// The result is `scratch.ids`.
 ///
-/// Clusters are drawn nearest first (by the nearest point of their boxes), and a
-/// cluster whose box is more than `tie` behind every lattice point it may reach is
-/// skipped: each of its triangles would lose every cell to the triangle already there
-/// by more than `tie`, so the ray caster could not choose it either. Which triangle a
-/// cell ends with, and whether it is a tie, depends on the order only where a tie
-/// sends the cell to the ray caster anyway; a tie mark a skipped triangle would have
-/// left next to its edge is one the ray caster never needs.
+/// Clusters are drawn nearest first (by the nearest point of their boxes, to within
+/// one of as many equal depth intervals as there are clusters), and a cluster whose
+/// box is more than `tie` behind every lattice point it may reach is skipped: each of
+/// its triangles would lose every cell to the triangle already there by more than
+/// `tie`, so the ray caster could not choose it either. Which triangle a cell ends
+/// with, and whether it is a tie, depends on the order only where a tie sends the cell
+/// to the ray caster anyway; a tie mark a skipped triangle would have left next to its
+/// edge is one the ray caster never needs.
 pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
     crate::wide::wide(
         #[inline(always)]
@@ -539,7 +540,7 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
         s: grid.s,
     };
     // Clusters nearest first, less those facing away (when back faces are culled);
-    // ties in depth keep the mesh order.
+    // within a depth interval of `nearest_first`, in mesh order.
     order.clear();
     let away = |c: usize| mesh.cones.get(c).is_some_and(|&(a, l)| a.dot(grid.s) < l);
     order.extend(
