@@ -588,8 +588,8 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
         // -inf, so it is never behind): nothing of the cluster can be seen.
         let zmax = -f64_of_key(key);
         if (i1 - i0 + 1) * (k1 - k0 + 1) <= CULL_MAX_CELLS
-            && (k0..=k1).all(|k| {
-                depth[k * grid.nv + i0..=k * grid.nv + i1]
+            && (k0..k1 + 1).all(|k| {
+                depth[k * grid.nv + i0..k * grid.nv + i1 + 1]
                     .iter()
                     .all(|&d| d > zmax + tie)
             })
@@ -867,13 +867,15 @@ fn draw(t: usize, f: Footprint, grid: &OrthoGrid, tie: f64, tie_lat: f64, ids: &
     let inv = 1.0 / area.abs();
     let (z0, z1, z2) = (p0.2 * inv, p1.2 * inv, p2.2 * inv);
     // Lattice coordinates counted in `f64` (exact integers) rather than converted per cell.
+    // Half-open ranges (`k1`, `i1` are below the grid's size): an inclusive range
+    // carries an exhaustion flag through every iteration.
     let mut y = y0;
-    for k in k0..=k1 {
+    for k in k0..k1 + 1 {
         let r = [e[0].row(y), e[1].row(y), e[2].row(y)];
         y += 1.0;
         let base = k * grid.nv;
         let mut x = x0 - 1.0;
-        for i in i0..=i1 {
+        for i in i0..i1 + 1 {
             x += 1.0;
             let w0 = e[0].eval(r[0], x);
             let w1 = e[1].eval(r[1], x);
