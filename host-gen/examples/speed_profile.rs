@@ -15,12 +15,38 @@ use host_gen::raycast::GridSpec;
 use host_gen::sim::{SalParams, Simulator};
 use host_gen::targets::builtin;
 
+const MODES: [&str; 7] = ["ig", "igcol", "ighits", "cast", "sal", "sal80", "salcast"];
+
+/// The usage line, and exit status 2 after a one-line error.
+fn usage_error(msg: &str) -> ! {
+    eprintln!(
+        "speed_profile: {msg}\nusage: speed_profile [MODE] [TARGET] [LOOKS]; MODE one of {}",
+        MODES.join(", ")
+    );
+    std::process::exit(2)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "--help" || a == "-h") {
+        println!(
+            "usage: speed_profile [MODE] [TARGET] [LOOKS]; MODE one of {}",
+            MODES.join(", ")
+        );
+        return;
+    }
     let mode = args.first().map_or("ig", String::as_str);
+    if !MODES.contains(&mode) {
+        usage_error(&format!("unknown mode {mode:?}"));
+    }
     let name = args.get(1).map_or("avalon", String::as_str);
-    let looks: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(18);
-    let mesh = builtin(name).expect("built-in target");
+    let looks: usize = match args.get(2) {
+        None => 18,
+        Some(s) => s
+            .parse()
+            .unwrap_or_else(|_| usage_error(&format!("looks {s:?}: expected a whole number"))),
+    };
+    let mesh = builtin(name).unwrap_or_else(|e| usage_error(&e.to_string()));
     let sim = Simulator::new(&mesh);
     let (mut sum, mut n) = (0u64, 0usize);
     let mut fold = |x: f64| sum = sum.rotate_left(5) ^ x.to_bits();
@@ -59,7 +85,7 @@ fn main() {
                 let img = sim.image(look, &SalParams { sa, ..SalParams::sal() }).expect("sal");
                 img.data.iter().for_each(|&x| fold(x));
             }
-            _ => panic!("mode: ig, igcol, ighits, cast, sal, sal80 or salcast"),
+            _ => unreachable!("checked against MODES"),
         }
     }
     let ms = t.elapsed().as_secs_f64() * 1e3;
