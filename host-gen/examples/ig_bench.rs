@@ -37,6 +37,15 @@ struct Figures {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    const USAGE: &str = "usage: ig_bench [RUNS] [--json]";
+    if args.iter().any(|a| a == "--help" || a == "-h") {
+        println!("{USAGE}");
+        return;
+    }
+    if let Some(bad) = args.iter().find(|a| *a != "--json" && a.parse::<usize>().is_err()) {
+        eprintln!("ig_bench: unknown argument {bad:?}\n{USAGE}");
+        std::process::exit(2);
+    }
     let json = args.iter().any(|a| a == "--json");
     let runs: usize = args.iter().find_map(|s| s.parse().ok()).unwrap_or(5).max(1);
     let az: Vec<f64> = (0..180).map(|k| 2.0 * k as f64).collect();

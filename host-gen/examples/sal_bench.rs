@@ -27,12 +27,27 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let runs = args
-        .iter()
-        .position(|a| a == "--runs")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(3usize);
+    const USAGE: &str = "usage: sal_bench [--corr] [--runs N] [--sar]";
+    if args.iter().any(|a| a == "--help" || a == "-h") {
+        println!("{USAGE}");
+        return;
+    }
+    let fail = |msg: String| -> ! {
+        eprintln!("sal_bench: {msg}\n{USAGE}");
+        std::process::exit(2)
+    };
+    let mut runs = 3usize;
+    let mut rest = args.iter().skip(1);
+    while let Some(a) = rest.next() {
+        match a.as_str() {
+            "--corr" | "--sar" => {}
+            "--runs" => match rest.next().map(|s| s.parse::<usize>()) {
+                Some(Ok(n)) if n > 0 => runs = n,
+                _ => fail("--runs: expected a positive whole number".into()),
+            },
+            _ => fail(format!("unknown argument {a:?}")),
+        }
+    }
     let azimuths: Vec<f64> = (0..180).map(|k| 2.0 * k as f64).collect();
     if args.iter().any(|a| a == "--corr") {
         correlations(&azimuths);
