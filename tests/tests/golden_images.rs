@@ -64,13 +64,41 @@ fn ig_and_sal_images_match_their_golden_sha256() {
     }
     let want =
         std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e} (SALATR_BLESS=1 writes it)", path.display()));
-    assert_eq!(
-        manifest, want,
-        "an IG or SAL image changed: see this file's doc comment before blessing"
-    );
+    if manifest != want {
+        let moved: Vec<&str> = manifest
+            .lines()
+            .zip(want.lines())
+            .filter(|(a, b)| a != b)
+            .filter_map(|(a, _)| a.split_whitespace().nth(1))
+            .collect();
+        panic!(
+            "an IG or SAL image changed ({}): see this file's doc comment before blessing. \
+             The images' last bits depend on which sin and cos glibc's libm picks for the \
+             CPU: the digests came from x86-64 CPUs with FMA (__sin_fma, __sincos_fma); \
+             this CPU {}",
+            moved.join(", "),
+            fma_note()
+        );
+    }
     // The committed .npy files are the images the digests describe.
     for (name, bytes) in &imgs {
         assert_eq!(&std::fs::read(golden().join(name)).unwrap(), bytes, "{name}");
+    }
+}
+
+/// Whether this CPU has FMA, for the golden images' failure message.
+fn fma_note() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("fma") {
+            "has FMA too"
+        } else {
+            "lacks FMA, so glibc takes other code paths: expect the digests to differ"
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        "is not x86-64: expect the digests to differ"
     }
 }
 
