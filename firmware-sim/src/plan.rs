@@ -188,7 +188,7 @@ pub fn build_packs_step(
                 ..base.clone()
             };
             let t = train_from_set(&set, &names, &source.grid(), &spec)?;
-            let command: Vec<String> = std::env::args().collect();
+            let command = pack_command(&host_gen::provenance::command_line());
             // Built-in classes are recorded; a study's mesh classes are recorded in its
             // job.json (their packs here name no mesh, so eval does not check them).
             let records: Vec<ClassRecord> = names
@@ -220,6 +220,36 @@ pub fn build_packs_step(
         }
     }
     Ok(out)
+}
+
+/// The command line a pack trained on the fly records in its provenance: the
+/// process's `argv` without what says only where and how a run writes, not what it
+/// trains: `--out DIR`, `--shard i/N` (either as two arguments or `--flag=value`),
+/// `--json` and `--force`, and the program's directory (its file name stays). Every
+/// shard of one job, and the unsharded run, then train byte-identical packs, so the
+/// packs' digests in `job.json` agree and `firmware-sim merge` takes the shards as one
+/// job (with the whole `argv` recorded, each shard's packs differed and merge refused
+/// them). `job.json` keeps each run's own command line in full.
+pub fn pack_command(argv: &[String]) -> Vec<String> {
+    let mut out = Vec::with_capacity(argv.len());
+    let mut args = argv.iter();
+    if let Some(program) = args.next() {
+        let name = std::path::Path::new(program)
+            .file_name()
+            .map_or_else(|| program.clone(), |n| n.to_string_lossy().into_owned());
+        out.push(name);
+    }
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--out" | "--shard" => {
+                args.next();
+            }
+            "--json" | "--force" => {}
+            _ if a.starts_with("--out=") || a.starts_with("--shard=") => {}
+            _ => out.push(a.clone()),
+        }
+    }
+    out
 }
 
 /// A test set at elevation 15 degrees, azimuths 0:2:358; `factors` are the test
@@ -415,6 +445,28 @@ mod tests {
                 scale: 1.0,
             },
         }
+    }
+
+    #[test]
+    fn shards_and_the_whole_run_record_one_pack_command() {
+        let argv = |s: &str| s.split(' ').map(String::from).collect::<Vec<_>>();
+        let whole = pack_command(&argv(
+            "/opt/salatr/bin/firmware-sim study anova --out res --runs 2 --mesh van=v.obj",
+        ));
+        assert_eq!(whole, argv("firmware-sim study anova --runs 2 --mesh van=v.obj"));
+        // The way scripts/slurm-study.sbatch runs a shard, and the other spellings.
+        for shard in [
+            "target/release/firmware-sim study anova --out res/shard-3 --shard 3/8 --runs 2 --mesh van=v.obj",
+            "firmware-sim study anova --runs 2 --shard=0/8 --out=elsewhere --mesh van=v.obj --json --force",
+        ] {
+            assert_eq!(pack_command(&argv(shard)), whole, "{shard}");
+        }
+        // What the packs depend on stays, in order: a different run is a different command.
+        assert_ne!(
+            pack_command(&argv("firmware-sim study anova --out res --runs 2 --mesh van=w.obj")),
+            whole
+        );
+        assert_eq!(pack_command(&[]), Vec::<String>::new());
     }
 
     #[test]
