@@ -16,13 +16,17 @@
 # - Builds firmware-sim in release (or uses $SALATR_BIN).
 # - Leaves its files in target/slurm-selftest/ (config, logs, job outputs).
 #
-# Environment: SLURM_SELFTEST_STUDY (default correlation), SLURM_SELFTEST_RUNS (1),
+# The default study, anova, trains its packs on the fly as most studies do, so the
+# shards merge only if each trains the same packs byte for byte (their digests are
+# part of the job's identity); correlation, the default before, trains none.
+#
+# Environment: SLURM_SELFTEST_STUDY (default anova), SLURM_SELFTEST_RUNS (1),
 # SLURM_SELFTEST_TIMEOUT (seconds to wait for the jobs, default 900).
 # Exit status 0 only if every job COMPLETED with exit code 0:0 and the CSVs match.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 cd "$repo"
-study=${SLURM_SELFTEST_STUDY:-correlation}
+study=${SLURM_SELFTEST_STUDY:-anova}
 runs=${SLURM_SELFTEST_RUNS:-1}
 timeout=${SLURM_SELFTEST_TIMEOUT:-900}
 tasks=4
