@@ -196,4 +196,8 @@ say "unsharded run: firmware-sim study $study --runs $runs"
 cmp "$work/whole/results.csv" "$work/out/merged/results.csv" ||
   { diff -u "$work/whole/results.csv" "$work/out/merged/results.csv" | head -20; die "merged results.csv differs from the unsharded run"; }
 say "merged results.csv ($(wc -l <"$work/whole/results.csv") lines) is byte-identical to the unsharded run"
+# The unsharded run trained its own packs; tasks that started after others had
+# written the shared pack cache read theirs from it (none, if all started at once).
+readers=$(grep -l "read from the pack cache" "$work"/log/selftest-study-*.out 2>/dev/null | wc -l || true)
+say "$readers of $tasks tasks read their packs from $work/out/pack-cache"
 say "passed"

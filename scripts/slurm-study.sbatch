@@ -8,7 +8,11 @@
 #
 # Every shard is independent and seeded from the study seed and its own units, so
 # the merged results.csv is byte-identical to a single-machine run whatever the
-# number of shards. Build once on the login node first:
+# number of shards. The shards share the packs the study trains through
+# OUT/pack-cache (firmware-sim study --pack-cache; pass your own to override): the
+# tasks that run first train them, every later task reads them, so a throttled
+# array (--array=0-31%4: four tasks at a time) trains them in its first four tasks
+# only. (The shard count is the array's size: keep one array per study.) Build once on the login node first:
 #   cargo build --release -p firmware-sim
 # The binary: $SALATR_BIN if set (sbatch exports the environment), else
 # target/release/firmware-sim under $SALATR_REPO, else under the directory sbatch
@@ -42,4 +46,8 @@ study="$1"; out="$2"; shift 2
 : "${SLURM_ARRAY_TASK_ID:?run this script as a Slurm job array (sbatch --array=0-N)}"
 count="${SLURM_ARRAY_TASK_COUNT:-$(( ${SLURM_ARRAY_TASK_MAX:-0} + 1 ))}"
 export RAYON_NUM_THREADS="${SLURM_CPUS_PER_TASK:-1}"
-exec "$bin" study "$study" --out "$out/shard-$SLURM_ARRAY_TASK_ID" --shard "$SLURM_ARRAY_TASK_ID/$count" "$@"
+cache=(--pack-cache "$out/pack-cache")
+for a in "$@"; do
+  case $a in --pack-cache | --pack-cache=*) cache=() ;; esac
+done
+exec "$bin" study "$study" --out "$out/shard-$SLURM_ARRAY_TASK_ID" --shard "$SLURM_ARRAY_TASK_ID/$count" "${cache[@]}" "$@"

@@ -102,6 +102,7 @@ fn main() {
         seed,
         sa: None,
         progress: false,
+        pack_cache: None,
     };
     let size = Size::quick(sas.clone(), nqs.clone(), train_step, test_step, runs);
     let classes: Vec<String> = host_gen::targets::builtin_names()

@@ -3,6 +3,8 @@
 //! study composes these into its [`Plan`]; this module knows
 //! nothing of any particular study.
 
+use std::path::{Path, PathBuf};
+
 use atr_core::Algorithm;
 use host_gen::cli::mesh_source::{ClassMeshes, load_class};
 use host_gen::geometry::Plane;
@@ -29,6 +31,9 @@ pub struct StudyOptions {
     pub sa: Option<usize>,
     /// Show progress bars.
     pub progress: bool,
+    /// Read packs trained on the fly from this folder, and write those it lacks
+    /// (`--pack-cache DIR`; [`build_packs_step`]).
+    pub pack_cache: Option<PathBuf>,
 }
 
 impl StudyOptions {
@@ -143,7 +148,8 @@ pub fn ig_study_slant() -> ImageSource {
 }
 
 /// Trains one pack per (nQ, bin) from a single training set of `source`
-/// (azimuths 0:2:358).
+/// (azimuths 0:2:358), read from and written to the pack cache `cache` if given
+/// ([`build_packs_step`]).
 #[allow(clippy::too_many_arguments)]
 pub fn build_packs(
     targets: &[TargetModel],
@@ -154,11 +160,21 @@ pub fn build_packs(
     ndups: usize,
     seed: u64,
     progress: bool,
+    cache: Option<&Path>,
 ) -> Result<Vec<PackEntry>> {
-    build_packs_step(targets, source, label, nqs, bins, ndups, seed, 2.0, progress)
+    build_packs_step(targets, source, label, nqs, bins, ndups, seed, 2.0, progress, cache)
 }
 
 /// [`build_packs`] with training azimuths `0:az_step:360`.
+///
+/// With a pack cache (`firmware-sim study --pack-cache DIR`), the packs are read from
+/// `DIR` when all of them are there and valid, and otherwise trained and written
+/// there (atomically: tasks that train the same pack at once write the same bytes),
+/// so the shards of a job after the first train nothing. A cached pack's file name
+/// holds its label and a digest of everything its bytes depend on: this executable's
+/// SHA-256, the recorded command ([`pack_command`]), the source, the training
+/// parameters and the targets' meshes; a changed build, command or mesh misses. A
+/// cached file that does not validate is reported and trained again.
 #[allow(clippy::too_many_arguments)]
 pub fn build_packs_step(
     targets: &[TargetModel],
@@ -170,6 +186,7 @@ pub fn build_packs_step(
     seed: u64,
     az_step: f64,
     progress: bool,
+    cache: Option<&Path>,
 ) -> Result<Vec<PackEntry>> {
     let base = TrainSpec {
         n_dups: ndups,
@@ -177,54 +194,180 @@ pub fn build_packs_step(
         az_step_deg: az_step,
         ..TrainSpec::default()
     };
-    let set = training_set(targets, source, &base, progress)?;
     let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
-    let mut out = Vec::new();
-    for &nq in nqs {
-        for &bin in bins {
-            let spec = TrainSpec {
-                n_levels: nq,
-                bin_deg: bin,
-                ..base.clone()
-            };
-            let t = train_from_set(&set, &names, &source.grid(), &spec)?;
-            let command = pack_command(&host_gen::provenance::command_line());
-            // Built-in classes are recorded; a study's mesh classes are recorded in its
-            // job.json (their packs here name no mesh, so eval does not check them).
-            let records: Vec<ClassRecord> = names
+    let command = pack_command(&host_gen::provenance::command_line());
+    let entry = |nq: u8, bin: f64, bytes: Vec<u8>| PackEntry {
+        label: format!("{label}-nq{nq}-bin{}", num(bin)),
+        factors: Factors {
+            train: Some(label.to_string()),
+            nq: Some(nq),
+            bin: Some(bin),
+            ndups: Some(ndups),
+            ..Factors::default()
+        },
+        bytes,
+        thresholds: None,
+        no_reject: false,
+    };
+    let grid: Vec<(u8, f64)> = nqs.iter().flat_map(|&nq| bins.iter().map(move |&b| (nq, b))).collect();
+    let cached: Option<Vec<PathBuf>> = cache.and_then(|dir| {
+        let exe = exe_digest()?;
+        let meshes: Vec<String> = targets
+            .iter()
+            .map(|t| format!("{} {}", t.name, mesh_digest(t.mesh())))
+            .collect();
+        Some(
+            grid.iter()
+                .map(|&(nq, bin)| {
+                    let key = format!(
+                        "salatr pack cache 1\nexe {exe}\ncommand {command:?}\nlabel {label}\nnq {nq}\nbin {bin:?}\n\
+                         ndups {ndups}\nseed {seed}\naz_step {az_step:?}\nsource {source:?}\nmeshes {meshes:?}\n"
+                    );
+                    let digest = host_gen::provenance::sha256_hex(key.as_bytes());
+                    dir.join(format!("{label}-nq{nq}-bin{}-{}.atrpack", num(bin), &digest[..16]))
+                })
+                .collect(),
+        )
+    });
+    if let (Some(dir), Some(paths)) = (cache, &cached) {
+        let read: Vec<Option<Vec<u8>>> = paths.iter().map(|p| read_cached(p)).collect();
+        if read.iter().all(Option::is_some) {
+            eprintln!(
+                "  packs {label}: {} read from the pack cache {}",
+                paths.len(),
+                dir.display()
+            );
+            return Ok(grid
                 .iter()
-                .filter(|n| host_gen::targets::builtin_names().contains(&n.as_str()))
-                .map(|n| ClassRecord::builtin(n))
-                .collect();
-            let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &records);
-            let (bytes, rep) = pack_templates(&t, source, &spec, true, true, &provenance)?;
-            if rep.saturated > 0 {
-                eprintln!(
-                    "warning: pack {label} nQ {nq} bin {bin}: {} MPM penalties saturated",
-                    rep.saturated
-                );
-            }
-            out.push(PackEntry {
-                label: format!("{label}-nq{nq}-bin{}", num(bin)),
-                factors: Factors {
-                    train: Some(label.to_string()),
-                    nq: Some(nq),
-                    bin: Some(bin),
-                    ndups: Some(ndups),
-                    ..Factors::default()
-                },
-                bytes,
-                thresholds: None,
-                no_reject: false,
-            });
+                .zip(read)
+                .map(|(&(nq, bin), b)| entry(nq, bin, b.unwrap_or_default()))
+                .collect());
         }
+    }
+    // A cache that cannot be written costs time, not results.
+    let cached = match (cache, cached) {
+        (Some(dir), Some(paths)) => match std::fs::create_dir_all(dir) {
+            Ok(()) => Some(paths),
+            Err(e) => {
+                eprintln!(
+                    "warning: pack cache {}: {e}; packs {label} are trained but not cached",
+                    dir.display()
+                );
+                None
+            }
+        },
+        _ => None,
+    };
+    let set = training_set(targets, source, &base, progress)?;
+    let (mut out, mut written) = (Vec::new(), 0);
+    for (k, &(nq, bin)) in grid.iter().enumerate() {
+        let spec = TrainSpec {
+            n_levels: nq,
+            bin_deg: bin,
+            ..base.clone()
+        };
+        let t = train_from_set(&set, &names, &source.grid(), &spec)?;
+        // Built-in classes are recorded; a study's mesh classes are recorded in its
+        // job.json (their packs here name no mesh, so eval does not check them).
+        let records: Vec<ClassRecord> = names
+            .iter()
+            .filter(|n| host_gen::targets::builtin_names().contains(&n.as_str()))
+            .map(|n| ClassRecord::builtin(n))
+            .collect();
+        let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &records);
+        let (bytes, rep) = pack_templates(&t, source, &spec, true, true, &provenance)?;
+        if rep.saturated > 0 {
+            eprintln!(
+                "warning: pack {label} nQ {nq} bin {bin}: {} MPM penalties saturated",
+                rep.saturated
+            );
+        }
+        if let Some(path) = cached.as_ref().and_then(|c| c.get(k)) {
+            match host_gen::io::atomic::write_atomic(path, &bytes) {
+                Ok(()) => written += 1,
+                Err(e) => eprintln!("warning: pack cache: {e}; the pack is used but not cached"),
+            }
+        }
+        out.push(entry(nq, bin, bytes));
+    }
+    if let (Some(dir), true) = (cache, written > 0) {
+        eprintln!(
+            "  packs {label}: {written} trained into the pack cache {}",
+            dir.display()
+        );
     }
     Ok(out)
 }
 
+/// A cached pack's bytes if the file is there and validates; a file that is there
+/// but unreadable or invalid is reported (and trained again).
+fn read_cached(path: &Path) -> Option<Vec<u8>> {
+    match std::fs::read(path) {
+        Ok(bytes) => match atr_core::Pack::from_bytes(&bytes).map(|_| ()) {
+            Ok(()) => Some(bytes),
+            Err(e) => {
+                eprintln!("warning: pack cache: {}: {e}; training it again", path.display());
+                None
+            }
+        },
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => {
+            eprintln!("warning: pack cache: {}: {e}; training it again", path.display());
+            None
+        }
+    }
+}
+
+/// SHA-256 of the running executable (once per process), `None` when it cannot be
+/// read: the pack cache is then not used (with a warning), since nothing else
+/// tells two builds' packs apart.
+fn exe_digest() -> Option<String> {
+    static DIGEST: std::sync::OnceLock<Option<String>> = std::sync::OnceLock::new();
+    DIGEST
+        .get_or_init(|| {
+            let exe = std::env::current_exe().ok()?;
+            match host_gen::provenance::sha256_file(&exe) {
+                Ok(d) => Some(d),
+                Err(e) => {
+                    eprintln!("warning: pack cache not used: {e}");
+                    None
+                }
+            }
+        })
+        .clone()
+}
+
+/// SHA-256 of a mesh's name, geometry and groups, for the pack cache's key.
+fn mesh_digest(m: &host_gen::mesh::Mesh) -> String {
+    let mut b = Vec::with_capacity(m.vertices.len() * 24 + m.triangles.len() * 16 + 64);
+    b.extend_from_slice(m.name.as_bytes());
+    b.push(0);
+    for v in &m.vertices {
+        for x in [v.x, v.y, v.z] {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    for (t, g) in m
+        .triangles
+        .iter()
+        .zip(m.tri_group.iter().chain(std::iter::repeat(&u32::MAX)))
+    {
+        for i in t {
+            b.extend_from_slice(&i.to_le_bytes());
+        }
+        b.extend_from_slice(&g.to_le_bytes());
+    }
+    for g in &m.groups {
+        b.extend_from_slice(g.as_bytes());
+        b.push(0);
+    }
+    host_gen::provenance::sha256_hex(&b)
+}
+
 /// The command line a pack trained on the fly records in its provenance: the
 /// process's `argv` without what says only where and how a run writes, not what it
-/// trains: `--out DIR`, `--shard i/N` (either as two arguments or `--flag=value`),
+/// trains: `--out DIR`, `--shard i/N`, `--pack-cache DIR` (each either as two
+/// arguments or `--flag=value`),
 /// `--json` and `--force`, and the program's directory (its file name stays). Every
 /// shard of one job, and the unsharded run, then train byte-identical packs, so the
 /// packs' digests in `job.json` agree and `firmware-sim merge` takes the shards as one
@@ -241,11 +384,11 @@ pub fn pack_command(argv: &[String]) -> Vec<String> {
     }
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--out" | "--shard" => {
+            "--out" | "--shard" | "--pack-cache" => {
                 args.next();
             }
             "--json" | "--force" => {}
-            _ if a.starts_with("--out=") || a.starts_with("--shard=") => {}
+            _ if ["--out=", "--shard=", "--pack-cache="].iter().any(|f| a.starts_with(f)) => {}
             _ => out.push(a.clone()),
         }
     }

@@ -42,7 +42,7 @@ fn pose_auto_recovers_the_azimuth_of_sal_images() {
     let d = dir();
     let names = vec!["camry".to_string(), "tacoma".to_string()];
     let targets = load_targets(&names, &[]).unwrap();
-    let packs = build_packs_step(&targets, &ig_source(), "ig", &[4], &[10.0], 1, 1, 4.0, false).unwrap();
+    let packs = build_packs_step(&targets, &ig_source(), "ig", &[4], &[10.0], 1, 1, 4.0, false, None).unwrap();
     let pack = d.join("two.atrpack");
     std::fs::write(&pack, &packs[0].bytes).unwrap();
     let sal = sal_source(Mode::Sal, 20, 0.0);

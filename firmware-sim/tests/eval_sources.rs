@@ -21,7 +21,7 @@ fn targets() -> Vec<host_gen::source::TargetModel> {
 /// The scores of unit 0 (class 0, azimuth 0) per run, for a test source.
 fn scores_per_run(source: host_gen::source::ImageSource, runs: usize) -> Vec<Vec<i64>> {
     let t = targets();
-    let packs = build_packs_step(&t, &ig_source(), "ig", &[4], &[30.0], 1, 0, 30.0, false).unwrap();
+    let packs = build_packs_step(&t, &ig_source(), "ig", &[4], &[30.0], 1, 0, 30.0, false, None).unwrap();
     let tests = vec![test_set("t", source, Factors::default())];
     let cells = cross_cells(&packs, 0..1, &tests, 0, &[Algorithm::Qmse], &[0.0], 0);
     let job = EvalJob::new(Kind::Eval, &t, &[], &packs, tests, cells, runs, 3, "tiny").unwrap();
@@ -53,7 +53,7 @@ fn eval_cli_runs_ig_speckle_tests() {
     let d = std::env::temp_dir().join(format!("fs-eval-sources-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     let t = targets();
-    let packs = build_packs_step(&t, &ig_source(), "ig", &[4], &[30.0], 1, 0, 30.0, false).unwrap();
+    let packs = build_packs_step(&t, &ig_source(), "ig", &[4], &[30.0], 1, 0, 30.0, false, None).unwrap();
     let pack = d.join("p.atrpack");
     std::fs::write(&pack, &packs[0].bytes).unwrap();
     // One output folder per test source: a folder holding another job's outputs is

@@ -21,7 +21,7 @@ fn targets() -> Vec<TargetModel> {
 #[test]
 fn shards_merge_byte_identical_and_thread_count_free() {
     let t = targets();
-    let packs = build_packs(&t, &ig_source(), "ig", &[4], &[40.0], 1, 1, false).unwrap();
+    let packs = build_packs(&t, &ig_source(), "ig", &[4], &[40.0], 1, 1, false, None).unwrap();
     let mut test = test_set("sal", sal_source(Mode::Sal, 2, 0.0), Factors::default());
     test.az_step_deg = 40.0;
     let tests = vec![test];
@@ -84,7 +84,7 @@ fn awkward_class_names_round_trip_through_shards_merge_and_report() {
         .zip(["avalon", "mpv"])
         .map(|(n, b)| TargetModel::new(n, &host_gen::targets::builtin(b).unwrap()))
         .collect();
-    let packs = build_packs(&t, &ig_source(), "ig", &[4], &[40.0], 1, 1, false).unwrap();
+    let packs = build_packs(&t, &ig_source(), "ig", &[4], &[40.0], 1, 1, false, None).unwrap();
     let mut test = test_set("sal", sal_source(Mode::Sal, 2, 0.0), Factors::default());
     test.az_step_deg = 90.0;
     let tests = vec![test];

@@ -44,6 +44,7 @@ pub fn run(args: &Args) -> Result<()> {
         seed: args.seed,
         sa: Some(args.sa),
         progress: true,
+        pack_cache: None,
     };
     let study = studies::get(Kind::Demo).ok_or_else(|| Error::Study("demo: not registered".into()))?;
     let params = serde_json::json!({ "study": "demo", "sa": args.sa, "runs": args.runs, "seed": args.seed });

@@ -42,6 +42,12 @@ pub struct Args {
     /// Use an output directory that holds another job's outputs: remove them first.
     #[arg(long)]
     pub force: bool,
+    /// Read the packs the study trains from this folder, and write those it lacks
+    /// there: the shards of one job (given the same folder) then train them once. A
+    /// pack is found again only by the same build, command (less --out, --shard and
+    /// --pack-cache), source, training parameters and meshes.
+    #[arg(long, value_name = "DIR")]
+    pub pack_cache: Option<PathBuf>,
 }
 
 /// Runs the command.
@@ -72,6 +78,7 @@ pub fn run(args: &Args) -> Result<()> {
         seed: args.seed,
         sa: None,
         progress: true,
+        pack_cache: args.pack_cache.clone(),
     };
     let params = serde_json::json!({
         "study": args.name.name(),

@@ -57,6 +57,7 @@ impl Study for Anova {
                     d,
                     o.seed,
                     o.progress,
+                    o.pack_cache.as_deref(),
                 )?);
             }
             let range = first..plan.packs.len();

@@ -45,7 +45,16 @@ impl Study for Baseline {
             // backprojection): the default size trains and tests every 4 degrees.
             let step = if o.full { 2.0 } else { 4.0 };
             let range = plan.add_packs(build_packs_step(
-                t, &src, label, nqs, bins, 1, o.seed, step, o.progress,
+                t,
+                &src,
+                label,
+                nqs,
+                bins,
+                1,
+                o.seed,
+                step,
+                o.progress,
+                o.pack_cache.as_deref(),
             )?);
             let factors = Factors {
                 modality: Some(label.to_string()),

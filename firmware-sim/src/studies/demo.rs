@@ -104,6 +104,7 @@ impl Study for Demo {
                 *ndups,
                 o.seed,
                 o.progress,
+                o.pack_cache.as_deref(),
             )?));
             eprintln!("  {label} packs in {:.1} s", t0.elapsed().as_secs_f64());
         }

@@ -176,6 +176,7 @@ pub fn packs(
         o.seed,
         size.train_az_step,
         o.progress,
+        o.pack_cache.as_deref(),
     )?;
     for p in &mut v {
         p.factors.train = Some(train.to_string());
@@ -312,6 +313,7 @@ mod tests {
             seed: 1,
             sa: None,
             progress: false,
+            pack_cache: None,
         }
     }
 

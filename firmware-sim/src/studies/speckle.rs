@@ -59,6 +59,7 @@ impl Study for Speckle {
                 1,
                 o.seed,
                 o.progress,
+                o.pack_cache.as_deref(),
             )?);
             let factors = Factors {
                 sa: Some(sa),

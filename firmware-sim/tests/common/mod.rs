@@ -27,7 +27,7 @@ pub fn fs(args: &[&str]) -> (bool, String) {
 pub fn ig_pack(d: &Path) -> PathBuf {
     let names = vec!["avalon".to_string(), "tacoma".to_string()];
     let t = load_targets(&names, &[]).unwrap();
-    let p = build_packs_step(&t, &ig_source(), "ig", &[4], &[90.0], 1, 0, 90.0, false).unwrap();
+    let p = build_packs_step(&t, &ig_source(), "ig", &[4], &[90.0], 1, 0, 90.0, false, None).unwrap();
     let path = d.join("ig.atrpack");
     std::fs::write(&path, &p[0].bytes).unwrap();
     path
