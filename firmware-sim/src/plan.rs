@@ -325,7 +325,13 @@ fn exe_digest() -> Option<String> {
     static DIGEST: std::sync::OnceLock<Option<String>> = std::sync::OnceLock::new();
     DIGEST
         .get_or_init(|| {
-            let exe = std::env::current_exe().ok()?;
+            let exe = match std::env::current_exe() {
+                Ok(p) => p,
+                Err(e) => {
+                    eprintln!("warning: pack cache not used: the executable's path: {e}");
+                    return None;
+                }
+            };
             match host_gen::provenance::sha256_file(&exe) {
                 Ok(d) => Some(d),
                 Err(e) => {
