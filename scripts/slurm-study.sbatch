@@ -12,7 +12,8 @@
 # OUT/pack-cache (firmware-sim study --pack-cache; pass your own to override): the
 # tasks that run first train them, every later task reads them, so a throttled
 # array (--array=0-31%4: four tasks at a time) trains them in its first four tasks
-# only. (The shard count is the array's size: keep one array per study.) Build once on the login node first:
+# only. (The shard count is the array's size: keep one array per study.)
+# Build once on the login node first:
 #   cargo build --release -p firmware-sim
 # The binary: $SALATR_BIN if set (sbatch exports the environment), else
 # target/release/firmware-sim under $SALATR_REPO, else under the directory sbatch

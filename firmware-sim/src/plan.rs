@@ -210,55 +210,57 @@ pub fn build_packs_step(
         no_reject: false,
     };
     let grid: Vec<(u8, f64)> = nqs.iter().flat_map(|&nq| bins.iter().map(move |&b| (nq, b))).collect();
-    let cached: Option<Vec<PathBuf>> = cache.and_then(|dir| {
+    // The cache folder and each pack's file in it, when a cache is given and usable.
+    let cached: Option<(&Path, Vec<PathBuf>)> = cache.and_then(|dir| {
         let exe = exe_digest()?;
         let meshes: Vec<String> = targets
             .iter()
             .map(|t| format!("{} {}", t.name, mesh_digest(t.mesh())))
             .collect();
-        Some(
-            grid.iter()
-                .map(|&(nq, bin)| {
-                    let key = format!(
-                        "salatr pack cache 1\nexe {exe}\ncommand {command:?}\nlabel {label}\nnq {nq}\nbin {bin:?}\n\
-                         ndups {ndups}\nseed {seed}\naz_step {az_step:?}\nsource {source:?}\nmeshes {meshes:?}\n"
-                    );
-                    let digest = host_gen::provenance::sha256_hex(key.as_bytes());
-                    dir.join(format!("{label}-nq{nq}-bin{}-{}.atrpack", num(bin), &digest[..16]))
-                })
-                .collect(),
-        )
+        let paths = grid
+            .iter()
+            .map(|&(nq, bin)| {
+                let key = format!(
+                    "salatr pack cache 1\nexe {exe}\ncommand {command:?}\nlabel {label}\nnq {nq}\nbin {bin:?}\n\
+                     ndups {ndups}\nseed {seed}\naz_step {az_step:?}\nsource {source:?}\nmeshes {meshes:?}\n"
+                );
+                let digest = host_gen::provenance::sha256_hex(key.as_bytes());
+                dir.join(format!("{label}-nq{nq}-bin{}-{}.atrpack", num(bin), &digest[..16]))
+            })
+            .collect();
+        Some((dir, paths))
     });
-    if let (Some(dir), Some(paths)) = (cache, &cached) {
+    if let Some((dir, paths)) = &cached {
+        // Every file read (each bad one named) before any is missed.
         let read: Vec<Option<Vec<u8>>> = paths.iter().map(|p| read_cached(p)).collect();
-        if read.iter().all(Option::is_some) {
+        if let Some(read) = read.into_iter().collect::<Option<Vec<_>>>() {
             eprintln!(
                 "  packs {label}: {} read from the pack cache {}",
                 paths.len(),
                 dir.display()
             );
-            return Ok(grid
-                .iter()
-                .zip(read)
-                .map(|(&(nq, bin), b)| entry(nq, bin, b.unwrap_or_default()))
-                .collect());
+            return Ok(grid.iter().zip(read).map(|(&(nq, bin), b)| entry(nq, bin, b)).collect());
         }
     }
     // A cache that cannot be written costs time, not results.
-    let cached = match (cache, cached) {
-        (Some(dir), Some(paths)) => match std::fs::create_dir_all(dir) {
-            Ok(()) => Some(paths),
-            Err(e) => {
-                eprintln!(
-                    "warning: pack cache {}: {e}; packs {label} are trained but not cached",
-                    dir.display()
-                );
-                None
-            }
-        },
-        _ => None,
-    };
+    let cached = cached.filter(|(dir, _)| match std::fs::create_dir_all(dir) {
+        Ok(()) => true,
+        Err(e) => {
+            eprintln!(
+                "warning: pack cache {}: {e}; packs {label} are trained but not cached",
+                dir.display()
+            );
+            false
+        }
+    });
     let set = training_set(targets, source, &base, progress)?;
+    // Built-in classes are recorded; a study's mesh classes are recorded in its
+    // job.json (their packs here name no mesh, so eval does not check them).
+    let records: Vec<ClassRecord> = names
+        .iter()
+        .filter(|n| host_gen::targets::builtin_names().contains(&n.as_str()))
+        .map(|n| ClassRecord::builtin(n))
+        .collect();
     let (mut out, mut written) = (Vec::new(), 0);
     for (k, &(nq, bin)) in grid.iter().enumerate() {
         let spec = TrainSpec {
@@ -267,13 +269,6 @@ pub fn build_packs_step(
             ..base.clone()
         };
         let t = train_from_set(&set, &names, &source.grid(), &spec)?;
-        // Built-in classes are recorded; a study's mesh classes are recorded in its
-        // job.json (their packs here name no mesh, so eval does not check them).
-        let records: Vec<ClassRecord> = names
-            .iter()
-            .filter(|n| host_gen::targets::builtin_names().contains(&n.as_str()))
-            .map(|n| ClassRecord::builtin(n))
-            .collect();
         let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &records);
         let (bytes, rep) = pack_templates(&t, source, &spec, true, true, &provenance)?;
         if rep.saturated > 0 {
@@ -282,7 +277,7 @@ pub fn build_packs_step(
                 rep.saturated
             );
         }
-        if let Some(path) = cached.as_ref().and_then(|c| c.get(k)) {
+        if let Some(path) = cached.as_ref().and_then(|(_, paths)| paths.get(k)) {
             match host_gen::io::atomic::write_atomic(path, &bytes) {
                 Ok(()) => written += 1,
                 Err(e) => eprintln!("warning: pack cache: {e}; the pack is used but not cached"),
@@ -290,7 +285,7 @@ pub fn build_packs_step(
         }
         out.push(entry(nq, bin, bytes));
     }
-    if let (Some(dir), true) = (cache, written > 0) {
+    if let (Some((dir, _)), true) = (&cached, written > 0) {
         eprintln!(
             "  packs {label}: {written} trained into the pack cache {}",
             dir.display()
@@ -302,20 +297,16 @@ pub fn build_packs_step(
 /// A cached pack's bytes if the file is there and validates; a file that is there
 /// but unreadable or invalid is reported (and trained again).
 fn read_cached(path: &Path) -> Option<Vec<u8>> {
-    match std::fs::read(path) {
+    let why = match std::fs::read(path) {
         Ok(bytes) => match atr_core::Pack::from_bytes(&bytes).map(|_| ()) {
-            Ok(()) => Some(bytes),
-            Err(e) => {
-                eprintln!("warning: pack cache: {}: {e}; training it again", path.display());
-                None
-            }
+            Ok(()) => return Some(bytes),
+            Err(e) => e.to_string(),
         },
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-        Err(e) => {
-            eprintln!("warning: pack cache: {}: {e}; training it again", path.display());
-            None
-        }
-    }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
+        Err(e) => e.to_string(),
+    };
+    eprintln!("warning: pack cache: {}: {why}; training it again", path.display());
+    None
 }
 
 /// SHA-256 of the running executable (once per process), `None` when it cannot be
@@ -373,8 +364,8 @@ fn mesh_digest(m: &host_gen::mesh::Mesh) -> String {
 /// The command line a pack trained on the fly records in its provenance: the
 /// process's `argv` without what says only where and how a run writes, not what it
 /// trains: `--out DIR`, `--shard i/N`, `--pack-cache DIR` (each either as two
-/// arguments or `--flag=value`),
-/// `--json` and `--force`, and the program's directory (its file name stays). Every
+/// arguments or `--flag=value`), `--json` and `--force`, and the program's directory
+/// (its file name stays). Every
 /// shard of one job, and the unsharded run, then train byte-identical packs, so the
 /// packs' digests in `job.json` agree and `firmware-sim merge` takes the shards as one
 /// job (with the whole `argv` recorded, each shard's packs differed and merge refused
@@ -383,7 +374,7 @@ pub fn pack_command(argv: &[String]) -> Vec<String> {
     let mut out = Vec::with_capacity(argv.len());
     let mut args = argv.iter();
     if let Some(program) = args.next() {
-        let name = std::path::Path::new(program)
+        let name = Path::new(program)
             .file_name()
             .map_or_else(|| program.clone(), |n| n.to_string_lossy().into_owned());
         out.push(name);

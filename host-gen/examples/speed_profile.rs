@@ -17,22 +17,24 @@ use host_gen::targets::builtin;
 
 const MODES: [&str; 7] = ["ig", "igcol", "ighits", "cast", "sal", "sal80", "salcast"];
 
-/// The usage line, and exit status 2 after a one-line error.
-fn usage_error(msg: &str) -> ! {
-    eprintln!(
-        "speed_profile: {msg}\nusage: speed_profile [MODE] [TARGET] [LOOKS]; MODE one of {}",
+/// The usage line.
+fn usage() -> String {
+    format!(
+        "usage: speed_profile [MODE] [TARGET] [LOOKS]; MODE one of {}",
         MODES.join(", ")
-    );
+    )
+}
+
+/// A one-line error, the usage line, and exit status 2.
+fn usage_error(msg: &str) -> ! {
+    eprintln!("speed_profile: {msg}\n{}", usage());
     std::process::exit(2)
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.iter().any(|a| a == "--help" || a == "-h") {
-        println!(
-            "usage: speed_profile [MODE] [TARGET] [LOOKS]; MODE one of {}",
-            MODES.join(", ")
-        );
+        println!("{}", usage());
         return;
     }
     let mode = args.first().map_or("ig", String::as_str);
