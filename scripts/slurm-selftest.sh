@@ -196,8 +196,19 @@ say "unsharded run: firmware-sim study $study --runs $runs"
 cmp "$work/whole/results.csv" "$work/out/merged/results.csv" ||
   { diff -u "$work/whole/results.csv" "$work/out/merged/results.csv" | head -20; die "merged results.csv differs from the unsharded run"; }
 say "merged results.csv ($(wc -l <"$work/whole/results.csv") lines) is byte-identical to the unsharded run"
-# The unsharded run trained its own packs; tasks that started after others had
-# written the shared pack cache read theirs from it (none, if all started at once).
-readers=$(grep -l "read from the pack cache" "$work"/log/selftest-study-*.out 2>/dev/null | wc -l || true)
-say "$readers of $tasks tasks read their packs from $work/out/pack-cache"
+# The unsharded run trained its own packs. Of the tasks, one trained each set of
+# packs into the shared pack cache (the others waited on its lock) and every other
+# task read that set from it.
+trained=$(cat "$work"/log/selftest-study-*.out | sed -n 's/^ *packs \([^:]*\): .* trained into the pack cache.*/\1/p' | sort)
+read_sets=$(cat "$work"/log/selftest-study-*.out | sed -n 's/^ *packs \([^:]*\): .* read from the pack cache.*/\1/p' | sort)
+sets=$(printf '%s\n' "$trained" | sed '/^$/d' | uniq | wc -l)
+if [ "$sets" -gt 0 ]; then
+  [ "$(printf '%s\n' "$trained" | uniq -d | sed '/^$/d' | wc -l)" -eq 0 ] ||
+    die "a set of packs was trained by more than one task (the pack cache's lock): $(printf '%s\n' "$trained" | uniq -c | tr '\n' ';')"
+  [ "$(printf '%s\n' "$read_sets" | sed '/^$/d' | wc -l)" -eq $((sets * (tasks - 1))) ] ||
+    die "expected each of $sets sets of packs read by $((tasks - 1)) tasks, got: $(printf '%s\n' "$read_sets" | uniq -c | tr '\n' ';')"
+  say "each of $sets sets of packs trained by one of $tasks tasks into $work/out/pack-cache and read by the other $((tasks - 1))"
+else
+  say "the study trains no packs"
+fi
 say "passed"

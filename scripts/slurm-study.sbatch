@@ -10,9 +10,9 @@
 # the merged results.csv is byte-identical to a single-machine run whatever the
 # number of shards. The shards share the packs the study trains through
 # OUT/pack-cache (firmware-sim study --pack-cache; pass your own to override): the
-# tasks that run first train them, every later task reads them, so a throttled
-# array (--array=0-31%4: four tasks at a time) trains them in its first four tasks
-# only. (The shard count is the array's size: keep one array per study.)
+# first task trains each set of packs while the tasks that want it at the same time
+# wait on the set's lock file, and every other task reads them. (The shard count is
+# the array's size: keep one array per study.)
 # Build once on the login node first:
 #   cargo build --release -p firmware-sim
 # The binary: $SALATR_BIN if set (sbatch exports the environment), else

@@ -169,8 +169,9 @@ pub fn build_packs(
 ///
 /// With a pack cache (`firmware-sim study --pack-cache DIR`), the packs are read from
 /// `DIR` when all of them are there and valid, and otherwise trained and written
-/// there (atomically: tasks that train the same pack at once write the same bytes),
-/// so the shards of a job after the first train nothing. A cached pack's file name
+/// there (atomically), so the shards of a job after the first train nothing; tasks
+/// that want the same packs at once take turns on a lock file beside them, so one
+/// trains them while the others wait, then read them. A cached pack's file name
 /// holds its label and a digest of everything its bytes depend on: this executable's
 /// SHA-256, the recorded command ([`pack_command`]), the source, the training
 /// parameters and the targets' meshes; a changed build, command or mesh misses. A
@@ -230,6 +231,20 @@ pub fn build_packs_step(
             .collect();
         Some((dir, paths))
     });
+    // A cache that cannot be written costs time, not results.
+    let cached = cached.filter(|(dir, _)| match std::fs::create_dir_all(dir) {
+        Ok(()) => true,
+        Err(e) => {
+            eprintln!(
+                "warning: pack cache {}: {e}; packs {label} are trained but not cached",
+                dir.display()
+            );
+            false
+        }
+    });
+    // One task at a time reads or trains this set of packs: a task that finds them
+    // missing trains them while the others wait, then they read them.
+    let lock = cached.as_ref().map(|(dir, paths)| lock_set(dir, label, paths));
     if let Some((dir, paths)) = &cached {
         // Every file read (each bad one named) before any is missed.
         let read: Vec<Option<Vec<u8>>> = paths.iter().map(|p| read_cached(p)).collect();
@@ -242,17 +257,9 @@ pub fn build_packs_step(
             return Ok(grid.iter().zip(read).map(|(&(nq, bin), b)| entry(nq, bin, b)).collect());
         }
     }
-    // A cache that cannot be written costs time, not results.
-    let cached = cached.filter(|(dir, _)| match std::fs::create_dir_all(dir) {
-        Ok(()) => true,
-        Err(e) => {
-            eprintln!(
-                "warning: pack cache {}: {e}; packs {label} are trained but not cached",
-                dir.display()
-            );
-            false
-        }
-    });
+    if let Some(Err(why)) = &lock {
+        eprintln!("warning: {why}; packs {label} are trained without it");
+    }
     let set = training_set(targets, source, &base, progress)?;
     // Built-in classes are recorded; a study's mesh classes are recorded in its
     // job.json (their packs here name no mesh, so eval does not check them).
@@ -307,6 +314,45 @@ fn read_cached(path: &Path) -> Option<Vec<u8>> {
     };
     eprintln!("warning: pack cache: {}: {why}; training it again", path.display());
     None
+}
+
+/// The pack cache's lock on one set of packs (`paths`, of `label`): an exclusive
+/// `flock` on `DIR/LABEL-<16 hex>.lock` (a digest of the packs' file names), taken
+/// before the packs are read and held until they are trained and written, so that of
+/// the tasks that want a set at once one trains it and the others wait, then read.
+/// The system drops the lock when its holder exits however it ends, so no lock goes
+/// stale; the lock files stay (removing one could let two holders in). An error
+/// (a read-only cache, a file system without locks) says why there is no lock: the
+/// task then reads, or trains with a warning, without it, as tasks did before.
+fn lock_set(dir: &Path, label: &str, paths: &[PathBuf]) -> std::result::Result<std::fs::File, String> {
+    let names: Vec<String> = paths
+        .iter()
+        .map(|p| {
+            p.file_name()
+                .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+        })
+        .collect();
+    let digest = host_gen::provenance::sha256_hex(names.join("\n").as_bytes());
+    let path = dir.join(format!("{label}-{}.lock", &digest[..16]));
+    let why = |e: std::io::Error| format!("pack cache lock {}: {e}", path.display());
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(why)?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            eprintln!(
+                "  packs {label}: waiting for another task's lock on the pack cache ({})",
+                path.display()
+            );
+            file.lock().map_err(why)?;
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(why(e)),
+    }
+    Ok(file)
 }
 
 /// SHA-256 of the running executable (once per process), `None` when it cannot be

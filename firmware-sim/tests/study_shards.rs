@@ -3,7 +3,8 @@
 //! shard trains byte-identical packs, so the packs' digests in the shards' `job.json`
 //! agree. (Before, each pack recorded its shard's whole command line, and `merge`
 //! refused the shards as different jobs.) With `--pack-cache`, the shards after the
-//! first read the same packs instead of training them.
+//! first read the same packs instead of training them, and of shards that start at
+//! once one trains while the others wait for it.
 
 use std::path::Path;
 
@@ -26,8 +27,8 @@ fn pack_digests(job_json: &std::path::Path) -> Vec<(String, String)> {
         .collect()
 }
 
-/// Runs `firmware-sim study anova --runs 1 --out OUT --shard SHARD EXTRA`: its stderr.
-fn anova(out: &Path, shard: &str, extra: &[&str]) -> String {
+/// `firmware-sim study anova --runs 1 --out OUT --shard SHARD EXTRA`.
+fn anova_args<'a>(out: &'a Path, shard: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut a = vec![
         "study",
         "anova",
@@ -39,7 +40,12 @@ fn anova(out: &Path, shard: &str, extra: &[&str]) -> String {
         shard,
     ];
     a.extend_from_slice(extra);
-    let (ok, err) = fs(&a);
+    a
+}
+
+/// Runs [`anova_args`]: its stderr.
+fn anova(out: &Path, shard: &str, extra: &[&str]) -> String {
+    let (ok, err) = fs(&anova_args(out, shard, extra));
     assert!(ok, "shard {shard} {extra:?}: {err}");
     err
 }
@@ -49,24 +55,58 @@ fn a_pack_training_study_runs_as_shards_and_merges_with_and_without_a_pack_cache
     let d = common::dir("study-shards");
     let cache = d.join("packs");
     let c = cache.to_str().unwrap();
-    // Shard 0 of 2 trains its packs itself; a shard of another split (a few units)
-    // trains them into the cache, then shard 1 of 2 reads them back: the same packs
-    // every time.
+    // Shard 0 of 2 trains its packs itself. Then two tasks start at once on an empty
+    // cache, shard 1 of 2 and a shard of another split (a few units): one trains each
+    // set of packs into the cache while the other waits on the set's lock, then reads
+    // it. The same packs every time.
     let err = anova(&d.join("shard-0"), "0/2", &[]);
     assert!(!err.contains("pack cache"), "{err}");
-    let err = anova(&d.join("shard-1-trained"), "1/1000", &["--pack-cache", c]);
-    assert!(err.contains("trained into the pack cache"), "{err}");
-    let err = anova(&d.join("shard-1"), "1/2", &["--pack-cache", c]);
-    assert!(
-        err.contains("read from the pack cache") && !err.contains("trained into"),
-        "{err}"
-    );
+    let exe = env!("CARGO_BIN_EXE_firmware-sim");
+    let together: Vec<_> = [("shard-1", "1/2"), ("shard-1-other", "1/1000")]
+        .map(|(out, shard)| {
+            let out = d.join(out);
+            std::process::Command::new(exe)
+                .args(anova_args(&out, shard, &["--pack-cache", c]))
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .into_iter()
+        .map(|child| {
+            let out = child.wait_with_output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr).into_owned();
+            assert!(out.status.success(), "{err}");
+            err
+        })
+        .collect();
+    // Per set of packs, one task trained it and the other read it.
+    let said = |err: &str, what: &str| -> Vec<String> {
+        err.lines()
+            .filter(|l| l.contains(what))
+            .filter_map(|l| Some(l.trim().strip_prefix("packs ")?.split(':').next()?.to_string()))
+            .collect()
+    };
+    let (mut trained, mut read): (Vec<String>, Vec<String>) = (Vec::new(), Vec::new());
+    for err in &together {
+        trained.extend(said(err, "trained into the pack cache"));
+        read.extend(said(err, "read from the pack cache"));
+    }
+    trained.sort();
+    read.sort();
+    assert!(!trained.is_empty(), "{together:#?}");
+    assert_eq!(trained, read, "each set trained once and read once: {together:#?}");
+    trained.dedup();
+    assert_eq!(trained.len(), read.len(), "each set trained once: {together:#?}");
     let a = pack_digests(&d.join("shard-0/job.json"));
     assert!(!a.is_empty(), "the anova study trains packs");
-    for s in ["shard-1-trained", "shard-1"] {
+    for s in ["shard-1", "shard-1-other"] {
         assert_eq!(pack_digests(&d.join(s).join("job.json")), a, "{s} has other packs");
     }
-    let files: Vec<_> = std::fs::read_dir(&cache).unwrap().map(|e| e.unwrap().path()).collect();
+    let files: Vec<_> = std::fs::read_dir(&cache)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "atrpack"))
+        .collect();
     assert_eq!(files.len(), a.len(), "one cached file per pack: {files:?}");
     let merged = d.join("merged");
     let (ok, err) = fs(&[
