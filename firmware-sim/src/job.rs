@@ -597,20 +597,29 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
 pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Result<Finished> {
     let mut files = Vec::new();
     for p in inputs {
-        if p.is_dir() {
+        // An input that is not there, or a folder without a partial (a shard that did
+        // not run, a mistyped folder), is named rather than missed.
+        if std::fs::metadata(p).map_err(Error::io(p))?.is_dir() {
             let mut v: Vec<PathBuf> = std::fs::read_dir(p)
                 .map_err(Error::io(p))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.file_name()
-                        .and_then(|n| n.to_str())
-                        .is_some_and(|n| n.starts_with("partial-") && n.ends_with(".csv"))
-                })
+                .filter(|f| is_partial(f))
                 .collect();
+            if v.is_empty() {
+                return Err(Error::Merge(format!(
+                    "{}: no partial-*.csv in it (not a shard's folder, or its shard did not finish)",
+                    p.display()
+                )));
+            }
             v.sort();
             files.extend(v);
-        } else {
+        } else if is_partial(p) {
             files.push(p.clone());
+        } else {
+            return Err(Error::Merge(format!(
+                "{}: not a shard's folder or partial-*.csv",
+                p.display()
+            )));
         }
     }
     let Some(first) = files.first().cloned() else {
@@ -620,7 +629,11 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
     let mut by_unit: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
     let mut seen_from: BTreeMap<usize, PathBuf> = BTreeMap::new();
     for f in &files {
-        let dir = f.parent().unwrap_or(Path::new("."));
+        // A bare file name's folder is the current one.
+        let dir = f
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
         let mj = dir.join("job.json");
         let text = std::fs::read(&mj).map_err(Error::io(&mj))?;
         let m: JobMeta = serde_json::from_slice(&text).map_err(|source| Error::Json { path: mj, source })?;
@@ -689,6 +702,13 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
         csv,
         dir: out.to_path_buf(),
     })
+}
+
+/// Whether `p` is named as a shard's partial, `partial-*.csv`.
+fn is_partial(p: &Path) -> bool {
+    p.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.starts_with("partial-") && n.ends_with(".csv"))
 }
 
 /// Parses `results.csv` text (read from `path`, for messages) into records `R` and

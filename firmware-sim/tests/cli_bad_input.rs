@@ -1,6 +1,7 @@
 //! `firmware-sim classify` on bad and edge-case input: every failure exits non-zero
 //! with one line naming the file and the problem; an all-zero image is valid input
-//! that gets a decision and a warning.
+//! that gets a decision and a warning. Also `--runs 0` and `merge` inputs that are
+//! not shards.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -162,4 +163,57 @@ fn bad_packs_are_one_line_errors() {
     let (ok, _, e) = classify(&d.join("missing.atrpack"), &img, &[]);
     assert!(!ok);
     one_error_line(&e, &["missing.atrpack"]);
+}
+
+/// Runs `firmware-sim ARGS`: whether it succeeded, and its stderr.
+fn firmware_sim(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+        .args(args)
+        .output()
+        .unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn zero_runs_is_an_error_not_one_run() {
+    let d = dir();
+    let out = d.join("zero-runs");
+    let o = out.to_str().unwrap();
+    let pack = probe_pack();
+    let p = pack.to_str().unwrap();
+    for args in [
+        vec!["study", "anova", "--runs", "0", "--out", o],
+        vec!["eval", "--pack", p, "--test-source", "ig", "--runs", "0", "--out", o],
+        vec!["demo", "--runs", "0", "--out", o],
+    ] {
+        let (ok, e) = firmware_sim(&args);
+        assert!(!ok, "{args:?}");
+        // clap's error line, then its hint.
+        let first = e.lines().next().unwrap_or("");
+        assert!(
+            first.starts_with("error: ") && first.contains("--runs") && first.contains("at least 1"),
+            "{args:?}: {e}"
+        );
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+}
+
+#[test]
+fn merge_names_inputs_that_are_not_shards() {
+    let d = dir().join("merge-inputs");
+    std::fs::create_dir_all(d.join("empty")).unwrap();
+    std::fs::write(d.join("notes.txt"), "not a shard").unwrap();
+    let out = d.join("merged");
+    let o = out.to_str().unwrap();
+    let path = |f: &str| d.join(f).to_str().unwrap().to_string();
+    for (input, why) in [
+        (path("missing"), "No such file"),
+        (path("empty"), "no partial-*.csv in it"),
+        (path("notes.txt"), "not a shard's folder or partial-*.csv"),
+    ] {
+        let (ok, e) = firmware_sim(&["merge", "--out", o, &input]);
+        assert!(!ok, "{input}");
+        one_error_line(&e, &[&input, why]);
+    }
+    assert!(!out.exists());
 }

@@ -20,8 +20,8 @@ pub struct Args {
     /// Speckle looks averaged per SAL test image and per ig-speckle / SAL training image (5: a realistic sensor).
     #[arg(long, default_value_t = demo::DEFAULT_SA)]
     pub sa: usize,
-    /// Seeded runs.
-    #[arg(long, default_value_t = demo::DEFAULT_RUNS)]
+    /// Seeded runs (at least 1).
+    #[arg(long, default_value_t = demo::DEFAULT_RUNS, value_parser = super::at_least_one)]
     pub runs: usize,
     /// Base seed.
     #[arg(long, default_value_t = 1)]

@@ -69,8 +69,8 @@ pub struct Args {
     /// atr-core's own estimate from the image (`core`; `--pose-error` is then unused).
     #[arg(long, value_enum, default_value = "given")]
     pub pose_source: PoseSource,
-    /// Seeded runs.
-    #[arg(long, default_value_t = 10)]
+    /// Seeded runs (at least 1).
+    #[arg(long, default_value_t = 10, value_parser = super::at_least_one)]
     pub runs: usize,
     /// Speckle looks averaged per SAL or ig-speckle test image (1..=100000).
     #[arg(long, default_value_t = 80)]

@@ -7,3 +7,13 @@ pub mod demo;
 pub mod eval;
 pub mod merge;
 pub mod study;
+
+/// The parser of a count that must be at least 1 (`--runs`): 0 runs would report
+/// nothing, so it is a one-line error, not silently one run.
+pub(crate) fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}

@@ -23,8 +23,8 @@ pub struct Args {
     /// The study's full factorial and 10 runs (hours on 2 cores; see --shard).
     #[arg(long)]
     pub full: bool,
-    /// Override the number of seeded runs.
-    #[arg(long)]
+    /// Override the number of seeded runs (at least 1).
+    #[arg(long, value_parser = super::at_least_one)]
     pub runs: Option<usize>,
     /// Base seed.
     #[arg(long, default_value_t = 1)]
