@@ -42,7 +42,14 @@ pub fn parse(args: &[String]) -> Result<Vec<MeshSpec>> {
             }
         }
         for s in specs {
-            out.push(spec::parse(&s).map_err(host_gen::Error::from)?);
+            // Named as the option it came from (the parser says `--mesh SPEC`).
+            let spec = spec::parse(&s).map_err(|e| {
+                host_gen::Error::from(spec::MeshSpecError {
+                    origin: format!("--confuser {s}"),
+                    ..e
+                })
+            })?;
+            out.push(spec);
         }
     }
     Ok(out)

@@ -19,19 +19,25 @@ struct Cli {
     y01: bool,
 }
 
+// `allow_negative_numbers`: a negative value (`--gain -1`, `--pose-error -5`) reaches
+// the option's own check and its message, not clap's "unexpected argument '-1'".
 #[derive(Subcommand, Debug)]
 enum Cmd {
     /// Classify one image with a pack.
+    #[command(allow_negative_numbers = true)]
     Classify(cli::classify::Args),
     /// The study's evaluation protocol on one pack.
+    #[command(allow_negative_numbers = true)]
     Eval(cli::eval::Args),
     /// Run one of the study's experiments as a report.
+    #[command(allow_negative_numbers = true)]
     Study(cli::study::Args),
     /// Merge the shards of an eval or study.
     Merge(cli::merge::Args),
     /// Rewrite a finished run's report from its results.csv and job.json.
     Report(cli::merge::ReportArgs),
     /// The main job: IG templates of the built-in targets against simulated SAL images.
+    #[command(allow_negative_numbers = true)]
     Demo(cli::demo::Args),
 }
 

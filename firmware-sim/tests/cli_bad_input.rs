@@ -1,13 +1,15 @@
 //! `firmware-sim classify` on bad and edge-case input: every failure exits non-zero
 //! with one line naming the file and the problem; an all-zero image is valid input
-//! that gets a decision and a warning. Also `--runs 0` and `merge` inputs that are
-//! not shards.
+//! that gets a decision and a warning. Also `--runs 0`, `demo --sa 0`, negative
+//! values, `--confuser` specs and `merge` inputs that are not shards.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use host_gen::image::Image;
 use host_gen::io::npy::{self, Dtype};
+
+mod common;
 
 fn probe_pack() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../probe/data/probe.atrpack")
@@ -216,4 +218,58 @@ fn merge_names_inputs_that_are_not_shards() {
         one_error_line(&e, &[&input, why]);
     }
     assert!(!out.exists());
+}
+
+#[test]
+fn negative_values_confusers_and_sa_reach_their_own_checks() {
+    let d = dir();
+    let img = d.join("neg-img.npy");
+    npy::write(&img, &image_from_probe(), Dtype::F32).unwrap();
+    // A negative number is the option's value, checked by the option.
+    let (ok, _, e) = classify(&probe_pack(), &img, &["--gain", "-1"]);
+    assert!(!ok);
+    one_error_line(&e, &["--gain -1", "positive"]);
+    let out = d.join("not-written");
+    let o = out.to_str().unwrap();
+    // A pack of built-in classes (the probe's classes are no built-in targets).
+    let pack = common::ig_pack(&d);
+    let p = pack.to_str().unwrap();
+    for (args, must) in [
+        (
+            vec![
+                "eval",
+                "--pack",
+                p,
+                "--test-source",
+                "ig",
+                "--pose-error",
+                "-5",
+                "--out",
+                o,
+            ],
+            vec!["--pose-error", ">= 0"],
+        ),
+        // The spec is named by the option it came from.
+        (
+            vec![
+                "eval",
+                "--pack",
+                p,
+                "--test-source",
+                "ig",
+                "--confuser",
+                "van.obj",
+                "--out",
+                o,
+            ],
+            vec!["--confuser van.obj", "NAME=FILE"],
+        ),
+        // 0 looks was run as 1 and reported as 0.
+        (vec!["demo", "--sa", "0", "--out", o], vec!["--sa 0", "1..=100000"]),
+    ] {
+        let (ok, e) = firmware_sim(&args);
+        assert!(!ok, "{args:?}");
+        one_error_line(&e, &must);
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
 }

@@ -14,6 +14,8 @@ struct Cli {
     cmd: Cmd,
 }
 
+// `allow_negative_numbers`: a negative value (`--el -5`, `--bin -10`) reaches the
+// option's own check and its message, not clap's "unexpected argument '-5'".
 #[derive(Subcommand, Debug)]
 enum Cmd {
     /// List the built-in targets: name, size, triangles.
@@ -21,14 +23,18 @@ enum Cmd {
     /// Write a built-in target as OBJ.
     ExportMesh(cli::export_mesh::Args),
     /// Form an IG image (one ray per cell, cos(gamma) per hit).
+    #[command(allow_negative_numbers = true)]
     Ig(cli::ig::Args),
     /// Simulate a SAL (or SAR) image.
+    #[command(allow_negative_numbers = true)]
     Sal(cli::sal::Args),
     /// Build a template pack.
+    #[command(allow_negative_numbers = true)]
     Pack(cli::pack::Args),
     /// Print a template pack's header.
     Inspect(cli::inspect::Args),
     /// Draw .npy images as one PNG: upscaled, labelled, with a colour bar.
+    #[command(allow_negative_numbers = true)]
     Show(cli::show::Args),
 }
 

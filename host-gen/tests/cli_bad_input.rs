@@ -237,6 +237,15 @@ fn bad_pack_arguments_fail_in_one_line_before_any_work() {
             vec!["--nq", "4", "--targets", "avalon", "--out", "x.pack"],
             vec!["x.pack", ".atrpack"],
         ),
+        // Negative numbers reach the options' own checks (not "unexpected argument").
+        (
+            vec!["--nq", "4", "--targets", "avalon", "--el", "-5", "--out", o],
+            vec!["el -5", "(0, 90]"],
+        ),
+        (
+            vec!["--nq", "4", "--targets", "avalon", "--accept", "-1", "--out", o],
+            vec!["--accept -1", "(0, 1]"],
+        ),
     ] {
         let mut args: Vec<&str> = base.to_vec();
         args.extend(extra);
