@@ -167,15 +167,6 @@ fn bad_packs_are_one_line_errors() {
     one_error_line(&e, &["missing.atrpack"]);
 }
 
-/// Runs `firmware-sim ARGS`: whether it succeeded, and its stderr.
-fn firmware_sim(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
-        .args(args)
-        .output()
-        .unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
-}
-
 #[test]
 fn zero_runs_is_an_error_not_one_run() {
     let d = dir();
@@ -188,7 +179,7 @@ fn zero_runs_is_an_error_not_one_run() {
         vec!["eval", "--pack", p, "--test-source", "ig", "--runs", "0", "--out", o],
         vec!["demo", "--runs", "0", "--out", o],
     ] {
-        let (ok, e) = firmware_sim(&args);
+        let (ok, e) = common::fs(&args);
         assert!(!ok, "{args:?}");
         // clap's error line, then its hint.
         let first = e.lines().next().unwrap_or("");
@@ -213,7 +204,7 @@ fn merge_names_inputs_that_are_not_shards() {
         (path("empty"), "no partial-*.csv in it"),
         (path("notes.txt"), "not a shard's folder or partial-*.csv"),
     ] {
-        let (ok, e) = firmware_sim(&["merge", "--out", o, &input]);
+        let (ok, e) = common::fs(&["merge", "--out", o, &input]);
         assert!(!ok, "{input}");
         one_error_line(&e, &[&input, why]);
     }
@@ -267,7 +258,7 @@ fn negative_values_confusers_and_sa_reach_their_own_checks() {
         // 0 looks was run as 1 and reported as 0.
         (vec!["demo", "--sa", "0", "--out", o], vec!["--sa 0", "1..=100000"]),
     ] {
-        let (ok, e) = firmware_sim(&args);
+        let (ok, e) = common::fs(&args);
         assert!(!ok, "{args:?}");
         one_error_line(&e, &must);
         assert!(!out.exists(), "{args:?} wrote {}", out.display());
