@@ -110,6 +110,11 @@ impl Shard {
         self.count == 1
     }
 
+    /// The file a shard's records go to, `partial-i-of-N.csv` (`merge` reads it).
+    pub fn partial_name(&self) -> String {
+        format!("partial-{}-of-{}.csv", self.index, self.count)
+    }
+
     /// The units of `total` this shard runs.
     pub fn units(&self, total: usize) -> Vec<usize> {
         (self.index..total).step_by(self.count).collect()
@@ -568,7 +573,7 @@ pub fn run_with<J: Job>(
     let name = if shard.is_all() {
         "results.csv".to_string()
     } else {
-        format!("partial-{}-of-{}.csv", shard.index, shard.count)
+        shard.partial_name()
     };
     let csv = csv_text(&meta.header, &rows, &out.join(&name))?;
     if shard.is_all() {

@@ -1,7 +1,7 @@
 //! Test sources through the eval protocol (issue 10): an `ig-speckle` test set draws a
 //! new speckle realisation per run (as SAL does) while IG gives the same frame every
 //! run; `firmware-sim eval --test-source ig-speckle` runs and labels its test
-//! "ig-speckle"; bad `--sa` fails in one line.
+//! "ig-speckle"; bad `--sa` fails in one line; a shard's `--json` names what it wrote.
 
 use std::process::Command;
 
@@ -84,6 +84,17 @@ fn eval_cli_runs_ig_speckle_tests() {
     let (ok, stdout, err) = run(&["--autofocus", "pga-quadratic", "--test-source", "sal", "--sa", "3"]);
     assert!(ok, "{err}");
     assert!(stdout.contains("sal-pga-quadratic"), "{stdout}");
+    // A shard's `--json` is one object too: what it wrote, for a script to collect.
+    let (ok, stdout, err) = run(&["--test-source", "ig", "--shard", "1/2"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout:?}"));
+    assert_eq!(v["shard"], serde_json::json!({ "index": 1, "count": 2 }));
+    let partial = std::path::PathBuf::from(v["partial"].as_str().unwrap());
+    assert!(
+        partial.ends_with("out-ig/partial-1-of-2.csv") && partial.exists(),
+        "{v}"
+    );
+    assert!(std::path::Path::new(v["job"].as_str().unwrap()).exists(), "{v}");
     let (ok, _, err) = run(&["--test-source", "ig-speckle", "--sa", "0"]);
     assert!(!ok);
     let errs: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();

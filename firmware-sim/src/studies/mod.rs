@@ -139,6 +139,15 @@ pub fn finish(fin: Option<&Finished>, shard: Shard, out: &Path, json: bool) -> R
                 shard.index,
                 shard.count
             );
+            // `--json` prints one object on stdout for a shard too: what it wrote.
+            if json {
+                let v = serde_json::json!({
+                    "shard": { "index": shard.index, "count": shard.count },
+                    "partial": out.join(shard.partial_name()),
+                    "job": out.join("job.json"),
+                });
+                println!("{v}");
+            }
             Ok(())
         }
         Some(fin) => report(out, fin, json),
