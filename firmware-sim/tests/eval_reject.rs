@@ -2,7 +2,8 @@
 //! beside it (calibrated on held-apart looks, as `host-gen pack --accept` does),
 //! a confuser mesh that is not in the pack, and the report's figures: the JSON's
 //! `in_library_acceptance` and `confuser_rejection`, `roc.csv`, `roc.png`; with
-//! `--no-reject` every decision is accepted; a malformed confuser fails in one line.
+//! `--no-reject` every decision is accepted; without confusers the report prints no
+//! NaN; a malformed confuser fails in one line.
 
 use std::process::Command;
 
@@ -93,6 +94,13 @@ fn eval_rejects_a_confuser_and_reports_the_roc() {
     let (ok, _, err) = run(&["--confuser", &conf, "--thresholds", thr.to_str().unwrap()]);
     assert!(ok, "{err}");
     assert_eq!(std::fs::read_to_string(d.join("out/results.csv")).unwrap(), results);
+    // Without confusers: the confuser figures do not exist, and the report and the
+    // summary say so rather than printing NaN.
+    let (ok, _, err) = run(&[]);
+    assert!(ok, "{err}");
+    assert!(err.contains("no confusers") && !err.contains("NaN"), "{err}");
+    let md = std::fs::read_to_string(d.join("out/report.md")).unwrap();
+    assert!(md.contains("No confuser images") && !md.contains("NaN"), "{md}");
     // Without rejection: no thresholds, every decision accepted.
     let (ok, stdout, err) = run(&["--confuser", &conf, "--no-reject"]);
     assert!(ok, "{err}");

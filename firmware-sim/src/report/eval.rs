@@ -203,16 +203,17 @@ pub fn print_eval(out: &Path, kind: Kind, r: &EvalReport, extra: Option<(&str, s
         eprintln!("{}", t.trim_end());
     }
     for c in &r.rejection {
+        let confusers = if c.confuser_images == 0 {
+            format!("no confusers; 95% acceptance at threshold scale {:.3}", c.scale_at_95)
+        } else {
+            format!(
+                "confuser rejection {:.4} ({} images); at 95% acceptance (scale {:.3}): rejection {:.4}",
+                c.confuser_rejection, c.confuser_images, c.scale_at_95, c.rejection_at_95
+            )
+        };
         eprintln!(
-            "cell {:>3} {:<40} in-library accuracy {:.4}, acceptance {:.4}; confuser rejection {:.4} ({} images); at 95% acceptance (scale {:.3}): rejection {:.4}",
-            c.cell,
-            c.label,
-            c.in_library_accuracy,
-            c.in_library_acceptance,
-            c.confuser_rejection,
-            c.confuser_images,
-            c.scale_at_95,
-            c.rejection_at_95
+            "cell {:>3} {:<40} in-library accuracy {:.4}, acceptance {:.4}; {confusers}",
+            c.cell, c.label, c.in_library_accuracy, c.in_library_acceptance,
         );
     }
     eprintln!("report: {}", out.join("report.md").display());

@@ -211,19 +211,19 @@ pub fn write_rejection(
         );
         let _ = writeln!(
             md,
-            "| {} {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.3} | {:.4} | {:.3} / {:.3} | {:.3} / {:.3} |",
+            "| {} {} | {:.4} | {:.4} | {:.4} | {} | {:.3} | {} | {:.3} / {:.3} | {} / {} |",
             c.cell,
             c.label,
             c.in_library_accuracy,
             c.in_library_acceptance,
             c.accepted_accuracy,
-            c.confuser_rejection,
+            or_dash(c.confuser_rejection, 4),
             c.scale_at_95,
-            c.rejection_at_95,
+            or_dash(c.rejection_at_95, 4),
             c.in_library_margin[2],
             c.in_library_margin[4],
-            c.confuser_margin[0],
-            c.confuser_margin[2]
+            or_dash(c.confuser_margin[0], 3),
+            or_dash(c.confuser_margin[2], 3)
         );
         for &(k, a, r) in roc {
             let _ = writeln!(roc_csv, "{},{k:.2},{a:.6},{r:.6}", c.cell);
@@ -233,10 +233,17 @@ pub fn write_rejection(
             roc.iter().map(|&(_, a, r)| (r, a)).collect::<Vec<_>>(),
         ));
     }
+    if cells.iter().all(|(c, _)| c.confuser_images == 0) {
+        md.push_str("\nNo confuser images (give `--confuser SPEC`): the confuser columns are empty.\n");
+    }
     if cells.iter().any(|(c, _)| c.per_run.len() > 1) {
         md.push_str("\nPer run, at the pack's thresholds (in-library acceptance / confuser rejection):\n\n| cell | runs |\n|---|---|\n");
         for (c, _) in &cells {
-            let runs: Vec<String> = c.per_run.iter().map(|(a, r)| format!("{a:.4} / {r:.4}")).collect();
+            let runs: Vec<String> = c
+                .per_run
+                .iter()
+                .map(|&(a, r)| format!("{a:.4} / {}", or_dash(r, 4)))
+                .collect();
             let _ = writeln!(md, "| {} | {} |", c.cell, runs.join("; "));
         }
     }
@@ -264,4 +271,14 @@ pub fn write_rejection(
         md.push_str("\n![ROC](roc.png)\n\nROC points: `roc.csv`; per cell: `rejection.csv`.\n");
     }
     Ok((md, cells.into_iter().map(|(c, _)| c).collect()))
+}
+
+/// `x` to `prec` decimals, or a dash for a figure that does not exist (NaN: no
+/// confuser images), where `{:.4}` would print "NaN" into a report table.
+fn or_dash(x: f64, prec: usize) -> String {
+    if x.is_nan() {
+        "–".to_string()
+    } else {
+        format!("{x:.prec$}")
+    }
 }
