@@ -255,6 +255,21 @@ fn negative_values_confusers_and_sa_reach_their_own_checks() {
             ],
             vec!["--confuser van.obj", "NAME=FILE"],
         ),
+        // SAR images are not autofocused: refused before any output folder.
+        (
+            vec![
+                "eval",
+                "--pack",
+                p,
+                "--test-source",
+                "sar",
+                "--autofocus",
+                "pga",
+                "--out",
+                o,
+            ],
+            vec!["--autofocus pga", "SAL tests only"],
+        ),
         // 0 looks was run as 1 and reported as 0.
         (vec!["demo", "--sa", "0", "--out", o], vec!["--sa 0", "1..=100000"]),
     ] {

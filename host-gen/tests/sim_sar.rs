@@ -78,3 +78,25 @@ fn sar_images_have_no_speckle_and_are_reproducible() {
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     assert_eq!(one.install(|| sim.image(look, &SalParams::sar()).unwrap()), a);
 }
+
+#[test]
+fn autofocus_asked_of_a_sar_image_is_an_error_not_dropped() {
+    use host_gen::sim::{Autofocus, SimError};
+    let look = Look::new(40.0, 17.0);
+    let p = SalParams {
+        autofocus: Autofocus::Pga,
+        ..SalParams::sar()
+    };
+    match p.validate(look) {
+        Err(SimError::Params(why)) => assert!(why.contains("autofocus pga") && why.contains("SAL only"), "{why}"),
+        other => panic!("expected a parameter error, got {other:?}"),
+    }
+    let sim = Simulator::new(&host_gen::targets::builtin("sentra").unwrap());
+    assert!(sim.image(look, &p).is_err());
+    // The same request of a SAL image is fine.
+    let sal = SalParams {
+        autofocus: Autofocus::Pga,
+        ..SalParams::sal()
+    };
+    assert!(sal.validate(look).is_ok());
+}

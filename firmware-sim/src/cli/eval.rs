@@ -184,6 +184,13 @@ pub fn run(args: &Args) -> Result<()> {
             args.sa
         )));
     }
+    // Before any work or output folder (the simulator refuses it too, per image).
+    if args.test_source == TestSourceArg::Sar && args.autofocus != Autofocus::None {
+        return Err(Error::Usage(format!(
+            "--autofocus {}: applies to SAL tests only (SAR images are formed by backprojection, without autofocus)",
+            host_gen::provenance::value_name(&args.autofocus)
+        )));
+    }
     if !args.qpe.is_finite() {
         return Err(Error::Usage(format!(
             "--qpe {}: expected a finite phase in radians",

@@ -266,6 +266,12 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             } else {
                 Mode::Sar
             };
+            if mode == Mode::Sar && args.sa != 1 {
+                eprintln!(
+                    "warning: --sa {}: SAR images have no speckle; the templates are the same for any --sa",
+                    args.sa
+                );
+            }
             ImageSource::Simulated(SalParams {
                 sa: args.sa,
                 qpe: args.qpe,

@@ -103,6 +103,12 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         command: "host-gen sal",
         source,
     })?;
+    if p.mode == Mode::Sar && p.sa != 1 {
+        eprintln!(
+            "warning: --sa {}: SAR images have no speckle; the image is the same for any --sa",
+            p.sa
+        );
+    }
     let mesh = args.source.load()?;
     let label = args.source.display_name();
     let t0 = std::time::Instant::now();

@@ -228,6 +228,13 @@ impl SalParams {
         if !self.qpe.is_finite() {
             return bad(format!("qpe {}: expected a finite phase in radians", self.qpe));
         }
+        // SAR images are formed without autofocus: asked for, it would be dropped silently.
+        if self.mode == Mode::Sar && self.autofocus != Autofocus::None {
+            return bad(format!(
+                "autofocus {} applies to SAL only: SAR images are formed by backprojection, without autofocus",
+                crate::provenance::value_name(&self.autofocus)
+            ));
+        }
         if self.autofocus != Autofocus::None && g.cols < 3 {
             return bad(format!(
                 "autofocus {} on {} slow-time samples: expected at least 3",
