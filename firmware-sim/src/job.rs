@@ -692,8 +692,9 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
     // unit writes at least one record, so a missing unit is a missing shard.
     if let Some(missing) = (0..meta.units).find(|u| !by_unit.contains_key(u)) {
         return Err(Error::Merge(format!(
-            "merge: unit {missing} of {} is missing (a shard did not finish?)",
-            meta.units
+            "merge: unit {missing} of {} is missing (a shard did not finish?){}",
+            meta.units,
+            missing_shards(&files)
         )));
     }
     let rows: Vec<Row> = by_unit.into_values().flatten().collect();
@@ -707,6 +708,47 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
         csv,
         dir: out.to_path_buf(),
     })
+}
+
+/// Which shards of the job have no partial among `files`, when every partial is
+/// named `partial-i-of-N.csv` with one `N`: "; no partial for shards 0, 3 (2 of 4)", so
+/// that the array tasks to run again can be read off. Empty otherwise.
+fn missing_shards(files: &[PathBuf]) -> String {
+    let shard_of = |f: &PathBuf| {
+        let name = f.file_name()?.to_str()?;
+        let (i, n) = name
+            .strip_prefix("partial-")?
+            .strip_suffix(".csv")?
+            .split_once("-of-")?;
+        Some((i.parse::<usize>().ok()?, n.parse::<usize>().ok()?))
+    };
+    let Some(shards) = files.iter().map(shard_of).collect::<Option<Vec<_>>>() else {
+        return String::new();
+    };
+    let Some(&(_, count)) = shards.first() else {
+        return String::new();
+    };
+    if count > 1_000_000 || shards.iter().any(|&(i, n)| n != count || i >= n) {
+        return String::new();
+    }
+    let mut have = vec![false; count];
+    for &(i, _) in &shards {
+        have[i] = true;
+    }
+    let missing: Vec<usize> = (0..count).filter(|&i| !have[i]).collect();
+    if missing.is_empty() {
+        return String::new();
+    }
+    let mut listed: Vec<String> = missing.iter().take(20).map(usize::to_string).collect();
+    if missing.len() > 20 {
+        listed.push("...".into());
+    }
+    format!(
+        "; no partial for shard{} {} ({} of {count})",
+        if missing.len() == 1 { "" } else { "s" },
+        listed.join(", "),
+        missing.len()
+    )
 }
 
 /// Whether `p` is named as a shard's partial, `partial-*.csv`.

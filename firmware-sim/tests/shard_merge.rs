@@ -48,6 +48,12 @@ fn shards_merge_byte_identical_and_thread_count_free() {
                 .is_none()
         );
     }
+    // Without one shard's folder the merge fails and names that shard (the array task
+    // to run again).
+    let three = [dirs[0].clone(), dirs[2].clone(), dirs[3].clone()];
+    let e = job::merge(&three, &base.join("three")).unwrap_err().to_string();
+    assert!(e.contains("no partial for shard 1 (1 of 4)"), "{e}");
+    assert!(!base.join("three").exists());
     let merged = job::merge(&dirs, &base.join("merged")).unwrap();
     assert_eq!(merged.csv, whole.csv);
     // The reports written from them are identical too.
