@@ -115,6 +115,23 @@ impl Shard {
         format!("partial-{}-of-{}.csv", self.index, self.count)
     }
 
+    /// The shard whose [`Shard::partial_name`] is `name`, if it is one (`i < N`).
+    ///
+    /// ```
+    /// use firmware_sim::job::Shard;
+    /// let s = Shard { index: 2, count: 4 };
+    /// assert_eq!(Shard::from_partial_name(&s.partial_name()), Some(s));
+    /// assert_eq!(Shard::from_partial_name("partial-4-of-4.csv"), None);
+    /// ```
+    pub fn from_partial_name(name: &str) -> Option<Shard> {
+        let (i, n) = name
+            .strip_prefix("partial-")?
+            .strip_suffix(".csv")?
+            .split_once("-of-")?;
+        let (index, count) = (i.parse().ok()?, n.parse().ok()?);
+        (index < count).then_some(Shard { index, count })
+    }
+
     /// The units of `total` this shard runs.
     pub fn units(&self, total: usize) -> Vec<usize> {
         (self.index..total).step_by(self.count).collect()
@@ -714,26 +731,19 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
 /// named `partial-i-of-N.csv` with one `N`: "; no partial for shards 0, 3 (2 of 4)", so
 /// that the array tasks to run again can be read off. Empty otherwise.
 fn missing_shards(files: &[PathBuf]) -> String {
-    let shard_of = |f: &PathBuf| {
-        let name = f.file_name()?.to_str()?;
-        let (i, n) = name
-            .strip_prefix("partial-")?
-            .strip_suffix(".csv")?
-            .split_once("-of-")?;
-        Some((i.parse::<usize>().ok()?, n.parse::<usize>().ok()?))
-    };
+    let shard_of = |f: &PathBuf| Shard::from_partial_name(f.file_name()?.to_str()?);
     let Some(shards) = files.iter().map(shard_of).collect::<Option<Vec<_>>>() else {
         return String::new();
     };
-    let Some(&(_, count)) = shards.first() else {
+    let Some(count) = shards.first().map(|s| s.count) else {
         return String::new();
     };
-    if count > 1_000_000 || shards.iter().any(|&(i, n)| n != count || i >= n) {
+    if count > 1_000_000 || shards.iter().any(|s| s.count != count) {
         return String::new();
     }
     let mut have = vec![false; count];
-    for &(i, _) in &shards {
-        have[i] = true;
+    for s in &shards {
+        have[s.index] = true;
     }
     let missing: Vec<usize> = (0..count).filter(|&i| !have[i]).collect();
     if missing.is_empty() {
