@@ -37,13 +37,7 @@ pub struct Args {
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let t0 = Instant::now();
-    // As `eval --sa`: the sources would clamp 0 to 1 look while the report said 0.
-    if !(1..=100_000).contains(&args.sa) {
-        return Err(Error::Usage(format!(
-            "--sa {}: expected 1..=100000 speckle looks",
-            args.sa
-        )));
-    }
+    super::check_speckle_looks(args.sa)?;
     let targets = builtin_targets()?;
     let o = StudyOptions {
         full: false,

@@ -178,13 +178,8 @@ pub fn run(args: &Args) -> Result<()> {
         thresholds,
         no_reject: args.no_reject,
     }];
-    if !(1..=100_000).contains(&args.sa) {
-        return Err(Error::Usage(format!(
-            "--sa {}: expected 1..=100000 speckle looks",
-            args.sa
-        )));
-    }
-    // Before any work or output folder (the simulator refuses it too, per image).
+    super::check_speckle_looks(args.sa)?;
+    // Before any work, as `--sa` (the simulator refuses it too, per image).
     if args.test_source == TestSourceArg::Sar && args.autofocus != Autofocus::None {
         return Err(Error::Usage(format!(
             "--autofocus {}: applies to SAL tests only (SAR images are formed by backprojection, without autofocus)",

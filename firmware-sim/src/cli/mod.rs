@@ -17,3 +17,15 @@ pub(crate) fn at_least_one(s: &str) -> Result<usize, String> {
         Err(e) => Err(e.to_string()),
     }
 }
+
+/// `--sa N`'s check, before any work: 1..=100000 speckle looks (the sources would
+/// clamp 0 to 1 look while the report said 0).
+pub(crate) fn check_speckle_looks(sa: usize) -> crate::error::Result<()> {
+    if (1..=100_000).contains(&sa) {
+        Ok(())
+    } else {
+        Err(crate::error::Error::Usage(format!(
+            "--sa {sa}: expected 1..=100000 speckle looks"
+        )))
+    }
+}
