@@ -570,6 +570,9 @@ pub fn run_with<J: Job>(
     progress: bool,
     info: Option<&RunInfo>,
 ) -> Result<Option<Finished>> {
+    // A run that fails before it writes anything (a bad look or source parameter met
+    // by the first image) takes back the folder it made: no empty folder is left.
+    let made = !out.exists();
     create_dir(out)?;
     let typed = job.meta();
     // job.json is written from the JSON value, exactly as `merge` writes it back.
@@ -585,7 +588,12 @@ pub fn run_with<J: Job>(
         run: info.cloned(),
     };
     claim_out_dir(out, &meta, info.is_some_and(|i| i.force))?;
-    let rows = run_lines(job, shard, progress)?;
+    let rows = run_lines(job, shard, progress).inspect_err(|_| {
+        if made {
+            // Only an empty folder goes (`remove_dir` leaves any other).
+            let _ = std::fs::remove_dir(out);
+        }
+    })?;
     write_json(&out.join("job.json"), &meta)?;
     let name = if shard.is_all() {
         "results.csv".to_string()

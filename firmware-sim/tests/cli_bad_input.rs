@@ -255,7 +255,12 @@ fn negative_values_confusers_and_sa_reach_their_own_checks() {
             ],
             vec!["--confuser van.obj", "NAME=FILE"],
         ),
-        // SAR images are not autofocused: refused before any output folder.
+        // A bad look is met by the first image: the run takes back the folder it made.
+        (
+            vec!["eval", "--pack", p, "--test-source", "ig", "--el", "-5", "--out", o],
+            vec!["el -5", "(0, 90]"],
+        ),
+        // SAR images are not autofocused: refused before any work.
         (
             vec![
                 "eval",
