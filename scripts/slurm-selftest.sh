@@ -199,15 +199,16 @@ say "merged results.csv ($(wc -l <"$work/whole/results.csv") lines) is byte-iden
 # The unsharded run trained its own packs. Of the tasks, one trained each set of
 # packs into the shared pack cache (the others waited on its lock) and every other
 # task read that set from it.
-trained=$(cat "$work"/log/selftest-study-*.out | sed -n 's/^ *packs \([^:]*\): .* trained into the pack cache.*/\1/p' | sort)
-read_sets=$(cat "$work"/log/selftest-study-*.out | sed -n 's/^ *packs \([^:]*\): .* read from the pack cache.*/\1/p' | sort)
-sets=$(printf '%s\n' "$trained" | sed '/^$/d' | uniq | wc -l)
-if [ "$sets" -gt 0 ]; then
-  [ "$(printf '%s\n' "$trained" | uniq -d | sed '/^$/d' | wc -l)" -eq 0 ] ||
+sets_that() { sed -n "s/^ *packs \([^:]*\): .* $1 the pack cache.*/\1/p" "$work"/log/selftest-study-*.out | sort; }
+trained=$(sets_that "trained into")
+read_sets=$(sets_that "read from")
+if [ -n "$trained" ]; then
+  [ -z "$(printf '%s\n' "$trained" | uniq -d)" ] ||
     die "a set of packs was trained by more than one task (the pack cache's lock): $(printf '%s\n' "$trained" | uniq -c | tr '\n' ';')"
-  [ "$(printf '%s\n' "$read_sets" | sed '/^$/d' | wc -l)" -eq $((sets * (tasks - 1))) ] ||
-    die "expected each of $sets sets of packs read by $((tasks - 1)) tasks, got: $(printf '%s\n' "$read_sets" | uniq -c | tr '\n' ';')"
-  say "each of $sets sets of packs trained by one of $tasks tasks into $work/out/pack-cache and read by the other $((tasks - 1))"
+  expected=$(for s in $trained; do for _ in $(seq $((tasks - 1))); do echo "$s"; done; done | sort)
+  [ "$read_sets" = "$expected" ] ||
+    die "expected each set of packs read by $((tasks - 1)) tasks, got: $(printf '%s\n' "$read_sets" | uniq -c | tr '\n' ';')"
+  say "each of $(printf '%s\n' "$trained" | wc -l) sets of packs trained by one of $tasks tasks into $work/out/pack-cache and read by the other $((tasks - 1))"
 else
   say "the study trains no packs"
 fi
