@@ -205,13 +205,19 @@ impl ClassRecord {
     }
 
     /// A class loaded from `spec`'s file, with the units and axes `report` says it
-    /// was read with (so a facet title's units are recorded as used); hashes the file.
+    /// was read with (so a facet title's units are recorded as used), and the hash of
+    /// the bytes the report says were parsed (the file is hashed again only for a
+    /// report that carries none).
     pub fn from_spec(spec: &MeshSpec, report: &NormalizeReport) -> Result<ClassRecord, crate::Error> {
+        let sha256 = match &report.sha256 {
+            Some(h) => h.clone(),
+            None => sha256_file(&spec.path)?,
+        };
         Ok(ClassRecord {
             name: spec.name.clone(),
             mesh: MeshOrigin::File {
                 file: spec.path.display().to_string(),
-                sha256: sha256_file(&spec.path)?,
+                sha256,
                 units: report.units.name().to_string(),
                 up: report.up.name().to_string(),
                 forward: report.forward.name().to_string(),

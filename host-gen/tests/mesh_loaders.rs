@@ -343,3 +343,230 @@ fn scene_fit_check_names_file_and_extents() {
     assert!(mesh::check_fits_scene(&m, 5.1).is_err());
     assert!(mesh::check_fits_scene(&m, 5.2).is_ok());
 }
+
+/// Sum of the triangles' areas.
+fn area(m: &mesh::Mesh) -> f64 {
+    m.triangles
+        .iter()
+        .map(|&[a, b, c]| {
+            let (a, b, c) = (m.vertices[a as usize], m.vertices[b as usize], m.vertices[c as usize]);
+            0.5 * (b - a).cross(c - a).length()
+        })
+        .sum()
+}
+
+#[test]
+fn obj_text_as_editors_and_exporters_write_it() {
+    let d = scratch("obj_text");
+    let body = "v 9 9 9\nv 0 0 0\nv 4 0 0\nv 0 1 0\nv 0 0 1.5\nf 1 2 3\nf 1 2 4\n";
+    let (plain, _) = load(&write(&d, "plain.obj", body.as_bytes())).unwrap();
+    // A byte-order mark (Notepad, many Windows exporters) used to hide the first
+    // vertex, so every face read the wrong corners.
+    let bom = [b"\xef\xbb\xbf".as_slice(), body.as_bytes()].concat();
+    let (m, r) = load(&write(&d, "bom.obj", &bom)).unwrap();
+    assert_eq!(m.vertices, plain.vertices, "{r}");
+    assert!((r.extents - DVec3::splat(9.0)).abs().max_element() < 1e-12, "{r}");
+    // Classic Mac line ends, a comment after a statement, and a Latin-1 comment.
+    let cr = body.replace('\n', "\r");
+    assert_eq!(
+        load(&write(&d, "cr.obj", cr.as_bytes())).unwrap().0.vertices,
+        plain.vertices
+    );
+    let commented = body.replace("f 1 2 3", "f 1 2 3 # lid");
+    let (m, _) = load(&write(&d, "comment.obj", commented.as_bytes())).unwrap();
+    assert_eq!(m.triangles, plain.triangles);
+    let latin1 = [b"# caf\xe9\n".as_slice(), body.as_bytes()].concat();
+    assert_eq!(
+        load(&write(&d, "latin1.obj", &latin1)).unwrap().0.triangles,
+        plain.triangles
+    );
+    // An OBJ without its extension whose comment says "faceted" is still an OBJ.
+    let sniffed = format!("# Faceted model from CAD\n{body}");
+    assert_eq!(
+        load(&write(&d, "car.mesh", sniffed.as_bytes())).unwrap().0.triangles,
+        plain.triangles
+    );
+    // What tobj would reject without a line gets one here.
+    for (text, want) in [
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt a b\nf 1 2 3\n",
+            "line 4: texture coordinate \"a\" is not a number",
+        ),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0\nf 1 2 3\n",
+            "line 4: `vn` needs 3 numbers, found 2",
+        ),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1/1/1 2 3\n",
+            "line 4: face vertex \"1/1/1/1\" has more than three indices",
+        ),
+        (
+            "v 0 0 1e39\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+            "line 1: vertex coordinate 1e39 is beyond f32's range",
+        ),
+    ] {
+        let e = err_of(&write(&d, "bad.obj", text.as_bytes()));
+        assert!(e.contains(want), "{e}");
+    }
+}
+
+#[test]
+fn obj_faces_that_are_not_convex_keep_their_area() {
+    let d = scratch("obj_concave");
+    // A side panel with a wheel-arch notch (3 m^2), and a five-pointed star: a fan from
+    // the first corner fills in 0.38 m^2 of the notch and most of the star's gaps.
+    let notch = "v 0 0 0\nv 4 0 0\nv 4 0 1\nv 3 0 1\nv 3 0 0.5\nv 1 0 0.5\nv 1 0 1\nv 0 0 1\nf 1 2 3 4 5 6 7 8\n";
+    let (m, r) = load(&write(&d, "notch.obj", notch.as_bytes())).unwrap();
+    assert_eq!(r.triangles_in, 6, "{r}");
+    assert!((area(&m) - 3.0).abs() < 1e-12, "area {}", area(&m));
+    let star: String = (0..10)
+        .map(|k| {
+            let (rad, a) = (
+                if k % 2 == 0 { 1.5 } else { 0.3 },
+                std::f64::consts::PI * k as f64 / 5.0,
+            );
+            format!("v {} {} 0\n", rad * a.cos(), rad * a.sin())
+        })
+        .chain(["f 1 2 3 4 5 6 7 8 9 10\n".to_string()])
+        .collect();
+    let (m, _) = load(&write(&d, "star.obj", star.as_bytes())).unwrap();
+    // Ten triangles (centre, tip, inner corner), each half of 1.5 x 0.3 x sin(36 deg)
+    // (to the f32 that tobj stores).
+    let want = 10.0 * 0.5 * 1.5 * 0.3 * (std::f64::consts::PI / 5.0).sin();
+    assert!((area(&m) - want).abs() < 1e-6, "area {} want {want}", area(&m));
+    // The winding (and so the outward normal) is kept: every triangle faces +z.
+    for &[a, b, c] in &m.triangles {
+        let (a, b, c) = (m.vertices[a as usize], m.vertices[b as usize], m.vertices[c as usize]);
+        assert!((b - a).cross(c - a).z > 0.0);
+    }
+    // A convex face is tobj's fan, as before: corners (1 2 3), (1 3 4), (1 4 5).
+    let convex = "v 0 0 0\nv 2 0 0\nv 3 1 0\nv 1 2 0\nv -1 1 0\nf 1 2 3 4 5\n";
+    let (m, _) = load(&write(&d, "convex.obj", convex.as_bytes())).unwrap();
+    assert_eq!(m.triangles, [[0, 1, 2], [0, 2, 3], [0, 3, 4]]);
+}
+
+#[test]
+fn obj_far_from_the_origin_keeps_its_shape() {
+    // A geo-referenced export: the same sedan 10^6 m east and north. tobj's f32 would
+    // round its coordinates to 6 cm and drop a seventh of its triangles as degenerate.
+    let Some(dir) = std::env::var_os("SALATR_MESHES").map(PathBuf::from) else {
+        eprintln!("SALATR_MESHES not set: using a small fixture only");
+        return;
+    };
+    let d = scratch("obj_far");
+    let text = std::fs::read_to_string(dir.join("kenney_sedan.obj")).unwrap();
+    let moved: String = text
+        .lines()
+        .map(|l| match l.split_whitespace().collect::<Vec<_>>().as_slice() {
+            ["v", x, y, z, ..] => {
+                let p: Vec<f64> = [x, y, z].iter().map(|w| w.parse().unwrap()).collect();
+                format!("v {} {} {}\n", p[0] + 1e6, p[1], p[2] + 1e6)
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    let opts = NormalizeOptions {
+        units: Units::M,
+        up: UpAxis::Y,
+        forward: Forward::Z,
+    };
+    let (a, ra) = mesh::load_file(&dir.join("kenney_sedan.obj"), &opts).unwrap();
+    let (b, rb) = mesh::load_file(&write(&d, "far.obj", moved.as_bytes()), &opts).unwrap();
+    assert_eq!(ra.degenerate_dropped, rb.degenerate_dropped, "{ra}\n{rb}");
+    assert_eq!(a.triangles, b.triangles);
+    let worst = a
+        .vertices
+        .iter()
+        .zip(&b.vertices)
+        .map(|(p, q)| (*p - *q).abs().max_element())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "vertices moved by up to {worst} m");
+}
+
+#[test]
+fn stl_with_several_solids_a_bom_or_a_tab_reads_them_all() {
+    let d = scratch("stl_solids");
+    let facet = |z: f64| {
+        format!("facet normal 0 0 1\nouter loop\nvertex 0 0 {z}\nvertex 2 0 {z}\nvertex 2 1 {z}\nendloop\nendfacet\n")
+    };
+    let two = format!(
+        "solid a\n{}endsolid a\nsolid\n{}{}endsolid\n",
+        facet(0.0),
+        facet(1.0),
+        facet(2.0)
+    );
+    let (m, r) = load(&write(&d, "two.stl", two.as_bytes())).unwrap();
+    assert_eq!(r.triangles_in, 3, "{r}");
+    assert_eq!(m.groups, ["a", "two-2"]);
+    assert_eq!(m.tri_group, [0, 1, 1]);
+    // One solid keeps the group named after the file, whatever the separator.
+    let one = format!("\u{feff}solid\tpart\n{}endsolid part\n", facet(0.0));
+    let (m, r) = load(&write(&d, "one.stl", one.as_bytes())).unwrap();
+    assert_eq!(
+        (r.triangles_in, m.groups.as_slice()),
+        (1, ["one".to_string()].as_slice())
+    );
+    let e = err_of(&write(&d, "junk.stl", format!("{two}trailing words\n").as_bytes()));
+    assert!(e.contains("line 26: expected `solid`"), "{e}");
+    // A binary file that starts its header with "solid" (SolidWorks) and is cut short.
+    let mut bin = binary_stl(&tetra());
+    bin[..5].copy_from_slice(b"solid");
+    bin.truncate(bin.len() - 20);
+    let e = err_of(&write(&d, "cut.stl", &bin));
+    assert!(e.contains("binary STL") && e.contains("truncated?"), "{e}");
+}
+
+#[test]
+fn size_limit_after_scale_and_over_every_vertex() {
+    let d = scratch("size_limit");
+    // The file is in mm but says nothing; scale=0.001 brings it within the limit.
+    let big = "v 0 0 0\nv 4500 0 0\nv 4500 1800 0\nv 0 1800 1400\nf 1 2 3\nf 1 3 4\n";
+    let p = write(&d, "mm.obj", big.as_bytes());
+    let e = err_of(&p);
+    assert!(e.contains("larger than 1000 m"), "{e}");
+    let spec = mesh::spec::parse(&format!("car={},scale=0.001", p.display())).unwrap();
+    let (_, r) = spec.load(&NormalizeOptions::default()).unwrap();
+    assert!(
+        (r.extents - DVec3::new(4.5, 1.8, 1.4)).abs().max_element() < 1e-9,
+        "{r}"
+    );
+    // And a scale can still take a mesh beyond it.
+    let spec = mesh::spec::parse(&format!("car={},scale=1", p.display())).unwrap();
+    assert!(spec.load(&NormalizeOptions::default()).is_err());
+    // A file in metres read as millimetres: too small for any vehicle, and said so.
+    let small = "v 0 0 0\nv 4.5 0 0\nv 4.5 1.8 0\nv 0 1.8 1.4\nf 1 2 3\nf 1 3 4\n";
+    let p = write(&d, "m.obj", small.as_bytes());
+    let spec = mesh::spec::parse(&format!("car={},units=mm", p.display())).unwrap();
+    let (_, r) = spec.load(&NormalizeOptions::default()).unwrap();
+    let w = r.size_warning().expect("a 4.5 mm car is worth a warning");
+    assert!(
+        w.contains("0.005 m across after units mm") && w.contains("wrong units?"),
+        "{w}"
+    );
+    assert_eq!(load(&p).unwrap().1.size_warning(), None);
+    // One corrupted coordinate turns its triangles into needles: that is an error,
+    // not two triangles dropped as degenerate and a plausible mesh left behind.
+    let wild = "v 0 0 0\nv 4 0 0\nv 4 2 0\nv 0 2 1e10\nv 0 2 1\nf 1 2 3\nf 1 3 4\nf 1 3 5\n";
+    let e = err_of(&write(&d, "wild.obj", wild.as_bytes()));
+    assert!(e.contains("larger than 1000 m") && e.contains("stray vertex"), "{e}");
+}
+
+#[test]
+fn the_report_hashes_the_bytes_it_parsed() {
+    let d = scratch("hash");
+    let p = write(&d, "t.obj", b"v 0 0 0\nv 4 0 0\nv 0 2 0\nf 1 2 3\n");
+    let bytes = std::fs::read(&p).unwrap();
+    let spec = mesh::spec::parse(&format!("t={}", p.display())).unwrap();
+    let (_, r) = spec.load(&NormalizeOptions::default()).unwrap();
+    assert_eq!(
+        r.sha256.as_deref(),
+        Some(host_gen::provenance::sha256_hex(&bytes).as_str())
+    );
+    // The file changing after the load does not change what the provenance records.
+    std::fs::write(&p, b"v 0 0 0\nv 5 0 0\nv 0 2 0\nf 1 2 3\n").unwrap();
+    let rec = host_gen::provenance::ClassRecord::from_spec(&spec, &r).unwrap();
+    let host_gen::provenance::MeshOrigin::File { sha256, .. } = rec.mesh else {
+        panic!("not a file record");
+    };
+    assert_eq!(sha256, host_gen::provenance::sha256_hex(&bytes));
+}

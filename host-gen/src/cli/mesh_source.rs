@@ -119,6 +119,9 @@ pub fn load_class(
 /// that says which key would fix it, to stderr.
 pub fn print_report(report: &NormalizeReport) {
     eprintln!("{report}");
+    if let Some(w) = report.size_warning() {
+        eprintln!("warning: {w}");
+    }
     if let Some(w) = report.orientation_warning() {
         eprintln!("warning: {w}");
     }

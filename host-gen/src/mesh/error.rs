@@ -74,6 +74,8 @@ pub enum MeshError {
         extents: DVec3,
         /// The limit, metres.
         limit_m: f64,
+        /// Where the units came from ("--units", "file title", "built-in").
+        units_source: &'static str,
     },
     /// The target does not fit into the imaged scene.
     LargerThanScene {
@@ -140,11 +142,26 @@ impl fmt::Display for MeshError {
                 f,
                 "{file}: no triangles left ({read} read, {degenerate} degenerate dropped)"
             ),
-            MeshError::TooLarge { file, extents, limit_m } => write!(
-                f,
-                "{file}: mesh is {:.1} x {:.1} x {:.1} m, larger than {limit_m} m: wrong --units?",
-                extents.x, extents.y, extents.z
-            ),
+            MeshError::TooLarge {
+                file,
+                extents,
+                limit_m,
+                units_source,
+            } => {
+                write!(
+                    f,
+                    "{file}: mesh is {:.1} x {:.1} x {:.1} m, larger than {limit_m} m: ",
+                    extents.x, extents.y, extents.z
+                )?;
+                if *units_source == "file title" {
+                    write!(
+                        f,
+                        "its title names the wrong units? (scale=S in the mesh spec rescales it)"
+                    )
+                } else {
+                    write!(f, "wrong --units (or units= in the mesh spec), or a stray vertex?")
+                }
+            }
             MeshError::LargerThanScene { file, extents, scene_m } => write!(
                 f,
                 "{file}: target {:.2} x {:.2} x {:.2} m (footprint diagonal {:.2} m) is larger than the {scene_m} m scene",

@@ -21,6 +21,7 @@ pub mod stl;
 pub use error::MeshError;
 pub use normalize::{
     Forward, MAX_EXTENT_M, NormalizeOptions, NormalizeReport, Units, UpAxis, check_fits_scene, normalize,
+    normalize_scaled,
 };
 
 /// A triangle mesh in the target frame.
@@ -107,16 +108,19 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
     if stl::looks_binary(bytes) || stl::looks_ascii(bytes) {
         return Some(Format::Stl);
     }
-    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(4096)]);
-    let first = head.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
-    if first.to_ascii_uppercase().contains("FACET") {
-        return Some(Format::Facet);
-    }
+    // OBJ statements first: an OBJ whose first comment says "faceted" is no facet file.
+    // The head is long enough for the comment blocks exporters write.
+    let text = strip_bom(bytes);
+    let head = String::from_utf8_lossy(&text[..text.len().min(65536)]);
     let obj_like = head.lines().any(|l| {
         let l = l.trim_start();
         l.starts_with("v ") || l.starts_with("f ") || l.starts_with("g ") || l.starts_with("o ")
     });
-    obj_like.then_some(Format::Obj)
+    if obj_like {
+        return Some(Format::Obj);
+    }
+    let first = head.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
+    first.to_ascii_uppercase().contains("FACET").then_some(Format::Facet)
 }
 
 /// Reads `path` (any supported format) in file coordinates, with the units the file
@@ -149,31 +153,55 @@ pub fn load_raw_bytes(bytes: &[u8], path: &Path) -> Result<(Mesh, Option<Units>)
 }
 
 /// Loads `path` and normalises it into the target frame. A facet file whose title
-/// names its units overrides `opts.units`.
+/// names its units overrides `opts.units`. The report carries the SHA-256 of the
+/// bytes parsed.
 pub fn load_file(path: &Path, opts: &NormalizeOptions) -> Result<(Mesh, NormalizeReport), MeshError> {
-    let (mesh, file_units) = load_raw(path)?;
+    load_file_scaled(path, opts, 1.0)
+}
+
+/// [`load_file`] for a mesh the caller then scales by `scale` (a SPEC's `scale=`):
+/// the size limit applies after the scale ([`normalize_scaled`]).
+pub fn load_file_scaled(
+    path: &Path,
+    opts: &NormalizeOptions,
+    scale: f64,
+) -> Result<(Mesh, NormalizeReport), MeshError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| MeshError::Io {
+        file,
+        message: e.to_string(),
+    })?;
+    let (mesh, file_units) = load_raw_bytes(&bytes, path)?;
     let (opts, source) = match file_units {
         Some(units) => (NormalizeOptions { units, ..*opts }, "file title"),
         None => (*opts, "--units"),
     };
-    normalize(mesh, &opts, source)
+    let (mesh, mut report) = normalize_scaled(mesh, &opts, source, scale)?;
+    report.sha256 = Some(crate::provenance::sha256_hex(&bytes));
+    Ok((mesh, report))
 }
 
 fn is_binary(bytes: &[u8]) -> bool {
     bytes.iter().take(4096).any(|&b| b == 0) || std::str::from_utf8(bytes).is_err()
 }
 
-/// The bytes as text, or a [`MeshError::Binary`] saying where the binary data starts.
-pub(crate) fn text_of<'a>(bytes: &'a [u8], file: &str, format: &str) -> Result<&'a str, MeshError> {
-    let bad = |at: usize| {
+/// The bytes as text without a leading UTF-8 byte-order mark (Windows editors and
+/// exporters write one), or a [`MeshError::Binary`] saying where a NUL byte is. Bytes
+/// that are not UTF-8 (a Latin-1 `é` in a comment or a group name) become U+FFFD:
+/// the formats' own syntax is ASCII, so nothing salatr reads changes.
+pub(crate) fn text_of<'a>(bytes: &'a [u8], file: &str, format: &str) -> Result<std::borrow::Cow<'a, str>, MeshError> {
+    if let Some(at) = bytes.iter().position(|&b| b == 0) {
         let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
-        MeshError::Binary {
+        return Err(MeshError::Binary {
             file: file.to_string(),
             detail: format!("line {line}: binary data (byte {at}) in what should be a text {format} file"),
-        }
-    };
-    if let Some(at) = bytes.iter().position(|&b| b == 0) {
-        return Err(bad(at));
+        });
     }
-    std::str::from_utf8(bytes).map_err(|e| bad(e.valid_up_to()))
+    let bytes = strip_bom(bytes);
+    Ok(String::from_utf8_lossy(bytes))
+}
+
+/// `bytes` without a leading UTF-8 byte-order mark.
+pub(crate) fn strip_bom(bytes: &[u8]) -> &[u8] {
+    bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes)
 }

@@ -163,6 +163,10 @@ pub struct NormalizeReport {
     pub up: UpAxis,
     /// File forward axis.
     pub forward: Forward,
+    /// SHA-256 (lowercase hex) of the bytes the mesh was parsed from, when it came
+    /// from a file ([`super::load_file`]): the provenance records what was read, not a
+    /// second read of the path.
+    pub sha256: Option<String>,
 }
 
 impl fmt::Display for NormalizeReport {
@@ -188,6 +192,22 @@ impl fmt::Display for NormalizeReport {
 }
 
 impl NormalizeReport {
+    /// A one-line warning when the mesh is smaller than any vehicle (largest side
+    /// under 0.5 m, less than three 0.2 m pixels of the default image): almost always
+    /// a file in metres read with `units=mm` (or cm, in), whose images come out all
+    /// zero or a few pixels. `None` otherwise.
+    pub fn size_warning(&self) -> Option<String> {
+        let longest = self.extents.max_element();
+        (longest < 0.5).then(|| {
+            format!(
+                "{}: the mesh is only {longest:.3} m across after units {} (from {}): wrong units?",
+                self.file,
+                self.units.name(),
+                self.units_source
+            )
+        })
+    }
+
     /// A one-line warning when the mesh looks mis-oriented for a vehicle: its height
     /// is above its width, or its width above its length, after orientation. It names
     /// the file's longest and shortest axes and the SPEC keys (and flags) that would
@@ -301,6 +321,21 @@ pub fn normalize(
     opts: &NormalizeOptions,
     units_source: &'static str,
 ) -> Result<(Mesh, NormalizeReport), MeshError> {
+    normalize_scaled(mesh, opts, units_source, 1.0)
+}
+
+/// [`normalize`] for a mesh that will then be scaled by `scale` (a SPEC's `scale=`,
+/// applied by the caller): the size limit applies to the scaled mesh, so `scale=` can
+/// bring a file whose units are wrong within it. The limit is checked over every
+/// vertex a triangle refers to, also those of triangles dropped as degenerate: one
+/// corrupted coordinate turns its triangles into needles, which must not pass as
+/// "zero area" and leave a plausible mesh behind.
+pub fn normalize_scaled(
+    mesh: Mesh,
+    opts: &NormalizeOptions,
+    units_source: &'static str,
+    scale: f64,
+) -> Result<(Mesh, NormalizeReport), MeshError> {
     let file = mesh.name.clone();
     let (fw, left, up) = basis(&file, opts.up, opts.forward)?;
     if let Some(i) = mesh.vertices.iter().position(|v| !v.is_finite()) {
@@ -320,6 +355,25 @@ pub fn normalize(
                 vertices: nv,
             });
         }
+    }
+    // The axes are a signed permutation, so the file-frame extents are the target
+    // frame's, reordered.
+    let used: Vec<DVec3> = mesh
+        .triangles
+        .iter()
+        .flatten()
+        .map(|&i| mesh.vertices[i as usize])
+        .collect();
+    let (lo, hi) = bounds_of(&used);
+    let spread = (hi - lo) * (opts.units.scale() * scale);
+    if spread.max_element() > MAX_EXTENT_M || !spread.is_finite() {
+        let extents = DVec3::new(spread.dot(fw.abs()), spread.dot(left.abs()), spread.dot(up.abs()));
+        return Err(MeshError::TooLarge {
+            file,
+            extents,
+            limit_m: MAX_EXTENT_M,
+            units_source,
+        });
     }
 
     // Keep the non-degenerate triangles, then only the vertices they use, in their
@@ -362,13 +416,6 @@ pub fn normalize(
 
     let (lo, hi) = bounds_of(&vertices);
     let extents = hi - lo;
-    if extents.max_element() > MAX_EXTENT_M || !extents.is_finite() {
-        return Err(MeshError::TooLarge {
-            file,
-            extents,
-            limit_m: MAX_EXTENT_M,
-        });
-    }
     let shift = DVec3::new(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y), lo.z);
     for v in &mut vertices {
         *v -= shift;
@@ -397,6 +444,7 @@ pub fn normalize(
         units_source,
         up: opts.up,
         forward: opts.forward,
+        sha256: None,
     };
     let out = Mesh {
         name: mesh.name,

@@ -1,9 +1,11 @@
 //! Wavefront OBJ, through tobj.
 //!
-//! tobj does the parsing (triangulation, single index, negative indices). Its
-//! `LoadError` has no line or path, so the text is first scanned here: `v` lines
-//! whose coordinates are missing, NaN or infinite, and `f` lines that refer to
-//! vertices that do not exist, fail with their line number. All models and groups
+//! tobj does the parsing (fan triangulation, single index, negative indices). Its
+//! `LoadError` has no line or path, so the text is first scanned here ([`prescan`]):
+//! `v`, `vt`, `vn` and `f` lines that tobj would reject, or that refer to vertices
+//! that do not exist, fail with their line number. The scan also hands tobj faces
+//! that are not convex already ear-clipped, and coordinates relative to the mesh's
+//! centre when it lies far from the origin (tobj stores `f32`). All models and groups
 //! are merged into one [`Mesh`]; each triangle keeps its group (`g`/`o`) and
 //! material (`usemtl`) as the group name `group` or `group/material`.
 //!
@@ -28,7 +30,11 @@ pub fn load(path: &std::path::Path) -> Result<Mesh, MeshError> {
 /// Parses OBJ text; `file` names it in errors and becomes the mesh name.
 pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
     let text = text_of(bytes, file, "OBJ")?;
-    let (materials, clean) = prescan(text, file)?;
+    let Prescan {
+        materials,
+        clean,
+        centre,
+    } = prescan(&text, file)?;
     let opts = tobj::LoadOptions {
         single_index: true,
         triangulate: true,
@@ -81,7 +87,7 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
                 let next = mesh.vertices.len() as u32;
                 *weld.entry(key).or_insert_with(|| {
                     mesh.vertices
-                        .push(DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])));
+                        .push(DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) + centre);
                     next
                 })
             })
@@ -105,35 +111,65 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
     Ok(mesh)
 }
 
-/// Checks `v` and `f` lines with line numbers. Returns the `usemtl` names in order of
-/// first use, and the text for tobj with every `v` line cut to its three coordinates:
-/// tobj rejects a file in which only some `v` lines carry a colour, and salatr has no
-/// use for vertex colours.
+/// Lines of `text` as an editor counts them: split at `\n`, `\r\n` or a lone `\r`
+/// (classic Mac OS files, which `str::lines` would read as one line).
+fn text_lines(text: &str) -> impl Iterator<Item = &str> {
+    text.split_terminator('\n')
+        .flat_map(|l| l.strip_suffix('\r').unwrap_or(l).split('\r'))
+}
+
+/// A line without its `#` comment (OBJ comments run to the end of the line, also
+/// after a statement), trimmed.
+fn uncommented(raw: &str) -> &str {
+    raw.split('#').next().unwrap_or("").trim()
+}
+
+/// Above this many corners a face that is not convex is refused rather than cut
+/// into triangles (ear clipping is quadratic to cubic in the corners).
+const MAX_CLIPPED_CORNERS: usize = 256;
+
+/// What [`prescan`] hands on: the `usemtl` names in order of first use, the text for
+/// tobj, and the point subtracted from every vertex in that text (to be added back).
+struct Prescan {
+    materials: Vec<String>,
+    clean: String,
+    centre: DVec3,
+}
+
+/// Checks `v`, `vt`, `vn` and `f` lines with line numbers and returns the text for
+/// tobj ([`Prescan`]):
+/// - every line without its comment (tobj rejects `f 1 2 3 # lid`), at `\n` line ends;
+/// - every `v` line cut to its three coordinates: tobj rejects a file in which only
+///   some `v` lines carry a colour, and salatr has no use for vertex colours;
+/// - coordinates relative to the bounding box's centre when the box lies farther from
+///   the origin than its own size (a geo-referenced export): tobj stores `f32`, which
+///   at 10^6 m from the origin rounds to 6 cm; relative to the centre it keeps
+///   `6e-8` of the mesh's size. Other files keep their coordinates as written.
+/// - faces of more than three corners that are not convex cut into triangles by ear
+///   clipping (in the plane of their Newell normal, keeping their winding); tobj
+///   would fan them from the first corner, which fills in a notch. Convex faces are
+///   left to tobj's fan, which is right for them.
 ///
 /// A face's texture-coordinate and normal indices (`v/vt/vn`) are checked as its
 /// vertex indices are, against the `vt` and `vn` lines, when the file has any (tobj
 /// ignores them otherwise): tobj multiplies them unchecked, so an index near
 /// `isize::MAX` (or a negative one beyond the lines before it) overflowed there.
-fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
+fn prescan(text: &str, file: &str) -> Result<Prescan, MeshError> {
     let syntax = |line: usize, message: String| MeshError::Syntax {
         file: file.to_string(),
         line,
         message,
     };
-    let mut nv: i64 = 0;
-    let mut materials: Vec<String> = Vec::new();
-    // Face references are checked against the final vertex count (tobj resolves them
-    // after reading the whole file), negative ones against the count so far.
-    let mut pending: Vec<(usize, i64)> = Vec::new();
-    // The same for texture-coordinate (0) and normal (1) indices: (line, index, lines
-    // of that kind so far), and the number of `vt` and `vn` lines.
-    let mut pending_tn: [Vec<(usize, i64, i64)>; 2] = [Vec::new(), Vec::new()];
+    let number = |line: usize, w: &str, what: &str| {
+        w.parse::<f64>()
+            .map_err(|_| syntax(line, format!("{what} {w:?} is not a number")))
+    };
+    // First pass: the vertices (faces may refer forward), `vt` and `vn` lines.
+    let mut pos: Vec<DVec3> = Vec::new();
     let mut n_tn: [i64; 2] = [0, 0];
-    let mut clean = String::with_capacity(text.len());
-    for (i, raw) in text.lines().enumerate() {
+    for (i, raw) in text_lines(text).enumerate() {
         let line_no = i + 1;
-        let line = raw.split('#').next().unwrap_or("").trim();
-        let mut words = line.split_whitespace();
+        let mut words = uncommented(raw).split_whitespace();
         match words.next() {
             Some("v") => {
                 let nums: Vec<&str> = words.collect();
@@ -143,20 +179,70 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
                         format!("vertex needs 3 coordinates, found {}", nums.len()),
                     ));
                 }
-                for w in &nums[..3] {
-                    let x: f64 = w
-                        .parse()
-                        .map_err(|_| syntax(line_no, format!("vertex coordinate {w:?} is not a number")))?;
-                    if !x.is_finite() || x.abs() > f64::from(f32::MAX) {
+                let mut p = [0.0; 3];
+                for (x, w) in p.iter_mut().zip(&nums[..3]) {
+                    *x = number(line_no, w, "vertex coordinate")?;
+                    if !x.is_finite() {
                         return Err(MeshError::NonFinite {
                             file: file.to_string(),
                             at: format!("line {line_no}"),
                         });
                     }
+                    if x.abs() > f64::from(f32::MAX) {
+                        return Err(syntax(
+                            line_no,
+                            format!("vertex coordinate {w} is beyond f32's range (3.4e38)"),
+                        ));
+                    }
                 }
-                nv += 1;
-                clean.push_str("v ");
-                clean.push_str(&nums[..3].join(" "));
+                pos.push(DVec3::from_array(p));
+            }
+            Some(kind @ ("vt" | "vn")) => {
+                let (k, need, what) = if kind == "vt" {
+                    (0, 2, "texture coordinate")
+                } else {
+                    (1, 3, "normal")
+                };
+                let nums: Vec<&str> = words.take(need).collect();
+                if nums.len() < need {
+                    return Err(syntax(
+                        line_no,
+                        format!("`{kind}` needs {need} numbers, found {}", nums.len()),
+                    ));
+                }
+                for w in nums {
+                    number(line_no, w, what)?;
+                }
+                n_tn[k] += 1;
+            }
+            _ => {}
+        }
+    }
+    let nv = pos.len() as i64;
+    let centre = far_centre(&pos);
+    // Second pass: faces, materials, and the text for tobj.
+    let mut materials: Vec<String> = Vec::new();
+    let mut pending_tn: [Vec<(usize, i64, i64)>; 2] = [Vec::new(), Vec::new()];
+    let mut nv_so_far: i64 = 0;
+    let mut tn_so_far: [i64; 2] = [0, 0];
+    let mut clean = String::with_capacity(text.len());
+    let mut next_v = 0usize;
+    for (i, raw) in text_lines(text).enumerate() {
+        let line_no = i + 1;
+        let line = uncommented(raw);
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => {
+                let p = pos.get(next_v).copied().unwrap_or_default() - centre;
+                next_v += 1;
+                nv_so_far += 1;
+                if centre == DVec3::ZERO {
+                    let nums: Vec<&str> = words.take(3).collect();
+                    clean.push_str("v ");
+                    clean.push_str(&nums.join(" "));
+                } else {
+                    clean.push_str(&format!("v {} {} {}", p.x, p.y, p.z));
+                }
                 clean.push('\n');
                 continue;
             }
@@ -168,36 +254,50 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
                         format!("face needs at least 3 vertices, found {}", refs.len()),
                     ));
                 }
-                for r in refs {
+                let mut corners = Vec::with_capacity(refs.len());
+                for r in &refs {
                     let mut parts = r.split('/');
                     let v = parts.next().unwrap_or("");
                     let idx: i64 = v
                         .parse()
                         .map_err(|_| syntax(line_no, format!("face vertex {r:?} is not an index")))?;
-                    for (kind, part) in parts.take(2).enumerate() {
+                    for (kind, part) in parts.by_ref().take(2).enumerate() {
                         if part.is_empty() {
                             continue;
                         }
                         let k: i64 = part
                             .parse()
                             .map_err(|_| syntax(line_no, format!("face vertex {r:?} is not an index")))?;
-                        pending_tn[kind].push((line_no, k, n_tn[kind]));
+                        pending_tn[kind].push((line_no, k, tn_so_far[kind]));
                     }
-                    if idx == 0 || (idx < 0 && nv + idx < 0) {
+                    if parts.next().is_some() {
+                        return Err(syntax(
+                            line_no,
+                            format!("face vertex {r:?} has more than three indices (v/vt/vn)"),
+                        ));
+                    }
+                    let at = if idx > 0 { idx - 1 } else { nv_so_far + idx };
+                    if idx == 0 || at < 0 || at >= nv {
                         return Err(MeshError::IndexOutOfRange {
                             file: file.to_string(),
                             at: format!("line {line_no}"),
                             index: idx,
-                            vertices: nv as usize,
+                            vertices: if idx < 0 { nv_so_far as usize } else { nv as usize },
                         });
                     }
-                    if idx > 0 {
-                        pending.push((line_no, idx));
+                    corners.push(pos[at as usize]);
+                }
+                if refs.len() > 3
+                    && let Some(tris) = clip_if_concave(&corners, file, line_no)?
+                {
+                    for [a, b, c] in tris {
+                        clean.push_str(&format!("f {} {} {}\n", refs[a], refs[b], refs[c]));
                     }
+                    continue;
                 }
             }
-            Some("vt") => n_tn[0] += 1,
-            Some("vn") => n_tn[1] += 1,
+            Some("vt") => tn_so_far[0] += 1,
+            Some("vn") => tn_so_far[1] += 1,
             Some("usemtl") => {
                 let name = line
                     .split_once(char::is_whitespace)
@@ -212,16 +312,8 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
             }
             _ => {}
         }
-        clean.push_str(raw);
+        clean.push_str(line);
         clean.push('\n');
-    }
-    if let Some(&(line_no, idx)) = pending.iter().find(|(_, idx)| *idx > nv) {
-        return Err(MeshError::IndexOutOfRange {
-            file: file.to_string(),
-            at: format!("line {line_no}"),
-            index: idx,
-            vertices: nv as usize,
-        });
     }
     for (kind, (refs, &n)) in pending_tn.iter().zip(&n_tn).enumerate() {
         if n == 0 {
@@ -240,7 +332,124 @@ fn prescan(text: &str, file: &str) -> Result<(Vec<String>, String), MeshError> {
             return Err(syntax(line_no, format!("face {name} index {k} out of range ({have})")));
         }
     }
-    Ok((materials, clean))
+    Ok(Prescan {
+        materials,
+        clean,
+        centre,
+    })
+}
+/// The centre of `pos`'s bounding box when the box lies farther from the origin than
+/// its own largest side (then `f32` coordinates would lose more than `6e-8` of the
+/// mesh's size), else zero (the coordinates go to tobj as written).
+fn far_centre(pos: &[DVec3]) -> DVec3 {
+    let Some(&first) = pos.first() else {
+        return DVec3::ZERO;
+    };
+    let (lo, hi) = pos.iter().fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let centre = 0.5 * (lo + hi);
+    if centre.abs().max_element() > (hi - lo).max_element() && centre.is_finite() {
+        centre
+    } else {
+        DVec3::ZERO
+    }
+}
+
+/// A polygon's triangles as corner triples, by ear clipping in the plane of its Newell
+/// normal, or `None` when it is convex (or has no area: tobj's fan is right for it,
+/// and degenerate triangles are dropped later). The triangles keep the polygon's
+/// winding. A polygon that is not simple (no ear can be cut) also gets `None`: there
+/// is no right answer for it, and the fan is what every OBJ reader does.
+fn clip_if_concave(p: &[DVec3], file: &str, line: usize) -> Result<Option<Vec<[usize; 3]>>, MeshError> {
+    let n = p.len();
+    let normal = (0..n).fold(DVec3::ZERO, |acc, i| {
+        let (a, b) = (p[i], p[(i + 1) % n]);
+        acc + DVec3::new(
+            (a.y - b.y) * (a.z + b.z),
+            (a.z - b.z) * (a.x + b.x),
+            (a.x - b.x) * (a.y + b.y),
+        )
+    });
+    if normal.length_squared() <= 0.0 || !normal.is_finite() {
+        return Ok(None);
+    }
+    // Drop the normal's largest axis; swap the other two if that axis points down, so
+    // the polygon runs counter-clockwise in the plane.
+    let ax = normal.abs().max_position();
+    let (u, w) = [(1, 2), (2, 0), (0, 1)][ax];
+    let q: Vec<(f64, f64)> = if normal[ax] > 0.0 {
+        p.iter().map(|v| (v[u], v[w])).collect()
+    } else {
+        p.iter().map(|v| (v[w], v[u])).collect()
+    };
+    let cross = |a: (f64, f64), b: (f64, f64), c: (f64, f64)| (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
+    // Convex: no right turn, and the edges turn once around (a star's turn twice).
+    let turns: Vec<f64> = (0..n)
+        .map(|i| cross(q[(i + n - 1) % n], q[i], q[(i + 1) % n]))
+        .collect();
+    let scale = q
+        .iter()
+        .map(|&(x, y)| x.abs().max(y.abs()))
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE);
+    let tol = 1e-12 * scale * scale;
+    if turns.iter().all(|&t| t >= -tol) {
+        let heading = |i: usize| {
+            let (a, b) = (q[i], q[(i + 1) % n]);
+            (b.1 - a.1).atan2(b.0 - a.0)
+        };
+        let total: f64 = (0..n)
+            .map(|i| {
+                let d = heading((i + 1) % n) - heading(i);
+                (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+            })
+            .sum();
+        if total < 3.0 * std::f64::consts::PI {
+            return Ok(None);
+        }
+    }
+    if n > MAX_CLIPPED_CORNERS {
+        return Err(MeshError::Syntax {
+            file: file.to_string(),
+            line,
+            message: format!(
+                "a face of {n} corners that is not convex (more than {MAX_CLIPPED_CORNERS}): triangulate it when exporting"
+            ),
+        });
+    }
+    let inside = |a: (f64, f64), b: (f64, f64), c: (f64, f64), x: (f64, f64)| {
+        cross(a, b, x) >= 0.0 && cross(b, c, x) >= 0.0 && cross(c, a, x) >= 0.0
+    };
+    let mut left: Vec<usize> = (0..n).collect();
+    let mut tris = Vec::with_capacity(n - 2);
+    // The search for the next ear starts beside the last one cut, where a new ear
+    // usually is (a spiral has ears only at its ends): quadratic in the corners
+    // rather than cubic.
+    let mut last = 0;
+    while left.len() > 3 {
+        let m = left.len();
+        let from = last.min(m - 1);
+        let ear = (from..m).chain(0..from).find(|&i| {
+            let (a, b, c) = (left[(i + m - 1) % m], left[i], left[(i + 1) % m]);
+            cross(q[a], q[b], q[c]) > 0.0
+                && left.iter().all(|&o| {
+                    o == a
+                        || o == b
+                        || o == c
+                        || q[o] == q[a]
+                        || q[o] == q[b]
+                        || q[o] == q[c]
+                        || !inside(q[a], q[b], q[c], q[o])
+                })
+        });
+        let Some(i) = ear else {
+            return Ok(None);
+        };
+        tris.push([left[(i + m - 1) % m], left[i], left[(i + 1) % m]]);
+        left.remove(i);
+        last = i.saturating_sub(1);
+    }
+    tris.push([left[0], left[1], left[2]]);
+    Ok(Some(tris))
 }
 
 /// Writes `mesh` as OBJ text with one `g` per group. Coordinates use Rust's shortest

@@ -156,8 +156,8 @@ impl MeshSpec {
     /// Loads the mesh in the target frame (`defaults` for the keys not given), named
     /// after the file, and applies the scale factor.
     pub fn load(&self, defaults: &NormalizeOptions) -> Result<(Mesh, NormalizeReport), MeshError> {
-        let (mut mesh, mut report) = super::load_file(&self.path, &self.options(defaults))?;
         let s = self.scale_factor();
+        let (mut mesh, mut report) = super::load_file_scaled(&self.path, &self.options(defaults), s)?;
         if s != 1.0 {
             // The frame's origin (footprint centre, floor) is fixed by a uniform scale.
             for v in &mut mesh.vertices {
@@ -165,13 +165,6 @@ impl MeshSpec {
             }
             report.extents *= s;
             report.scale *= s;
-            if report.extents.max_element() > super::MAX_EXTENT_M || !report.extents.is_finite() {
-                return Err(MeshError::TooLarge {
-                    file: report.file,
-                    extents: report.extents,
-                    limit_m: super::MAX_EXTENT_M,
-                });
-            }
         }
         Ok((mesh, report))
     }
@@ -288,9 +281,21 @@ impl FromStr for MeshSpec {
 /// [`KEYS`].
 pub fn parse_manifest(text: &str, path: &Path) -> Result<Vec<MeshSpec>, MeshSpecError> {
     let file = path.display().to_string();
-    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| MeshSpecError {
-        origin: file.clone(),
-        problem: format!("not TOML: {}", e.message()),
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        // The line (and the key's text) the parser stopped at, as an editor counts it.
+        let at = e.span().map_or(String::new(), |span| {
+            let start = span.start.min(text.len());
+            let line = text.as_bytes()[..start].iter().filter(|&&b| b == b'\n').count() + 1;
+            let what = text.get(span).map(str::trim).filter(|w| !w.is_empty() && w.len() <= 40);
+            match what {
+                Some(w) => format!("line {line} ({w}): "),
+                None => format!("line {line}: "),
+            }
+        });
+        MeshSpecError {
+            origin: file.clone(),
+            problem: format!("{at}not TOML: {}", e.message().trim()),
+        }
     })?;
     let base = path.parent().unwrap_or(Path::new(""));
     let mut out = Vec::new();
@@ -353,7 +358,18 @@ pub fn read_manifest(path: &Path) -> Result<Vec<MeshSpec>, MeshSpecError> {
         origin: path.display().to_string(),
         problem: format!("cannot read: {e}"),
     })?;
-    parse_manifest(&text, path)
+    let specs = parse_manifest(&text, path)?;
+    // A missing mesh is the manifest's fault: say so here, with the class, rather than
+    // later as a bare path that does not say where it came from.
+    for s in &specs {
+        if let Err(e) = std::fs::metadata(&s.path) {
+            return Err(MeshSpecError {
+                origin: format!("{}: class {}", path.display(), s.name),
+                problem: format!("file {}: {e}", s.path.display()),
+            });
+        }
+    }
+    Ok(specs)
 }
 
 /// The classes of a command: the `--mesh` SPECs, then the `--classes` manifests'
@@ -471,12 +487,29 @@ mod tests {
                 "/m/classes.toml: class name \"van\\n\" holds the control",
             ),
             ("", "/m/classes.toml: no classes"),
-            ("[van\n", "/m/classes.toml: not TOML"),
+            ("[van\n", "/m/classes.toml: line 1"),
+            (
+                "[van]\nfile = \"v.obj\"\n\n[van]\nfile = \"w.obj\"\n",
+                "/m/classes.toml: line 4 (van): not TOML: duplicate key",
+            ),
         ] {
             let e = parse_manifest(text, p).unwrap_err().to_string();
             assert!(e.contains(must) && !e.contains('\n'), "{text:?}: {e}");
         }
         let e = read_manifest(Path::new("/nonexistent/c.toml")).unwrap_err().to_string();
         assert!(e.starts_with("/nonexistent/c.toml: cannot read"), "{e}");
+        // A manifest naming a mesh that is not there says which class, in which file.
+        let d = std::env::temp_dir().join(format!("salatr-manifest-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let m = d.join("c.toml");
+        std::fs::write(&m, "[van]\nfile = \"sub/nope.obj\"\n").unwrap();
+        let e = read_manifest(&m).unwrap_err().to_string();
+        let want = format!(
+            "{}: class van: file {}: ",
+            m.display(),
+            d.join("sub/nope.obj").display()
+        );
+        assert!(e.starts_with(&want) && !e.contains('\n'), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
     }
 }

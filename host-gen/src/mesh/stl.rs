@@ -35,6 +35,7 @@ fn binary_count(bytes: &[u8]) -> Option<u64> {
 
 /// True when `bytes` starts like an ASCII STL ("solid").
 pub fn looks_ascii(bytes: &[u8]) -> bool {
+    let bytes = super::strip_bom(bytes);
     let start = bytes
         .iter()
         .position(|b| !b.is_ascii_whitespace())
@@ -44,10 +45,6 @@ pub fn looks_ascii(bytes: &[u8]) -> bool {
 
 /// Parses STL bytes; `file` names them in errors and becomes the mesh name.
 pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
-    let stl_err = |e: std::io::Error| MeshError::Stl {
-        file: file.to_string(),
-        message: e.to_string(),
-    };
     let data: Vec<u8>;
     let input: &[u8] = if looks_binary(bytes) {
         // stl_io decides by the "solid " prefix; hide it so it takes the binary path.
@@ -59,25 +56,18 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         } else {
             bytes
         }
-    } else if looks_ascii(bytes) {
+    } else if looks_ascii(bytes) && !bytes.contains(&0) {
         let text = super::text_of(bytes, file, "ASCII STL")?;
-        prescan_ascii(text, file)?;
-        // stl_io wants "solid <name>" on the first line; a bare "solid" is legal STL.
-        let trimmed = text.trim_start();
-        let first_end = trimmed.find('\n').unwrap_or(trimmed.len());
-        let first = trimmed[..first_end].trim_end();
-        let mut fixed = String::with_capacity(trimmed.len() + 8);
-        if first == "solid" {
-            fixed.push_str("solid unnamed");
-        } else {
-            fixed.push_str(first);
-        }
-        fixed.push('\n');
-        fixed.push_str(trimmed.get(first_end + 1..).unwrap_or(""));
-        data = fixed.into_bytes();
-        &data
+        prescan_ascii(&text, file)?;
+        return parse_ascii(&text, file);
     } else {
         let detail = match binary_count(bytes) {
+            // SolidWorks and others start a binary header with "solid".
+            Some(n) if looks_ascii(bytes) => format!(
+                "binary STL (NUL bytes after a \"solid\" header) of the wrong size: header says {n} triangles = {} bytes, file has {} (truncated?)",
+                84 + 50 * n,
+                bytes.len()
+            ),
             Some(n) => format!(
                 "not an STL file: not ASCII (no \"solid\") and not binary (header says {n} triangles = {} bytes, file has {})",
                 84 + 50 * n,
@@ -94,16 +84,102 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         });
     };
 
-    let mut cursor = Cursor::new(input);
-    let reader = stl_io::create_stl_reader(&mut cursor).map_err(stl_err)?;
     let mut mesh = Mesh {
         name: file.to_string(),
         groups: vec![stem(file)],
         ..Default::default()
     };
-    // Weld corners with identical bits so that the mesh is indexed like the others.
-    let mut index: HashMap<[u32; 3], u32> = HashMap::new();
+    read_triangles(input, file, 0, &mut mesh, &mut HashMap::new())?;
+    Ok(mesh)
+}
+
+/// An ASCII STL file's solids, each read by stl_io (which reads only the first solid
+/// of a file; CAD tools write an assembly as one solid per part). One solid keeps the
+/// group named after the file, as a binary file does; several get a group each, named
+/// after the solid (or `FILE-k` when it has no name).
+fn parse_ascii(text: &str, file: &str) -> Result<Mesh, MeshError> {
+    // (name, first line, text for stl_io) per solid.
+    let mut solids: Vec<(String, String)> = Vec::new();
+    let mut open = false;
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim();
+        let first = t.split_whitespace().next();
+        if !open {
+            match first {
+                None => continue,
+                Some("solid") => {
+                    // stl_io wants "solid NAME" with a space; a bare "solid" is legal STL.
+                    let name = t["solid".len()..].trim().to_string();
+                    let shown = if name.is_empty() { "unnamed" } else { name.as_str() };
+                    solids.push((name.clone(), format!("solid {shown}\n")));
+                    open = true;
+                    continue;
+                }
+                Some(_) => {
+                    return Err(MeshError::Syntax {
+                        file: file.to_string(),
+                        line: i + 1,
+                        message: "expected `solid` (after the last `endsolid`)".into(),
+                    });
+                }
+            }
+        }
+        if let Some((_, body)) = solids.last_mut() {
+            body.push_str(line);
+            body.push('\n');
+        }
+        if first == Some("endsolid") {
+            open = false;
+        }
+    }
+    let stem = stem(file);
+    let mut mesh = Mesh {
+        name: file.to_string(),
+        ..Default::default()
+    };
+    let mut index = HashMap::new();
+    let several = solids.len() > 1;
+    for (k, (name, body)) in solids.iter().enumerate() {
+        let group = match (several, name.is_empty()) {
+            (false, _) => stem.clone(),
+            (true, true) => format!("{stem}-{}", k + 1),
+            (true, false) => name.clone(),
+        };
+        let g = match mesh.groups.iter().position(|n| *n == group) {
+            Some(g) => g,
+            None => {
+                mesh.groups.push(group);
+                mesh.groups.len() - 1
+            }
+        } as u32;
+        let before = mesh.triangles.len();
+        read_triangles(body.as_bytes(), file, before, &mut mesh, &mut index)?;
+        mesh.tri_group.truncate(before);
+        mesh.tri_group.resize(mesh.triangles.len(), g);
+    }
+    if mesh.groups.is_empty() {
+        mesh.groups.push(stem);
+    }
+    Ok(mesh)
+}
+
+/// Appends the triangles stl_io reads from `input` to `mesh` (group 0), welding
+/// corners with identical bits through `index` so that the mesh is indexed like the
+/// others; `before` triangles precede them (for the numbers in errors).
+fn read_triangles(
+    input: &[u8],
+    file: &str,
+    before: usize,
+    mesh: &mut Mesh,
+    index: &mut HashMap<[u32; 3], u32>,
+) -> Result<(), MeshError> {
+    let mut cursor = Cursor::new(input);
+    let reader = stl_io::create_stl_reader(&mut cursor).map_err(|e| MeshError::Stl {
+        file: file.to_string(),
+        message: e.to_string(),
+    })?;
     for (t, tri) in reader.enumerate() {
+        let t = before + t;
         let tri = tri.map_err(|e| MeshError::Stl {
             file: file.to_string(),
             message: format!("triangle {}: {e}", t + 1),
@@ -128,7 +204,7 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         mesh.triangles.push(ids);
         mesh.tri_group.push(0);
     }
-    Ok(mesh)
+    Ok(())
 }
 
 fn stem(file: &str) -> String {
