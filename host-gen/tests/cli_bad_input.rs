@@ -255,3 +255,110 @@ fn bad_pack_arguments_fail_in_one_line_before_any_work() {
         assert!(!out.exists(), "{args:?} wrote a pack");
     }
 }
+
+/// A fresh folder of this test's own (tests run in parallel in one process).
+fn case_dir(name: &str) -> PathBuf {
+    let d = dir().join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Asserts that `path` still holds `want`: a failing `run` leaves existing files as
+/// they were.
+fn assert_kept(path: &Path, want: &[u8], run: &impl std::fmt::Debug) {
+    let now = std::fs::read(path).unwrap();
+    assert!(
+        now == want,
+        "{run:?} replaced {} ({} bytes now)",
+        path.display(),
+        now.len()
+    );
+}
+
+const LOOK: [&str; 6] = ["--target", "avalon", "--az", "30", "--el", "17"];
+
+#[test]
+fn ig_and_sal_refuse_a_png_that_would_replace_the_image() {
+    let d = case_dir("png-clash");
+    let keep = d.join("keep.npy");
+    std::fs::write(&keep, b"ORIG").unwrap();
+    let k = keep.to_str().unwrap();
+    // The same file by another spelling of its folder.
+    std::fs::create_dir(d.join("sub")).unwrap();
+    let dotted = format!("{}/sub/../keep.npy", d.display());
+    let txt = d.join("a.txt");
+    for cmd in ["ig", "sal"] {
+        for (png, must) in [
+            (k, vec![k, "--png and --out name the same file"]),
+            (dotted.as_str(), vec!["--png and --out name the same file"]),
+            (txt.to_str().unwrap(), vec!["a.txt", "--png must end in .png"]),
+        ] {
+            let mut args = vec![cmd];
+            args.extend(LOOK);
+            args.extend(["--out", k, "--png", png]);
+            let (ok, e) = run(&args);
+            assert!(!ok, "{args:?} succeeded");
+            assert_one_line(&e, &must);
+            assert_kept(&keep, b"ORIG", &args);
+            assert!(!txt.exists(), "{args:?} wrote a.txt");
+        }
+    }
+}
+
+#[test]
+fn ig_and_sal_check_every_output_before_writing_any() {
+    let d = case_dir("outputs-first");
+    let keep = d.join("keep.npy");
+    let k = keep.to_str().unwrap();
+    let keep_png = d.join("keep.png");
+    let folder = d.join("folder.png");
+    std::fs::create_dir(&folder).unwrap();
+    let nodir = d.join("nodir/x.png");
+    let under_file = d.join("keep.npy/x.png");
+    for cmd in ["ig", "sal"] {
+        for (out, png, must) in [
+            (k, nodir.to_str().unwrap(), vec!["nodir/x.png", "does not exist"]),
+            (k, folder.to_str().unwrap(), vec!["folder.png", "is a folder"]),
+            (
+                k,
+                under_file.to_str().unwrap(),
+                vec!["keep.npy/x.png", "keep.npy is not a folder"],
+            ),
+            (
+                d.join("nodir/x.npy").to_str().unwrap(),
+                keep_png.to_str().unwrap(),
+                vec!["nodir/x.npy", "does not exist"],
+            ),
+        ] {
+            std::fs::write(&keep, b"ORIG").unwrap();
+            std::fs::write(&keep_png, b"ORIG PNG").unwrap();
+            let mut args = vec![cmd];
+            args.extend(LOOK);
+            args.extend(["--out", out, "--png", png]);
+            let (ok, e) = run(&args);
+            assert!(!ok, "{args:?} succeeded");
+            assert_one_line(&e, &must);
+            assert_kept(&keep, b"ORIG", &args);
+            assert_kept(&keep_png, b"ORIG PNG", &args);
+            assert!(folder.is_dir());
+        }
+    }
+    // The same outputs, all writable: both are written.
+    let (ok, e) = run(&[
+        "ig",
+        "--target",
+        "avalon",
+        "--az",
+        "30",
+        "--el",
+        "17",
+        "--out",
+        k,
+        "--png",
+        keep_png.to_str().unwrap(),
+    ]);
+    assert!(ok, "{e}");
+    assert!(std::fs::read(&keep).unwrap().starts_with(b"\x93NUMPY"));
+    assert!(std::fs::read(&keep_png).unwrap().starts_with(b"\x89PNG"));
+}

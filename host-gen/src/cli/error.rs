@@ -18,6 +18,15 @@ pub enum CliError {
         /// The extension expected, with its dot.
         expected: &'static str,
     },
+    /// Two output options name the same file (the second write would replace the first).
+    SameFile {
+        /// The path.
+        path: PathBuf,
+        /// The first option, e.g. `--out`.
+        first: &'static str,
+        /// The second option, e.g. `--png`.
+        second: &'static str,
+    },
     /// A numeric argument is out of its range.
     OutOfRange {
         /// The flag, e.g. `--nq`.
@@ -67,6 +76,9 @@ impl fmt::Display for CliError {
         match self {
             CliError::Extension { flag, path, expected } => {
                 write!(f, "{}: {flag} must end in {expected}", path.display())
+            }
+            CliError::SameFile { path, first, second } => {
+                write!(f, "{}: {second} and {first} name the same file", path.display())
             }
             CliError::OutOfRange { flag, value, expected } => write!(f, "{flag} {value}: expected {expected}"),
             CliError::UnknownAlgorithm(a) => write!(f, "--algorithms: unknown algorithm {a:?} (qmse, mpm)"),
@@ -139,4 +151,39 @@ pub(crate) fn check_extension(
             expected,
         })
     }
+}
+
+/// Refuses two output options that name the same file: the same path, or the same
+/// name in the same folder however the folder is spelt (`./x`, `a/../x`, a link).
+pub(crate) fn check_distinct(
+    first: &'static str,
+    a: &std::path::Path,
+    second: &'static str,
+    b: &std::path::Path,
+) -> Result<(), CliError> {
+    if same_file_path(a, b) {
+        Err(CliError::SameFile {
+            path: b.to_path_buf(),
+            first,
+            second,
+        })
+    } else {
+        Ok(())
+    }
+}
+
+/// Whether `a` and `b` name one file: equal paths, or one file name in folders that
+/// resolve to the same place.
+fn same_file_path(a: &std::path::Path, b: &std::path::Path) -> bool {
+    if a == b {
+        return true;
+    }
+    let key = |p: &std::path::Path| {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => std::path::Path::new("."),
+        };
+        Some((std::fs::canonicalize(dir).ok()?, p.file_name()?.to_owned()))
+    };
+    matches!((key(a), key(b)), (Some(x), Some(y)) if x == y)
 }

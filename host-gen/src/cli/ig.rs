@@ -15,12 +15,11 @@
 use std::path::PathBuf;
 
 use super::CliError;
-use super::error::check_extension;
+use super::{check_image_outputs, write_image_outputs};
 use crate::cli::mesh_source::MeshSource;
 use crate::geometry::{ExtentPolicy, Look, Plane};
 use crate::ig::{IgError, IgParams, Point, Value, ig_image_report};
-use crate::io::npy::{self, Dtype};
-use crate::io::png::{PngScale, write_png};
+use crate::io::npy::Dtype;
 use crate::raycast::Scene;
 use crate::sim::ig_speckle::{IgSpeckleParams, SpeckleModel, ig_speckle};
 
@@ -139,7 +138,7 @@ impl Args {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<(), CliError> {
-    check_extension("--out", &args.out, ".npy", false)?;
+    check_image_outputs(&args.out, args.png.as_deref())?;
     let speckle = args.speckle_sa.map(|sa| IgSpeckleParams {
         sa,
         qpe: args.qpe,
@@ -196,10 +195,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         })?,
         None => out.image.clone(),
     };
-    npy::write(&args.out, &image, args.dtype)?;
-    if let Some(png) = &args.png {
-        write_png(png, &image, PngScale::default())?;
-    }
+    write_image_outputs(&args.out, args.png.as_deref(), &image, args.dtype)?;
     let what = match &speckle {
         Some(sp) => format!(
             ", ig-speckle {:?} SA {} QPE {} rad seed {}",

@@ -15,11 +15,10 @@
 use std::path::PathBuf;
 
 use super::CliError;
-use super::error::check_extension;
+use super::{check_image_outputs, write_image_outputs};
 use crate::cli::mesh_source::MeshSource;
 use crate::geometry::{ExtentPolicy, Look};
-use crate::io::npy::{self, Dtype};
-use crate::io::png::{PngScale, write_png};
+use crate::io::npy::Dtype;
 use crate::sim::{Autofocus, Mode, PreparedLook, SalParams, SimError, Simulator};
 
 /// Arguments of `host-gen sal`.
@@ -93,10 +92,7 @@ impl Args {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<(), CliError> {
-    check_extension("--out", &args.out, ".npy", false)?;
-    if let Some(png) = &args.png {
-        check_extension("--png", png, ".png", false)?;
-    }
+    check_image_outputs(&args.out, args.png.as_deref())?;
     let look = Look::new(args.az, args.el);
     let p = args.params();
     p.validate(look).map_err(|source| CliError::SimParams {
@@ -142,10 +138,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     if img.max() == 0.0 {
         eprintln!("warning: {label}: nothing of the target is lit; the image is all zero");
     }
-    npy::write(&args.out, &img, args.dtype)?;
-    if let Some(png) = &args.png {
-        write_png(png, &img, PngScale::default())?;
-    }
+    write_image_outputs(&args.out, args.png.as_deref(), &img, args.dtype)?;
     let what = match (p.mode, scat) {
         (Mode::Sal, Some(n)) => format!(
             "SAL, {n} scatterers, SA {}, QPE {} rad, autofocus {:?}, seed {}",

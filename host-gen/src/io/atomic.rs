@@ -21,6 +21,18 @@ pub enum AtomicWriteError {
         /// The path.
         path: PathBuf,
     },
+    /// Something that is not a folder stands where the file's folder should be.
+    ParentNotAFolder {
+        /// The file.
+        path: PathBuf,
+        /// Its would-be folder.
+        dir: PathBuf,
+    },
+    /// A folder stands at the path (the final rename would fail on it).
+    IsAFolder {
+        /// The path.
+        path: PathBuf,
+    },
     /// Creating, writing, syncing or renaming the temporary file failed.
     Io {
         /// The file.
@@ -37,6 +49,10 @@ impl fmt::Display for AtomicWriteError {
                 write!(f, "{}: directory {} does not exist", path.display(), dir.display())
             }
             AtomicWriteError::NotAFile { path } => write!(f, "{}: not a file path", path.display()),
+            AtomicWriteError::ParentNotAFolder { path, dir } => {
+                write!(f, "{}: {} is not a folder", path.display(), dir.display())
+            }
+            AtomicWriteError::IsAFolder { path } => write!(f, "{}: is a folder, not a file", path.display()),
             AtomicWriteError::Io { path, source } => write!(f, "{}: cannot write: {source}", path.display()),
         }
     }
@@ -51,23 +67,46 @@ impl std::error::Error for AtomicWriteError {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory,
-/// flushed and synced, then renamed over the target. An interrupted or failed run
-/// never leaves a half-written file behind.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), AtomicWriteError> {
+/// Checks that [`write_atomic`] can put a file at `path`, without writing anything:
+/// its folder exists (and is a folder), the path names a file, and no folder stands
+/// at it. A command runs this on every output before its work, so a bad output path
+/// fails at once and leaves every existing file as it was.
+pub fn check_target(path: &Path) -> Result<(), AtomicWriteError> {
+    target_parts(path).map(|_| ())
+}
+
+/// The folder and file name of `path`, checked as [`check_target`] says.
+fn target_parts(path: &Path) -> Result<(PathBuf, &std::ffi::OsStr), AtomicWriteError> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
     if !dir.is_dir() {
-        return Err(AtomicWriteError::NoDirectory {
-            path: path.to_path_buf(),
-            dir,
+        let path = path.to_path_buf();
+        return Err(if dir.exists() {
+            AtomicWriteError::ParentNotAFolder { path, dir }
+        } else {
+            AtomicWriteError::NoDirectory { path, dir }
         });
     }
     let file_name = path.file_name().ok_or_else(|| AtomicWriteError::NotAFile {
         path: path.to_path_buf(),
     })?;
+    // A symbolic link is replaced, not followed, by the rename: only a real folder stops it.
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.is_dir()) {
+        return Err(AtomicWriteError::IsAFolder {
+            path: path.to_path_buf(),
+        });
+    }
+    Ok((dir, file_name))
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory,
+/// flushed and synced, then renamed over the target. An interrupted or failed run
+/// never leaves a half-written file behind. `path` is checked as [`check_target`]
+/// checks it.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), AtomicWriteError> {
+    let (dir, file_name) = target_parts(path)?;
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(file_name);
     tmp_name.push(format!(".tmp{}", std::process::id()));
@@ -117,5 +156,24 @@ mod tests {
             e.contains("/nonexistent-salatr-dir/x.bin") && e.contains("does not exist"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_folder_at_the_path_or_a_file_as_its_folder_is_refused_and_left_alone() {
+        let dir = std::env::temp_dir().join(format!("salatr-atomic-target-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("sub")).unwrap();
+        let file = dir.join("afile");
+        std::fs::write(&file, b"keep").unwrap();
+        let e = check_target(&dir.join("sub")).unwrap_err().to_string();
+        assert!(e.ends_with("sub: is a folder, not a file"), "{e}");
+        let e = write_atomic(&dir.join("sub"), b"x").unwrap_err().to_string();
+        assert!(e.ends_with("sub: is a folder, not a file"), "{e}");
+        assert!(dir.join("sub").is_dir());
+        let e = check_target(&file.join("x.bin")).unwrap_err().to_string();
+        assert!(e.ends_with("afile is not a folder"), "{e}");
+        assert_eq!(std::fs::read(&file).unwrap(), b"keep");
+        check_target(&dir.join("new.bin")).unwrap();
+        assert!(!dir.join("new.bin").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
