@@ -31,6 +31,20 @@ pub enum Error {
         /// What the OS said.
         source: std::io::Error,
     },
+    /// A folder could not be created.
+    CreateFolder {
+        /// The folder.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// A file could not be removed.
+    Remove {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
     /// A file could not be written (the error names it).
     Write(AtomicWriteError),
     /// A mesh file could not be loaded, or a built-in target name is unknown (the
@@ -92,6 +106,8 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Error::Io { path, source } => write!(f, "{}: cannot read: {source}", path.display()),
+            Error::CreateFolder { path, source } => write!(f, "{}: cannot create folder: {source}", path.display()),
+            Error::Remove { path, source } => write!(f, "{}: cannot remove: {source}", path.display()),
             Error::Write(e) => e.fmt(f),
             Error::Mesh(e) => e.fmt(f),
             Error::MeshSpec(e) => e.fmt(f),
@@ -114,7 +130,9 @@ impl fmt::Display for Error {
 impl std::error::Error for Error {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            Error::Io { source, .. } => Some(source),
+            Error::Io { source, .. } | Error::CreateFolder { source, .. } | Error::Remove { source, .. } => {
+                Some(source)
+            }
             Error::Write(e) => Some(e),
             Error::Mesh(e) => Some(e),
             Error::MeshSpec(e) => Some(e),
@@ -170,5 +188,21 @@ mod tests {
         };
         assert!(e.to_string().starts_with("/x/p.atrpack: cannot read: "), "{e}");
         assert!(e.source().is_some());
+        // Failures that are not reads say what failed.
+        let os = || std::io::Error::from(std::io::ErrorKind::AlreadyExists);
+        let e = Error::CreateFolder {
+            path: "/x/t".into(),
+            source: os(),
+        };
+        assert!(e.to_string().starts_with("/x/t: cannot create folder: "), "{e}");
+        let e = Error::Remove {
+            path: "/x/p.atrpack.thresholds.json".into(),
+            source: os(),
+        };
+        assert!(
+            e.to_string()
+                .starts_with("/x/p.atrpack.thresholds.json: cannot remove: "),
+            "{e}"
+        );
     }
 }

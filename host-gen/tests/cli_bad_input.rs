@@ -362,3 +362,80 @@ fn ig_and_sal_check_every_output_before_writing_any() {
     assert!(std::fs::read(&keep).unwrap().starts_with(b"\x93NUMPY"));
     assert!(std::fs::read(&keep_png).unwrap().starts_with(b"\x89PNG"));
 }
+
+#[test]
+fn pack_checks_its_outputs_before_training() {
+    let d = case_dir("pack-outputs");
+    let pack = |out: &Path| {
+        run(&[
+            "pack",
+            "--targets",
+            "avalon",
+            "--source",
+            "ig",
+            "--nq",
+            "4",
+            "--bin",
+            "90",
+            "--az-step",
+            "30",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    // A pack that already exists, with a folder where its stale thresholds file would be.
+    let kept = d.join("kept.atrpack");
+    std::fs::write(&kept, b"ORIG").unwrap();
+    let side = d.join("kept.atrpack.thresholds.json");
+    std::fs::create_dir(&side).unwrap();
+    let folder = d.join("folder.atrpack");
+    std::fs::create_dir(&folder).unwrap();
+    let afile = d.join("afile");
+    std::fs::write(&afile, b"x").unwrap();
+    for (out, must) in [
+        (d.join("nodir/x.atrpack"), vec!["nodir/x.atrpack", "does not exist"]),
+        (folder.clone(), vec!["folder.atrpack", "is a folder, not a file"]),
+        (
+            afile.join("x.atrpack"),
+            vec!["afile/x.atrpack", "afile is not a folder"],
+        ),
+        (
+            kept.clone(),
+            vec!["kept.atrpack.thresholds.json", "is a folder", "stale thresholds file"],
+        ),
+    ] {
+        let (ok, e) = pack(&out);
+        assert!(!ok, "{out:?} succeeded");
+        assert_one_line(&e, &must);
+        // Refused before any work: training and calibration print nothing.
+        assert_eq!(e.lines().count(), 1, "work was done before the check: {e}");
+        assert!(!out.is_file() || out == kept, "{out:?} was written");
+        assert_kept(&kept, b"ORIG", &out);
+        assert!(side.is_dir() && folder.is_dir());
+    }
+    // A stale thresholds file (not a folder) is still removed, and the pack written.
+    std::fs::remove_dir(&side).unwrap();
+    std::fs::write(&side, b"{}").unwrap();
+    let (ok, e) = pack(&kept);
+    assert!(ok, "{e}");
+    assert!(!side.exists(), "stale thresholds file left beside the pack");
+    let (ok, e) = run(&["inspect", kept.to_str().unwrap()]);
+    assert!(ok, "the pack written over kept.atrpack does not validate: {e}");
+}
+
+#[test]
+fn inspect_templates_onto_a_file_says_it_cannot_create_the_folder() {
+    let d = case_dir("inspect-templates");
+    let afile = d.join("afile");
+    std::fs::write(&afile, b"mine").unwrap();
+    let (ok, e) = run(&[
+        "inspect",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../probe/data/probe.atrpack"),
+        "--templates",
+        afile.to_str().unwrap(),
+    ]);
+    assert!(!ok);
+    assert_one_line(&e, &["afile: cannot create folder"]);
+    assert!(!e.contains("cannot read"), "{e}");
+    assert_kept(&afile, b"mine", &"inspect --templates afile");
+}

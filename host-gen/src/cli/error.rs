@@ -27,6 +27,8 @@ pub enum CliError {
         /// The second option, e.g. `--png`.
         second: &'static str,
     },
+    /// A folder stands where `host-gen pack` removes a stale thresholds file.
+    SidecarFolder(PathBuf),
     /// A numeric argument is out of its range.
     OutOfRange {
         /// The flag, e.g. `--nq`.
@@ -80,6 +82,11 @@ impl fmt::Display for CliError {
             CliError::SameFile { path, first, second } => {
                 write!(f, "{}: {second} and {first} name the same file", path.display())
             }
+            CliError::SidecarFolder(p) => write!(
+                f,
+                "{}: is a folder, where host-gen pack removes a stale thresholds file beside the pack; move it away",
+                p.display()
+            ),
             CliError::OutOfRange { flag, value, expected } => write!(f, "{flag} {value}: expected {expected}"),
             CliError::UnknownAlgorithm(a) => write!(f, "--algorithms: unknown algorithm {a:?} (qmse, mpm)"),
             CliError::NoClasses => f.write_str("no classes: give --targets or --mesh NAME=FILE"),

@@ -180,7 +180,7 @@ pub fn mpm_levels(view: &PackView<'_>, bin: usize, class: usize) -> Option<Image
 /// Writes every template of `view` as PNG into `dir` (see [`Args::templates`]);
 /// returns the files written.
 pub fn write_templates(view: &PackView<'_>, dir: &Path) -> Result<Vec<PathBuf>, Error> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+    std::fs::create_dir_all(dir).map_err(|source| Error::CreateFolder {
         path: dir.to_path_buf(),
         source,
     })?;

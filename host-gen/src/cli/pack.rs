@@ -251,6 +251,12 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     }
     let accept = parse_accept(&args.accept)?;
     check_extension("--out", &args.out, ".atrpack", false)?;
+    // Every path the run writes or removes is checked now, not after training.
+    crate::io::atomic::check_target(&args.out)?;
+    let side = crate::io::thresholds::sidecar(&args.out);
+    if std::fs::symlink_metadata(&side).is_ok_and(|m| m.is_dir()) {
+        return Err(CliError::SidecarFolder(side));
+    }
     let (targets, classes) = load_targets(args)?;
     let source = match args.source {
         SourceArg::Ig => ImageSource::Ig(IgParams::default()),
@@ -340,9 +346,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     };
     crate::io::atomic::write_atomic(&args.out, &bytes)?;
     // Thresholds beside the pack are from a build before they went into it.
-    let side = crate::io::thresholds::sidecar(&args.out);
     if side.exists() {
-        std::fs::remove_file(&side).map_err(|source| crate::Error::Io {
+        std::fs::remove_file(&side).map_err(|source| crate::Error::Remove {
             path: side.clone(),
             source,
         })?;
