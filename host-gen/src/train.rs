@@ -248,6 +248,103 @@ pub fn train_from_set(
     trainer.finish().map_err(|source| Error::Train { class: None, source })
 }
 
+/// A class some of whose training images are all zero: no ray hit the mesh, or
+/// nothing of it was lit (a mesh in the wrong units, say). Such an image is valid
+/// and trains a blank template (every pixel level 1), so it is a warning, not an
+/// error ([`zero_images`], [`ZeroImages::warning`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ZeroImages {
+    /// Class index.
+    pub class: usize,
+    /// The class's all-zero training images.
+    pub zero: usize,
+    /// The class's training images.
+    pub images: usize,
+    /// Pose bins whose every training image of the class is all zero.
+    pub zero_bins: usize,
+    /// Pose bins holding a training image of the class.
+    pub bins: usize,
+}
+
+impl ZeroImages {
+    /// The warning line (without `warning: `) for class `name` trained from `source`.
+    pub fn warning(&self, name: &str, source: &ImageSource) -> String {
+        let why = match source {
+            ImageSource::Ig(_) | ImageSource::IgSpeckle(_) => "no ray hit the mesh",
+            ImageSource::Simulated(_) => "nothing of the target is lit",
+        };
+        if self.zero == self.images {
+            return format!("class {name}: every training image is all zero ({why}): is the mesh in the right units?");
+        }
+        let mut w = format!(
+            "class {name}: {} of {} training images are all zero ({why})",
+            self.zero, self.images
+        );
+        if self.zero_bins > 0 {
+            let verb = if self.zero_bins == 1 { "holds" } else { "hold" };
+            w.push_str(&format!(
+                "; {} of {} pose bins {verb} no other (blank templates)",
+                self.zero_bins, self.bins
+            ));
+        }
+        w
+    }
+}
+
+/// Whether an image decides nothing: no finite positive pixel (so its `u16` sensor
+/// pixels are all 0, whatever the gain).
+fn is_all_zero(img: &Image) -> bool {
+    !img.data.iter().any(|&v| v.is_finite() && v > 0.0)
+}
+
+/// The classes of `set` (a [`training_set`] of `n_classes` classes) with all-zero
+/// training images, in class order, their images binned as `spec`'s pose bins bin
+/// them in training. Empty when every image has a lit pixel.
+pub fn zero_images(set: &[TrainImage], n_classes: usize, spec: &TrainSpec) -> Vec<ZeroImages> {
+    zero_report(
+        set.iter()
+            .map(|t| (t.class, t.az_deg, t.pixels.iter().all(|&p| p == 0))),
+        n_classes,
+        spec,
+    )
+}
+
+/// [`zero_images`] of `(class, azimuth, all zero)` per training image.
+fn zero_report(
+    images: impl IntoIterator<Item = (usize, f64, bool)>,
+    n_classes: usize,
+    spec: &TrainSpec,
+) -> Vec<ZeroImages> {
+    use atr_model::units::PoseDegrees;
+    // The trainer's own bins (the grid and class names do not enter them).
+    let cfg = train_config(&ImageGrid::default(), spec, &[]);
+    let (bin_mdeg, n_bins) = (cfg.bin_mdeg(), cfg.n_bins().max(1));
+    // (zero, all) per class and bin.
+    let mut counts = vec![(0usize, 0usize); n_classes * n_bins];
+    for (class, az, zero) in images {
+        let Some(pose) = atr_core::Pose::from_degrees(az) else {
+            continue;
+        };
+        let bin = (pose.bin(bin_mdeg) as usize).min(n_bins - 1);
+        if let Some(c) = counts.get_mut(class * n_bins + bin) {
+            c.0 += usize::from(zero);
+            c.1 += 1;
+        }
+    }
+    counts
+        .chunks(n_bins)
+        .enumerate()
+        .map(|(class, bins)| ZeroImages {
+            class,
+            zero: bins.iter().map(|b| b.0).sum(),
+            images: bins.iter().map(|b| b.1).sum(),
+            zero_bins: bins.iter().filter(|b| b.1 > 0 && b.0 == b.1).count(),
+            bins: bins.iter().filter(|b| b.1 > 0).count(),
+        })
+        .filter(|z| z.zero > 0)
+        .collect()
+}
+
 /// The per-pixel level probabilities (`[pixel][level - 1]`, row-major, nQ per pixel)
 /// of first-order speckled copies (`sa` looks) of the amplitude image `amp` once
 /// aligned by pose `az_deg` as [`Trainer::add`] aligns training images and quantized
@@ -306,6 +403,17 @@ pub fn train_expected(
     spec: &TrainSpec,
     progress: bool,
 ) -> Result<Templates, Error> {
+    train_expected_with_zeros(targets, source, spec, progress).map(|(t, _)| t)
+}
+
+/// [`train_expected`], and the classes with all-zero training looks ([`zero_images`];
+/// one image per look: its expected amplitude).
+pub fn train_expected_with_zeros(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    spec: &TrainSpec,
+    progress: bool,
+) -> Result<(Templates, Vec<ZeroImages>), Error> {
     let not_fo = |target: &str| Error::IgSpeckle {
         target: target.to_string(),
         source: IgSpeckleError::Params(
@@ -325,7 +433,7 @@ pub fn train_expected(
     let jobs: Vec<(usize, usize)> = (0..targets.len())
         .flat_map(|c| (0..az.len()).map(move |k| (c, k)))
         .collect();
-    let probs: Vec<Result<Vec<f64>, Error>> = jobs
+    let probs: Vec<Result<(Vec<f64>, bool), Error>> = jobs
         .par_iter()
         .map(|&(c, k)| {
             let r = targets[c]
@@ -333,22 +441,29 @@ pub fn train_expected(
                 .and_then(|prep| {
                     let m = prep.ig_speckle().ok_or_else(|| not_fo(&names[c]))?;
                     let amp = m.first_order_amplitude().ok_or_else(|| not_fo(&names[c]))?;
-                    aligned_level_probabilities(amp, m.sa(), spec.n_levels, spec.tau_db, az[k])
+                    let p = aligned_level_probabilities(amp, m.sa(), spec.n_levels, spec.tau_db, az[k])?;
+                    Ok((p, is_all_zero(amp)))
                 });
             bar.inc(1);
             r
         })
         .collect();
     bar.finish_and_clear();
-    for (&(c, k), p) in jobs.iter().zip(probs) {
+    let mut zeros = Vec::with_capacity(jobs.len());
+    for (&(c, k), r) in jobs.iter().zip(probs) {
+        let (p, zero) = r?;
+        zeros.push((c, az[k], zero));
         trainer
-            .add_expected(c, az[k], &p?, weight)
+            .add_expected(c, az[k], &p, weight)
             .map_err(|source| Error::Train {
                 class: names.get(c).cloned(),
                 source,
             })?;
     }
-    trainer.finish().map_err(|source| Error::Train { class: None, source })
+    let templates = trainer
+        .finish()
+        .map_err(|source| Error::Train { class: None, source })?;
+    Ok((templates, zero_report(zeros, targets.len(), spec)))
 }
 
 /// Trains templates for `targets` (class order = slice order).
@@ -428,5 +543,63 @@ mod tests {
         assert_ne!(a, image_seed(1, 1, 0, 0));
         assert_ne!(a, image_seed(1, 0, 1, 0));
         assert_eq!(a, image_seed(1, 0, 0, 0));
+    }
+
+    #[test]
+    fn zero_images_count_per_class_and_pose_bin() {
+        // Class 0: looks every 45 degrees, the ones at 0 and 180 all zero; class 1 all lit.
+        let set: Vec<TrainImage> = (0..2)
+            .flat_map(|class| {
+                (0..8).map(move |k| TrainImage {
+                    class,
+                    az_deg: 45.0 * f64::from(k),
+                    pixels: vec![u16::from(class == 1 || k % 4 != 0); 4],
+                })
+            })
+            .collect();
+        let spec = |bin_deg| TrainSpec {
+            bin_deg,
+            az_step_deg: 45.0,
+            ..TrainSpec::default()
+        };
+        // 90-degree bins: each zero look shares its bin with a lit one.
+        let z = zero_images(&set, 2, &spec(90.0));
+        assert_eq!(
+            z,
+            vec![ZeroImages {
+                class: 0,
+                zero: 2,
+                images: 8,
+                zero_bins: 0,
+                bins: 4
+            }]
+        );
+        let src = ImageSource::Ig(crate::ig::IgParams::default());
+        assert_eq!(
+            z[0].warning("plate", &src),
+            "class plate: 2 of 8 training images are all zero (no ray hit the mesh)"
+        );
+        // 45-degree bins: the zero looks are bins of their own.
+        let z = zero_images(&set, 2, &spec(45.0));
+        assert_eq!((z[0].zero_bins, z[0].bins), (2, 8));
+        assert!(
+            z[0].warning("plate", &src)
+                .ends_with("; 2 of 8 pose bins hold no other (blank templates)")
+        );
+        // Every image zero.
+        let dark: Vec<TrainImage> = set
+            .iter()
+            .map(|t| TrainImage {
+                pixels: vec![0; 4],
+                ..t.clone()
+            })
+            .collect();
+        let z = zero_images(&dark, 2, &spec(90.0));
+        assert_eq!(z.len(), 2);
+        assert!(
+            z[1].warning("van", &src)
+                .starts_with("class van: every training image is all zero")
+        );
+        assert!(zero_images(&set[8..], 2, &spec(90.0)).is_empty());
     }
 }

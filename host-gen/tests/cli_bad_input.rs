@@ -439,3 +439,75 @@ fn inspect_templates_onto_a_file_says_it_cannot_create_the_folder() {
     assert!(!e.contains("cannot read"), "{e}");
     assert_kept(&afile, b"mine", &"inspect --templates afile");
 }
+
+/// The lines of `stderr` that warn about a class's training images.
+fn class_warnings(stderr: &str) -> Vec<&str> {
+    stderr.lines().filter(|l| l.starts_with("warning: class ")).collect()
+}
+
+#[test]
+fn pack_warns_of_a_class_trained_from_all_zero_images() {
+    let d = case_dir("pack-zero");
+    // A 2 m box read as millimetres is 2 mm across: no ray of the 51 x 51 grid hits it.
+    let cube = d.join("cube.obj");
+    std::fs::write(
+        &cube,
+        "v 0 0 0\nv 2 0 0\nv 2 2 0\nv 0 2 0\nv 0 0 2\nv 2 0 2\nv 2 2 2\nv 0 2 2\n\
+         f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\n\
+         f 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n",
+    )
+    .unwrap();
+    // A vertical plate in the x-z plane: edge-on, so unseen, from az 0 and 180.
+    let plate = d.join("plate.obj");
+    std::fs::write(&plate, "v -1 0 0\nv 1 0 0\nv 1 0 1.5\nv -1 0 1.5\nf 1 2 3\nf 1 3 4\n").unwrap();
+    let pack = |mesh: &str, source: &[&str], out: &Path| {
+        let mut args = vec!["pack", "--targets", "avalon", "--mesh", mesh];
+        args.extend(source);
+        args.extend([
+            "--nq",
+            "4",
+            "--bin",
+            "90",
+            "--az-step",
+            "90",
+            "--accept",
+            "none",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        run(&args)
+    };
+    let ig: &[&str] = &["--source", "ig"];
+    // The expected-level training forms no images: its looks' expected amplitudes count.
+    let expected: &[&str] = &["--source", "ig-speckle", "--sa", "4", "--expected-levels"];
+    let tiny_warning = "warning: class tiny: every training image is all zero (no ray hit the mesh): \
+                        is the mesh in the right units?";
+    for (mesh, source, out, want) in [
+        (
+            format!("tiny={},units=mm", cube.display()),
+            ig,
+            d.join("tiny.atrpack"),
+            tiny_warning,
+        ),
+        (
+            format!("tiny={},units=mm", cube.display()),
+            expected,
+            d.join("tiny-expected.atrpack"),
+            tiny_warning,
+        ),
+        (
+            format!("plate={}", plate.display()),
+            ig,
+            d.join("plate.atrpack"),
+            "warning: class plate: 2 of 4 training images are all zero (no ray hit the mesh); \
+             2 of 4 pose bins hold no other (blank templates)",
+        ),
+    ] {
+        let (ok, e) = pack(&mesh, source, &out);
+        // A warning, not an error: the pack is written and valid.
+        assert!(ok, "{e}");
+        assert_eq!(class_warnings(&e), vec![want], "{e}");
+        let (ok, e) = run(&["inspect", out.to_str().unwrap()]);
+        assert!(ok, "{e}");
+    }
+}

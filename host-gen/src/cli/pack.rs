@@ -28,7 +28,8 @@ use crate::provenance::{Build, ClassRecord, Provenance, SourceParams};
 use crate::sim::{Autofocus, Mode, SalParams};
 use crate::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
 use crate::train::{
-    TrainSpec, calibrate_pack, held_apart_set, pack_templates, pack_templates_with, train_expected, train_templates,
+    TrainSpec, calibrate_pack, held_apart_set, pack_templates, pack_templates_with, train_expected_with_zeros,
+    train_from_set, training_set, zero_images,
 };
 use atr_model::calibrate::{CalibrationPose, Granularity};
 
@@ -306,11 +307,19 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         classes,
     };
     let t0 = std::time::Instant::now();
-    let templates = if args.expected_levels {
-        train_expected(&targets, &source, &spec, true)?
+    let (templates, zeros) = if args.expected_levels {
+        train_expected_with_zeros(&targets, &source, &spec, true)?
     } else {
-        train_templates(&targets, &source, &spec, true)?
+        let set = training_set(&targets, &source, &spec, true)?;
+        let names: Vec<String> = targets.iter().map(|t| t.name.clone()).collect();
+        let templates = train_from_set(&set, &names, &source.grid(), &spec)?;
+        (templates, zero_images(&set, targets.len(), &spec))
     };
+    // An all-zero image is valid (it trains a blank template), but a class trained
+    // from them is most likely a mesh in the wrong units or orientation.
+    for z in &zeros {
+        eprintln!("warning: {}", z.warning(&targets[z.class].name, &source));
+    }
     let provenance = provenance.to_json();
     let (bytes, report) = pack_templates(&templates, &source, &spec, qmse, mpm, &provenance)?;
     // Calibrate on the pack without thresholds (the templates are the same), then
