@@ -255,3 +255,259 @@ fn bad_pack_arguments_fail_in_one_line_before_any_work() {
         assert!(!out.exists(), "{args:?} wrote a pack");
     }
 }
+
+/// A fresh folder of this test's own (tests run in parallel in one process).
+fn case_dir(name: &str) -> PathBuf {
+    let d = dir().join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Asserts that `path` still holds `want`: a failing `run` leaves existing files as
+/// they were.
+fn assert_kept(path: &Path, want: &[u8], run: &impl std::fmt::Debug) {
+    let now = std::fs::read(path).unwrap();
+    assert!(
+        now == want,
+        "{run:?} replaced {} ({} bytes now)",
+        path.display(),
+        now.len()
+    );
+}
+
+const LOOK: [&str; 6] = ["--target", "avalon", "--az", "30", "--el", "17"];
+
+#[test]
+fn ig_and_sal_refuse_a_png_that_would_replace_the_image() {
+    let d = case_dir("png-clash");
+    let keep = d.join("keep.npy");
+    std::fs::write(&keep, b"ORIG").unwrap();
+    let k = keep.to_str().unwrap();
+    // The same file by another spelling of its folder.
+    std::fs::create_dir(d.join("sub")).unwrap();
+    let dotted = format!("{}/sub/../keep.npy", d.display());
+    let txt = d.join("a.txt");
+    for cmd in ["ig", "sal"] {
+        for (png, must) in [
+            (k, vec![k, "--png and --out name the same file"]),
+            (dotted.as_str(), vec!["--png and --out name the same file"]),
+            (txt.to_str().unwrap(), vec!["a.txt", "--png must end in .png"]),
+        ] {
+            let mut args = vec![cmd];
+            args.extend(LOOK);
+            args.extend(["--out", k, "--png", png]);
+            let (ok, e) = run(&args);
+            assert!(!ok, "{args:?} succeeded");
+            assert_one_line(&e, &must);
+            assert_kept(&keep, b"ORIG", &args);
+            assert!(!txt.exists(), "{args:?} wrote a.txt");
+        }
+    }
+}
+
+#[test]
+fn ig_and_sal_check_every_output_before_writing_any() {
+    let d = case_dir("outputs-first");
+    let keep = d.join("keep.npy");
+    let k = keep.to_str().unwrap();
+    let keep_png = d.join("keep.png");
+    let folder = d.join("folder.png");
+    std::fs::create_dir(&folder).unwrap();
+    let nodir = d.join("nodir/x.png");
+    let under_file = d.join("keep.npy/x.png");
+    for cmd in ["ig", "sal"] {
+        for (out, png, must) in [
+            (k, nodir.to_str().unwrap(), vec!["nodir/x.png", "does not exist"]),
+            (k, folder.to_str().unwrap(), vec!["folder.png", "is a folder"]),
+            (
+                k,
+                under_file.to_str().unwrap(),
+                vec!["keep.npy/x.png", "keep.npy is not a folder"],
+            ),
+            (
+                d.join("nodir/x.npy").to_str().unwrap(),
+                keep_png.to_str().unwrap(),
+                vec!["nodir/x.npy", "does not exist"],
+            ),
+        ] {
+            std::fs::write(&keep, b"ORIG").unwrap();
+            std::fs::write(&keep_png, b"ORIG PNG").unwrap();
+            let mut args = vec![cmd];
+            args.extend(LOOK);
+            args.extend(["--out", out, "--png", png]);
+            let (ok, e) = run(&args);
+            assert!(!ok, "{args:?} succeeded");
+            assert_one_line(&e, &must);
+            assert_kept(&keep, b"ORIG", &args);
+            assert_kept(&keep_png, b"ORIG PNG", &args);
+            assert!(folder.is_dir());
+        }
+    }
+    // The same outputs, all writable: both are written.
+    let (ok, e) = run(&[
+        "ig",
+        "--target",
+        "avalon",
+        "--az",
+        "30",
+        "--el",
+        "17",
+        "--out",
+        k,
+        "--png",
+        keep_png.to_str().unwrap(),
+    ]);
+    assert!(ok, "{e}");
+    assert!(std::fs::read(&keep).unwrap().starts_with(b"\x93NUMPY"));
+    assert!(std::fs::read(&keep_png).unwrap().starts_with(b"\x89PNG"));
+}
+
+#[test]
+fn pack_checks_its_outputs_before_training() {
+    let d = case_dir("pack-outputs");
+    let pack = |out: &Path| {
+        run(&[
+            "pack",
+            "--targets",
+            "avalon",
+            "--source",
+            "ig",
+            "--nq",
+            "4",
+            "--bin",
+            "90",
+            "--az-step",
+            "30",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    // A pack that already exists, with a folder where its stale thresholds file would be.
+    let kept = d.join("kept.atrpack");
+    std::fs::write(&kept, b"ORIG").unwrap();
+    let side = d.join("kept.atrpack.thresholds.json");
+    std::fs::create_dir(&side).unwrap();
+    let folder = d.join("folder.atrpack");
+    std::fs::create_dir(&folder).unwrap();
+    let afile = d.join("afile");
+    std::fs::write(&afile, b"x").unwrap();
+    for (out, must) in [
+        (d.join("nodir/x.atrpack"), vec!["nodir/x.atrpack", "does not exist"]),
+        (folder.clone(), vec!["folder.atrpack", "is a folder, not a file"]),
+        (
+            afile.join("x.atrpack"),
+            vec!["afile/x.atrpack", "afile is not a folder"],
+        ),
+        (
+            kept.clone(),
+            vec!["kept.atrpack.thresholds.json", "is a folder", "stale thresholds file"],
+        ),
+    ] {
+        let (ok, e) = pack(&out);
+        assert!(!ok, "{out:?} succeeded");
+        assert_one_line(&e, &must);
+        // Refused before any work: training and calibration print nothing.
+        assert_eq!(e.lines().count(), 1, "work was done before the check: {e}");
+        assert!(!out.is_file() || out == kept, "{out:?} was written");
+        assert_kept(&kept, b"ORIG", &out);
+        assert!(side.is_dir() && folder.is_dir());
+    }
+    // A stale thresholds file (not a folder) is still removed, and the pack written.
+    std::fs::remove_dir(&side).unwrap();
+    std::fs::write(&side, b"{}").unwrap();
+    let (ok, e) = pack(&kept);
+    assert!(ok, "{e}");
+    assert!(!side.exists(), "stale thresholds file left beside the pack");
+    let (ok, e) = run(&["inspect", kept.to_str().unwrap()]);
+    assert!(ok, "the pack written over kept.atrpack does not validate: {e}");
+}
+
+#[test]
+fn inspect_templates_onto_a_file_says_it_cannot_create_the_folder() {
+    let d = case_dir("inspect-templates");
+    let afile = d.join("afile");
+    std::fs::write(&afile, b"mine").unwrap();
+    let (ok, e) = run(&[
+        "inspect",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../probe/data/probe.atrpack"),
+        "--templates",
+        afile.to_str().unwrap(),
+    ]);
+    assert!(!ok);
+    assert_one_line(&e, &["afile: cannot create folder"]);
+    assert!(!e.contains("cannot read"), "{e}");
+    assert_kept(&afile, b"mine", &"inspect --templates afile");
+}
+
+/// The lines of `stderr` that warn about a class's training images.
+fn class_warnings(stderr: &str) -> Vec<&str> {
+    stderr.lines().filter(|l| l.starts_with("warning: class ")).collect()
+}
+
+#[test]
+fn pack_warns_of_a_class_trained_from_all_zero_images() {
+    let d = case_dir("pack-zero");
+    // A 2 m box read as millimetres is 2 mm across: no ray of the 51 x 51 grid hits it.
+    let cube = d.join("cube.obj");
+    std::fs::write(
+        &cube,
+        "v 0 0 0\nv 2 0 0\nv 2 2 0\nv 0 2 0\nv 0 0 2\nv 2 0 2\nv 2 2 2\nv 0 2 2\n\
+         f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\n\
+         f 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n",
+    )
+    .unwrap();
+    // A vertical plate in the x-z plane: edge-on, so unseen, from az 0 and 180.
+    let plate = d.join("plate.obj");
+    std::fs::write(&plate, "v -1 0 0\nv 1 0 0\nv 1 0 1.5\nv -1 0 1.5\nf 1 2 3\nf 1 3 4\n").unwrap();
+    let pack = |mesh: &str, source: &[&str], out: &Path| {
+        let mut args = vec!["pack", "--targets", "avalon", "--mesh", mesh];
+        args.extend(source);
+        args.extend([
+            "--nq",
+            "4",
+            "--bin",
+            "90",
+            "--az-step",
+            "90",
+            "--accept",
+            "none",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        run(&args)
+    };
+    let ig: &[&str] = &["--source", "ig"];
+    // The expected-level training forms no images: its looks' expected amplitudes count.
+    let expected: &[&str] = &["--source", "ig-speckle", "--sa", "4", "--expected-levels"];
+    let tiny_warning = "warning: class tiny: every training image is all zero (no ray hit the mesh): \
+                        is the mesh in the right units?";
+    for (mesh, source, out, want) in [
+        (
+            format!("tiny={},units=mm", cube.display()),
+            ig,
+            d.join("tiny.atrpack"),
+            tiny_warning,
+        ),
+        (
+            format!("tiny={},units=mm", cube.display()),
+            expected,
+            d.join("tiny-expected.atrpack"),
+            tiny_warning,
+        ),
+        (
+            format!("plate={}", plate.display()),
+            ig,
+            d.join("plate.atrpack"),
+            "warning: class plate: 2 of 4 training images are all zero (no ray hit the mesh); \
+             2 of 4 pose bins hold no other (blank templates)",
+        ),
+    ] {
+        let (ok, e) = pack(&mesh, source, &out);
+        // A warning, not an error: the pack is written and valid.
+        assert!(ok, "{e}");
+        assert_eq!(class_warnings(&e), vec![want], "{e}");
+        let (ok, e) = run(&["inspect", out.to_str().unwrap()]);
+        assert!(ok, "{e}");
+    }
+}
