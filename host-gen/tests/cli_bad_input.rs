@@ -211,7 +211,7 @@ fn bad_pack_arguments_fail_in_one_line_before_any_work() {
         ),
         (
             vec!["--nq", "4", "--classes", mm, "--out", o],
-            vec!["nonexistent-van.obj", "cannot read"],
+            vec!["missing.toml: class van: file", "nonexistent-van.obj", "no such file"],
         ),
         (
             vec!["--nq", "4", "--mesh", "van.obj", "--out", o],
