@@ -144,3 +144,49 @@ fn inspect_templates_writes_every_class_and_bin() {
         "{one:?} {all:?}"
     );
 }
+
+#[test]
+fn inspect_templates_of_a_class_with_a_long_name() {
+    // host-gen accepts any length of class name; a file name holds 255 bytes, and the
+    // label of a 20,000-character name took 18 s to lay out.
+    let dir = tmp("long-name");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mesh = dir.join("box.obj");
+    std::fs::write(
+        &mesh,
+        "v -2 -1 0\nv 2 -1 0\nv 2 1 0\nv -2 1 0\nv -2 -1 1.5\nv 2 -1 1.5\nv 2 1 1.5\nv -2 1 1.5\n\
+         f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n",
+    )
+    .unwrap();
+    let long = "k".repeat(300);
+    let pack = dir.join("long.atrpack");
+    let spec = format!("{long}={}", mesh.display());
+    let other = format!("short={}", mesh.display());
+    let (ok, err) = host_gen(&[
+        "pack",
+        "--mesh",
+        &spec,
+        "--mesh",
+        &other,
+        "--source",
+        "ig",
+        "--nq",
+        "4",
+        "--bin",
+        "90",
+        "--az-step",
+        "45",
+        "--accept",
+        "none",
+        "--out",
+        pack.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let out = dir.join("t");
+    let (ok, err) = host_gen(&["inspect", pack.to_str().unwrap(), "--templates", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let stem = "k".repeat(64);
+    assert!(out.join(format!("{stem}_bin03_qmse.png")).exists(), "{err}");
+    assert!(out.join(format!("{stem}_templates.png")).exists());
+    assert!(out.join("short_templates.png").exists());
+}

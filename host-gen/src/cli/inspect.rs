@@ -133,8 +133,12 @@ pub fn run(args: &Args) -> Result<(), CliError> {
 
 /// A class name as a file-name part: ASCII letters, digits, `-`, `_`, `.` kept,
 /// anything else `_`.
+/// A class name as part of a file name: characters other than ASCII letters, digits
+/// and `-_.` become `_`, and at most [`STEM_CHARS`] are kept (a file name has 255
+/// bytes; the caller adds the class index when two stems collide).
 fn file_part(name: &str) -> String {
     name.chars()
+        .take(STEM_CHARS)
         .map(|c| {
             if c.is_ascii_alphanumeric() || "-_.".contains(c) {
                 c
@@ -143,6 +147,23 @@ fn file_part(name: &str) -> String {
             }
         })
         .collect()
+}
+
+/// The most characters of a class name in a template file's name or a panel's label.
+const STEM_CHARS: usize = 64;
+
+/// A class name for a label: control characters shown as `?`, and at most
+/// [`STEM_CHARS`] characters (then `...`), so a crafted name cannot stretch a panel.
+fn label_part(name: &str) -> String {
+    let mut s: String = name
+        .chars()
+        .take(STEM_CHARS)
+        .map(|c| if c.is_control() { '?' } else { c })
+        .collect();
+    if name.chars().nth(STEM_CHARS).is_some() {
+        s.push_str("...");
+    }
+    s
 }
 
 /// The QMSE mean levels of template `(bin, class)` as an image (levels 1..=nQ,
@@ -202,9 +223,10 @@ pub fn write_templates(view: &PackView<'_>, dir: &Path) -> Result<Vec<PathBuf>, 
         Ok(path)
     };
     for class in 0..view.n_classes() {
-        let name = view.class_name(class).unwrap_or("?");
-        // Two names that only differ in replaced characters get the class index too.
-        let mut stem = file_part(name);
+        let name = label_part(view.class_name(class).unwrap_or("?"));
+        // Two names that only differ in replaced (or cut) characters get the class
+        // index too.
+        let mut stem = file_part(&name);
         if stems.contains(&stem) {
             stem = format!("{stem}_{class}");
         }
