@@ -511,3 +511,40 @@ fn pack_warns_of_a_class_trained_from_all_zero_images() {
         assert!(ok, "{e}");
     }
 }
+
+#[test]
+fn a_result_that_cannot_reach_stdout_is_an_error_or_a_quiet_end_not_a_panic() {
+    let pack = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/nq8_15x15.atrpack");
+    let pack = pack.to_str().unwrap();
+    let cases: [&[&str]; 3] = [&["inspect", pack], &["inspect", pack, "--json"], &["targets"]];
+    // A full disk: `println!` panicked ("failed printing to stdout", status 101).
+    if let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") {
+        for args in cases {
+            let out = Command::new(env!("CARGO_BIN_EXE_host-gen"))
+                .args(args)
+                .stdout(full.try_clone().unwrap())
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+            assert_one_line(&err, &["stdout: cannot write the result", "no space left"]);
+        }
+    }
+    // A reader that has gone (`| head -1`): a quiet end, status 0.
+    for args in cases {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_host-gen"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            out.status.success() && err.is_empty(),
+            "{args:?}: {:?} {err}",
+            out.status
+        );
+    }
+}

@@ -59,6 +59,8 @@ pub enum CliError {
     OutsideScene(crate::Error),
     /// The work failed.
     Run(crate::Error),
+    /// Writing the result to stdout failed (a full disk, a closed terminal).
+    Stdout(std::io::Error),
 }
 
 impl CliError {
@@ -76,6 +78,7 @@ impl CliError {
 impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            CliError::Stdout(e) => write!(f, "stdout: cannot write the result: {e}"),
             CliError::Extension { flag, path, expected } => {
                 write!(f, "{}: {flag} must end in {expected}", path.display())
             }

@@ -120,12 +120,15 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     }
     let j = header_json(&view);
     if args.json {
-        println!("{j}");
+        super::print_line(j)?;
     } else if let Some(obj) = j.as_object() {
         // The result goes to stdout (it is what the command is for); errors go to stderr.
-        println!("{}: valid template pack (CRC-32 checked)", args.pack.display());
+        super::print_line(format_args!(
+            "{}: valid template pack (CRC-32 checked)",
+            args.pack.display()
+        ))?;
         for (k, v) in obj {
-            println!("  {k:<16} {v}");
+            super::print_line(format_args!("  {k:<16} {v}"))?;
         }
     }
     Ok(())

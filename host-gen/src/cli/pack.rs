@@ -394,7 +394,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             "thresholds": cal.is_some(),
             "provenance": serde_json::from_str::<serde_json::Value>(&provenance).unwrap_or_default(),
         });
-        println!("{v}");
+        super::print_line(v)?;
     }
     Ok(())
 }

@@ -27,14 +27,14 @@ pub fn run(args: &Args) -> Result<(), super::CliError> {
                 json!({"name": name, "length_m": mm(e.x), "width_m": mm(e.y), "height_m": mm(e.z), "triangles": n})
             })
             .collect();
-        println!("{}", json!({ "targets": targets }));
+        super::print_line(json!({ "targets": targets }))?;
     } else {
-        println!(
+        super::print_line(format_args!(
             "{:<8} {:>8} {:>8} {:>8} {:>10}",
             "name", "length_m", "width_m", "height_m", "triangles"
-        );
+        ))?;
         for (name, e, n) in &rows {
-            println!("{name:<8} {:>8.3} {:>8.3} {:>8.3} {n:>10}", e.x, e.y, e.z);
+            super::print_line(format_args!("{name:<8} {:>8.3} {:>8.3} {:>8.3} {n:>10}", e.x, e.y, e.z))?;
         }
     }
     Ok(())
