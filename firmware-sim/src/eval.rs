@@ -9,6 +9,9 @@
 //! the curves of F1 against pose error differ only through `e`). Nothing depends on
 //! which shard or thread ran the unit.
 
+use std::collections::BTreeMap;
+use std::path::Path;
+
 use atr_core::{Algorithm, AutoOptions, Options, Pack, PackView, Pose, Scratch, classify, classify_auto};
 use atr_model::calibrate::{Calibration, Thresholds};
 use atr_model::units::PoseDegrees;
@@ -22,8 +25,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::factors::Factors;
-use crate::job::{Job, JobMeta, Kind};
-use crate::record::{Fixed, Shift, Spaced};
+use crate::job::{Job, JobMeta, Kind, UnitCheck};
+use crate::record::{CsvRow, Fixed, Record as _, Shift, Spaced};
 
 /// Pixels of the default image (51 x 51); larger packs are refused.
 pub const MAX_PIXELS: usize = 51 * 51;
@@ -182,6 +185,254 @@ crate::csv_record! {
         /// 1 if the decision is accepted (the declared class's score is within its
         /// threshold, or the pack has none), 0 if it is "unknown".
         pub accepted: u8,
+    }
+}
+
+/// The check of an eval job's records ([`UnitCheck`]), made from its job.json: the
+/// spec first (classes, runs, cells), then per unit every record's fields against
+/// it (cell, run, classes and their names, azimuth, bin, flags, one score and shift
+/// per class) and the unit's records as a whole: one true class and azimuth, and
+/// one record per (cell, run) for every cell of the unit's test set and every run,
+/// exactly what [`EvalJob::run_unit`] writes.
+pub struct EvalCheck {
+    spec: EvalSpec,
+    /// Units of the job.
+    units: usize,
+    /// Pose bins of each cell's pack, where job.json tells (its thresholds, or its
+    /// bin factor).
+    bins: Vec<Option<usize>>,
+}
+
+impl EvalCheck {
+    /// The check of the eval job `meta`, read from `job_json` (named in errors).
+    pub fn from_meta(meta: &crate::job::JobMeta, job_json: &Path) -> Result<Self> {
+        Self::new(meta.spec(job_json)?, meta.units, job_json)
+    }
+
+    /// The check of an eval job of `units` units and spec `spec`, read from `job_json`;
+    /// `Err` when the spec itself is not one a job writes.
+    pub fn new(spec: EvalSpec, units: usize, job_json: &Path) -> Result<Self> {
+        let bad = |what: String| Error::Study(format!("{}: spec: {what}", job_json.display()));
+        if spec.classes.is_empty() {
+            return Err(bad("classes is empty (a job has at least one class)".into()));
+        }
+        let names = spec.classes.iter().chain(&spec.confusers);
+        for (i, c) in names.clone().enumerate() {
+            let what = if i < spec.classes.len() {
+                format!("class {i}")
+            } else {
+                format!("confuser {}", i - spec.classes.len())
+            };
+            crate::record::check_name(c).map_err(|e| bad(format!("{what}: {e}")))?;
+            if let Some(j) = names.clone().take(i).position(|n| n == c) {
+                return Err(bad(format!("{what} {c:?}: the name of class or confuser {j} too")));
+            }
+        }
+        if spec.runs == 0 {
+            return Err(bad("runs is 0 (a job runs at least once)".into()));
+        }
+        if spec.cells.is_empty() {
+            return Err(bad("cells is empty".into()));
+        }
+        let n = spec.classes.len();
+        let mut bins = Vec::new();
+        for (i, c) in spec.cells.iter().enumerate() {
+            if c.pack >= spec.packs.len() || c.test >= spec.tests.len() {
+                return Err(bad(format!(
+                    "cell {i}: pack {} / test {} outside the job's {} packs / {} tests",
+                    c.pack,
+                    c.test,
+                    spec.packs.len(),
+                    spec.tests.len()
+                )));
+            }
+            let from_thresholds = match &c.thresholds {
+                Some(t) if t.is_empty() || t.len() % n != 0 => {
+                    return Err(bad(format!("cell {i}: {} thresholds, not bins x {n} classes", t.len())));
+                }
+                Some(t) => Some(t.len() / n),
+                None => None,
+            };
+            let from_factor = c
+                .factors
+                .bin
+                .filter(|b| b.is_finite() && *b > 0.0 && *b <= 360.0)
+                .map(|b| atr_core::pose::bin_count((b * 1000.0).round() as u32) as usize);
+            bins.push(from_thresholds.or(from_factor));
+        }
+        Ok(Self { spec, units, bins })
+    }
+
+    /// The name of true class `c` (a class or a confuser).
+    fn true_name(&self, c: usize) -> Option<&str> {
+        let s = &self.spec;
+        s.classes
+            .get(c)
+            .or_else(|| c.checked_sub(s.classes.len()).and_then(|j| s.confusers.get(j)))
+            .map(String::as_str)
+    }
+
+    /// What is wrong with one record on its own.
+    fn check_record(&self, r: &EvalRecord) -> std::result::Result<(), String> {
+        let s = &self.spec;
+        let n = s.classes.len();
+        let cell = s
+            .cells
+            .get(r.cell)
+            .ok_or_else(|| format!("cell {} outside the job's {} cells (job.json)", r.cell, s.cells.len()))?;
+        if r.run >= s.runs {
+            return Err(format!("run {} outside the job's {} runs (job.json)", r.run, s.runs));
+        }
+        let true_name = self.true_name(r.true_class).ok_or_else(|| {
+            format!(
+                "true_class {} outside the job's {n} classes and {} confusers (job.json)",
+                r.true_class,
+                s.confusers.len()
+            )
+        })?;
+        if r.true_name != true_name {
+            return Err(format!(
+                "true_name {:?} is not the name of class {}, {true_name:?}",
+                r.true_name, r.true_class
+            ));
+        }
+        let declared = s.classes.get(r.declared_class).ok_or_else(|| {
+            format!(
+                "declared_class {} outside the job's {n} classes (job.json)",
+                r.declared_class
+            )
+        })?;
+        if &r.declared_name != declared {
+            return Err(format!(
+                "declared_name {:?} is not the name of class {}, {declared:?}",
+                r.declared_name, r.declared_class
+            ));
+        }
+        if !(r.az_deg.0.is_finite() && (0.0..360.0).contains(&r.az_deg.0)) {
+            return Err(format!("az_deg {}: not an azimuth in [0, 360)", r.az_deg.0));
+        }
+        if !r.est_pose_deg.0.is_finite() {
+            return Err(format!("est_pose_deg {}: not a finite angle", r.est_pose_deg.0));
+        }
+        if let Some(nb) = self.bins[r.cell]
+            && usize::from(r.bin) >= nb
+        {
+            return Err(format!(
+                "bin {} outside the {nb} pose bins of cell {}'s pack",
+                r.bin, r.cell
+            ));
+        }
+        if r.zero_image > 1 || r.accepted > 1 {
+            return Err(format!(
+                "zero_image {} / accepted {}: expected 0 or 1",
+                r.zero_image, r.accepted
+            ));
+        }
+        if cell.thresholds.is_none() && r.accepted != 1 {
+            return Err(format!(
+                "accepted 0, but cell {} has no thresholds (every decision is accepted)",
+                r.cell
+            ));
+        }
+        if r.scores.0.len() != n || r.shifts.0.len() != n {
+            return Err(format!(
+                "{} scores and {} shifts, expected one per class ({n})",
+                r.scores.0.len(),
+                r.shifts.0.len()
+            ));
+        }
+        let m = i16::from(cell.max_shift);
+        if let Some(sh) = r
+            .shifts
+            .0
+            .iter()
+            .find(|sh| i16::from(sh.dr).abs() > m || i16::from(sh.dc).abs() > m)
+        {
+            return Err(format!(
+                "shift {}:{} beyond cell {}'s search radius {m}",
+                sh.dr, sh.dc, r.cell
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl UnitCheck for EvalCheck {
+    fn check_unit(&self, u: usize, rows: &[CsvRow]) -> std::result::Result<(), (usize, String)> {
+        let s = &self.spec;
+        let mut first: Option<(usize, EvalRecord)> = None;
+        let mut seen: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        for (line, fields) in rows {
+            let line = *line;
+            let rest: Vec<&str> = fields.iter().skip(1).map(String::as_str).collect();
+            let r = EvalRecord::parse_fields(&rest).map_err(|e| (line, e.to_string()))?;
+            self.check_record(&r).map_err(|e| (line, e))?;
+            if let Some((l0, r0)) = &first {
+                let test = |c: usize| s.cells[c].test;
+                if (r.true_class, r.az_deg, test(r.cell)) != (r0.true_class, r0.az_deg, test(r0.cell)) {
+                    return Err((
+                        line,
+                        format!(
+                            "true_class {}, az_deg {}, test {}; line {l0} of the same unit has {}, {}, {}",
+                            r.true_class,
+                            r.az_deg.0,
+                            test(r.cell),
+                            r0.true_class,
+                            r0.az_deg.0,
+                            test(r0.cell)
+                        ),
+                    ));
+                }
+            }
+            if let Some(prev) = seen.insert((r.cell, r.run), line) {
+                return Err((
+                    line,
+                    format!(
+                        "a second record of cell {} run {} (the first is line {prev})",
+                        r.cell, r.run
+                    ),
+                ));
+            }
+            if first.is_none() {
+                first = Some((line, r));
+            }
+        }
+        let Some((l0, r0)) = first else {
+            return Err((0, "no records".into()));
+        };
+        let t = s.cells[r0.cell].test;
+        let cells: Vec<usize> = (0..s.cells.len()).filter(|&c| s.cells[c].test == t).collect();
+        for &c in &cells {
+            if let Some(run) = (0..s.runs).find(|&run| !seen.contains_key(&(c, run))) {
+                return Err((
+                    0,
+                    format!(
+                        "no record of cell {c} run {run}: a unit of test {t} holds {} cells x {} runs = {} records, this one {}",
+                        cells.len(),
+                        s.runs,
+                        cells.len() * s.runs,
+                        seen.len()
+                    ),
+                ));
+            }
+        }
+        // With one test set the units are (class, look) in order: the unit's class
+        // is known.
+        let classes = s.classes.len() + s.confusers.len();
+        if s.tests.len() == 1 && self.units % classes == 0 && self.units >= classes {
+            let want = u / (self.units / classes);
+            if r0.true_class != want {
+                return Err((
+                    l0,
+                    format!(
+                        "true_class {}, but unit {u} is a look of class {want} ({} looks per class)",
+                        r0.true_class,
+                        self.units / classes
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 

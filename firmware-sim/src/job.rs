@@ -406,6 +406,11 @@ pub fn claim_out_dir<S: Serialize>(out: &Path, meta: &JobMeta<S>, force: bool) -
     Ok(())
 }
 
+/// Creates the output folder `out` (and its parents).
+pub fn create_out_dir(out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(Error::io(out))
+}
+
 impl JobMeta {
     /// The spec as the job's own type.
     pub fn spec<S: DeserializeOwned>(&self, path: &Path) -> Result<S> {
@@ -536,6 +541,25 @@ impl Finished {
         Ok(())
     }
 
+    /// Checks `results.csv` against job.json before a report is written from it:
+    /// [`checked_units`] with `check`, and every unit of the job there.
+    pub fn check(&self, check: &dyn UnitCheck) -> Result<()> {
+        let path = self.dir.join("results.csv");
+        let units = checked_units(&self.csv, &path, &self.meta, check)?;
+        match (0..self.meta.units).find(|u| !units.contains_key(u)) {
+            Some(u) => Err(Error::Csv {
+                path,
+                line: 0,
+                what: format!(
+                    "unit {u} has no records ({} of the job's {} units are there, job.json)",
+                    units.len(),
+                    self.meta.units
+                ),
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// The records of `results.csv` with their units.
     pub fn records<R: Record>(&self) -> Result<Vec<(usize, R)>> {
         records(&self.csv, &self.dir.join("results.csv"))
@@ -548,10 +572,6 @@ fn write_json<S: Serialize>(path: &Path, v: &S) -> Result<()> {
         source,
     })?;
     Ok(write_atomic(path, text.as_bytes())?)
-}
-
-fn create_dir(out: &Path) -> Result<()> {
-    std::fs::create_dir_all(out).map_err(Error::io(out))
 }
 
 /// Runs `job` into `out`: the whole job writes `results.csv` and returns it for the
@@ -573,7 +593,6 @@ pub fn run_with<J: Job>(
     // A run that fails before it writes anything (a bad look or source parameter met
     // by the first image) takes back the folder it made: no empty folder is left.
     let made = !out.exists();
-    create_dir(out)?;
     let typed = job.meta();
     // job.json is written from the JSON value, exactly as `merge` writes it back.
     let meta = JobMeta {
@@ -588,6 +607,7 @@ pub fn run_with<J: Job>(
         run: info.cloned(),
     };
     claim_out_dir(out, &meta, info.is_some_and(|i| i.force))?;
+    create_out_dir(out)?;
     let rows = run_lines(job, shard, progress).inspect_err(|_| {
         if made {
             // Only an empty folder goes (`remove_dir` leaves any other).
@@ -614,17 +634,27 @@ pub fn run_with<J: Job>(
     }
 }
 
-/// Merges the partials found in `inputs` (directories or partial files) into `out`.
+/// Merges the partials found in `inputs` (directories or partial files) into `out`,
+/// checking each unit's rows for their count only ([`AnyRows`]); `firmware-sim merge`
+/// checks them through the job's study ([`merge_with`], `crate::studies::unit_check`).
 pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Finished> {
-    merge_with(inputs, out, false, false)
+    merge_with(inputs, out, false, false, &|_, _| Ok(Box::new(AnyRows)))
 }
+
+/// How a job's [`UnitCheck`] is made from its job.json (read from the path given).
+pub type Checker<'a> = dyn Fn(&JobMeta, &Path) -> Result<Box<dyn UnitCheck>> + 'a;
 
 /// [`merge`]; partials must share one job identity ([`JobMeta::identity`]: all but
 /// the command line, so the plots' y range too), and an error names what differs.
-/// `out` must not hold another job's outputs unless `force` ([`claim_out_dir`]).
-/// `y01` turns the 0-1 y range ([`JobMeta::y01`]) on for the merged job
-/// (`firmware-sim --y01 merge`); its job.json records it.
-pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Result<Finished> {
+/// Every partial is read and checked first ([`checked_units`] with the check `checker`
+/// makes from the first job.json: a unit short of a record, a record twice, a field
+/// out of range is named with its partial and line), and every unit must be in
+/// exactly one of them: nothing is written before all of that holds. `out` must
+/// not hold another job's outputs unless `force` ([`claim_out_dir`]); results.csv
+/// and job.json are written atomically, and a folder the merge made is removed
+/// again when writing them fails. `y01` turns the 0-1 y range ([`JobMeta::y01`]) on
+/// for the merged job (`firmware-sim --y01 merge`); its job.json records it.
+pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool, checker: &Checker) -> Result<Finished> {
     let mut files = Vec::new();
     for p in inputs {
         // An input that is not there, or a folder without a partial (a shard that did
@@ -656,6 +686,7 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
         return Err(Error::Merge("merge: no partial-*.csv files found".into()));
     };
     let mut meta: Option<JobMeta> = None;
+    let mut check: Option<Box<dyn UnitCheck>> = None;
     let mut by_unit: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
     let mut seen_from: BTreeMap<usize, PathBuf> = BTreeMap::new();
     for f in &files {
@@ -666,9 +697,15 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
             .unwrap_or(Path::new("."));
         let mj = dir.join("job.json");
         let text = std::fs::read(&mj).map_err(Error::io(&mj))?;
-        let m: JobMeta = serde_json::from_slice(&text).map_err(|source| Error::Json { path: mj, source })?;
+        let m: JobMeta = serde_json::from_slice(&text).map_err(|source| Error::Json {
+            path: mj.clone(),
+            source,
+        })?;
         match &meta {
-            None => meta = Some(m.clone()),
+            None => {
+                check = Some(checker(&m, &mj)?);
+                meta = Some(m.clone());
+            }
             Some(m0) => {
                 let diff = json_differences(&m0.identity(), &m.identity(), 3);
                 if !diff.is_empty() {
@@ -682,25 +719,10 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
             }
         }
         let text = std::fs::read_to_string(f).map_err(Error::io(f))?;
-        let bad = |line: usize, what: String| Error::Csv {
-            path: f.clone(),
-            line,
-            what,
-        };
-        let (header, rows) = record::read_csv(&text).map_err(|(line, e)| bad(line, e.to_string()))?;
-        if header != m.header {
-            return Err(Error::Merge(format!("{}: header does not match job.json", f.display())));
-        }
-        let mut units_here: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
-        for (line, row) in rows {
-            let u: usize = row
-                .first()
-                .and_then(|x| x.parse().ok())
-                .filter(|&u| u < m.units)
-                .ok_or_else(|| bad(line, "bad unit field".into()))?;
-            units_here.entry(u).or_default().push(row);
-        }
-        for (u, ls) in units_here {
+        let check = check
+            .as_deref()
+            .ok_or_else(|| Error::Merge("merge: no job to check against".into()))?;
+        for (u, ls) in checked_units(&text, f, &m, check)? {
             if let Some(prev) = seen_from.insert(u, f.clone()) {
                 return Err(Error::Merge(format!(
                     "unit {u} is in both {} and {}",
@@ -723,16 +745,115 @@ pub fn merge_with(inputs: &[PathBuf], out: &Path, force: bool, y01: bool) -> Res
         )));
     }
     let rows: Vec<Row> = by_unit.into_values().flatten().collect();
-    create_dir(out)?;
     claim_out_dir(out, &meta, force)?;
     let csv = csv_text(&meta.header, &rows, &out.join("results.csv"))?;
-    write_atomic(&out.join("results.csv"), csv.as_bytes())?;
-    write_json(&out.join("job.json"), &meta)?;
+    let made = !out.exists();
+    create_out_dir(out)?;
+    let written = write_atomic(&out.join("results.csv"), csv.as_bytes())
+        .map_err(Error::from)
+        .and_then(|()| write_json(&out.join("job.json"), &meta));
+    if let Err(e) = written {
+        if made {
+            let _ = std::fs::remove_dir_all(out);
+        }
+        return Err(e);
+    }
     Ok(Finished {
         meta,
         csv,
         dir: out.to_path_buf(),
     })
+}
+
+/// What the records of one unit must be: `merge` checks each partial's units with
+/// it, and `report` the units of results.csv, before anything is written
+/// ([`checked_units`]). Any `Fn(unit, rows)` of the right type is one.
+pub trait UnitCheck {
+    /// Checks the rows of unit `u` (each with its 1-based line; the unit field
+    /// first, then the record's). `Err` holds the line to blame (0: none) and what
+    /// is wrong, without the unit (the caller prefixes it).
+    fn check_unit(&self, u: usize, rows: &[record::CsvRow]) -> std::result::Result<(), (usize, String)>;
+}
+
+impl<F: Fn(usize, &[record::CsvRow]) -> std::result::Result<(), (usize, String)>> UnitCheck for F {
+    fn check_unit(&self, u: usize, rows: &[record::CsvRow]) -> std::result::Result<(), (usize, String)> {
+        self(u, rows)
+    }
+}
+
+/// The check of a job with no rule for its units' records: any number of rows.
+pub struct AnyRows;
+
+impl UnitCheck for AnyRows {
+    fn check_unit(&self, _: usize, _: &[record::CsvRow]) -> std::result::Result<(), (usize, String)> {
+        Ok(())
+    }
+}
+
+/// The check of a job whose every unit writes exactly `n` records `R`, each of
+/// which must parse.
+pub fn fixed_count<R: Record>(n: usize) -> impl UnitCheck {
+    move |_: usize, rows: &[record::CsvRow]| {
+        for (line, fields) in rows {
+            let rest: Vec<&str> = fields.iter().skip(1).map(String::as_str).collect();
+            R::parse_fields(&rest).map_err(|e| (*line, e.to_string()))?;
+        }
+        match rows.get(n) {
+            Some((line, _)) => Err((*line, format!("a record too many: a unit holds {n} (a line repeated?)"))),
+            None if rows.len() < n => Err((0, format!("{} records, a unit holds {n}", rows.len()))),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The rows of a results.csv or partial (`text`, read from `path`) of the job
+/// `meta`, by unit: the header must be job.json's, every row's unit one of the
+/// job's, and each unit's rows must pass `check`. Every error names `path` and the
+/// line; nothing is written.
+pub fn checked_units(
+    text: &str,
+    path: &Path,
+    meta: &JobMeta,
+    check: &dyn UnitCheck,
+) -> Result<BTreeMap<usize, Vec<Row>>> {
+    let bad = |line: usize, what: String| Error::Csv {
+        path: path.to_path_buf(),
+        line,
+        what,
+    };
+    let (header, rows) = record::read_csv(text).map_err(|(line, e)| bad(line, e.to_string()))?;
+    if header != meta.header {
+        return Err(bad(
+            1,
+            format!("header does not match job.json's {:?}", meta.header.join(",")),
+        ));
+    }
+    let mut by_unit: BTreeMap<usize, Vec<record::CsvRow>> = BTreeMap::new();
+    for (line, row) in rows {
+        let text = row.first().map_or("", String::as_str);
+        let u = text.parse::<usize>().ok().filter(|&u| u < meta.units).ok_or_else(|| {
+            bad(
+                line,
+                format!("unit {text:?}: not a unit of the job (0..{}, job.json)", meta.units),
+            )
+        })?;
+        if row.len() != header.len() {
+            return Err(bad(
+                line,
+                format!("unit {u}: {} fields, the header has {}", row.len(), header.len()),
+            ));
+        }
+        by_unit.entry(u).or_default().push((line, row));
+    }
+    for (&u, rows) in &by_unit {
+        check
+            .check_unit(u, rows)
+            .map_err(|(line, what)| bad(line, format!("unit {u}: {what}")))?;
+    }
+    Ok(by_unit
+        .into_iter()
+        .map(|(u, rows)| (u, rows.into_iter().map(|(_, r)| r).collect()))
+        .collect())
 }
 
 /// Which shards of the job have no partial among `files`, when every partial is

@@ -284,3 +284,284 @@ fn negative_values_confusers_and_sa_reach_their_own_checks() {
         assert!(!out.exists(), "{args:?} wrote {}", out.display());
     }
 }
+
+/// A finished eval run (2 classes x 4 looks, 4 cells, 1 run: 32 records) and its two
+/// shards, made once per test process: `(run, shard 0, shard 1)`.
+fn finished_run() -> &'static (PathBuf, PathBuf, PathBuf) {
+    static RUN: std::sync::OnceLock<(PathBuf, PathBuf, PathBuf)> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let d = dir().join("finished");
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        let pack = common::ig_pack(&d);
+        let p = pack.to_str().unwrap();
+        let eval = |out: &Path, shard: Option<&str>| {
+            let o = out.to_str().unwrap();
+            let mut args = vec![
+                "eval",
+                "--pack",
+                p,
+                "--test-source",
+                "ig",
+                "--runs",
+                "1",
+                "--az-step",
+                "90",
+                "--pose-error",
+                "0,4",
+                "--out",
+                o,
+            ];
+            if let Some(s) = shard {
+                args.extend(["--shard", s]);
+            }
+            let (ok, e) = common::fs(&args);
+            assert!(ok, "{e}");
+        };
+        let (run, s0, s1) = (d.join("run"), d.join("s0"), d.join("s1"));
+        eval(&run, None);
+        eval(&s0, Some("0/2"));
+        eval(&s1, Some("1/2"));
+        (run, s0, s1)
+    })
+}
+
+/// Copies the files of folder `from` into a fresh folder `to`.
+fn copy_dir(from: &Path, to: &Path) {
+    let _ = std::fs::remove_dir_all(to);
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+/// Every file of `d` with its bytes, by name.
+fn snapshot(d: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// `text` with line `n` (1-based) replaced by `f(line)`; `None` drops it.
+fn edit_line(text: &str, n: usize, f: impl Fn(&str) -> Option<String>) -> String {
+    text.lines()
+        .enumerate()
+        .filter_map(|(i, l)| if i + 1 == n { f(l) } else { Some(l.to_string()) })
+        .map(|l| l + "\n")
+        .collect()
+}
+
+/// Field `i` of a CSV line (no quoting in these runs) set to `v`.
+fn set_field(line: &str, i: usize, v: &str) -> String {
+    let mut f: Vec<&str> = line.split(',').collect();
+    f[i] = v;
+    f.join(",")
+}
+
+/// Column of the eval header `unit,cell,run,true_class,true_name,az_deg,est_pose_deg,
+/// declared_class,declared_name,bin,zero_image,saturated,scores,shifts,accepted`.
+fn col(name: &str) -> usize {
+    let h = "unit,cell,run,true_class,true_name,az_deg,est_pose_deg,declared_class,declared_name,bin,zero_image,saturated,scores,shifts,accepted";
+    h.split(',').position(|c| c == name).unwrap()
+}
+
+/// The edits of a results.csv (or a partial) that make it disagree with its job.json,
+/// each with what the error must say.
+fn bad_results(csv: &str) -> Vec<(&'static str, String, Vec<String>)> {
+    let n = csv.lines().count();
+    let last = csv.lines().last().unwrap().to_string();
+    let field = |name: &str, v: &str| edit_line(csv, 2, |l| Some(set_field(l, col(name), v)));
+    let s = |v: &[&str]| v.iter().map(|m| m.to_string()).collect::<Vec<String>>();
+    vec![
+        (
+            "last line deleted",
+            edit_line(csv, n, |_| None),
+            s(&["no record of cell 3 run 0", "4 records, this one 3"]),
+        ),
+        (
+            "a line twice",
+            format!("{csv}{last}\n"),
+            vec![
+                format!("line {}", n + 1),
+                "second record of cell 3 run 0".into(),
+                format!("line {n})"),
+            ],
+        ),
+        (
+            "true_class 7",
+            field("true_class", "7"),
+            s(&["line 2", "true_class 7 outside the job's 2 classes and 0 confusers"]),
+        ),
+        (
+            "unit 999",
+            field("unit", "999"),
+            s(&["line 2", "unit \"999\": not a unit of the job (0..8"]),
+        ),
+        (
+            "one score",
+            field("scores", "5"),
+            s(&["line 2", "1 scores and 2 shifts, expected one per class (2)"]),
+        ),
+        (
+            "accepted 2",
+            field("accepted", "2"),
+            s(&["line 2", "accepted 2: expected 0 or 1"]),
+        ),
+        (
+            "bin 99",
+            field("bin", "99"),
+            s(&["line 2", "bin 99 outside the 4 pose bins"]),
+        ),
+        ("az NaN", field("az_deg", "NaN"), s(&["line 2", "az_deg NaN"])),
+        (
+            "true name",
+            field("true_name", "tacoma"),
+            s(&["line 2", "true_name \"tacoma\" is not the name of class 0"]),
+        ),
+        (
+            "declared name",
+            field("declared_name", "tacoma"),
+            s(&["line 2", "declared_name \"tacoma\""]),
+        ),
+        (
+            "declared 99",
+            field("declared_class", "99"),
+            s(&["line 2", "declared_class 99 outside the job's 2 classes"]),
+        ),
+        (
+            "declared x",
+            field("declared_class", "x"),
+            s(&["line 2", "declared_class: bad value \"x\""]),
+        ),
+        (
+            "cell 99",
+            field("cell", "99"),
+            s(&["line 2", "cell 99 outside the job's 4 cells"]),
+        ),
+        (
+            "cut mid-line",
+            csv[..csv.len() - 20].to_string(),
+            vec![format!("line {n}"), "fields, the header has 15".into()],
+        ),
+    ]
+}
+
+#[test]
+fn report_refuses_results_that_disagree_with_job_json_and_writes_nothing() {
+    let (run, _, _) = finished_run();
+    let csv = std::fs::read_to_string(run.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 8 * 4);
+    let d = dir().join("report-bad");
+    let header_only = csv.lines().next().unwrap().to_string() + "\n";
+    let mut edits = bad_results(&csv);
+    edits.push(("header only", header_only, vec!["unit 0 has no records".into()]));
+    for (what, text, must) in edits {
+        copy_dir(run, &d);
+        std::fs::write(d.join("results.csv"), &text).unwrap();
+        let before = snapshot(&d);
+        let (ok, e) = common::fs(&["report", d.to_str().unwrap()]);
+        assert!(!ok, "{what}: accepted");
+        let mut must: Vec<&str> = must.iter().map(String::as_str).collect();
+        must.push("results.csv");
+        one_error_line(&e, &must);
+        assert_eq!(snapshot(&d), before, "{what}: files changed");
+    }
+    // job.json edits: runs the results do not hold, no classes, too few classes.
+    let job = std::fs::read_to_string(run.join("job.json")).unwrap();
+    let spec_edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(&job).unwrap();
+        f(&mut v["spec"]);
+        serde_json::to_string_pretty(&v).unwrap()
+    };
+    for (what, text, must) in [
+        (
+            "runs 3",
+            spec_edit(&|s| s["runs"] = 3.into()),
+            vec![
+                "results.csv",
+                "unit 0: no record of cell 0 run 1",
+                "4 cells x 3 runs = 12 records",
+            ],
+        ),
+        (
+            "classes []",
+            spec_edit(&|s| s["classes"] = serde_json::json!([])),
+            vec!["job.json", "classes is empty"],
+        ),
+        (
+            "one class",
+            spec_edit(&|s| s["classes"] = serde_json::json!(["avalon"])),
+            vec!["results.csv", "line 2", "expected one per class (1)"],
+        ),
+        (
+            "two names alike",
+            spec_edit(&|s| s["classes"] = serde_json::json!(["avalon", "avalon"])),
+            vec!["job.json", "class 1 \"avalon\""],
+        ),
+    ] {
+        copy_dir(run, &d);
+        std::fs::write(d.join("job.json"), &text).unwrap();
+        let before = snapshot(&d);
+        let (ok, e) = common::fs(&["report", d.to_str().unwrap()]);
+        assert!(!ok, "{what}: accepted");
+        one_error_line(&e, &must);
+        assert_eq!(snapshot(&d), before, "{what}: files changed");
+    }
+    // The run itself reports as before.
+    copy_dir(run, &d);
+    let (ok, e) = common::fs(&["report", d.to_str().unwrap()]);
+    assert!(ok, "{e}");
+}
+
+#[test]
+fn merge_checks_every_partial_before_writing_anything() {
+    let (run, s0, s1) = finished_run();
+    let d = dir().join("merge-bad");
+    let _ = std::fs::remove_dir_all(&d);
+    let good = d.join("good");
+    let (ok, e) = common::fs(&[
+        "merge",
+        "--out",
+        good.to_str().unwrap(),
+        s0.to_str().unwrap(),
+        s1.to_str().unwrap(),
+    ]);
+    assert!(ok, "{e}");
+    assert_eq!(
+        std::fs::read(good.join("results.csv")).unwrap(),
+        std::fs::read(run.join("results.csv")).unwrap()
+    );
+    let partial = std::fs::read_to_string(s1.join("partial-1-of-2.csv")).unwrap();
+    let before = snapshot(&good);
+    // Every edit that report refuses, merge refuses too, naming the partial; it
+    // leaves the merged folder it would overwrite as it was, and makes no new one.
+    for (what, text, must) in bad_results(&partial) {
+        let bad = d.join("bad");
+        copy_dir(s1, &bad);
+        std::fs::write(bad.join("partial-1-of-2.csv"), &text).unwrap();
+        let name = bad.join("partial-1-of-2.csv");
+        let mut must: Vec<&str> = must.iter().map(String::as_str).collect();
+        must.push(name.to_str().unwrap());
+        for out in [&good, &d.join("new")] {
+            let (ok, e) = common::fs(&[
+                "merge",
+                "--out",
+                out.to_str().unwrap(),
+                s0.to_str().unwrap(),
+                bad.to_str().unwrap(),
+            ]);
+            assert!(!ok, "{what}: merged");
+            one_error_line(&e, &must);
+        }
+        assert_eq!(snapshot(&good), before, "{what}: the merged folder changed");
+        assert!(!d.join("new").exists(), "{what}: left a folder");
+    }
+}

@@ -25,10 +25,18 @@ pub struct Args {
 }
 
 /// Runs the command. The report is drawn with the shards' y range (job.json `y01`),
-/// or 0-1 when `y01` (`firmware-sim --y01 merge`).
+/// or 0-1 when `y01` (`firmware-sim --y01 merge`). Every partial is checked through
+/// the job's study before anything is written ([`crate::studies::unit_check`]); a
+/// merge that fails takes back the output folder it made.
 pub fn run(args: &Args, y01: bool) -> Result<()> {
-    let fin = crate::job::merge_with(&args.inputs, &args.out, args.force, y01)?;
-    crate::studies::report(&args.out, &fin, args.json)
+    let made = !args.out.exists();
+    crate::job::merge_with(&args.inputs, &args.out, args.force, y01, &crate::studies::unit_check)
+        .and_then(|fin| crate::studies::report(&args.out, &fin, args.json))
+        .inspect_err(|_| {
+            if made && args.out.is_dir() {
+                let _ = std::fs::remove_dir_all(&args.out);
+            }
+        })
 }
 
 /// Arguments of `firmware-sim report`.
@@ -46,6 +54,8 @@ pub struct ReportArgs {
 /// report`) turns the 0-1 range on and records it in job.json.
 pub fn report(args: &ReportArgs, y01: bool) -> Result<()> {
     let mut fin = Finished::read(&args.dir)?;
+    // Checked before job.json is touched (`--y01`) or any report file written.
+    fin.check(&*crate::studies::unit_check(&fin.meta, &args.dir.join("job.json"))?)?;
     if y01 {
         fin.record_y01()?;
     }

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use super::study::{Planned, Study};
 use crate::error::{Error, Result};
-use crate::job::{Finished, Job, JobMeta, Kind};
+use crate::job::{Finished, Job, JobMeta, Kind, UnitCheck};
 use crate::plan::{StudyOptions, sal_source};
 use crate::record::{Field, Fixed, Spaced};
 use crate::stats::{mean_std, pearson, spearman};
@@ -54,6 +54,11 @@ impl Study for Correlation {
         };
         let job = CorrelationJob::new(targets, 17.0, step, sa, o.seed, size, o.progress)?;
         Ok(Planned::Job(Box::new(job)))
+    }
+
+    fn unit_check(&self, meta: &JobMeta, job_json: &Path) -> Result<Box<dyn UnitCheck>> {
+        let spec: CorrelationSpec = meta.spec(job_json)?;
+        Ok(Box::new(CorrelationCheck(spec)))
     }
 
     fn report(&self, out: &Path, fin: &Finished, json: bool) -> Result<()> {
@@ -305,6 +310,64 @@ impl Job for CorrelationJob {
             rec(Row::SimrowSal, fixed(sal_rank)),
             rec(Row::SimrowIg, fixed(ig_rank)),
         ])
+    }
+}
+
+/// The check of a correlation job's units: unit `u` is look `u % looks` of class
+/// `u / looks`, and holds its `look` record (a Pearson and a Spearman per variant),
+/// then its SAL and IG similarity rows (one value per look of every class), in
+/// that order.
+struct CorrelationCheck(CorrelationSpec);
+
+impl UnitCheck for CorrelationCheck {
+    fn check_unit(&self, u: usize, rows: &[crate::record::CsvRow]) -> std::result::Result<(), (usize, String)> {
+        use crate::record::Record as _;
+        let s = &self.0;
+        let n_az = s.az_deg.len().max(1);
+        let (c, az) = (u / n_az, s.az_deg.get(u % n_az).copied().unwrap_or(f64::NAN));
+        let kinds = [Row::Look, Row::SimrowSal, Row::SimrowIg];
+        let lens = [
+            2 * s.variants.len(),
+            s.classes.len() * s.az_deg.len(),
+            s.classes.len() * s.az_deg.len(),
+        ];
+        for (i, (line, fields)) in rows.iter().enumerate() {
+            let rest: Vec<&str> = fields.iter().skip(1).map(String::as_str).collect();
+            let r = CorrelationRecord::parse_fields(&rest).map_err(|e| (*line, e.to_string()))?;
+            let mut want = String::new();
+            match kinds.get(i) {
+                None => {
+                    return Err((
+                        *line,
+                        "a fourth record (a unit holds look, simrow-sal, simrow-ig)".into(),
+                    ));
+                }
+                Some(k) if *k != r.record => {
+                    k.write(&mut want);
+                    return Err((*line, format!("record {i} of the unit is not {want:?}")));
+                }
+                Some(_) => {}
+            }
+            if r.class != c || (r.az_deg.0 - az).abs() > 5e-4 {
+                return Err((
+                    *line,
+                    format!(
+                        "class {} az_deg {}, but the unit is class {c} az {az:.3}",
+                        r.class, r.az_deg.0
+                    ),
+                ));
+            }
+            if r.values.0.len() != lens[i] {
+                return Err((*line, format!("{} values, expected {}", r.values.0.len(), lens[i])));
+            }
+        }
+        if rows.len() < kinds.len() {
+            return Err((
+                0,
+                format!("{} records, a unit holds 3 (look, simrow-sal, simrow-ig)", rows.len()),
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -29,7 +29,7 @@ use std::path::Path;
 use host_gen::io::atomic::write_atomic;
 use host_gen::source::TargetModel;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::eval::EvalJob;
 use crate::job::{self, Finished, Kind, RunInfo, Shard};
 use crate::plan::{Plan, StudyOptions};
@@ -109,7 +109,7 @@ pub fn run_eval_with_confusers(
         i
     });
     if plan.save_packs {
-        std::fs::create_dir_all(out).map_err(Error::io(out))?;
+        job::create_out_dir(out)?;
         for p in &plan.packs {
             write_atomic(&out.join(format!("{}.atrpack", p.label)), &p.bytes)?;
             eprintln!("  {}.atrpack: {} bytes", p.label, p.bytes.len());
@@ -154,12 +154,25 @@ pub fn finish(fin: Option<&Finished>, shard: Shard, out: &Path, json: bool) -> R
     }
 }
 
+/// The check of the records of the job `meta` (read from `job_json`), through its
+/// study ([`Study::unit_check`]; an eval job's for `firmware-sim eval`).
+pub fn unit_check(meta: &job::JobMeta, job_json: &Path) -> Result<Box<dyn job::UnitCheck>> {
+    match get(meta.kind) {
+        Some(study) => study.unit_check(meta, job_json),
+        None => Ok(Box::new(crate::eval::EvalCheck::from_meta(meta, job_json)?)),
+    }
+}
+
 /// Writes the report of any finished job into `out`, through its study (or the
-/// plain eval report for `firmware-sim eval`).
+/// plain eval report for `firmware-sim eval`), after checking its results.csv
+/// against its job.json ([`unit_check`], [`Finished::check`]): a record missing,
+/// repeated or out of range is an error naming the file and line, and no report
+/// file is written.
 /// A run with provenance (`job.json` key `run`) gets it appended to `report.md`.
 /// The plots are drawn with the job's y range: this sets
 /// [`crate::plot::set_unit_axes_full`] to [`crate::job::JobMeta::y01`].
 pub fn report(out: &Path, fin: &Finished, json: bool) -> Result<()> {
+    fin.check(&*unit_check(&fin.meta, &fin.dir.join("job.json"))?)?;
     crate::plot::set_unit_axes_full(fin.meta.y01);
     match get(fin.meta.kind) {
         Some(study) => study.report(out, fin, json)?,

@@ -5,7 +5,7 @@ use std::path::Path;
 use host_gen::source::TargetModel;
 
 use crate::error::Result;
-use crate::job::{AnyJob, Finished, Kind};
+use crate::job::{AnyJob, Finished, JobMeta, Kind, UnitCheck};
 use crate::plan::{Plan, StudyOptions};
 
 /// What a study runs.
@@ -30,6 +30,13 @@ pub trait Study: Sync {
     fn notes(&self) -> &'static str;
     /// The job for `targets` under `o`.
     fn plan<'a>(&self, targets: &'a [TargetModel], o: &StudyOptions) -> Result<Planned<'a>>;
+    /// The check of its records ([`UnitCheck`]) for the job `meta`, read from
+    /// `job_json`: what `merge` checks each partial with and `report` results.csv,
+    /// before writing anything. The default is the eval job's
+    /// ([`crate::eval::EvalCheck`]).
+    fn unit_check(&self, meta: &JobMeta, job_json: &Path) -> Result<Box<dyn UnitCheck>> {
+        Ok(Box::new(crate::eval::EvalCheck::from_meta(meta, job_json)?))
+    }
     /// Writes the report of a finished run into `out` and prints its headline
     /// figures (stderr, or one JSON object on stdout with `json`). The default is
     /// the eval report.

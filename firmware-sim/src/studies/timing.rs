@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::study::{Planned, Study};
 use crate::error::{Error, Result};
-use crate::job::{Finished, Job, JobMeta, Kind};
+use crate::job::{Finished, Job, JobMeta, Kind, UnitCheck};
 use crate::plan::StudyOptions;
 use crate::record::Fixed;
 
@@ -42,6 +42,11 @@ impl Study for Timing {
             2.0,
             if o.full { 5 } else { 3 },
         ))))
+    }
+
+    fn unit_check(&self, _: &JobMeta, _: &Path) -> Result<Box<dyn UnitCheck>> {
+        // One target's sweep per unit.
+        Ok(Box::new(crate::job::fixed_count::<TimingRecord>(1)))
     }
 
     fn report(&self, out: &Path, fin: &Finished, json: bool) -> Result<()> {
