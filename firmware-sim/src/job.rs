@@ -362,17 +362,26 @@ pub const OUTPUT_EXTENSIONS: [&str; 5] = ["csv", "json", "png", "svg", "md"];
 
 /// Checks that `out` holds no other job's outputs: a `job.json` there must have the
 /// spec of `meta` ([`JobMeta::spec_identity`]: a rerun of the same job, by this or
-/// another build, or another shard of it, is fine and overwrites the same files).
-/// With `force`, another job's outputs (the top-level `*.csv`, `*.json`, `*.png`,
-/// `*.svg`, `*.md` files) are removed first, so that no stale plot survives.
+/// another build, or another shard of it, is fine and overwrites the same files),
+/// and a folder with no `job.json` must be empty but for `*.atrpack` files (the
+/// packs a study saves before its run): anything else there is not a run of this
+/// job, and is named. With `force`, another job's outputs (the top-level `*.csv`,
+/// `*.json`, `*.png`, `*.svg`, `*.md` files) are removed first, so that no stale plot
+/// survives. `out` need not exist.
 pub fn claim_out_dir<S: Serialize>(out: &Path, meta: &JobMeta<S>, force: bool) -> Result<()> {
     let path = out.join("job.json");
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        return Ok(());
-    };
-    let ours = meta.spec_identity();
-    let diff = match serde_json::from_str::<JobMeta>(&text) {
-        Ok(theirs) => json_differences(&theirs.spec_identity(), &ours, 3),
+    let diff = match std::fs::read_to_string(&path) {
+        Ok(text) => match serde_json::from_str::<JobMeta>(&text) {
+            Ok(theirs) => json_differences(&theirs.spec_identity(), &meta.spec_identity(), 3),
+            Err(e) => vec![format!("unreadable job.json ({e})")],
+        },
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let others = foreign_entries(out)?;
+            if others.is_empty() {
+                return Ok(());
+            }
+            vec![format!("no job.json, but {}", name_list(&others))]
+        }
         Err(e) => vec![format!("unreadable job.json ({e})")],
     };
     if diff.is_empty() {
@@ -404,6 +413,40 @@ pub fn claim_out_dir<S: Serialize>(out: &Path, meta: &JobMeta<S>, force: bool) -
         diff.join("; ")
     );
     Ok(())
+}
+
+/// The entries of `out` (sorted names) that are not `*.atrpack` files; none when
+/// `out` does not exist.
+fn foreign_entries(out: &Path) -> Result<Vec<String>> {
+    let entries = match std::fs::read_dir(out) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::io(out)(e)),
+    };
+    let mut names: Vec<String> = entries
+        .flatten()
+        .filter(|e| {
+            let pack = e.path().extension().is_some_and(|x| x == "atrpack");
+            !(pack && e.file_type().is_ok_and(|t| t.is_file()))
+        })
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// `n entries (a, b, c, ..)`: at most 5 names.
+fn name_list(names: &[String]) -> String {
+    let mut shown: Vec<String> = names.iter().take(5).map(|n| format!("{n:?}")).collect();
+    if names.len() > 5 {
+        shown.push(format!("and {} more", names.len() - 5));
+    }
+    format!(
+        "{} entr{} ({})",
+        names.len(),
+        if names.len() == 1 { "y" } else { "ies" },
+        shown.join(", ")
+    )
 }
 
 /// Creates the output folder `out` (and its parents).

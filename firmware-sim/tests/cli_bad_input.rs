@@ -565,3 +565,53 @@ fn merge_checks_every_partial_before_writing_anything() {
         assert!(!d.join("new").exists(), "{what}: left a folder");
     }
 }
+
+#[test]
+fn eval_refuses_a_folder_holding_a_run_without_job_json() {
+    let (run, _, _) = finished_run();
+    let d = dir().join("no-job-json");
+    copy_dir(run, &d);
+    std::fs::remove_file(d.join("job.json")).unwrap();
+    // A stale plot of an older, bigger run.
+    std::fs::write(d.join("confusion_cell009.png"), b"stale").unwrap();
+    let before = snapshot(&d);
+    let pack = run.parent().unwrap().join("ig.atrpack");
+    let args = |force: bool| {
+        let mut a = vec![
+            "eval",
+            "--pack",
+            pack.to_str().unwrap(),
+            "--test-source",
+            "ig",
+            "--runs",
+            "1",
+            "--az-step",
+            "90",
+            "--pose-error",
+            "0,4",
+            "--out",
+            d.to_str().unwrap(),
+        ];
+        if force {
+            a.push("--force");
+        }
+        a.into_iter().map(str::to_string).collect::<Vec<_>>()
+    };
+    let a = args(false);
+    let (ok, e) = common::fs(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!ok, "overwrote a folder with no job.json");
+    one_error_line(
+        &e,
+        &[d.to_str().unwrap(), "no job.json", "\"confusion.csv\"", "--force"],
+    );
+    assert_eq!(snapshot(&d), before);
+    // --force removes the old outputs first: no stale plot survives.
+    let a = args(true);
+    let (ok, e) = common::fs(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(ok, "{e}");
+    assert!(!d.join("confusion_cell009.png").exists());
+    assert_eq!(
+        std::fs::read(d.join("results.csv")).unwrap(),
+        std::fs::read(run.join("results.csv")).unwrap()
+    );
+}
