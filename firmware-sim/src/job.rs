@@ -367,8 +367,9 @@ pub const OUTPUT_EXTENSIONS: [&str; 5] = ["csv", "json", "png", "svg", "md"];
 /// packs a study saves before its run): anything else there is not a run of this
 /// job, and is named. With `force`, another job's outputs (the top-level `*.csv`,
 /// `*.json`, `*.png`, `*.svg`, `*.md` files) are removed first, so that no stale plot
-/// survives. `out` need not exist.
+/// survives. `out` need not exist; a file at `out` is an error ([`check_out_dir`]).
 pub fn claim_out_dir<S: Serialize>(out: &Path, meta: &JobMeta<S>, force: bool) -> Result<()> {
+    check_out_dir(out)?;
     let path = out.join("job.json");
     let diff = match std::fs::read_to_string(&path) {
         Ok(text) => match serde_json::from_str::<JobMeta>(&text) {
@@ -449,8 +450,19 @@ fn name_list(names: &[String]) -> String {
     )
 }
 
-/// Creates the output folder `out` (and its parents).
+/// An output folder's first check: `out` is a folder or nothing yet, not a file
+/// (which `create_dir_all` reports as "File exists").
+pub fn check_out_dir(out: &Path) -> Result<()> {
+    match std::fs::metadata(out) {
+        Ok(m) if !m.is_dir() => Err(Error::Usage(format!("{}: is a file, not a folder", out.display()))),
+        _ => Ok(()),
+    }
+}
+
+/// Creates the output folder `out` (and its parents); a file at `out` is named as
+/// one ([`check_out_dir`]).
 pub fn create_out_dir(out: &Path) -> Result<()> {
+    check_out_dir(out)?;
     std::fs::create_dir_all(out).map_err(Error::io(out))
 }
 

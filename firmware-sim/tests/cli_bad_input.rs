@@ -615,3 +615,43 @@ fn eval_refuses_a_folder_holding_a_run_without_job_json() {
         std::fs::read(run.join("results.csv")).unwrap()
     );
 }
+
+#[test]
+fn an_output_path_that_is_a_file_is_named_as_one() {
+    let (run, s0, s1) = finished_run();
+    let d = dir().join("out-is-file");
+    std::fs::create_dir_all(&d).unwrap();
+    let file = d.join("file");
+    std::fs::write(&file, b"keep").unwrap();
+    let f = file.to_str().unwrap();
+    let pack = run.parent().unwrap().join("ig.atrpack");
+    let p = pack.to_str().unwrap();
+    let img = d.join("img.npy");
+    npy::write(&img, &image_from_probe(), Dtype::F32).unwrap();
+    let (s0, s1) = (s0.to_str().unwrap(), s1.to_str().unwrap());
+    for args in [
+        vec![
+            "eval",
+            "--pack",
+            p,
+            "--test-source",
+            "ig",
+            "--az-step",
+            "90",
+            "--runs",
+            "1",
+            "--out",
+            f,
+        ],
+        vec!["merge", "--out", f, s0, s1],
+    ] {
+        let (ok, e) = common::fs(&args);
+        assert!(!ok, "{args:?}");
+        one_error_line(&e, &[&format!("{f}: is a file, not a folder")]);
+    }
+    let probe = probe_pack();
+    let (ok, _, e) = classify(&probe, &img, &["--emit-golden", f]);
+    assert!(!ok);
+    one_error_line(&e, &[&format!("{f}: is a file, not a folder")]);
+    assert_eq!(std::fs::read(&file).unwrap(), b"keep");
+}

@@ -307,7 +307,7 @@ fn emit_golden(
             query.pose_mdeg
         )));
     }
-    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
+    crate::job::create_out_dir(dir)?;
     let classes: Vec<&str> = (0..pack.n_classes())
         .map(|i| pack.class_name(i).unwrap_or("?"))
         .collect();
