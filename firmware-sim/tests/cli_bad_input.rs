@@ -655,3 +655,60 @@ fn an_output_path_that_is_a_file_is_named_as_one() {
     one_error_line(&e, &[&format!("{f}: is a file, not a folder")]);
     assert_eq!(std::fs::read(&file).unwrap(), b"keep");
 }
+
+#[test]
+fn emit_golden_refuses_an_existing_case_unless_forced() {
+    let d = dir().join("golden-twice");
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let img = d.join("case.npy");
+    npy::write(&img, &image_from_probe(), Dtype::F32).unwrap();
+    let cases = d.join("cases");
+    let c = cases.to_str().unwrap();
+    let (ok, _, e) = classify(&probe_pack(), &img, &["--emit-golden", c]);
+    assert!(ok, "{e}");
+    // Another pose would write another expected line under the same name.
+    let run = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+            .args([
+                "classify",
+                "--pack",
+                probe_pack().to_str().unwrap(),
+                "--image",
+                img.to_str().unwrap(),
+            ])
+            .args(["--pose", "10", "--emit-golden", c])
+            .args(extra)
+            .output()
+            .unwrap();
+        (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let before = snapshot(&cases);
+    let (ok, e) = run(&[]);
+    assert!(!ok, "overwrote the case");
+    one_error_line(
+        &e,
+        &[
+            "golden case case exists",
+            "case.atrpack",
+            "case.images.u16le",
+            "case.expected.txt",
+            "--force",
+        ],
+    );
+    assert_eq!(snapshot(&cases), before);
+    // One file left is enough to refuse, and is the one named.
+    std::fs::remove_file(cases.join("case.atrpack")).unwrap();
+    std::fs::remove_file(cases.join("case.images.u16le")).unwrap();
+    let (ok, e) = run(&[]);
+    assert!(!ok);
+    one_error_line(&e, &["case.expected.txt"]);
+    assert!(!e.contains("case.atrpack"), "{e}");
+    let (ok, e) = run(&["--force"]);
+    assert!(ok, "{e}");
+    assert!(
+        std::fs::read_to_string(cases.join("case.expected.txt")).unwrap()
+            != String::from_utf8_lossy(&before["case.expected.txt"])
+    );
+    assert_eq!(snapshot(&cases).len(), 3);
+}

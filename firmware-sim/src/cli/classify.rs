@@ -107,6 +107,10 @@ pub struct Args {
     /// NAME.images.u16le, NAME.expected.txt, NAME the image's file stem.
     #[arg(long, value_name = "DIR")]
     pub emit_golden: Option<PathBuf>,
+    /// With --emit-golden: overwrite the files of a golden case of the same name
+    /// (refused without it).
+    #[arg(long, requires = "emit_golden")]
+    pub force: bool,
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -208,7 +212,7 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     if let Some(dir) = &args.emit_golden {
-        emit_golden(dir, &args.image, &pack, &frame.pixels, &d, pose, &opts)?;
+        emit_golden(dir, &args.image, &pack, &frame.pixels, &d, pose, &opts, args.force)?;
     }
     let name = |i: usize| pack.class_name(i).unwrap_or("?").to_string();
     let declared = name(usize::from(d.class));
@@ -276,7 +280,9 @@ fn acceptance_line(d: &Decision, declared: &str) -> String {
 }
 
 /// Writes the run as golden case `NAME` (the image's file stem) in `dir`, after
-/// checking that the line replays to the same decision.
+/// checking that the line replays to the same decision; a case whose files exist
+/// already is refused, naming them, unless `force`.
+#[allow(clippy::too_many_arguments)]
 fn emit_golden(
     dir: &Path,
     image: &Path,
@@ -285,6 +291,7 @@ fn emit_golden(
     d: &Decision,
     pose: Pose,
     opts: &Options,
+    force: bool,
 ) -> Result<()> {
     let name = image
         .file_stem()
@@ -307,6 +314,19 @@ fn emit_golden(
             query.pose_mdeg
         )));
     }
+    let paths = golden::case_paths(dir, name);
+    let existing: Vec<String> = paths
+        .iter()
+        .filter(|p| p.symlink_metadata().is_ok())
+        .map(|p| p.display().to_string())
+        .collect();
+    if !existing.is_empty() && !force {
+        return Err(Error::Usage(format!(
+            "{}: golden case {name} exists ({}); nothing written (give --force to overwrite it)",
+            dir.display(),
+            existing.join(", ")
+        )));
+    }
     crate::job::create_out_dir(dir)?;
     let classes: Vec<&str> = (0..pack.n_classes())
         .map(|i| pack.class_name(i).unwrap_or("?"))
@@ -320,7 +340,7 @@ fn emit_golden(
         classes.join(","),
         image.display()
     );
-    let [pack_p, img_p, exp_p] = golden::case_paths(dir, name);
+    let [pack_p, img_p, exp_p] = paths;
     let write = |p: &Path, bytes: &[u8]| write_atomic(p, bytes).map_err(|e| Error::HostGen(e.into()));
     write(&pack_p, pack.as_bytes())?;
     write(&img_p, &golden::images_to_bytes(&images))?;
