@@ -79,12 +79,31 @@ pub enum Error {
     /// A study's plan or inputs are inconsistent (e.g. a pack whose classes differ
     /// from the test targets).
     Study(String),
+    /// Standard output could not be written (`--json` into a full disk, a closed
+    /// pipe): [`print_stdout`]. `main` exits quietly on a broken pipe.
+    Stdout(std::io::Error),
 }
 
 /// firmware-sim's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// Writes `line` and a line break to standard output and flushes it: an error
+/// ([`Error::Stdout`]) where `println!` would panic (a full disk, a closed pipe).
+pub fn print_stdout(line: impl fmt::Display) -> Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{line}")
+        .and_then(|()| out.flush())
+        .map_err(Error::Stdout)
+}
+
 impl Error {
+    /// Whether this is a write to standard output that found the pipe closed (`| head`):
+    /// not worth a message.
+    pub fn is_broken_pipe(&self) -> bool {
+        matches!(self, Error::Stdout(e) if e.kind() == std::io::ErrorKind::BrokenPipe)
+    }
+
     /// An [`Error::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
         let path = path.into();
@@ -112,6 +131,7 @@ impl fmt::Display for Error {
             ),
             Error::Plot(e) => write!(f, "{e}"),
             Error::Stats(e) => write!(f, "{e}"),
+            Error::Stdout(e) => write!(f, "stdout: {e}"),
             Error::MeshMismatch {
                 pack,
                 class,
@@ -137,6 +157,7 @@ impl std::error::Error for Error {
             Error::UnknownTarget { source, .. } => Some(source),
             Error::Plot(e) => Some(e),
             Error::Stats(e) => Some(e),
+            Error::Stdout(e) => Some(e),
             _ => None,
         }
     }

@@ -712,3 +712,55 @@ fn emit_golden_refuses_an_existing_case_unless_forced() {
     );
     assert_eq!(snapshot(&cases).len(), 3);
 }
+
+/// Runs `firmware-sim ARGS` with stdout `out`: its exit code and stderr.
+fn fs_to(args: &[&str], out: std::process::Stdio) -> (Option<i32>, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+        .args(args)
+        .stdout(out)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn a_failed_stdout_write_is_an_error_not_a_panic() {
+    let (run, _, _) = finished_run();
+    let d = dir().join("stdout");
+    std::fs::create_dir_all(&d).unwrap();
+    let img = d.join("img.npy");
+    npy::write(&img, &image_from_probe(), Dtype::F32).unwrap();
+    let rep = d.join("run");
+    copy_dir(run, &rep);
+    let probe = probe_pack();
+    let classify = [
+        "classify",
+        "--pack",
+        probe.to_str().unwrap(),
+        "--image",
+        img.to_str().unwrap(),
+        "--pose",
+        "127.5",
+        "--json",
+    ];
+    let report = ["report", rep.to_str().unwrap(), "--json"];
+    for args in [&classify[..], &report[..]] {
+        // A full disk: one error line, exit 1.
+        let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+        let (code, e) = fs_to(args, full.into());
+        assert_eq!(code, Some(1), "{args:?}: {e}");
+        let last = e.lines().last().unwrap_or("");
+        assert!(last.starts_with("error: stdout: ") && last.contains("No space"), "{e}");
+        assert!(!e.contains("panicked"), "{e}");
+        // A reader that is gone (`| head -1` done): no message, a failure code.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let (code, e) = fs_to(args, writer.into());
+        assert_eq!(code, Some(141), "{args:?}: {e}");
+        assert!(
+            !e.contains("panicked") && !e.lines().any(|l| l.starts_with("error")),
+            "{e}"
+        );
+    }
+}

@@ -233,7 +233,7 @@ pub fn run(args: &Args) -> Result<()> {
             "decision": verdict, "accepted": d.accepted(), "best_score": d.best_score(),
             "threshold": d.threshold,
         });
-        println!("{v}");
+        crate::error::print_stdout(v)?;
     } else {
         eprintln!(
             "declared {} (class {}), pose {:.3} deg ({pose_source}), pose bin {}, {}",

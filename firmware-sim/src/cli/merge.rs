@@ -32,8 +32,9 @@ pub fn run(args: &Args, y01: bool) -> Result<()> {
     let made = !args.out.exists();
     crate::job::merge_with(&args.inputs, &args.out, args.force, y01, &crate::studies::unit_check)
         .and_then(|fin| crate::studies::report(&args.out, &fin, args.json))
-        .inspect_err(|_| {
-            if made && args.out.is_dir() {
+        .inspect_err(|e| {
+            // A merge that wrote its report and only failed to print it stays.
+            if made && args.out.is_dir() && !matches!(e, crate::error::Error::Stdout(_)) {
                 let _ = std::fs::remove_dir_all(&args.out);
             }
         })

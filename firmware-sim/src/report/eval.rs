@@ -175,8 +175,14 @@ pub fn write_eval_report(out: &Path, fin: &Finished, title: &str, notes: &str) -
 
 /// Prints an eval report's headline figures (stderr: macro F1 per cell, the
 /// confusion matrices of a small job), or with `json` one JSON object on stdout
-/// holding the cells and `extra` under its name.
-pub fn print_eval(out: &Path, kind: Kind, r: &EvalReport, extra: Option<(&str, serde_json::Value)>, json: bool) {
+/// holding the cells and `extra` under its name (`Err` when stdout cannot take it).
+pub fn print_eval(
+    out: &Path,
+    kind: Kind,
+    r: &EvalReport,
+    extra: Option<(&str, serde_json::Value)>,
+    json: bool,
+) -> Result<()> {
     let (spec, sums) = (&r.spec, &r.sums);
     let varying = varying_factors(sums);
     for s in sums {
@@ -230,15 +236,15 @@ pub fn print_eval(out: &Path, kind: Kind, r: &EvalReport, extra: Option<(&str, s
         if let (Some((name, value)), Some(map)) = (extra, v.as_object_mut()) {
             map.insert(name.to_string(), value);
         }
-        println!("{v}");
+        crate::error::print_stdout(v)?;
     }
+    Ok(())
 }
 
 /// The whole report of an eval-style job with no study-specific section.
 pub fn eval_report(out: &Path, fin: &Finished, title: &str, notes: &str, json: bool) -> Result<()> {
     let r = write_eval_report(out, fin, title, notes)?;
-    print_eval(out, fin.meta.kind, &r, None, json);
-    Ok(())
+    print_eval(out, fin.meta.kind, &r, None, json)
 }
 
 /// The title of `firmware-sim eval`'s report.

@@ -510,10 +510,9 @@ pub fn correlation_report(out: &Path, fin: &Finished, title: &str, json: bool) -
     write_atomic(&out.join("report.md"), md.as_bytes())?;
     eprintln!("report: {}", out.join("report.md").display());
     if json {
-        println!(
-            "{}",
-            serde_json::json!({"kind": "correlation", "variants": headline, "out": out.display().to_string()})
-        );
+        crate::error::print_stdout(
+            serde_json::json!({"kind": "correlation", "variants": headline, "out": out.display().to_string()}),
+        )?;
     }
     Ok(())
 }

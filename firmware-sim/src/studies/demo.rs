@@ -150,7 +150,7 @@ impl Study for Demo {
 
     fn report(&self, out: &Path, fin: &Finished, json: bool) -> Result<()> {
         let r = write_eval_report(out, fin, self.title(), self.notes())?;
-        print_eval(out, fin.meta.kind, &r, None, false);
+        print_eval(out, fin.meta.kind, &r, None, false)?;
         let gs = GapSpec {
             domains: vec![
                 Domain::new("ig", "sal"),
@@ -197,11 +197,10 @@ impl Study for Demo {
             let summary = serde_json::json!({ "kind": fin.meta.kind, "classes": r.spec.classes, "runs": r.spec.runs,
                 "confusion_layout": crate::report::eval::CONFUSION_LAYOUT, "cells": r.sums,
                 "out": out.display().to_string() });
-            println!(
-                "{}",
+            crate::error::print_stdout(
                 serde_json::json!({ "summary": summary, "sources": rows, "ig_sal_pearson_mean": corr.0,
-                "ig_sal_pearson_min": corr.1, "ig_sum_sal_pearson_mean": corr.2 })
-            );
+                "ig_sal_pearson_min": corr.1, "ig_sum_sal_pearson_mean": corr.2 }),
+            )?;
         }
         Ok(())
     }

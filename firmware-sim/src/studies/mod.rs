@@ -146,7 +146,7 @@ pub fn finish(fin: Option<&Finished>, shard: Shard, out: &Path, json: bool) -> R
                     "partial": out.join(shard.partial_name()),
                     "job": out.join("job.json"),
                 });
-                println!("{v}");
+                crate::error::print_stdout(v)?;
             }
             Ok(())
         }

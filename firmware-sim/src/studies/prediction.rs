@@ -148,7 +148,7 @@ pub fn domains_report(out: &Path, fin: &Finished, title: &str, notes: &str, cad:
     );
     let extra = serde_json::json!({ "gap_spec": gs, "gap": rows, "gap_summary": summary, "other_models": others,
         "f1_mean_abs_error": mae, "template_score_spearman": rho, "pairs": pairs });
-    print_eval(out, fin.meta.kind, &r, Some(("domains", extra)), json);
+    print_eval(out, fin.meta.kind, &r, Some(("domains", extra)), json)?;
     Ok(())
 }
 

@@ -239,7 +239,7 @@ impl Study for Qpe {
         );
         let extra = serde_json::json!({ "qpe_aware": { "spec": aware, "rows": aware_rows, "summary": aware_sum },
             "pga": { "spec": pga, "rows": pga_rows, "summary": pga_sum } });
-        print_eval(out, fin.meta.kind, &r, Some(("gaps", extra)), json);
+        print_eval(out, fin.meta.kind, &r, Some(("gaps", extra)), json)?;
         Ok(())
     }
 }

@@ -80,7 +80,7 @@ impl Study for Speckle {
         let r = write_eval_report(out, fin, self.title(), self.notes())?;
         let targets = report_targets(fin, &r.spec.classes)?;
         append_report(out, &pixel_cv_section(out, &r.spec, &r.sums, &targets)?)?;
-        print_eval(out, fin.meta.kind, &r, None, json);
+        print_eval(out, fin.meta.kind, &r, None, json)?;
         Ok(())
     }
 }

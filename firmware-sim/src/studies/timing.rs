@@ -223,7 +223,7 @@ pub fn timing_report(out: &Path, fin: &Finished, title: &str, notes: &str, json:
     }
     write_atomic(&out.join("report.md"), md.as_bytes())?;
     if json {
-        println!("{}", serde_json::json!({"kind": "timing", "targets": rows}));
+        crate::error::print_stdout(serde_json::json!({"kind": "timing", "targets": rows}))?;
     }
     Ok(())
 }
