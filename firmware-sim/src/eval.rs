@@ -31,6 +31,34 @@ use crate::record::{CsvRow, Fixed, Record as _, Shift, Spaced};
 /// Pixels of the default image (51 x 51); larger packs are refused.
 pub const MAX_PIXELS: usize = 51 * 51;
 
+/// The verdict of a rejected decision (`classify`'s `decision`), which no class may
+/// be named.
+pub const REJECTED: &str = "unknown";
+
+/// Checks the class names of a pack firmware-sim loaded (`pack` names it in the
+/// error, with the class index): host-gen's rules for class names and a CSV round
+/// trip ([`crate::record::check_name`]), no name twice, and none the rejection
+/// verdict [`REJECTED`]. A CRC-valid pack can hold any bytes: a name with a line
+/// break would forge lines of output.
+pub fn check_pack_names(pack: &str, v: &PackView<'_>) -> Result<()> {
+    let mut names: Vec<&str> = Vec::new();
+    for i in 0..v.n_classes() {
+        let bad = |what: String| Error::Usage(format!("{pack}: class {i}: {what}"));
+        let name = v.class_name(i).ok_or_else(|| bad("no readable name".into()))?;
+        crate::record::check_name(name).map_err(bad)?;
+        if let Some(j) = names.iter().position(|n| *n == name) {
+            return Err(bad(format!("class name {name:?} is the name of class {j} too")));
+        }
+        if name == REJECTED {
+            return Err(bad(format!(
+                "class name {name:?} is the verdict of a rejected decision"
+            )));
+        }
+        names.push(name);
+    }
+    Ok(())
+}
+
 /// The seed of run `run` of look `k` of class `class` in a test set seeded `seed`
 /// (a different family from the training seeds).
 pub fn test_seed(seed: u64, class: usize, k: usize, run: usize) -> u64 {

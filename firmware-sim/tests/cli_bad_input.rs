@@ -764,3 +764,112 @@ fn a_failed_stdout_write_is_an_error_not_a_panic() {
         );
     }
 }
+
+/// The probe pack rebuilt with the header `edit` made (CRC-valid), written to `d/NAME`.
+fn crafted_pack(d: &Path, name: &str, edit: impl FnOnce(&mut atr_core::Header<'_>, &mut [&[u8]; 12])) -> PathBuf {
+    let bytes = std::fs::read(probe_pack()).unwrap();
+    let view = atr_core::Pack::from_bytes(&bytes).unwrap();
+    let mut header = view.header().clone();
+    let mut blobs = atr_model::pack_write::blobs_of(&bytes, &header);
+    edit(&mut header, &mut blobs);
+    let out = atr_model::pack_write::assemble(header, &blobs).unwrap();
+    let path = d.join(name);
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+#[test]
+fn pack_class_names_are_checked_when_a_pack_is_loaded() {
+    let d = dir().join("pack-names");
+    std::fs::create_dir_all(&d).unwrap();
+    let img = d.join("img.npy");
+    npy::write(&img, &image_from_probe(), Dtype::F32).unwrap();
+    for (file, names, must) in [
+        (
+            "newline.atrpack",
+            ["class0", "a\nerror: fake", "class2"],
+            vec!["class 1", "control character"],
+        ),
+        (
+            "ansi.atrpack",
+            ["\u{1b}[31mred", "class1", "class2"],
+            vec!["class 0", "control character"],
+        ),
+        (
+            "nul.atrpack",
+            ["class0", "class1", "a\0b"],
+            vec!["class 2", "control character"],
+        ),
+        (
+            "space.atrpack",
+            ["class0 ", "class1", "class2"],
+            vec!["class 0", "space"],
+        ),
+        ("pipe.atrpack", ["class0", "a|b", "class2"], vec!["class 1", "'|'"]),
+        (
+            "dup.atrpack",
+            ["class0", "class1", "class0"],
+            vec!["class 2", "name of class 0 too"],
+        ),
+        (
+            "unknown.atrpack",
+            ["class0", "unknown", "class2"],
+            vec!["class 1", "verdict of a rejected decision"],
+        ),
+    ] {
+        let pack = crafted_pack(&d, file, |h, _| {
+            h.class_names.clear();
+            for n in names {
+                h.class_names.push(n).unwrap();
+            }
+        });
+        let (ok, stdout, e) = classify(&pack, &img, &["--json"]);
+        assert!(!ok && stdout.is_empty(), "{file}: {stdout}");
+        let mut must = must;
+        let p = pack.to_str().unwrap().to_string();
+        must.push(&p);
+        one_error_line(&e, &must);
+        // eval loads packs the same way, before any work.
+        let out = d.join("eval-out");
+        let (ok, e) = common::fs(&[
+            "eval",
+            "--pack",
+            &p,
+            "--test-source",
+            "ig",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!ok, "{file}");
+        one_error_line(&e, &must);
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn an_algorithm_the_pack_lacks_is_named_with_the_pack() {
+    let d = dir().join("pack-algo");
+    std::fs::create_dir_all(&d).unwrap();
+    let img = d.join("img.npy");
+    npy::write(&img, &image_from_probe(), Dtype::F32).unwrap();
+    let pack = crafted_pack(&d, "qmse_only.atrpack", |h, blobs| {
+        h.algorithms = atr_core::pack::ALGO_QMSE;
+        // The MPM blobs in `Header::blobs` order: mpm_palette, mpm_base, mpm_threshold.
+        for i in [6, 8, 10] {
+            blobs[i] = &[];
+        }
+    });
+    let (ok, _, e) = classify(&pack, &img, &["--algo", "mpm"]);
+    assert!(!ok);
+    one_error_line(
+        &e,
+        &[
+            pack.to_str().unwrap(),
+            "holds no mpm tables",
+            "it holds qmse: give --algo qmse",
+        ],
+    );
+    assert!(!e.contains("img.npy"), "{e}");
+    let (ok, _, e) = classify(&pack, &img, &["--algo", "qmse"]);
+    assert!(ok, "{e}");
+}

@@ -123,6 +123,27 @@ pub fn run(args: &Args) -> Result<()> {
         pack: args.pack.display().to_string(),
         source,
     })?;
+    let label = args.pack.display().to_string();
+    crate::eval::check_pack_names(&label, &pack)?;
+    let algorithm = Algorithm::from(args.algo);
+    let has = |a| match a {
+        Algorithm::Qmse => pack.has_qmse(),
+        Algorithm::Mpm => pack.has_mpm(),
+    };
+    if !has(algorithm) {
+        let other: Vec<String> = [Algorithm::Qmse, Algorithm::Mpm]
+            .into_iter()
+            .filter(|&a| has(a))
+            .map(|a| a.to_string())
+            .collect();
+        let hint = match other.first() {
+            Some(a) => format!(" (it holds {}: give --algo {a})", other.join(", ")),
+            None => String::new(),
+        };
+        return Err(Error::Usage(format!(
+            "{label}: the pack holds no {algorithm} tables{hint}"
+        )));
+    }
     let img = read_any_image(&args.image)?;
     let (rows, cols) = img.shape();
     if (rows, cols) != (pack.rows(), pack.cols()) {
@@ -216,7 +237,11 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let name = |i: usize| pack.class_name(i).unwrap_or("?").to_string();
     let declared = name(usize::from(d.class));
-    let verdict = if d.accepted() { declared.as_str() } else { "unknown" };
+    let verdict = if d.accepted() {
+        declared.as_str()
+    } else {
+        crate::eval::REJECTED
+    };
     if args.json {
         let scores: Vec<serde_json::Value> = d
             .scores()

@@ -135,6 +135,7 @@ pub fn run(args: &Args) -> Result<()> {
         pack: args.pack.display().to_string(),
         source,
     })?;
+    crate::eval::check_pack_names(&args.pack.display().to_string(), &view)?;
     let classes: Vec<String> = (0..view.n_classes())
         .filter_map(|i| view.class_name(i).map(str::to_string))
         .collect();
