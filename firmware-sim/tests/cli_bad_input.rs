@@ -873,3 +873,36 @@ fn an_algorithm_the_pack_lacks_is_named_with_the_pack() {
     let (ok, _, e) = classify(&pack, &img, &["--algo", "qmse"]);
     assert!(ok, "{e}");
 }
+
+#[test]
+fn the_no_axis_warning_gives_the_pose_that_is_reported() {
+    let d = dir().join("no-axis");
+    std::fs::create_dir_all(&d).unwrap();
+    let img = d.join("zero.npy");
+    npy::write(&img, &Image::zeros(51, 51), Dtype::F64).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
+        .args([
+            "classify",
+            "--pack",
+            probe_pack().to_str().unwrap(),
+            "--image",
+            img.to_str().unwrap(),
+        ])
+        .args(["--pose", "auto", "--algo", "qmse", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let pose = v["pose_deg"].as_f64().unwrap();
+    assert!(v["axis_deg"].is_null());
+    let warning = e
+        .lines()
+        .find(|l| l.contains("no long axis"))
+        .unwrap_or_else(|| panic!("{e}"));
+    // The warning's pose is the reported one, within the searched span of an end.
+    assert!(warning.contains(&format!("is {pose:.3} degrees")), "{warning} / {pose}");
+    assert!(warning.contains("within 10 degrees of 0 and of 180"), "{warning}");
+    let off = (pose - 0.0).abs().min((pose - 180.0).abs()).min((pose - 360.0).abs());
+    assert!(off <= 10.0, "{pose}");
+}

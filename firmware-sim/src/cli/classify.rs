@@ -207,9 +207,17 @@ pub fn run(args: &Args) -> Result<()> {
         PoseArg::Auto => {
             let a = classify_auto(&pack, &frame.pixels, &opts, &AutoOptions::DEFAULT, &mut scratch).map_err(failed)?;
             if a.axis.is_none() {
+                // The core scores both ends and refines around each: the pose it
+                // returns is one of those refined poses, not 0 or 180 as such.
+                let auto = AutoOptions::DEFAULT;
+                let span = f64::from(auto.steps.min(atr_core::pose_estimate::MAX_REFINE_STEPS))
+                    * f64::from(auto.step_mdeg)
+                    / 1000.0;
                 eprintln!(
-                    "warning: {}: no long axis above the floor; the pose candidates were 0 and 180 degrees",
-                    args.image.display()
+                    "warning: {}: no long axis above the floor; the pose was searched within {span} degrees \
+                     of 0 and of 180 degrees, and is {:.3} degrees",
+                    args.image.display(),
+                    a.pose.degrees()
                 );
             }
             (a.decision, a.pose, a.axis)
