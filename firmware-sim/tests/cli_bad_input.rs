@@ -906,3 +906,26 @@ fn the_no_axis_warning_gives_the_pose_that_is_reported() {
     let off = (pose - 0.0).abs().min((pose - 180.0).abs()).min((pose - 360.0).abs());
     assert!(off <= 10.0, "{pose}");
 }
+
+#[test]
+fn an_image_with_a_tiny_peak_is_not_taken_for_all_zero() {
+    let d = dir().join("tiny-peak");
+    std::fs::create_dir_all(&d).unwrap();
+    let mut img = image_from_probe();
+    // 2^-1016: the peak (~65) becomes ~1e-304, where 65535 / max overflows.
+    let k = 2f64.powi(-1016);
+    let peak = img.data.iter().copied().fold(0.0, f64::max) * k;
+    assert!(peak > 0.0 && (65535.0 / peak).is_infinite(), "{peak}");
+    for v in &mut img.data {
+        *v *= k;
+    }
+    let p = d.join("tiny.npy");
+    npy::write(&p, &img, Dtype::F64).unwrap();
+    let (ok, stdout, e) = classify(&probe_pack(), &p, &["--json", "--algo", "mpm"]);
+    assert!(ok, "{e}");
+    assert!(!e.contains("all zero"), "{e}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(v["zero_image"], false);
+    // The decision of the image at its own scale (probe/data/expected.txt).
+    assert_eq!(v["class_index"], 1);
+}

@@ -170,7 +170,7 @@ pub fn run(args: &Args) -> Result<()> {
         Some(g) => return Err(Error::Usage(format!("--gain {g}: expected a positive number"))),
     };
     let frame = match img {
-        AnyImage::Amplitude(a) => to_u16(&a, gain),
+        AnyImage::Amplitude(a) => amplitude_counts(&a, gain),
         AnyImage::Counts(c) => {
             if args.gain.is_some() {
                 return Err(Error::Usage(format!(
@@ -288,6 +288,36 @@ pub fn run(args: &Args) -> Result<()> {
         eprintln!("{}", acceptance_line(&d, &declared));
     }
     Ok(())
+}
+
+/// The counts of amplitude image `a` at `gain`: [`to_u16`], except an image whose
+/// peak is so small (below ~3.6e-304) that the peak gain `65535 / max` overflows to
+/// infinity, which `to_u16` would turn into an all-zero frame: it is scaled by its
+/// peak first, `round(a / max * 65535)`. Every other image's counts are `to_u16`'s,
+/// bit for bit.
+fn amplitude_counts(a: &host_gen::image::Image, gain: Gain) -> SensorFrame {
+    let full = f64::from(u16::MAX);
+    let max = a.data.iter().copied().filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    if gain != Gain::Peak || !(max > 0.0) || (full / max).is_finite() {
+        return to_u16(a, gain);
+    }
+    let pixels = a
+        .data
+        .iter()
+        .map(|&v| {
+            let c = v / max * full;
+            if c.is_finite() && c > 0.0 {
+                c.round().min(full) as u16
+            } else {
+                0
+            }
+        })
+        .collect();
+    SensorFrame {
+        pixels,
+        saturated: 0,
+        gain: f64::INFINITY,
+    }
 }
 
 /// The text output's last line: the decision after the pack's rejection test, the
