@@ -447,7 +447,7 @@ impl UnitCheck for EvalCheck {
         // With one test set the units are (class, look) in order: the unit's class
         // is known.
         let classes = s.classes.len() + s.confusers.len();
-        if s.tests.len() == 1 && self.units % classes == 0 && self.units >= classes {
+        if s.tests.len() == 1 && self.units.is_multiple_of(classes) && self.units >= classes {
             let want = u / (self.units / classes);
             if r0.true_class != want {
                 return Err((

@@ -298,7 +298,7 @@ pub fn run(args: &Args) -> Result<()> {
 fn amplitude_counts(a: &host_gen::image::Image, gain: Gain) -> SensorFrame {
     let full = f64::from(u16::MAX);
     let max = a.data.iter().copied().filter(|v| v.is_finite()).fold(0.0f64, f64::max);
-    if gain != Gain::Peak || !(max > 0.0) || (full / max).is_finite() {
+    if gain != Gain::Peak || max <= 0.0 || (full / max).is_finite() {
         return to_u16(a, gain);
     }
     let pixels = a
