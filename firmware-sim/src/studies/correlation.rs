@@ -516,3 +516,39 @@ pub fn correlation_report(out: &Path, fin: &Finished, title: &str, json: bool) -
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::job::{Shard, run};
+
+    #[test]
+    fn the_unit_check_takes_what_the_job_writes_and_refuses_a_record_short() {
+        let t = vec![TargetModel::new(
+            "avalon",
+            &host_gen::targets::builtin("avalon").unwrap(),
+        )];
+        let job = CorrelationJob::new(&t, 17.0, 120.0, 1, 1, "tiny", false).unwrap();
+        let d = std::env::temp_dir().join(format!("fs-corr-check-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let fin = run(&job, Shard::ALL, &d, false).unwrap().unwrap();
+        let check = Correlation.unit_check(&fin.meta, &d.join("job.json")).unwrap();
+        fin.check(&*check).unwrap();
+        let lines: Vec<&str> = fin.csv.lines().collect();
+        let with = |lines: &[&str]| Finished {
+            meta: fin.meta.clone(),
+            csv: lines.iter().map(|l| format!("{l}\n")).collect(),
+            dir: d.clone(),
+        };
+        let e = with(&lines[..lines.len() - 1]).check(&*check).unwrap_err().to_string();
+        assert!(e.contains("unit 2: 2 records, a unit holds 3"), "{e}");
+        let mut swapped = lines.clone();
+        swapped.swap(2, 3);
+        let e = with(&swapped).check(&*check).unwrap_err().to_string();
+        assert!(
+            e.contains("line 3: unit 0: record 1 of the unit is not \"simrow-sal\""),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
