@@ -107,6 +107,10 @@ pub struct Args {
     /// NAME.images.u16le, NAME.expected.txt, NAME the image's file stem.
     #[arg(long, value_name = "DIR")]
     pub emit_golden: Option<PathBuf>,
+    /// With --emit-golden: overwrite the files of a golden case of the same name
+    /// (refused without it).
+    #[arg(long, requires = "emit_golden")]
+    pub force: bool,
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -119,6 +123,27 @@ pub fn run(args: &Args) -> Result<()> {
         pack: args.pack.display().to_string(),
         source,
     })?;
+    let label = args.pack.display().to_string();
+    crate::eval::check_pack_names(&label, &pack)?;
+    let algorithm = Algorithm::from(args.algo);
+    let has = |a| match a {
+        Algorithm::Qmse => pack.has_qmse(),
+        Algorithm::Mpm => pack.has_mpm(),
+    };
+    if !has(algorithm) {
+        let other: Vec<String> = [Algorithm::Qmse, Algorithm::Mpm]
+            .into_iter()
+            .filter(|&a| has(a))
+            .map(|a| a.to_string())
+            .collect();
+        let hint = match other.first() {
+            Some(a) => format!(" (it holds {}: give --algo {a})", other.join(", ")),
+            None => String::new(),
+        };
+        return Err(Error::Usage(format!(
+            "{label}: the pack holds no {algorithm} tables{hint}"
+        )));
+    }
     let img = read_any_image(&args.image)?;
     let (rows, cols) = img.shape();
     if (rows, cols) != (pack.rows(), pack.cols()) {
@@ -145,7 +170,7 @@ pub fn run(args: &Args) -> Result<()> {
         Some(g) => return Err(Error::Usage(format!("--gain {g}: expected a positive number"))),
     };
     let frame = match img {
-        AnyImage::Amplitude(a) => to_u16(&a, gain),
+        AnyImage::Amplitude(a) => amplitude_counts(&a, gain),
         AnyImage::Counts(c) => {
             if args.gain.is_some() {
                 return Err(Error::Usage(format!(
@@ -182,9 +207,17 @@ pub fn run(args: &Args) -> Result<()> {
         PoseArg::Auto => {
             let a = classify_auto(&pack, &frame.pixels, &opts, &AutoOptions::DEFAULT, &mut scratch).map_err(failed)?;
             if a.axis.is_none() {
+                // The core scores both ends and refines around each: the pose it
+                // returns is one of those refined poses, not 0 or 180 as such.
+                let auto = AutoOptions::DEFAULT;
+                let span = f64::from(auto.steps.min(atr_core::pose_estimate::MAX_REFINE_STEPS))
+                    * f64::from(auto.step_mdeg)
+                    / 1000.0;
                 eprintln!(
-                    "warning: {}: no long axis above the floor; the pose candidates were 0 and 180 degrees",
-                    args.image.display()
+                    "warning: {}: no long axis above the floor; the pose was searched within {span} degrees \
+                     of 0 and of 180 degrees, and is {:.3} degrees",
+                    args.image.display(),
+                    a.pose.degrees()
                 );
             }
             (a.decision, a.pose, a.axis)
@@ -208,11 +241,15 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     if let Some(dir) = &args.emit_golden {
-        emit_golden(dir, &args.image, &pack, &frame.pixels, &d, pose, &opts)?;
+        emit_golden(dir, &args.image, &pack, &frame.pixels, &d, pose, &opts, args.force)?;
     }
     let name = |i: usize| pack.class_name(i).unwrap_or("?").to_string();
     let declared = name(usize::from(d.class));
-    let verdict = if d.accepted() { declared.as_str() } else { "unknown" };
+    let verdict = if d.accepted() {
+        declared.as_str()
+    } else {
+        crate::eval::REJECTED
+    };
     if args.json {
         let scores: Vec<serde_json::Value> = d
             .scores()
@@ -229,7 +266,7 @@ pub fn run(args: &Args) -> Result<()> {
             "decision": verdict, "accepted": d.accepted(), "best_score": d.best_score(),
             "threshold": d.threshold,
         });
-        println!("{v}");
+        crate::error::print_stdout(v)?;
     } else {
         eprintln!(
             "declared {} (class {}), pose {:.3} deg ({pose_source}), pose bin {}, {}",
@@ -251,6 +288,36 @@ pub fn run(args: &Args) -> Result<()> {
         eprintln!("{}", acceptance_line(&d, &declared));
     }
     Ok(())
+}
+
+/// The counts of amplitude image `a` at `gain`: [`to_u16`], except an image whose
+/// peak is so small (below ~3.6e-304) that the peak gain `65535 / max` overflows to
+/// infinity, which `to_u16` would turn into an all-zero frame: it is scaled by its
+/// peak first, `round(a / max * 65535)`. Every other image's counts are `to_u16`'s,
+/// bit for bit.
+fn amplitude_counts(a: &host_gen::image::Image, gain: Gain) -> SensorFrame {
+    let full = f64::from(u16::MAX);
+    let max = a.data.iter().copied().filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    if gain != Gain::Peak || max <= 0.0 || (full / max).is_finite() {
+        return to_u16(a, gain);
+    }
+    let pixels = a
+        .data
+        .iter()
+        .map(|&v| {
+            let c = v / max * full;
+            if c.is_finite() && c > 0.0 {
+                c.round().min(full) as u16
+            } else {
+                0
+            }
+        })
+        .collect();
+    SensorFrame {
+        pixels,
+        saturated: 0,
+        gain: f64::INFINITY,
+    }
 }
 
 /// The text output's last line: the decision after the pack's rejection test, the
@@ -276,7 +343,9 @@ fn acceptance_line(d: &Decision, declared: &str) -> String {
 }
 
 /// Writes the run as golden case `NAME` (the image's file stem) in `dir`, after
-/// checking that the line replays to the same decision.
+/// checking that the line replays to the same decision; a case whose files exist
+/// already is refused, naming them, unless `force`.
+#[allow(clippy::too_many_arguments)]
 fn emit_golden(
     dir: &Path,
     image: &Path,
@@ -285,6 +354,7 @@ fn emit_golden(
     d: &Decision,
     pose: Pose,
     opts: &Options,
+    force: bool,
 ) -> Result<()> {
     let name = image
         .file_stem()
@@ -307,7 +377,20 @@ fn emit_golden(
             query.pose_mdeg
         )));
     }
-    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
+    let paths = golden::case_paths(dir, name);
+    let existing: Vec<String> = paths
+        .iter()
+        .filter(|p| p.symlink_metadata().is_ok())
+        .map(|p| p.display().to_string())
+        .collect();
+    if !existing.is_empty() && !force {
+        return Err(Error::Usage(format!(
+            "{}: golden case {name} exists ({}); nothing written (give --force to overwrite it)",
+            dir.display(),
+            existing.join(", ")
+        )));
+    }
+    crate::job::create_out_dir(dir)?;
     let classes: Vec<&str> = (0..pack.n_classes())
         .map(|i| pack.class_name(i).unwrap_or("?"))
         .collect();
@@ -320,7 +403,7 @@ fn emit_golden(
         classes.join(","),
         image.display()
     );
-    let [pack_p, img_p, exp_p] = golden::case_paths(dir, name);
+    let [pack_p, img_p, exp_p] = paths;
     let write = |p: &Path, bytes: &[u8]| write_atomic(p, bytes).map_err(|e| Error::HostGen(e.into()));
     write(&pack_p, pack.as_bytes())?;
     write(&img_p, &golden::images_to_bytes(&images))?;
