@@ -530,19 +530,19 @@ fn a_result_that_cannot_reach_stdout_is_an_error_or_a_quiet_end_not_a_panic() {
             assert_one_line(&err, &["stdout: cannot write the result", "no space left"]);
         }
     }
-    // A reader that has gone (`| head -1`): a quiet end, status 0.
+    // A reader that has gone (`| head -1`), closed before the command starts so that
+    // its first write fails: a quiet end, status 141 (128 + SIGPIPE).
     for args in cases {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_host-gen"))
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = Command::new(env!("CARGO_BIN_EXE_host-gen"))
             .args(args)
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
+            .stdout(writer)
+            .output()
             .unwrap();
-        drop(child.stdout.take());
-        let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
-            out.status.success() && err.is_empty(),
+            out.status.code() == Some(141) && err.is_empty(),
             "{args:?}: {:?} {err}",
             out.status
         );

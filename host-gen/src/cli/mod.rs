@@ -62,14 +62,15 @@ pub(crate) fn write_image_outputs(out: &Path, png: Option<&Path>, img: &Image, d
 
 /// Writes `text` and a newline to stdout, where a command's result goes. A reader that
 /// closed the pipe early (`host-gen inspect P | head -3`) ends the program quietly
-/// with status 0, as `head` expects of the commands it reads; any other failure (a
-/// full disk, `> /dev/full`) is [`CliError::Stdout`], not the panic of `println!`.
+/// with status 141 (128 + SIGPIPE, what a shell reports for a tool the signal ended,
+/// and what firmware-sim does); any other failure (a full disk, `> /dev/full`) is
+/// [`CliError::Stdout`], not the panic of `println!`.
 pub fn print_line(text: impl std::fmt::Display) -> Result<(), CliError> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     match writeln!(out, "{text}").and_then(|()| out.flush()) {
         Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(141),
         Err(e) => Err(CliError::Stdout(e)),
     }
 }
