@@ -380,6 +380,32 @@ fn obj_text_as_editors_and_exporters_write_it() {
         load(&write(&d, "latin1.obj", &latin1)).unwrap().0.triangles,
         plain.triangles
     );
+    // `#` inside a word is part of a name, not a comment.
+    let hashed = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\ng part#1\nf 1 2 3\ng part#2 # the lid\nf 2 4 3\n";
+    let (m, _) = load(&write(&d, "hash.obj", hashed.as_bytes())).unwrap();
+    assert_eq!(m.groups, ["part#1", "part#2"]);
+    // A part placed a few of its sizes from the origin reads exactly as written (f32):
+    // only a mesh far out (1000 sizes) is re-centred.
+    let off = "v 10 0 0\nv 11.3 0 0\nv 10.1 1.7 0.3\nv 10.7 0.9 1.1\nf 1 2 3\nf 1 2 4\nf 2 3 4\n";
+    let (raw, _) = mesh::load_raw(&write(&d, "off.obj", off.as_bytes())).unwrap();
+    let want: Vec<DVec3> = [
+        [10.0f32, 0.0, 0.0],
+        [11.3, 0.0, 0.0],
+        [10.1, 1.7, 0.3],
+        [10.7, 0.9, 1.1],
+    ]
+    .iter()
+    .map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
+    .collect();
+    assert_eq!(raw.vertices, want);
+    // A facet file without its extension whose part is named "v tail" is a facet file.
+    let facet = "FACET FILE V3.0 (Units m)\n1\nv tail\n0\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n1\nskin\n1 3\n1 2 3 1 0\n";
+    assert_eq!(load(&write(&d, "ftail", facet.as_bytes())).unwrap().1.triangles_in, 1);
+    // The same OBJ with classic Mac line ends and no extension is found by its content.
+    assert_eq!(
+        load(&write(&d, "crobj", cr.as_bytes())).unwrap().0.vertices,
+        plain.vertices
+    );
     // An OBJ without its extension whose comment says "faceted" is still an OBJ.
     let sniffed = format!("# Faceted model from CAD\n{body}");
     assert_eq!(
@@ -439,6 +465,57 @@ fn obj_faces_that_are_not_convex_keep_their_area() {
         let (a, b, c) = (m.vertices[a as usize], m.vertices[b as usize], m.vertices[c as usize]);
         assert!((b - a).cross(c - a).z > 0.0);
     }
+    // Repeated corners, and the notch 10^6 m from the origin (a tolerance relative to
+    // the coordinates' size passed it as convex), keep their area too.
+    let dup = "v 9 3 0\nv 6 3 0\nv 5 9 0\nv 1 7 0\nv 0 0 0\nf 1 2 3 3 4 4 5\n";
+    let (m, _) = load(&write(&d, "dup.obj", dup.as_bytes())).unwrap();
+    assert!((area(&m) - 37.0).abs() < 1e-9, "area {}", area(&m));
+    let far: String = notch
+        .lines()
+        .map(|l| match l.split_whitespace().collect::<Vec<_>>().as_slice() {
+            ["v", x, y, z] => {
+                let p: Vec<f64> = [x, y, z].iter().map(|w| w.parse().unwrap()).collect();
+                format!("v {} {} {}\n", p[0] + 500000.0, p[1] + 5400000.0, p[2])
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    let (m, _) = load(&write(&d, "far_notch.obj", far.as_bytes())).unwrap();
+    assert!((area(&m) - 3.0).abs() < 1e-6, "area {}", area(&m));
+    // Collinear corners on a slanted edge (exactly so in these decimals) must not
+    // give overlapping triangles.
+    let slanted = "v 0 0 0\nv 1.879385 0.68404 0\nv 1.810981 0.871979 0\nv 1.059227 0.598363 0\n\
+                   v 0.922419 0.97424 0\nv 0.546542 0.837432 0\nv 0.580744 0.743462 0\nv 0.68335 0.461555 0\n\
+                   v -0.068404 0.187939 0\nf 1 2 3 4 5 6 7 8 9\n";
+    let (m, _) = load(&write(&d, "slanted.obj", slanted.as_bytes())).unwrap();
+    let vector: f64 = m
+        .triangles
+        .iter()
+        .map(|&[a, b, c]| {
+            let (a, b, c) = (m.vertices[a as usize], m.vertices[b as usize], m.vertices[c as usize]);
+            0.5 * (b - a).cross(c - a).z
+        })
+        .sum();
+    assert!(
+        (area(&m) - vector.abs()).abs() < 1e-6 && (vector.abs() - 0.56).abs() < 1e-3,
+        "{} {vector}",
+        area(&m)
+    );
+    // A nearly convex 512-gon whose six decimals make some corners turn back by a hair
+    // is still tobj's fan (a fan from its first corner covers it).
+    let circle: String = (0..512)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / 512.0;
+            format!("v {:.6} {:.6} 0\n", 0.005 * a.cos(), 0.005 * a.sin())
+        })
+        .chain([format!(
+            "f {}\n",
+            (1..=512).map(|k| k.to_string()).collect::<Vec<_>>().join(" ")
+        )])
+        .collect();
+    let (m, r) = load(&write(&d, "circle.obj", circle.as_bytes())).unwrap();
+    assert_eq!(r.triangles_in, 510, "{r}");
+    assert!(m.triangles.iter().all(|t| t.contains(&0)), "not the fan");
     // A convex face is tobj's fan, as before: corners (1 2 3), (1 3 4), (1 4 5).
     let convex = "v 0 0 0\nv 2 0 0\nv 3 1 0\nv 1 2 0\nv -1 1 0\nf 1 2 3 4 5\n";
     let (m, _) = load(&write(&d, "convex.obj", convex.as_bytes())).unwrap();
@@ -506,8 +583,28 @@ fn stl_with_several_solids_a_bom_or_a_tab_reads_them_all() {
         (r.triangles_in, m.groups.as_slice()),
         (1, ["one".to_string()].as_slice())
     );
-    let e = err_of(&write(&d, "junk.stl", format!("{two}trailing words\n").as_bytes()));
-    assert!(e.contains("line 26: expected `solid`"), "{e}");
+    // What exporters write after the last `endsolid` (a comment line, a DOS end-of-file
+    // byte) is skipped, as stl_io skips it; a `solid` inside a solid is an error.
+    let (_, r) = load(&write(
+        &d,
+        "tail.stl",
+        format!("{two}exported by FooCAD\n\x1a").as_bytes(),
+    ))
+    .unwrap();
+    assert_eq!(r.triangles_in, 3, "{r}");
+    let nested = format!("solid a\nsolid b\n{}endsolid b\nendsolid a\n", facet(0.0));
+    let e = err_of(&write(&d, "nested.stl", nested.as_bytes()));
+    assert!(e.contains("line 2: `solid` inside solid \"a\""), "{e}");
+    let e = err_of(&write(
+        &d,
+        "sw.stl",
+        format!("solidworks export\n{}", &two[8..]).as_bytes(),
+    ));
+    assert!(e.contains("line 1: expected `solid NAME`, found \"solidworks\""), "{e}");
+    // NUL padding after the facets of an ASCII file is binary data in a text file.
+    let padded = [format!("solid a\n{}endsolid a\n", facet(0.0)).as_bytes(), &[0u8; 16]].concat();
+    let e = err_of(&write(&d, "padded.stl", &padded));
+    assert!(e.contains("line 10: binary data"), "{e}");
     // A binary file that starts its header with "solid" (SolidWorks) and is cut short.
     let mut bin = binary_stl(&tetra());
     bin[..5].copy_from_slice(b"solid");

@@ -108,19 +108,21 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
     if stl::looks_binary(bytes) || stl::looks_ascii(bytes) {
         return Some(Format::Stl);
     }
-    // OBJ statements first: an OBJ whose first comment says "faceted" is no facet file.
-    // The head is long enough for the comment blocks exporters write.
+    // A facet title on the first line (not a comment: "# Faceted model" starts an
+    // OBJ), then OBJ statements in a head long enough for the comment blocks
+    // exporters write; lines end at `\n`, `\r\n` or a lone `\r`.
     let text = strip_bom(bytes);
     let head = String::from_utf8_lossy(&text[..text.len().min(65536)]);
-    let obj_like = head.lines().any(|l| {
+    let mut lines = head.split(['\n', '\r']);
+    let first = lines.clone().find(|l| !l.trim().is_empty()).unwrap_or("");
+    if !first.trim_start().starts_with('#') && first.to_ascii_uppercase().contains("FACET") {
+        return Some(Format::Facet);
+    }
+    let obj_like = lines.any(|l| {
         let l = l.trim_start();
         l.starts_with("v ") || l.starts_with("f ") || l.starts_with("g ") || l.starts_with("o ")
     });
-    if obj_like {
-        return Some(Format::Obj);
-    }
-    let first = head.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
-    first.to_ascii_uppercase().contains("FACET").then_some(Format::Facet)
+    obj_like.then_some(Format::Obj)
 }
 
 /// Reads `path` (any supported format) in file coordinates, with the units the file

@@ -118,11 +118,22 @@ fn text_lines(text: &str) -> impl Iterator<Item = &str> {
         .flat_map(|l| l.strip_suffix('\r').unwrap_or(l).split('\r'))
 }
 
-/// A line without its `#` comment (OBJ comments run to the end of the line, also
-/// after a statement), trimmed.
+/// A line without its `#` comment, trimmed. A comment starts at a `#` that begins the
+/// line or follows white space (`f 1 2 3 # lid`); a `#` inside a word is part of it
+/// (`g part#1`, `usemtl paint#2`: Blender writes such names as they are).
 fn uncommented(raw: &str) -> &str {
-    raw.split('#').next().unwrap_or("").trim()
+    let mut prev_space = true;
+    for (i, c) in raw.char_indices() {
+        if c == '#' && prev_space {
+            return raw[..i].trim();
+        }
+        prev_space = c.is_whitespace();
+    }
+    raw.trim()
 }
+
+/// How many of its own sizes from the origin a mesh must lie for [`far_centre`].
+const FAR: f64 = 1000.0;
 
 /// Above this many corners a face that is not convex is refused rather than cut
 /// into triangles (ear clipping is quadratic to cubic in the corners).
@@ -339,15 +350,16 @@ fn prescan(text: &str, file: &str) -> Result<Prescan, MeshError> {
     })
 }
 /// The centre of `pos`'s bounding box when the box lies farther from the origin than
-/// its own largest side (then `f32` coordinates would lose more than `6e-8` of the
-/// mesh's size), else zero (the coordinates go to tobj as written).
+/// [`FAR`] times its own largest side (then `f32` coordinates would lose more than
+/// `6e-5` of the mesh's size), else zero: the coordinates go to tobj as written, so
+/// an ordinary file (a part placed a few sizes from the origin) reads as it always did.
 fn far_centre(pos: &[DVec3]) -> DVec3 {
     let Some(&first) = pos.first() else {
         return DVec3::ZERO;
     };
     let (lo, hi) = pos.iter().fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p)));
     let centre = 0.5 * (lo + hi);
-    if centre.abs().max_element() > (hi - lo).max_element() && centre.is_finite() {
+    if centre.abs().max_element() > FAR * (hi - lo).max_element() && centre.is_finite() {
         centre
     } else {
         DVec3::ZERO
@@ -355,12 +367,21 @@ fn far_centre(pos: &[DVec3]) -> DVec3 {
 }
 
 /// A polygon's triangles as corner triples, by ear clipping in the plane of its Newell
-/// normal, or `None` when it is convex (or has no area: tobj's fan is right for it,
-/// and degenerate triangles are dropped later). The triangles keep the polygon's
-/// winding. A polygon that is not simple (no ear can be cut) also gets `None`: there
+/// normal, or `None` when tobj's fan from the first corner is right for it: every fan
+/// triangle turns the polygon's way (or has no area) and together they sweep less than
+/// a full turn about that corner, so they tile it. That holds for every convex face,
+/// and for a nearly convex one whose exported decimals make a few corners turn back by
+/// a hair, so neither changes; a face with no area also gets `None` (degenerate
+/// triangles are dropped later). The triangles keep the polygon's winding. Repeated and
+/// collinear corners are cut away without a triangle when no ear is left (they hold no
+/// area). A polygon that is not simple (no ear and no such corner) gets `None`: there
 /// is no right answer for it, and the fan is what every OBJ reader does.
 fn clip_if_concave(p: &[DVec3], file: &str, line: usize) -> Result<Option<Vec<[usize; 3]>>, MeshError> {
     let n = p.len();
+    // About the polygon's own centre, so tolerances scale with the polygon, not with
+    // its distance from the origin.
+    let c = p.iter().sum::<DVec3>() / n as f64;
+    let p: Vec<DVec3> = p.iter().map(|&v| v - c).collect();
     let normal = (0..n).fold(DVec3::ZERO, |acc, i| {
         let (a, b) = (p[i], p[(i + 1) % n]);
         acc + DVec3::new(
@@ -382,42 +403,41 @@ fn clip_if_concave(p: &[DVec3], file: &str, line: usize) -> Result<Option<Vec<[u
         p.iter().map(|v| (v[w], v[u])).collect()
     };
     let cross = |a: (f64, f64), b: (f64, f64), c: (f64, f64)| (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
-    // Convex: no right turn, and the edges turn once around (a star's turn twice).
-    let turns: Vec<f64> = (0..n)
-        .map(|i| cross(q[(i + n - 1) % n], q[i], q[(i + 1) % n]))
-        .collect();
-    let scale = q
+    let size = q
         .iter()
         .map(|&(x, y)| x.abs().max(y.abs()))
         .fold(0.0, f64::max)
         .max(f64::MIN_POSITIVE);
-    let tol = 1e-12 * scale * scale;
-    if turns.iter().all(|&t| t >= -tol) {
-        let heading = |i: usize| {
-            let (a, b) = (q[i], q[(i + 1) % n]);
-            (b.1 - a.1).atan2(b.0 - a.0)
-        };
-        let total: f64 = (0..n)
-            .map(|i| {
-                let d = heading((i + 1) % n) - heading(i);
-                (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-            })
-            .sum();
-        if total < 3.0 * std::f64::consts::PI {
-            return Ok(None);
+    // Twice the area below which a triangle counts as flat: rounding of coordinates
+    // written to 1e-9 of the polygon's size.
+    let tol = 1e-9 * size * size;
+    let fan_ok = {
+        let o = q[0];
+        let mut sweep = 0.0;
+        let mut ok = true;
+        for i in 1..n - 1 {
+            let (a, b) = ((q[i].0 - o.0, q[i].1 - o.1), (q[i + 1].0 - o.0, q[i + 1].1 - o.1));
+            let z = a.0 * b.1 - a.1 * b.0;
+            ok &= z >= -tol;
+            sweep += z.atan2(a.0 * b.0 + a.1 * b.1);
         }
+        ok && sweep < std::f64::consts::TAU - 1e-6
+    };
+    if fan_ok {
+        return Ok(None);
     }
     if n > MAX_CLIPPED_CORNERS {
         return Err(MeshError::Syntax {
             file: file.to_string(),
             line,
             message: format!(
-                "a face of {n} corners that is not convex (more than {MAX_CLIPPED_CORNERS}): triangulate it when exporting"
+                "a face of {n} corners that a fan from its first corner does not cover (more than {MAX_CLIPPED_CORNERS} to cut into ears): triangulate it when exporting"
             ),
         });
     }
+    // A point blocks an ear when it lies in the ear's triangle or on its edges.
     let inside = |a: (f64, f64), b: (f64, f64), c: (f64, f64), x: (f64, f64)| {
-        cross(a, b, x) >= 0.0 && cross(b, c, x) >= 0.0 && cross(c, a, x) >= 0.0
+        cross(a, b, x) >= -tol && cross(b, c, x) >= -tol && cross(c, a, x) >= -tol
     };
     let mut left: Vec<usize> = (0..n).collect();
     let mut tris = Vec::with_capacity(n - 2);
@@ -428,9 +448,10 @@ fn clip_if_concave(p: &[DVec3], file: &str, line: usize) -> Result<Option<Vec<[u
     while left.len() > 3 {
         let m = left.len();
         let from = last.min(m - 1);
+        let corner = |i: usize| (left[(i + m - 1) % m], left[i], left[(i + 1) % m]);
         let ear = (from..m).chain(0..from).find(|&i| {
-            let (a, b, c) = (left[(i + m - 1) % m], left[i], left[(i + 1) % m]);
-            cross(q[a], q[b], q[c]) > 0.0
+            let (a, b, c) = corner(i);
+            cross(q[a], q[b], q[c]) > tol
                 && left.iter().all(|&o| {
                     o == a
                         || o == b
@@ -441,12 +462,25 @@ fn clip_if_concave(p: &[DVec3], file: &str, line: usize) -> Result<Option<Vec<[u
                         || !inside(q[a], q[b], q[c], q[o])
                 })
         });
-        let Some(i) = ear else {
-            return Ok(None);
-        };
-        tris.push([left[(i + m - 1) % m], left[i], left[(i + 1) % m]]);
-        left.remove(i);
-        last = i.saturating_sub(1);
+        match ear {
+            Some(i) => {
+                let (a, b, c) = corner(i);
+                tris.push([a, b, c]);
+                left.remove(i);
+                last = i.saturating_sub(1);
+            }
+            None => {
+                // A repeated or collinear corner holds no area: cut it away.
+                let Some(i) = (0..m).find(|&i| {
+                    let (a, b, c) = corner(i);
+                    cross(q[a], q[b], q[c]).abs() <= tol
+                }) else {
+                    return Ok(None);
+                };
+                left.remove(i);
+                last = i.saturating_sub(1);
+            }
+        }
     }
     tris.push([left[0], left[1], left[2]]);
     Ok(Some(tris))

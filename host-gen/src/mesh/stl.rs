@@ -43,6 +43,18 @@ pub fn looks_ascii(bytes: &[u8]) -> bool {
     bytes[start..].starts_with(b"solid")
 }
 
+/// True for a binary file whose header starts with "solid" (SolidWorks and others
+/// write one) but whose size does not match its count: it has a NUL byte before any
+/// ASCII STL keyword. An ASCII file with NUL padding at its end has its facets first,
+/// and gets the text reader's "binary data at line N" instead.
+fn truncated_binary(bytes: &[u8]) -> bool {
+    let Some(nul) = bytes.iter().position(|&b| b == 0) else {
+        return false;
+    };
+    let text = String::from_utf8_lossy(&bytes[..nul]);
+    !text.split_whitespace().any(|w| w == "facet" || w == "endsolid")
+}
+
 /// Parses STL bytes; `file` names them in errors and becomes the mesh name.
 pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
     let data: Vec<u8>;
@@ -56,7 +68,7 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         } else {
             bytes
         }
-    } else if looks_ascii(bytes) && !bytes.contains(&0) {
+    } else if looks_ascii(bytes) && !truncated_binary(bytes) {
         let text = super::text_of(bytes, file, "ASCII STL")?;
         prescan_ascii(&text, file)?;
         return parse_ascii(&text, file);
@@ -104,25 +116,35 @@ fn parse_ascii(text: &str, file: &str) -> Result<Mesh, MeshError> {
     for (i, line) in text.lines().enumerate() {
         let t = line.trim();
         let first = t.split_whitespace().next();
+        let syntax = |message: String| MeshError::Syntax {
+            file: file.to_string(),
+            line: i + 1,
+            message,
+        };
         if !open {
             match first {
-                None => continue,
                 Some("solid") => {
                     // stl_io wants "solid NAME" with a space; a bare "solid" is legal STL.
                     let name = t["solid".len()..].trim().to_string();
                     let shown = if name.is_empty() { "unnamed" } else { name.as_str() };
                     solids.push((name.clone(), format!("solid {shown}\n")));
                     open = true;
-                    continue;
                 }
-                Some(_) => {
-                    return Err(MeshError::Syntax {
-                        file: file.to_string(),
-                        line: i + 1,
-                        message: "expected `solid` (after the last `endsolid`)".into(),
-                    });
+                // Before the first solid only blank lines (the sniff saw "solid" first).
+                Some(w) if solids.is_empty() => {
+                    return Err(syntax(format!("expected `solid NAME`, found {w:?}")));
                 }
+                // After the last `endsolid`, what exporters add (a comment line, a DOS
+                // end-of-file byte) is not geometry: skipped, as stl_io skips it.
+                _ => {}
             }
+            continue;
+        }
+        if first == Some("solid") {
+            let name = solids.last().map_or("", |s| s.0.as_str());
+            return Err(syntax(format!(
+                "`solid` inside solid {name:?}, which has no `endsolid` before it"
+            )));
         }
         if let Some((_, body)) = solids.last_mut() {
             body.push_str(line);
