@@ -1,7 +1,7 @@
 //! Wavefront OBJ, through tobj.
 //!
 //! tobj does the parsing (fan triangulation, single index, negative indices). Its
-//! `LoadError` has no line or path, so the text is first scanned here ([`prescan`]):
+//! `LoadError` has no line or path, so the text is first scanned here (`prescan`):
 //! `v`, `vt`, `vn` and `f` lines that tobj would reject, or that refer to vertices
 //! that do not exist, fail with their line number. The scan also hands tobj faces
 //! that are not convex already ear-clipped, and coordinates relative to the mesh's
