@@ -212,11 +212,14 @@ pub fn write_templates(view: &PackView<'_>, dir: &Path) -> Result<Vec<PathBuf>, 
     let mut written = Vec::new();
     let mut stems: Vec<String> = Vec::new();
     let write = |path: PathBuf, panels: &[Panel], columns: usize| -> Result<PathBuf, Error> {
-        let opts = MontageOptions {
+        let mut opts = MontageOptions {
             scale: MontageScale::Levels(view.n_levels()),
-            upscale: MontageOptions::auto_upscale(panels),
+            upscale: 1,
             columns: Some(columns),
         };
+        // A class of many bins (720 panels at `--bin 1`) gets a smaller upscale rather
+        // than a montage over the PNG size limit, after its bins' files were written.
+        opts.upscale = MontageOptions::fitting_upscale(panels, &opts);
         write_montage(&path, panels, &opts).map_err(|source| {
             Error::Montage(MontageWriteError {
                 path: path.clone(),

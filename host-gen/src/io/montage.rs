@@ -95,6 +95,19 @@ pub struct MontageOptions {
 }
 
 impl MontageOptions {
+    /// [`MontageOptions::auto_upscale`] for `panels`, lowered until the montage fits in
+    /// [`MAX_SIDE`] pixels a side (720 panels of 51 x 51 at x5 do not), but not below 1.
+    pub fn fitting_upscale(panels: &[Panel], opts: &MontageOptions) -> usize {
+        let mut o = MontageOptions {
+            upscale: Self::auto_upscale(panels),
+            ..*opts
+        };
+        while o.upscale > 1 && layout(panels, &o).is_err() {
+            o.upscale -= 1;
+        }
+        o.upscale
+    }
+
     /// The factor that makes the largest side of `panels` about 256 pixels (at least 1).
     pub fn auto_upscale(panels: &[Panel]) -> usize {
         let side = panels
@@ -423,6 +436,26 @@ mod tests {
         let info = reader.next_frame(&mut buf).unwrap();
         assert_eq!(info.color_type, png::ColorType::Rgb);
         (info.width, info.height, buf)
+    }
+
+    #[test]
+    fn many_panels_get_the_largest_upscale_that_fits() {
+        // A class of a pack with 1-degree bins: 720 panels of 51 x 51, 12 a row. At
+        // the usual x5 the montage is over the limit (inspect --templates failed there).
+        let panels: Vec<Panel> = (0..720).map(|k| panel(&format!("bin {k}"), 51, 51)).collect();
+        let opts = MontageOptions {
+            scale: PngScale::Linear.into(),
+            upscale: 1,
+            columns: Some(12),
+        };
+        let auto = MontageOptions::auto_upscale(&panels);
+        assert!(layout(&panels, &MontageOptions { upscale: auto, ..opts }).is_err());
+        let s = MontageOptions::fitting_upscale(&panels, &opts);
+        assert!(s >= 1 && s < auto);
+        assert!(layout(&panels, &MontageOptions { upscale: s, ..opts }).is_ok());
+        assert!(layout(&panels, &MontageOptions { upscale: s + 1, ..opts }).is_err());
+        // A few panels keep the usual factor.
+        assert_eq!(MontageOptions::fitting_upscale(&panels[..24], &opts), auto);
     }
 
     #[test]
