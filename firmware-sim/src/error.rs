@@ -87,14 +87,11 @@ pub enum Error {
 /// firmware-sim's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// Writes `line` and a line break to standard output and flushes it: an error
-/// ([`Error::Stdout`]) where `println!` would panic (a full disk, a closed pipe).
+/// Writes `line` and a line break to standard output and flushes it
+/// ([`host_gen::io::stdout_line`]): an error ([`Error::Stdout`]) where `println!`
+/// would panic (a full disk, a closed pipe).
 pub fn print_stdout(line: impl fmt::Display) -> Result<()> {
-    use std::io::Write as _;
-    let mut out = std::io::stdout().lock();
-    writeln!(out, "{line}")
-        .and_then(|()| out.flush())
-        .map_err(Error::Stdout)
+    host_gen::io::stdout_line(line).map_err(Error::Stdout)
 }
 
 impl Error {

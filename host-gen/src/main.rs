@@ -50,6 +50,11 @@ fn main() {
         Cmd::Show(a) => cli::show::run(a),
     };
     if let Err(e) = result {
+        // A reader that closed the pipe (`| head -1`) wanted no more: no message, but
+        // not success either (128 + SIGPIPE, as a process killed by it).
+        if e.is_broken_pipe() {
+            std::process::exit(141);
+        }
         eprintln!("error: {e}");
         std::process::exit(1);
     }

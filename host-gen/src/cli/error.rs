@@ -64,6 +64,12 @@ pub enum CliError {
 }
 
 impl CliError {
+    /// Whether this is a write to stdout that found the pipe closed (`| head -3`): the
+    /// reader wanted no more, so `main` ends quietly.
+    pub fn is_broken_pipe(&self) -> bool {
+        matches!(self, CliError::Stdout(e) if e.kind() == std::io::ErrorKind::BrokenPipe)
+    }
+
     /// `e` as [`CliError::OutsideScene`] when `outside` (the scene-extent check
     /// failed, so `--allow-outside` is the hint), else as [`CliError::Run`].
     pub fn run_or_outside(outside: bool, e: crate::Error) -> CliError {

@@ -60,17 +60,9 @@ pub(crate) fn write_image_outputs(out: &Path, png: Option<&Path>, img: &Image, d
     Ok(())
 }
 
-/// Writes `text` and a newline to stdout, where a command's result goes. A reader that
-/// closed the pipe early (`host-gen inspect P | head -3`) ends the program quietly
-/// with status 141 (128 + SIGPIPE, what a shell reports for a tool the signal ended,
-/// and what firmware-sim does); any other failure (a full disk, `> /dev/full`) is
-/// [`CliError::Stdout`], not the panic of `println!`.
+/// Writes `text` and a newline to stdout, where a command's result goes
+/// ([`crate::io::stdout_line`]); a failure is [`CliError::Stdout`], not the panic of
+/// `println!`.
 pub fn print_line(text: impl std::fmt::Display) -> Result<(), CliError> {
-    use std::io::Write;
-    let mut out = std::io::stdout().lock();
-    match writeln!(out, "{text}").and_then(|()| out.flush()) {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(141),
-        Err(e) => Err(CliError::Stdout(e)),
-    }
+    crate::io::stdout_line(text).map_err(CliError::Stdout)
 }

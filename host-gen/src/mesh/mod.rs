@@ -113,7 +113,7 @@ pub fn detect_format(path: &Path, bytes: &[u8]) -> Option<Format> {
     // exporters write; lines end at `\n`, `\r\n` or a lone `\r`.
     let text = strip_bom(bytes);
     let head = String::from_utf8_lossy(&text[..text.len().min(65536)]);
-    let mut lines = head.split(['\n', '\r']);
+    let mut lines = text_lines(&head);
     let first = lines.clone().find(|l| !l.trim().is_empty()).unwrap_or("");
     if !first.trim_start().starts_with('#') && first.to_ascii_uppercase().contains("FACET") {
         return Some(Format::Facet);
@@ -201,6 +201,13 @@ pub(crate) fn text_of<'a>(bytes: &'a [u8], file: &str, format: &str) -> Result<s
     }
     let bytes = strip_bom(bytes);
     Ok(String::from_utf8_lossy(bytes))
+}
+
+/// Lines of `text` as an editor counts them: split at `\n`, `\r\n` or a lone `\r`
+/// (classic Mac OS files, which `str::lines` would read as one line).
+pub(crate) fn text_lines(text: &str) -> impl Iterator<Item = &str> + Clone {
+    text.split_terminator('\n')
+        .flat_map(|l| l.strip_suffix('\r').unwrap_or(l).split('\r'))
 }
 
 /// `bytes` without a leading UTF-8 byte-order mark.

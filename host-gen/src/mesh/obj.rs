@@ -15,7 +15,7 @@
 
 use glam::DVec3;
 
-use super::{Mesh, MeshError, text_of};
+use super::{Mesh, MeshError, text_lines, text_of};
 
 /// Loads an OBJ file (file coordinates, not normalised).
 pub fn load(path: &std::path::Path) -> Result<Mesh, MeshError> {
@@ -109,13 +109,6 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         }
     }
     Ok(mesh)
-}
-
-/// Lines of `text` as an editor counts them: split at `\n`, `\r\n` or a lone `\r`
-/// (classic Mac OS files, which `str::lines` would read as one line).
-fn text_lines(text: &str) -> impl Iterator<Item = &str> {
-    text.split_terminator('\n')
-        .flat_map(|l| l.strip_suffix('\r').unwrap_or(l).split('\r'))
 }
 
 /// A line without its `#` comment, trimmed. A comment starts at a `#` that begins the
