@@ -177,19 +177,26 @@ pub fn dirichlet_power(x: f64, n: usize) -> f64 {
     h * h
 }
 
-/// `(sin, cos)(pi k / n)` for `k = 0..n`, as two arrays (so [`psf_row`]'s loops run
-/// two or four lanes at a time).
+/// `(sin, cos)(pi k / n)` for `k = 0..n`, as two arrays written out twice (`k = 0..2n`
+/// holds the value of `k mod n`), so that [`psf_row`]'s `n` pixels read one run of `n`
+/// entries whatever their shift: one loop of fixed length, two or four lanes at a time.
 struct Trig {
+    n: usize,
     sin: Vec<f64>,
     cos: Vec<f64>,
 }
 
 impl Trig {
     fn new(n: usize) -> Trig {
-        let (sin, cos) = (0..n)
+        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n)
             .map(|k| (std::f64::consts::PI * k as f64 / n as f64).sin_cos())
             .unzip();
-        Trig { sin, cos }
+        let twice = |v: Vec<f64>| v.iter().chain(&v).copied().collect();
+        Trig {
+            n,
+            sin: twice(sin),
+            cos: twice(cos),
+        }
     }
 }
 
@@ -211,7 +218,7 @@ fn psf_row_add(u: f64, w: f64, table: &Trig, out: &mut [f64]) {
 /// [`psf_row`]'s values `p_k`, each handed to `put(&mut out[k], p_k)`.
 #[inline(always)]
 fn psf_row_with(u: f64, table: &Trig, out: &mut [f64], put: impl Fn(&mut f64, f64)) {
-    let n = table.sin.len().min(out.len());
+    let n = table.n.min(out.len());
     let nf = n as f64;
     let m = round(u);
     let f = u - m; // in [-1/2, 1/2]
@@ -234,17 +241,16 @@ fn psf_row_with(u: f64, table: &Trig, out: &mut [f64], put: impl Fn(&mut f64, f6
     let num2 = num * num / (nf * nf);
     let (sf, cf) = (pi * f / nf).sin_cos();
     // Distance from pixel k to the point, in samples, is (k - shift) - f; h has
-    // period n in |h|^2, so pixel k reads the table at (k - shift) mod n: pixels
-    // `shift..n` read `0..n - shift`, pixels `0..shift` read `n - shift..n`.
-    let (low, high) = out.split_at_mut(shift);
-    let fill = |o: &mut [f64], sk: &[f64], ck: &[f64]| {
-        for ((o, &sk), &ck) in o.iter_mut().zip(sk).zip(ck) {
-            let den = sk * cf - ck * sf; // sin(pi (kk - f) / n)
-            put(o, num2 / (den * den));
-        }
-    };
-    fill(high, &table.sin[..n - shift], &table.cos[..n - shift]);
-    fill(low, &table.sin[n - shift..], &table.cos[n - shift..]);
+    // period n in |h|^2, so pixel k reads the table at (k - shift) mod n: entry
+    // `k + n - shift` of the doubled table.
+    let (sk, ck) = (
+        &table.sin[n - shift..2 * n - shift],
+        &table.cos[n - shift..2 * n - shift],
+    );
+    for ((o, &sk), &ck) in out.iter_mut().zip(sk).zip(ck) {
+        let den = sk * cf - ck * sf; // sin(pi (kk - f) / n)
+        put(o, num2 / (den * den));
+    }
 }
 
 /// Hits accumulated at once by [`accumulate`]: each image element is loaded and

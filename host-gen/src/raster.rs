@@ -842,71 +842,198 @@ fn bound(p: [(f64, f64); 3], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64)
 /// as it was.
 #[inline(always)]
 fn draw(t: usize, f: Footprint, grid: &OrthoGrid, tie: f64, tie_lat: f64, ids: &mut [u32], depth: &mut [f64]) {
-    let Footprint {
-        p: [p0, mut p1, mut p2],
-        x0,
-        y0,
-        fx,
-        fy,
-        area,
-    } = f;
-    // The conversions of these integers are exact.
-    let (i0, i1, k0, k1) = (index(x0), index(fx), index(y0), index(fy));
-    if area < 0.0 {
-        std::mem::swap(&mut p1, &mut p2);
+    let (cell, at) = Cell::new(t, f, tie, tie_lat);
+    // A box of at most eight lattice points (seven in eight drawn triangles'): their
+    // edge functions in lanes at once, without a branch, then only the points inside
+    // the grown triangle ([`draw_block`]). [`draw_points`]'s loop costs a
+    // hard-to-predict branch per point and per row.
+    match at.nx * at.ny {
+        ..=4 => draw_block::<4>(&cell, &at, grid.nv, ids, depth),
+        5..=8 => draw_block::<8>(&cell, &at, grid.nv, ids, depth),
+        _ => draw_points(&cell, &at, grid.nv, ids, depth),
     }
-    // Edge k is opposite vertex k, so its edge function is vertex k's weight.
-    let e = [
-        Edge::new((p1.0, p1.1), (p2.0, p2.1)),
-        Edge::new((p2.0, p2.1), (p0.0, p0.1)),
-        Edge::new((p0.0, p0.1), (p1.0, p1.1)),
-    ];
-    // `|E| / |d|` is the distance to the edge's line, lattice units; `|dx| + |dy|`
-    // bounds `|d|` from above (without a square root), so `near` errs towards ties.
-    let near = e.map(|e| tie_lat * (e.dx.abs() + e.dy.abs()));
-    let inv = 1.0 / area.abs();
-    let (z0, z1, z2) = (p0.2 * inv, p1.2 * inv, p2.2 * inv);
-    // Lattice coordinates counted in `f64` (exact integers) rather than converted per cell.
-    // Half-open ranges (`k1`, `i1` are below the grid's size): an inclusive range
-    // carries an exhaustion flag through every iteration.
-    let mut y = y0;
-    for k in k0..k1 + 1 {
+}
+
+/// The lattice points of a triangle's box: `nx x ny` of them from `(x0, y0)`, the
+/// first at cell `(i0, k0)`.
+struct BoxAt {
+    x0: f64,
+    y0: f64,
+    i0: usize,
+    k0: usize,
+    nx: usize,
+    ny: usize,
+}
+
+/// [`draw`] point by point: the box's rows in turn, each point's edge functions, and
+/// [`Cell::put`] for those inside the grown triangle.
+#[inline(always)]
+fn draw_points(cell: &Cell, at: &BoxAt, nv: usize, ids: &mut [u32], depth: &mut [f64]) {
+    let (e, near) = (&cell.e, &cell.near);
+    // Lattice coordinates counted in `f64` (exact integers) rather than converted per
+    // point; half-open ranges (an inclusive one carries an exhaustion flag through
+    // every iteration).
+    let mut y = at.y0;
+    for k in at.k0..at.k0 + at.ny {
         let r = [e[0].row(y), e[1].row(y), e[2].row(y)];
         y += 1.0;
-        let base = k * grid.nv;
-        let mut x = x0 - 1.0;
-        for i in i0..i1 + 1 {
+        let base = k * nv;
+        let mut x = at.x0 - 1.0;
+        for i in at.i0..at.i0 + at.nx {
             x += 1.0;
-            let w0 = e[0].eval(r[0], x);
-            let w1 = e[1].eval(r[1], x);
-            let w2 = e[2].eval(r[2], x);
+            let w = [e[0].eval(r[0], x), e[1].eval(r[1], x), e[2].eval(r[2], x)];
             // Outside the triangle grown by the tie distance: nothing to do.
-            if w0 < -near[0] || w1 < -near[1] || w2 < -near[2] {
+            if w[0] < -near[0] || w[1] < -near[1] || w[2] < -near[2] {
                 continue;
             }
-            let c = base + i;
-            let edge = w0 < near[0] || w1 < near[1] || w2 < near[2];
-            if !(e[0].inside(w0) && e[1].inside(w1) && e[2].inside(w2)) {
-                // Just outside an edge: the caster may still hit this triangle.
-                ids[c] |= TIE;
-                continue;
-            }
-            let z = w0 * z0 + w1 * z1 + w2 * z2;
-            let d = depth[c];
-            // A tie mark stays: a nearer triangle just missed may still be hit.
-            if z > d + tie {
-                depth[c] = z;
-                ids[c] = (ids[c] & TIE) | t as u32 | if edge { TIE } else { 0 };
-            } else if z >= d - tie {
-                // A depth tie with the nearest so far: keep the nearer, mark the cell.
-                if z > d {
-                    depth[c] = z;
-                    ids[c] = t as u32 | TIE;
-                }
-                ids[c] |= TIE;
-            }
+            cell.put(w, base + i, ids, depth);
         }
     }
+}
+
+/// What [`draw`] writes into a cell: triangle `t`'s edges `e` (counter-clockwise), their
+/// tie distances `near` in edge-function units, the corners' depths over the area `z`,
+/// and the depth tie `tie`.
+struct Cell {
+    t: u32,
+    e: [Edge; 3],
+    near: [f64; 3],
+    z: [f64; 3],
+    tie: f64,
+}
+
+impl Cell {
+    /// Triangle `t` of footprint `f` ready to draw, and its box.
+    #[inline(always)]
+    fn new(t: usize, f: Footprint, tie: f64, tie_lat: f64) -> (Cell, BoxAt) {
+        let Footprint {
+            p: [p0, mut p1, mut p2],
+            x0,
+            y0,
+            fx,
+            fy,
+            area,
+        } = f;
+        // The conversions of these integers are exact.
+        let (i0, i1, k0, k1) = (index(x0), index(fx), index(y0), index(fy));
+        if area < 0.0 {
+            std::mem::swap(&mut p1, &mut p2);
+        }
+        // Edge k is opposite vertex k, so its edge function is vertex k's weight.
+        let e = [
+            Edge::new((p1.0, p1.1), (p2.0, p2.1)),
+            Edge::new((p2.0, p2.1), (p0.0, p0.1)),
+            Edge::new((p0.0, p0.1), (p1.0, p1.1)),
+        ];
+        // `|E| / |d|` is the distance to the edge's line, lattice units; `|dx| + |dy|`
+        // bounds `|d|` from above (without a square root), so `near` errs towards ties.
+        let near = e.map(|e| tie_lat * (e.dx.abs() + e.dy.abs()));
+        let inv = 1.0 / area.abs();
+        let cell = Cell {
+            t: t as u32,
+            e,
+            near,
+            z: [p0.2 * inv, p1.2 * inv, p2.2 * inv],
+            tie,
+        };
+        let at = BoxAt {
+            x0,
+            y0,
+            i0,
+            k0,
+            // (A drawn box holds a lattice point; an empty one draws nothing.)
+            nx: (i1 + 1).saturating_sub(i0),
+            ny: (k1 + 1).saturating_sub(k0),
+        };
+        (cell, at)
+    }
+
+    /// Cell `c`, whose lattice point has edge functions `w` and lies inside the
+    /// triangle grown by the tie distance: a tie just outside an edge, else the
+    /// triangle's depth there against the nearest so far.
+    #[inline(always)]
+    fn put(&self, w: [f64; 3], c: usize, ids: &mut [u32], depth: &mut [f64]) {
+        let (e, near, tie) = (&self.e, &self.near, self.tie);
+        let edge = w[0] < near[0] || w[1] < near[1] || w[2] < near[2];
+        if !(e[0].inside(w[0]) && e[1].inside(w[1]) && e[2].inside(w[2])) {
+            // Just outside an edge: the caster may still hit this triangle.
+            ids[c] |= TIE;
+            return;
+        }
+        let z = w[0] * self.z[0] + w[1] * self.z[1] + w[2] * self.z[2];
+        let d = depth[c];
+        // A tie mark stays: a nearer triangle just missed may still be hit.
+        if z > d + tie {
+            depth[c] = z;
+            ids[c] = (ids[c] & TIE) | self.t | if edge { TIE } else { 0 };
+        } else if z >= d - tie {
+            // A depth tie with the nearest so far: keep the nearer, mark the cell.
+            if z > d {
+                depth[c] = z;
+                ids[c] = self.t | TIE;
+            }
+            ids[c] |= TIE;
+        }
+    }
+}
+
+/// [`draw`] for a box of at most `N` lattice points: lane `l` holds point `l % nx` of
+/// row `l / nx` ([`block_offsets`]), every lane's edge functions are formed at once
+/// (the same operations as [`draw_points`], so the same bits; `N` is four or eight
+/// `f64` lanes, one or two AVX2 registers), and only the points inside the grown
+/// triangle are put, as [`draw_points`] puts them.
+#[inline(always)]
+fn draw_block<const N: usize>(cell: &Cell, at: &BoxAt, nv: usize, ids: &mut [u32], depth: &mut [f64]) {
+    let (dx, dy) = block_offsets::<N>(at.nx);
+    let (e, near) = (&cell.e, &cell.near);
+    let (mut xs, mut ys) = ([0.0; N], [0.0; N]);
+    for l in 0..N {
+        xs[l] = at.x0 + f64::from(dx[l]);
+        ys[l] = at.y0 + f64::from(dy[l]);
+    }
+    let mut w = [[0.0; N]; 3];
+    let mut out = [false; N];
+    for j in 0..3 {
+        for l in 0..N {
+            w[j][l] = e[j].eval(e[j].row(ys[l]), xs[l]);
+            out[l] |= w[j][l] < -near[j];
+        }
+    }
+    let mut keep = 0u32;
+    for (l, &o) in out.iter().enumerate() {
+        keep |= u32::from(!o) << l;
+    }
+    keep &= (1 << (at.nx * at.ny).min(N)) - 1;
+    let first = at.k0 * nv + at.i0;
+    while keep != 0 {
+        let l = keep.trailing_zeros() as usize;
+        keep &= keep - 1;
+        let c = first + usize::from(dy[l]) * nv + usize::from(dx[l]);
+        cell.put([w[0][l], w[1][l], w[2][l]], c, ids, depth);
+    }
+}
+
+/// The offsets `(dx, dy)` from a box's first lattice point of the points that lanes
+/// `0..N` hold in [`draw_block`], for a box `nx` (`1..=N`) points wide: row by row,
+/// lanes past the box's points masked off by the caller.
+#[inline(always)]
+fn block_offsets<const N: usize>(nx: usize) -> ([u8; N], [u8; N]) {
+    const fn table<const N: usize>() -> [([u8; N], [u8; N]); N] {
+        let mut t = [([0; N], [0; N]); N];
+        let mut w = 0;
+        while w < N {
+            let mut l = 0;
+            while l < N {
+                t[w].0[l] = (l % (w + 1)) as u8;
+                t[w].1[l] = (l / (w + 1)) as u8;
+                l += 1;
+            }
+            w += 1;
+        }
+        t
+    }
+    let t: &[([u8; N], [u8; N]); N] = &const { table::<N>() };
+    t[nx.clamp(1, N) - 1]
 }
 
 /// `x` when `c`, else `y`, by masking their bits (no branch).
@@ -1159,6 +1286,60 @@ mod tests {
             assert!(out, "triangle {v:?}");
         }
         assert!(said > 10_000 && checked > said, "{said} of {checked}");
+    }
+
+    #[test]
+    fn drawing_small_boxes_at_once_puts_what_the_point_loop_puts() {
+        // Random triangles drawn over one z-buffer twice, by `draw` (which takes boxes
+        // of up to eight lattice points in lanes) and by `draw_points` alone: every
+        // cell's triangle, tie mark and depth bit for bit. Sizes up to three cells,
+        // every shape of box up to 8 points and larger ones, some edges through
+        // lattice points, some sharing a depth (ties).
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
+        let grid = down(48, 40);
+        let (tie, tie_lat) = (1e-3, 1e-3);
+        let lim = ((grid.nv - 1) as f64, (grid.nn - 1) as f64);
+        let cells = grid.cells();
+        let (mut ids_a, mut depth_a) = (vec![NO_TRIANGLE; cells], vec![f64::NEG_INFINITY; cells]);
+        let (mut ids_b, mut depth_b) = (ids_a.clone(), depth_a.clone());
+        let mut by_size = [0usize; 10];
+        for t in 0..60_000 {
+            let c = (rng.random_range(2.0..45.0), rng.random_range(2.0..37.0));
+            let size: f64 = [0.6, 1.2, 2.0, 3.0][t % 4];
+            let z = if t % 3 == 0 { 0.5 } else { rng.random_range(0.0..1.0) };
+            let mut v: [(f64, f64, f64); 3] = std::array::from_fn(|_| {
+                (
+                    c.0 + rng.random_range(-size..size),
+                    c.1 + rng.random_range(-size..size),
+                    z + rng.random_range(-1e-4..1e-4),
+                )
+            });
+            if t % 5 == 0 {
+                // An edge through a lattice point.
+                let (x, y) = (c.0.round(), c.1.round());
+                v[1] = (2.0 * x - v[0].0, 2.0 * y - v[0].1, v[1].2);
+            }
+            let b = bound(v.map(|p| (p.0, p.1)), tie_lat, lim, 0.0);
+            if !b.drawn {
+                continue;
+            }
+            let f = b.footprint(v);
+            let (cell, at) = Cell::new(t, f, tie, tie_lat);
+            by_size[(at.nx * at.ny).min(9)] += 1;
+            draw(t, f, &grid, tie, tie_lat, &mut ids_a, &mut depth_a);
+            draw_points(&cell, &at, grid.nv, &mut ids_b, &mut depth_b);
+        }
+        assert!(ids_a == ids_b, "triangles or tie marks differ");
+        let bits = |d: &[f64]| d.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(bits(&depth_a) == bits(&depth_b), "depths differ");
+        // Every box size the lanes take was drawn, and larger ones too.
+        assert!(by_size[1..].iter().all(|&n| n > 20), "{by_size:?}");
+        let (drawn, ties) = (
+            ids_a.iter().filter(|&&i| i & !TIE != NO_TRIANGLE).count(),
+            ids_a.iter().filter(|&&i| i & TIE != 0).count(),
+        );
+        assert!(drawn > cells / 2 && ties > 100, "{drawn} drawn, {ties} ties of {cells}");
     }
 
     #[test]
