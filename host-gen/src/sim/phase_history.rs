@@ -532,7 +532,18 @@ fn group_by_key(keys: &[i64]) -> (Vec<u32>, Vec<usize>) {
     let mut slots: Vec<u32> = vec![EMPTY; 256];
     let mut distinct: Vec<i64> = Vec::new();
     let mut col_of: Vec<u32> = Vec::with_capacity(keys.len());
-    let slot = |key: i64, mask: usize| ((key as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) as usize & mask;
+    // Keys of a ray grid's columns step by one spacing: a multiplicative hash alone
+    // sent 60 of them at some spacings (0.07 m) into 16 slots, and the probing into
+    // long, unpredictable chains. A full 64-bit mix (MurmurHash3's finaliser) first.
+    let slot = |key: i64, mask: usize| {
+        let mut h = key as u64;
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+        h ^= h >> 33;
+        h as usize & mask
+    };
     for &key in keys {
         if 2 * (distinct.len() + 1) > slots.len() {
             let mask = 2 * slots.len() - 1;
