@@ -12,7 +12,7 @@ use host_gen::ig::{IgParams, Point, Value};
 use host_gen::provenance::ClassRecord;
 use host_gen::sim::{Autofocus, Mode, SalParams};
 use host_gen::source::{IgSpeckleParams, ImageSource, SpeckleModel, TargetModel};
-use host_gen::train::{TrainSpec, pack_templates, train_from_set, training_set};
+use host_gen::train::{TrainImage, TrainSpec, pack_templates, train_from_set, training_set, zero_images};
 
 use crate::error::{Error, Result};
 use crate::eval::{Cell, PackEntry, TestSet};
@@ -276,6 +276,9 @@ pub fn build_packs_step(
             ..base.clone()
         };
         let t = train_from_set(&set, &names, &source.grid(), &spec)?;
+        for w in zero_image_warnings(&set, &names, source, &spec, &format!("pack {label} nQ {nq} bin {bin}")) {
+            eprintln!("warning: {w}");
+        }
         let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &records);
         let (bytes, rep) = pack_templates(&t, source, &spec, true, true, &provenance)?;
         if rep.saturated > 0 {
@@ -299,6 +302,28 @@ pub fn build_packs_step(
         );
     }
     Ok(out)
+}
+
+/// The warnings (without `warning: `) for the classes of `names` with all-zero
+/// training images in `set` when it trains a pack with `spec`, one per class, each
+/// `host-gen pack`'s line ([`zero_images`], [`host_gen::train::ZeroImages::warning`])
+/// after `pack` (which pack, as `pack LABEL nQ N bin D`). An all-zero image trains a
+/// blank template; a class trained from them is most likely a mesh in the wrong
+/// units or orientation. Empty when every image has a lit pixel.
+fn zero_image_warnings(
+    set: &[TrainImage],
+    names: &[String],
+    source: &ImageSource,
+    spec: &TrainSpec,
+    pack: &str,
+) -> Vec<String> {
+    zero_images(set, names.len(), spec)
+        .iter()
+        .map(|z| {
+            let name = names.get(z.class).map_or("?", String::as_str);
+            format!("{pack}: {}", z.warning(name, source))
+        })
+        .collect()
 }
 
 /// A cached pack's bytes if the file is there and validates; a file that is there
@@ -631,6 +656,41 @@ mod tests {
                 scale: 1.0,
             },
         }
+    }
+
+    #[test]
+    fn packs_trained_from_all_zero_images_warn_as_host_gen_pack_does() {
+        // Class "dark" all zero; class "lit" lit at every look; 45-degree looks.
+        let set: Vec<TrainImage> = (0..2)
+            .flat_map(|class| {
+                (0..8).map(move |k| TrainImage {
+                    class,
+                    az_deg: 45.0 * f64::from(k),
+                    pixels: vec![u16::from(class == 1); 4],
+                })
+            })
+            .collect();
+        let names = vec!["dark".to_string(), "lit".to_string()];
+        let source = ig_source();
+        let spec = TrainSpec {
+            bin_deg: 90.0,
+            az_step_deg: 45.0,
+            ..TrainSpec::default()
+        };
+        let w = zero_image_warnings(&set, &names, &source, &spec, "pack ig nQ 4 bin 90");
+        assert_eq!(
+            w,
+            vec![
+                "pack ig nQ 4 bin 90: class dark: every training image is all zero (no ray hit the mesh): \
+                 is the mesh in the right units?"
+                    .to_string()
+            ]
+        );
+        // The line is host-gen pack's, word for word, after the pack.
+        let z = zero_images(&set, 2, &spec);
+        assert_eq!(w[0], format!("pack ig nQ 4 bin 90: {}", z[0].warning("dark", &source)));
+        // Nothing to say of a lit set.
+        assert!(zero_image_warnings(&set[8..], &names, &source, &spec, "pack ig nQ 4 bin 90").is_empty());
     }
 
     #[test]
