@@ -16,15 +16,18 @@
 //!   three above;
 //! - [`units`]: degrees and decibels into the core's integer formats;
 //! - [`golden`]: the `tests/golden/` case format (read, write, replay), shared by the
-//!   golden test and `firmware-sim classify --emit-golden`.
+//!   golden test and `firmware-sim classify --emit-golden`;
+//! - [`pack_file`]: a pack file read no further than the length its preamble
+//!   declares, shared by host-gen and firmware-sim.
 //!
 //! Module dependencies form a DAG: `templates` and `units` depend on no other
 //! module; `reference` on `templates`; `train` on `templates`, `units` and
-//! `reference`; `pack_write` on `templates` and `units`; `golden` on none (atr-core only);
-//! `calibrate` on `pack_write` (it reads a written pack through atr-core).
+//! `reference`; `pack_write` on `templates` and `units`; `golden` and `pack_file` on
+//! none (atr-core only); `calibrate` on `pack_write` (it reads a written pack through atr-core).
 
 pub mod calibrate;
 pub mod golden;
+pub mod pack_file;
 pub mod pack_write;
 pub mod reference;
 pub mod templates;

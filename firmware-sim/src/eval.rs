@@ -35,6 +35,22 @@ pub const MAX_PIXELS: usize = 51 * 51;
 /// be named.
 pub const REJECTED: &str = "unknown";
 
+/// Reads and validates the pack file `path` ([`atr_model::pack_file::read`]: no
+/// further than the length it declares); errors name the file.
+pub fn read_pack(path: &Path) -> Result<Vec<u8>> {
+    use atr_model::pack_file::{PackFileError, read};
+    read(path).map_err(|e| match e {
+        PackFileError::Io(source) => Error::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        PackFileError::Pack(source) => Error::Pack {
+            pack: path.display().to_string(),
+            source,
+        },
+    })
+}
+
 /// Checks the class names of a pack firmware-sim loaded (`pack` names it in the
 /// error, with the class index): host-gen's rules for class names and a CSV round
 /// trip ([`crate::record::check_name`]), no name twice, and none the rejection

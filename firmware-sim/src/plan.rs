@@ -329,13 +329,12 @@ fn zero_image_warnings(
 /// A cached pack's bytes if the file is there and validates; a file that is there
 /// but unreadable or invalid is reported (and trained again).
 fn read_cached(path: &Path) -> Option<Vec<u8>> {
-    let why = match std::fs::read(path) {
-        Ok(bytes) => match atr_core::Pack::from_bytes(&bytes).map(|_| ()) {
-            Ok(()) => return Some(bytes),
-            Err(e) => e.to_string(),
-        },
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
-        Err(e) => e.to_string(),
+    use atr_model::pack_file::PackFileError;
+    let why = match atr_model::pack_file::read(path) {
+        Ok(bytes) => return Some(bytes),
+        Err(PackFileError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => return None,
+        Err(PackFileError::Io(e)) => e.to_string(),
+        Err(PackFileError::Pack(e)) => e.to_string(),
     };
     eprintln!("warning: pack cache: {}: {why}; training it again", path.display());
     None

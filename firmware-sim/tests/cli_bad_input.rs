@@ -167,6 +167,41 @@ fn bad_packs_are_one_line_errors() {
     one_error_line(&e, &["missing.atrpack"]);
 }
 
+/// A pack file gigabytes longer than the pack it starts with is refused in one line
+/// (what it declares, what the file holds) before the rest is read: under a 1 GiB
+/// address-space limit, so reading the 5 GiB file whole would fail to allocate. The
+/// file is sparse (`set_len`): it costs no disk.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_huge_pack_file_is_refused_without_reading_it() {
+    let d = dir();
+    let good = std::fs::read(probe_pack()).unwrap();
+    let big = d.join("huge.atrpack");
+    let f = std::fs::File::create(&big).unwrap();
+    std::io::Write::write_all(&mut &f, &good).unwrap();
+    let size: u64 = 5 << 30;
+    f.set_len(size).unwrap();
+    drop(f);
+    let out = Command::new("sh")
+        .args(["-c", "ulimit -v 1048576 && exec \"$0\" \"$@\""])
+        .arg(env!("CARGO_BIN_EXE_firmware-sim"))
+        .args(["classify", "--pack"])
+        .arg(&big)
+        .args(["--image", "unread.npy", "--pose", "127.5"])
+        .output()
+        .unwrap();
+    std::fs::remove_file(&big).unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    one_error_line(
+        &e,
+        &[
+            "huge.atrpack",
+            &format!("pack declares {} bytes but {size} were given", good.len()),
+        ],
+    );
+}
+
 #[test]
 fn zero_runs_is_an_error_not_one_run() {
     let d = dir();

@@ -171,6 +171,28 @@ fn bad_packs_fail_in_one_line_for_inspect() {
         assert!(!ok);
         assert_one_line(&e, &[name, what]);
     }
+    // Gigabytes after the pack (a sparse file): refused, naming both lengths, before
+    // the rest is read, so under a 1 GiB address-space limit it still is.
+    #[cfg(target_os = "linux")]
+    {
+        let big = d.join("huge.atrpack");
+        let f = std::fs::File::create(&big).unwrap();
+        std::io::Write::write_all(&mut &f, &good).unwrap();
+        let size: u64 = 5 << 30;
+        f.set_len(size).unwrap();
+        drop(f);
+        let out = Command::new("sh")
+            .args(["-c", "ulimit -v 1048576 && exec \"$0\" \"$@\""])
+            .arg(env!("CARGO_BIN_EXE_host-gen"))
+            .arg("inspect")
+            .arg(&big)
+            .output()
+            .unwrap();
+        std::fs::remove_file(&big).unwrap();
+        assert!(!out.status.success());
+        let what = format!("pack declares {} bytes but {size} were given", good.len());
+        assert_one_line(&String::from_utf8_lossy(&out.stderr), &["huge.atrpack", &what]);
+    }
     // Wrong geometry: a 3 x 3 pack rebuilt from the probe's header.
     let v = atr_core::Pack::from_bytes(&good).unwrap();
     let mut h = v.header().clone();

@@ -64,6 +64,17 @@ pub(super) struct MpmTables<'a> {
 /// Steps 1-4: length, magic, version and declared total length; splits `bytes`
 /// into the pack and the bytes after it.
 pub(super) fn preamble(bytes: &[u8]) -> Result<(&[u8], &[u8]), PackError> {
+    let total = declared_len(bytes)?;
+    bytes.split_at_checked(total).ok_or(PackError::Truncated {
+        needed: total,
+        found: bytes.len(),
+    })
+}
+
+/// Steps 1-4 on the preamble alone (`bytes` may end after it): length, magic,
+/// version and a declared total length of at least a preamble plus CRC, which it
+/// returns.
+pub(super) fn declared_len(bytes: &[u8]) -> Result<usize, PackError> {
     let pre = bytes.get(..field::PREAMBLE_LEN).ok_or(PackError::Truncated {
         needed: field::MIN_LEN,
         found: bytes.len(),
@@ -83,10 +94,7 @@ pub(super) fn preamble(bytes: &[u8]) -> Result<(&[u8], &[u8]), PackError> {
     if total < field::MIN_LEN {
         return Err(PackError::BadTotalLength { declared });
     }
-    bytes.split_at_checked(total).ok_or(PackError::Truncated {
-        needed: total,
-        found: bytes.len(),
-    })
+    Ok(total)
 }
 
 /// Step 5: the stored CRC against the CRC of everything before it.

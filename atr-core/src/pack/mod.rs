@@ -227,6 +227,26 @@ impl Pack {
         Ok(view)
     }
 
+    /// The total length the pack at the start of `bytes` declares, after the checks
+    /// of its preamble (the first [`PREAMBLE_LEN`] bytes; `bytes` may end there):
+    /// length, magic, version, and a declared length of at least a preamble plus CRC.
+    /// Each failure is the error [`Pack::from_bytes`] returns for the same preamble.
+    /// A reader of a file or a stream learns from it how many bytes to read, before it
+    /// reads them.
+    ///
+    /// ```
+    /// use atr_core::{Pack, PackError};
+    /// // Magic, version 2, total length 4096, header length 0.
+    /// let pre = b"ATRP\x02\x00\x00\x10\x00\x00\x00\x00\x00\x00";
+    /// assert_eq!(Pack::declared_len(pre), Ok(4096));
+    /// assert_eq!(Pack::from_bytes(pre).unwrap_err(), PackError::Truncated { needed: 4096, found: 14 });
+    /// assert_eq!(Pack::declared_len(b"ATRP"), Err(PackError::Truncated { needed: 18, found: 4 }));
+    /// assert_eq!(Pack::declared_len(&[0u8; 64]), Err(PackError::BadMagic));
+    /// ```
+    pub fn declared_len(bytes: &[u8]) -> Result<usize, PackError> {
+        check::declared_len(bytes)
+    }
+
     /// Validates the pack at the start of `bytes` (e.g. a flash partition) and
     /// returns the view and the bytes after it.
     pub fn take_from_bytes(bytes: &[u8]) -> Result<(PackView<'_>, &[u8]), PackError> {

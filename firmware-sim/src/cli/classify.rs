@@ -118,7 +118,7 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let bytes = std::fs::read(&args.pack).map_err(Error::io(&args.pack))?;
+    let bytes = crate::eval::read_pack(&args.pack)?;
     let pack = Pack::from_bytes(&bytes).map_err(|source| Error::Pack {
         pack: args.pack.display().to_string(),
         source,

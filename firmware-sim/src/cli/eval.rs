@@ -130,7 +130,7 @@ pub struct Args {
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let shard = Shard::from_arg(args.shard.as_deref())?;
-    let bytes = std::fs::read(&args.pack).map_err(Error::io(&args.pack))?;
+    let bytes = crate::eval::read_pack(&args.pack)?;
     let view = Pack::from_bytes(&bytes).map_err(|source| Error::Pack {
         pack: args.pack.display().to_string(),
         source,

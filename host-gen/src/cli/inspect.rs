@@ -28,16 +28,19 @@ pub struct Args {
 }
 
 /// Reads and validates a pack file; errors name the file.
+/// No more is read than the length the pack declares ([`atr_model::pack_file::read`]).
 pub fn read_pack(path: &std::path::Path) -> Result<Vec<u8>, Error> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    Pack::from_bytes(&bytes).map_err(|source| Error::Pack {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    Ok(bytes)
+    use atr_model::pack_file::{PackFileError, read};
+    read(path).map_err(|e| match e {
+        PackFileError::Io(source) => Error::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        PackFileError::Pack(source) => Error::Pack {
+            path: path.to_path_buf(),
+            source,
+        },
+    })
 }
 
 /// The header as JSON.
