@@ -641,6 +641,32 @@ fn size_limit_after_scale_and_over_every_vertex() {
         "{w}"
     );
     assert_eq!(load(&p).unwrap().1.size_warning(), None);
+    // The warning names where the units came from: the SPEC's key, a manifest's key,
+    // or the --units flag (the SPEC then says nothing of units).
+    assert!(
+        w.contains("after units mm (from the mesh SPEC's units=): wrong units?"),
+        "{w}"
+    );
+    let toml = write(&d, "classes.toml", b"[car]\nfile = \"m.obj\"\nunits = \"mm\"\n");
+    let specs = mesh::spec::read_manifest(&toml).unwrap();
+    let (_, r) = specs[0].load(&NormalizeOptions::default()).unwrap();
+    let w = r.size_warning().unwrap();
+    assert!(
+        w.contains("after units mm (from the class manifest's units): wrong units?"),
+        "{w}"
+    );
+    let flag = NormalizeOptions {
+        units: Units::Mm,
+        ..NormalizeOptions::default()
+    };
+    let spec = mesh::spec::parse(&format!("car={}", p.display())).unwrap();
+    let (_, r) = spec.load(&flag).unwrap();
+    let w = r.size_warning().unwrap();
+    assert!(w.contains("after units mm (from --units): wrong units?"), "{w}");
+    // A manifest table that leaves units out takes the flag's, and says so.
+    let toml = write(&d, "flag.toml", b"[car]\nfile = \"m.obj\"\n");
+    let (_, r) = mesh::spec::read_manifest(&toml).unwrap()[0].load(&flag).unwrap();
+    assert!(r.size_warning().unwrap().contains("(from --units)"), "{r}");
     // One corrupted coordinate turns its triangles into needles: that is an error,
     // not two triangles dropped as degenerate and a plausible mesh left behind.
     let wild = "v 0 0 0\nv 4 0 0\nv 4 2 0\nv 0 2 1e10\nv 0 2 1\nf 1 2 3\nf 1 3 4\nf 1 3 5\n";

@@ -74,7 +74,8 @@ pub enum MeshError {
         extents: DVec3,
         /// The limit, metres.
         limit_m: f64,
-        /// Where the units came from ("--units", "file title", "built-in").
+        /// Where the units came from ("--units", "file title", a SPEC's or manifest's
+        /// key: [`crate::mesh::NormalizeReport::units_source`]).
         units_source: &'static str,
     },
     /// The target does not fit into the imaged scene.

@@ -155,17 +155,21 @@ pub fn load_raw_bytes(bytes: &[u8], path: &Path) -> Result<(Mesh, Option<Units>)
 }
 
 /// Loads `path` and normalises it into the target frame. A facet file whose title
-/// names its units overrides `opts.units`. The report carries the SHA-256 of the
-/// bytes parsed.
+/// names its units overrides `opts.units` (taken to be the `--units` flag's). The
+/// report carries the SHA-256 of the bytes parsed.
 pub fn load_file(path: &Path, opts: &NormalizeOptions) -> Result<(Mesh, NormalizeReport), MeshError> {
-    load_file_scaled(path, opts, 1.0)
+    load_file_scaled(path, opts, "--units", 1.0)
 }
 
 /// [`load_file`] for a mesh the caller then scales by `scale` (a SPEC's `scale=`):
-/// the size limit applies after the scale ([`normalize_scaled`]).
+/// the size limit applies after the scale ([`normalize_scaled`]). `units_source`
+/// says where `opts.units` came from (`"--units"`, a SPEC's or a manifest's key), for
+/// the report and its warnings; a facet title naming its units wins, as
+/// `"file title"`.
 pub fn load_file_scaled(
     path: &Path,
     opts: &NormalizeOptions,
+    units_source: &'static str,
     scale: f64,
 ) -> Result<(Mesh, NormalizeReport), MeshError> {
     let file = path.display().to_string();
@@ -176,7 +180,7 @@ pub fn load_file_scaled(
     let (mesh, file_units) = load_raw_bytes(&bytes, path)?;
     let (opts, source) = match file_units {
         Some(units) => (NormalizeOptions { units, ..*opts }, "file title"),
-        None => (*opts, "--units"),
+        None => (*opts, units_source),
     };
     let (mesh, mut report) = normalize_scaled(mesh, &opts, source, scale)?;
     report.sha256 = Some(crate::provenance::sha256_hex(&bytes));

@@ -157,7 +157,8 @@ pub struct NormalizeReport {
     pub scale: f64,
     /// The units used.
     pub units: Units,
-    /// Where the units came from ("--units" or "file title").
+    /// Where the units came from: "--units" (the flag or its default), "file title",
+    /// or a SPEC's or manifest's key ([`super::spec::MeshSpec::units_source`]).
     pub units_source: &'static str,
     /// File up axis.
     pub up: UpAxis,

@@ -62,6 +62,9 @@ pub struct MeshSpec {
     pub forward: Option<Forward>,
     /// `scale=`: a factor (finite, > 0) applied after the units.
     pub scale: Option<f64>,
+    /// Whether the spec is a class manifest's table (`--classes F.toml`), not a SPEC,
+    /// so that what a key caused (a size warning) names where it was given.
+    pub from_manifest: bool,
 }
 
 /// A malformed SPEC or manifest: `origin` names the argument or the manifest file and
@@ -96,6 +99,7 @@ impl MeshSpec {
             up: None,
             forward: None,
             scale: None,
+            from_manifest: false,
         }
     }
 
@@ -153,11 +157,23 @@ impl MeshSpec {
         self.scale.unwrap_or(1.0)
     }
 
+    /// Where the units [`MeshSpec::options`] gives came from, as the report and its
+    /// warnings name it: this spec's `units=` key (of a SPEC or a manifest table), or
+    /// the command's `--units` flag (or its default).
+    pub fn units_source(&self) -> &'static str {
+        match (self.units, self.from_manifest) {
+            (None, _) => "--units",
+            (Some(_), false) => "the mesh SPEC's units=",
+            (Some(_), true) => "the class manifest's units",
+        }
+    }
+
     /// Loads the mesh in the target frame (`defaults` for the keys not given), named
     /// after the file, and applies the scale factor.
     pub fn load(&self, defaults: &NormalizeOptions) -> Result<(Mesh, NormalizeReport), MeshError> {
         let s = self.scale_factor();
-        let (mut mesh, mut report) = super::load_file_scaled(&self.path, &self.options(defaults), s)?;
+        let opts = self.options(defaults);
+        let (mut mesh, mut report) = super::load_file_scaled(&self.path, &opts, self.units_source(), s)?;
         if s != 1.0 {
             // The frame's origin (footprint centre, floor) is fixed by a uniform scale.
             for v in &mut mesh.vertices {
@@ -324,7 +340,10 @@ pub fn parse_manifest(text: &str, path: &Path) -> Result<Vec<MeshSpec>, MeshSpec
             }
             None => return Err(err("missing key file".into())),
         };
-        let mut spec = MeshSpec::new(name.clone(), mesh);
+        let mut spec = MeshSpec {
+            from_manifest: true,
+            ..MeshSpec::new(name.clone(), mesh)
+        };
         for (k, v) in t {
             match (k.as_str(), v) {
                 ("file", _) => {}
