@@ -984,12 +984,12 @@ impl Cell {
 /// triangle are put, as [`draw_points`] puts them.
 #[inline(always)]
 fn draw_block<const N: usize>(cell: &Cell, at: &BoxAt, nv: usize, ids: &mut [u32], depth: &mut [f64]) {
-    let (dx, dy) = block_offsets::<N>(at.nx);
+    let lanes = block_offsets::<N>(at.nx);
     let (e, near) = (&cell.e, &cell.near);
     let (mut xs, mut ys) = ([0.0; N], [0.0; N]);
     for l in 0..N {
-        xs[l] = at.x0 + f64::from(dx[l]);
-        ys[l] = at.y0 + f64::from(dy[l]);
+        xs[l] = at.x0 + lanes.fx[l];
+        ys[l] = at.y0 + lanes.fy[l];
     }
     let mut w = [[0.0; N]; 3];
     let mut out = [false; N];
@@ -1008,31 +1008,52 @@ fn draw_block<const N: usize>(cell: &Cell, at: &BoxAt, nv: usize, ids: &mut [u32
     while keep != 0 {
         let l = keep.trailing_zeros() as usize;
         keep &= keep - 1;
-        let c = first + usize::from(dy[l]) * nv + usize::from(dx[l]);
+        let c = first + usize::from(lanes.dy[l]) * nv + usize::from(lanes.dx[l]);
         cell.put([w[0][l], w[1][l], w[2][l]], c, ids, depth);
     }
 }
 
-/// The offsets `(dx, dy)` from a box's first lattice point of the points that lanes
-/// `0..N` hold in [`draw_block`], for a box `nx` (`1..=N`) points wide: row by row,
-/// lanes past the box's points masked off by the caller.
+/// Where lanes `0..N` of [`draw_block`] sit in a box `nx` (`1..=N`) points wide: row by
+/// row, lanes past the box's points masked off by the caller.
+#[derive(Clone, Copy)]
+struct Lanes<const N: usize> {
+    /// Offsets from the box's first point, in points: along a row and in rows.
+    dx: [u8; N],
+    dy: [u8; N],
+    /// The same as `f64` to add to the first point's coordinates, a zero row offset
+    /// as -0.0: `y0 + -0.0` is `y0` whatever the sign of a zero `y0`, as in
+    /// [`draw_points`]' first row (`y0 + 0.0` turns a -0.0 into +0.0). Every
+    /// coordinate is then the value [`draw_points`] counts to.
+    fx: [f64; N],
+    fy: [f64; N],
+}
+
+/// The [`Lanes`] of a box `nx` points wide.
 #[inline(always)]
-fn block_offsets<const N: usize>(nx: usize) -> ([u8; N], [u8; N]) {
-    const fn table<const N: usize>() -> [([u8; N], [u8; N]); N] {
-        let mut t = [([0; N], [0; N]); N];
+fn block_offsets<const N: usize>(nx: usize) -> Lanes<N> {
+    const fn table<const N: usize>() -> [Lanes<N>; N] {
+        let mut t = [Lanes {
+            dx: [0; N],
+            dy: [0; N],
+            fx: [0.0; N],
+            fy: [0.0; N],
+        }; N];
         let mut w = 0;
         while w < N {
             let mut l = 0;
             while l < N {
-                t[w].0[l] = (l % (w + 1)) as u8;
-                t[w].1[l] = (l / (w + 1)) as u8;
+                let (dx, dy) = (l % (w + 1), l / (w + 1));
+                t[w].dx[l] = dx as u8;
+                t[w].dy[l] = dy as u8;
+                t[w].fx[l] = dx as f64;
+                t[w].fy[l] = if dy == 0 { -0.0 } else { dy as f64 };
                 l += 1;
             }
             w += 1;
         }
         t
     }
-    let t: &[([u8; N], [u8; N]); N] = &const { table::<N>() };
+    let t: &[Lanes<N>; N] = &const { table::<N>() };
     t[nx.clamp(1, N) - 1]
 }
 
@@ -1290,11 +1311,15 @@ mod tests {
 
     #[test]
     fn drawing_small_boxes_at_once_puts_what_the_point_loop_puts() {
-        // Random triangles drawn over one z-buffer twice, by `draw` (which takes boxes
-        // of up to eight lattice points in lanes) and by `draw_points` alone: every
-        // cell's triangle, tie mark and depth bit for bit. Sizes up to three cells,
-        // every shape of box up to 8 points and larger ones, some edges through
-        // lattice points, some sharing a depth (ties).
+        // Triangles drawn over one z-buffer twice, by `draw` (which takes boxes of up
+        // to eight lattice points in lanes) and by `draw_points` alone: after every
+        // triangle its box's cells, and at the end every cell (nothing written outside
+        // a box), hold the same triangle, tie mark and depth bit for bit. Random ones
+        // of sizes up to three cells, slivers along either axis for every box shape of
+        // up to eight points, some edges through lattice points, some sharing a depth
+        // (ties); and a triangle whose box starts at row 0 with an edge along it at
+        // depth -0 (its first row is `y0 = -0.0`: a lane that formed `+0.0` there
+        // stored the other zero).
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
         let grid = down(48, 40);
@@ -1303,38 +1328,82 @@ mod tests {
         let cells = grid.cells();
         let (mut ids_a, mut depth_a) = (vec![NO_TRIANGLE; cells], vec![f64::NEG_INFINITY; cells]);
         let (mut ids_b, mut depth_b) = (ids_a.clone(), depth_a.clone());
-        let mut by_size = [0usize; 10];
-        for t in 0..60_000 {
-            let c = (rng.random_range(2.0..45.0), rng.random_range(2.0..37.0));
-            let size: f64 = [0.6, 1.2, 2.0, 3.0][t % 4];
-            let z = if t % 3 == 0 { 0.5 } else { rng.random_range(0.0..1.0) };
-            let mut v: [(f64, f64, f64); 3] = std::array::from_fn(|_| {
-                (
-                    c.0 + rng.random_range(-size..size),
-                    c.1 + rng.random_range(-size..size),
-                    z + rng.random_range(-1e-4..1e-4),
-                )
-            });
-            if t % 5 == 0 {
-                // An edge through a lattice point.
-                let (x, y) = (c.0.round(), c.1.round());
-                v[1] = (2.0 * x - v[0].0, 2.0 * y - v[0].1, v[1].2);
-            }
+        let mut shapes = std::collections::BTreeMap::<(usize, usize), usize>::new();
+        let row0 = [(8.5, 0.0, -0.0), (4.5, 0.0, -0.0), (6.5, -2.0, 1.0)];
+        for t in 0..60_001 {
+            let v = if t == 0 {
+                row0
+            } else if t % 6 == 5 {
+                // A sliver along x or y, its box 1 to 9 points long.
+                let c = (rng.random_range(10.0..38.0), rng.random_range(10.0..30.0));
+                let len = rng.random_range(0.5..9.5);
+                let (w, z) = (rng.random_range(0.05..0.3), rng.random_range(0.0..1.0));
+                let (a, b) = if t % 12 == 5 {
+                    ((len, 0.0), (0.0, w))
+                } else {
+                    ((0.0, len), (w, 0.0))
+                };
+                [(c.0, c.1, z), (c.0 + a.0, c.1 + a.1, z), (c.0 + b.0, c.1 + b.1, z)]
+            } else {
+                let c = (rng.random_range(2.0..45.0), rng.random_range(2.0..37.0));
+                let size: f64 = [0.6, 1.2, 2.0, 3.0][t % 4];
+                let z = if t % 3 == 0 { 0.5 } else { rng.random_range(0.0..1.0) };
+                let mut v: [(f64, f64, f64); 3] = std::array::from_fn(|_| {
+                    (
+                        c.0 + rng.random_range(-size..size),
+                        c.1 + rng.random_range(-size..size),
+                        z + rng.random_range(-1e-4..1e-4),
+                    )
+                });
+                if t % 5 == 0 {
+                    // An edge through a lattice point.
+                    let (x, y) = (c.0.round(), c.1.round());
+                    v[1] = (2.0 * x - v[0].0, 2.0 * y - v[0].1, v[1].2);
+                }
+                v
+            };
             let b = bound(v.map(|p| (p.0, p.1)), tie_lat, lim, 0.0);
             if !b.drawn {
                 continue;
             }
             let f = b.footprint(v);
             let (cell, at) = Cell::new(t, f, tie, tie_lat);
-            by_size[(at.nx * at.ny).min(9)] += 1;
+            *shapes.entry((at.nx, at.ny)).or_default() += 1;
             draw(t, f, &grid, tie, tie_lat, &mut ids_a, &mut depth_a);
             draw_points(&cell, &at, grid.nv, &mut ids_b, &mut depth_b);
+            for k in at.k0..at.k0 + at.ny {
+                for c in k * grid.nv + at.i0..k * grid.nv + at.i0 + at.nx {
+                    assert!(
+                        ids_a[c] == ids_b[c] && depth_a[c].to_bits() == depth_b[c].to_bits(),
+                        "triangle {t} {v:?} ({} x {} box), cell {c}: {:#x} {:e} against {:#x} {:e}",
+                        at.nx,
+                        at.ny,
+                        ids_a[c],
+                        depth_a[c],
+                        ids_b[c],
+                        depth_b[c]
+                    );
+                }
+            }
         }
         assert!(ids_a == ids_b, "triangles or tie marks differ");
         let bits = |d: &[f64]| d.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert!(bits(&depth_a) == bits(&depth_b), "depths differ");
-        // Every box size the lanes take was drawn, and larger ones too.
-        assert!(by_size[1..].iter().all(|&n| n > 20), "{by_size:?}");
+        // The row-0 triangle (triangle 0) holds its cells at a zero depth (so the case
+        // was met), and every box shape the lanes take was drawn, and larger ones too.
+        assert!(
+            (5..9).all(|i| depth_b[i] == 0.0 && ids_b[i] & !TIE == 0),
+            "{:?} {:?}",
+            &ids_b[5..9],
+            &depth_b[5..9]
+        );
+        for nx in 1..=8usize {
+            for ny in (1..=8usize).filter(|ny| nx * ny <= 8) {
+                let n = shapes.get(&(nx, ny)).copied().unwrap_or(0);
+                assert!(n >= 10, "{nx} x {ny} boxes: {n} ({shapes:?})");
+            }
+        }
+        assert!(shapes.keys().filter(|(x, y)| x * y > 8).count() > 10, "{shapes:?}");
         let (drawn, ties) = (
             ids_a.iter().filter(|&&i| i & !TIE != NO_TRIANGLE).count(),
             ids_a.iter().filter(|&&i| i & TIE != 0).count(),
