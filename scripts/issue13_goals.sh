@@ -46,12 +46,16 @@ base_bin=$base_target/release/examples
 
 # One bench pair of one build: lines "build target ig_sweep_all_s sa1_ms".
 run() {
-  local who=$1 bin=$2 col=$3
-  # ig_bench's table: the target, then its figures; "sweep all" (all threads) is
-  # column 8 in the baseline's table and column 10 in today's (which adds ties and a
-  # separator before it).
-  "$bin/ig_bench" 3 | awk -v who="$who" -v col="$col" \
-    '$1 ~ /^(avalon|sentra|camry|tacoma|mpv)$/ { print who, $1, "ig", $col }'
+  local who=$1 bin=$2
+  # ig_bench's table: the target, then its figures; "sweep all" (all threads) is the
+  # last column (8) of de45372's table, and the third after the first "|" in later
+  # ones (which add ties and separators before it).
+  "$bin/ig_bench" 3 | awk -v who="$who" '
+    $1 ~ /^(avalon|sentra|camry|tacoma|mpv)$/ {
+      col = 8
+      for (i = 2; i <= NF; i++) if ($i == "|") { col = i + 3; break }
+      print who, $1, "ig", $col
+    }'
   # sal_bench's summary line: "NAME: N scatterers | SA=1 X ms | ...".
   "$bin/sal_bench" --runs 3 | awk -v who="$who" \
     '/scatterers \| SA=1/ { sub(":", "", $1); print who, $1, "sa1", $6 }'
@@ -61,11 +65,11 @@ run() {
 for r in $(seq 1 "$rounds"); do
   echo "== round $r of $rounds" >&2
   if [ $((r % 2)) -eq 1 ]; then
-    run base "$base_bin" 8 >>"$out/rounds.tsv"
-    run now "$now_bin" 10 >>"$out/rounds.tsv"
+    run base "$base_bin" >>"$out/rounds.tsv"
+    run now "$now_bin" >>"$out/rounds.tsv"
   else
-    run now "$now_bin" 10 >>"$out/rounds.tsv"
-    run base "$base_bin" 8 >>"$out/rounds.tsv"
+    run now "$now_bin" >>"$out/rounds.tsv"
+    run base "$base_bin" >>"$out/rounds.tsv"
   fi
 done
 
