@@ -32,7 +32,7 @@ use rayon::prelude::*;
 use crate::geometry::{ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, Plane, check_extent};
 pub use crate::image::Image;
 use crate::mesh::Mesh;
-use crate::num::{order_key, round};
+use crate::num::{order_key, round, round_select, sin_cos_pi};
 use crate::raycast::{GridSpec, Hit, Scene};
 
 /// What a pixel holds.
@@ -180,6 +180,7 @@ pub fn dirichlet_power(x: f64, n: usize) -> f64 {
 /// `(sin, cos)(pi k / n)` for `k = 0..n`, as two arrays written out twice (`k = 0..2n`
 /// holds the value of `k mod n`), so that [`psf_row`]'s `n` pixels read one run of `n`
 /// entries whatever their shift: one loop of fixed length, two or four lanes at a time.
+/// The values are [`sin_cos_pi`]'s, the same bits on every CPU.
 struct Trig {
     n: usize,
     sin: Vec<f64>,
@@ -188,9 +189,7 @@ struct Trig {
 
 impl Trig {
     fn new(n: usize) -> Trig {
-        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n)
-            .map(|k| (std::f64::consts::PI * k as f64 / n as f64).sin_cos())
-            .unzip();
+        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n).map(|k| sin_cos_pi(k as f64 / n as f64)).unzip();
         let twice = |v: Vec<f64>| v.iter().chain(&v).copied().collect();
         Trig {
             n,
@@ -200,28 +199,44 @@ impl Trig {
     }
 }
 
+/// The trigonometry of the point-spread row of a point at offset `u` (pixels) on an
+/// axis of `nf` pixels: `[f, num2, sf, cf]` with `f = u - round(u)` in `[-1/2, 1/2]`,
+/// `num2 = sin^2(pi f) / nf^2` and `(sf, cf) = (sin, cos)(pi f / nf)`, by
+/// [`sin_cos_pi`]: IEEE operations only, so the same bits on every CPU and in every lane
+/// (a library `sin` picks its code by the CPU, and its last bits with it). Without a
+/// branch, so [`amplitude_by_columns`] forms a column's worth two or four at a time.
+#[inline(always)]
+fn psf_trig(u: f64, nf: f64) -> [f64; 4] {
+    let f = u - round_select(u);
+    let (num, _) = sin_cos_pi(f);
+    let (sf, cf) = sin_cos_pi(f / nf);
+    [f, num * num / (nf * nf), sf, cf]
+}
+
 /// Fills `out[k]` with `|h(k - u)|^2`, `k = 0..n` for an offset `u` in pixels from
 /// pixel 0, using `table`'s `(sin, cos)(pi k / n)` so each call costs three
-/// transcendental evaluations instead of `n`.
+/// sines and cosines ([`psf_trig`]) instead of `n`.
 #[inline(always)]
 fn psf_row(u: f64, table: &Trig, out: &mut [f64]) {
-    psf_row_with(u, table, out, |o, p| *o = p);
+    psf_row_with(u, psf_trig(u, table.n as f64), table, out, |o, p| *o = p);
 }
 
 /// `out[k] += w |h(k - u)|^2`, `k = 0..n`: the same additions as [`psf_row`] into a
-/// buffer then `out[k] += w * buf[k]`, without the buffer.
+/// buffer then `out[k] += w * buf[k]`, without the buffer; `trig` is
+/// [`psf_trig`]`(u, table.n)`, formed beforehand.
 #[inline(always)]
-fn psf_row_add(u: f64, w: f64, table: &Trig, out: &mut [f64]) {
-    psf_row_with(u, table, out, |o, p| *o += w * p);
+fn psf_row_add(u: f64, trig: [f64; 4], w: f64, table: &Trig, out: &mut [f64]) {
+    psf_row_with(u, trig, table, out, |o, p| *o += w * p);
 }
 
-/// [`psf_row`]'s values `p_k`, each handed to `put(&mut out[k], p_k)`.
+/// [`psf_row`]'s values `p_k` for offset `u`, whose [`psf_trig`] is `trig`, each
+/// handed to `put(&mut out[k], p_k)`.
 #[inline(always)]
-fn psf_row_with(u: f64, table: &Trig, out: &mut [f64], put: impl Fn(&mut f64, f64)) {
+fn psf_row_with(u: f64, trig: [f64; 4], table: &Trig, out: &mut [f64], put: impl Fn(&mut f64, f64)) {
     let n = table.n.min(out.len());
     let nf = n as f64;
     let m = round(u);
-    let f = u - m; // in [-1/2, 1/2]
+    let [f, num2, sf, cf] = trig;
     // Integer shift of pixel 0 relative to the nearest sample, mod n: `m` is an
     // integer, so below 2^53 the integer remainder is `m.rem_euclid(nf)` exactly.
     let shift = if m.abs() < 9_007_199_254_740_992.0 {
@@ -236,10 +251,6 @@ fn psf_row_with(u: f64, table: &Trig, out: &mut [f64], put: impl Fn(&mut f64, f6
         }
         return;
     }
-    let pi = std::f64::consts::PI;
-    let num = (pi * f).sin();
-    let num2 = num * num / (nf * nf);
-    let (sf, cf) = (pi * f / nf).sin_cos();
     // Distance from pixel k to the point, in samples, is (k - shift) - f; h has
     // period n in |h|^2, so pixel k reads the table at (k - shift) mod n: entry
     // `k + n - shift` of the doubled table.
@@ -446,9 +457,17 @@ pub fn amplitude_by_columns(
     // side, accumulated as a column-by-column loop would (the same additions in the
     // same order per pixel).
     let (mut acc, mut hc) = (vec![0.0; BLOCK * g.rows], vec![0.0; BLOCK * g.cols]);
+    let mut trig: Vec<[f64; 4]> = Vec::with_capacity(v.len());
     crate::wide::wide(
         #[inline(always)]
         || {
+            // Every hit's row trigonometry first, in one loop that runs two or four
+            // hits to a register (the column loop below is one hit at a time).
+            let rows_f = trow.n as f64;
+            trig.resize(v.len(), [0.0; 4]);
+            for (t, &(_, r, _)) in trig.iter_mut().zip(&v) {
+                *t = psf_trig(r, rows_f);
+            }
             let (mut n, mut start) = (0, 0);
             while start < v.len() {
                 // One column: hits within 1e-9 pixel of its first one.
@@ -456,8 +475,8 @@ pub fn amplitude_by_columns(
                 let end = start + v[start..].iter().take_while(|x| x.0 - c0 < 1e-9).count();
                 let a = &mut acc[n * g.rows..(n + 1) * g.rows];
                 a.iter_mut().for_each(|a| *a = 0.0);
-                for &(_, r, w) in &v[start..end] {
-                    psf_row_add(r, w, &trow, a);
+                for (&(_, r, w), &t) in v[start..end].iter().zip(&trig[start..end]) {
+                    psf_row_add(r, t, w, &trow, a);
                 }
                 psf_row(c0, &tcol, &mut hc[n * g.cols..(n + 1) * g.cols]);
                 n += 1;

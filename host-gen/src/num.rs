@@ -40,6 +40,15 @@ pub(crate) fn round(y: f64) -> f64 {
     y.round()
 }
 
+/// [`round`] without a branch (the same bits, NaN and infinities included), for loops
+/// that should run two or four lanes to a register.
+#[inline(always)]
+pub(crate) fn round_select(y: f64) -> f64 {
+    let a = y.abs();
+    let r = round_abs(a).copysign(y);
+    if a < TWO_52 { r } else { y }
+}
+
 /// The bound on `|sin_cos_near(a) - a.sin_cos()|`, per component `v` (the library's),
 /// is `SIN_COS_NEAR_REL |v| + SIN_COS_NEAR_TINY` over the range `sin_cos_near`
 /// accepts. Its own error: the reduction by `pi / 2` is exact up to two roundings of
@@ -87,6 +96,25 @@ pub(crate) fn sin_cos_near<const REDUCE: bool>(x: f64) -> (f64, f64) {
     let j = t - ROUNDER;
     let q = t.to_bits();
     let r = ((a - j * P1) - j * P2) - j * P3;
+    let (sb, cb) = taylor_sin_cos(r);
+    let (sb, cb) = (sb.to_bits(), cb.to_bits());
+    // j = 0, 1, 2, 3 (mod 4): (s, c), (c, -s), (-s, -c), (-c, s).
+    let swap = (q & 1).wrapping_neg();
+    let sin = ((sb & !swap) | (cb & swap)) ^ ((q & 2) << 62);
+    let cos = ((cb & !swap) | (sb & swap)) ^ ((q.wrapping_add(1) & 2) << 62);
+    let ok = in_range & (a.abs() <= 7.0);
+    (
+        if ok { f64::from_bits(sin) } else { f64::NAN },
+        if ok { f64::from_bits(cos) } else { f64::NAN },
+    )
+}
+
+/// `(sin r, cos r)` by their Taylor polynomials to `r^15` and `r^16`, for `|r| <= pi / 4`
+/// (the tails beyond are below 5e-17 there; the Horner sums add about two ulps, and
+/// `sin r` keeps its relative precision near 0). [`sin_cos_near`] and [`sin_cos_pi`]
+/// share them. Without a branch.
+#[inline(always)]
+fn taylor_sin_cos(r: f64) -> (f64, f64) {
     let z = r * r;
     // 1/3!, 1/5!, ..., 1/15! and 1/4!, ..., 1/16!, alternating in sign.
     let sp = -1.666_666_666_666_666_6e-1
@@ -101,16 +129,43 @@ pub(crate) fn sin_cos_near<const REDUCE: bool>(x: f64) -> (f64, f64) {
                 + z * (-2.755_731_922_398_589e-7
                     + z * (2.087_675_698_786_81e-9
                         + z * (-1.147_074_559_772_972_5e-11 + z * 4.779_477_332_387_385e-14)))));
-    let (sb, cb) = ((r + r * z * sp).to_bits(), (1.0 - (0.5 * z - z * z * cp)).to_bits());
-    // j = 0, 1, 2, 3 (mod 4): (s, c), (c, -s), (-s, -c), (-c, s).
-    let swap = (q & 1).wrapping_neg();
-    let sin = ((sb & !swap) | (cb & swap)) ^ ((q & 2) << 62);
-    let cos = ((cb & !swap) | (sb & swap)) ^ ((q.wrapping_add(1) & 2) << 62);
-    let ok = in_range & (a.abs() <= 7.0);
-    (
-        if ok { f64::from_bits(sin) } else { f64::NAN },
-        if ok { f64::from_bits(cos) } else { f64::NAN },
-    )
+    (r + r * z * sp, 1.0 - (0.5 * z - z * z * cp))
+}
+
+/// The bound on `|sin_cos_pi(g) - (sin, cos)(pi g)|` (the true values), per component
+/// `v`, is `SIN_COS_PI_REL |v| + SIN_COS_PI_TINY` for `|g| <= 1`: the folds onto
+/// `[0, 1/4]` are exact (Sterbenz), `pi c` is within half an ulp and the `f64` `pi`
+/// within 4e-17 relative of the true product, and [`taylor_sin_cos`] adds two ulps. The
+/// bound is about twice their sum; `sin_cos_pi_is_within_its_bound` checks it against
+/// the library's `sin_cos` (which is within an ulp of the true values at the rounded
+/// phase `pi g`: the test's allowance adds the rounding of that phase).
+#[cfg_attr(not(test), allow(dead_code))]
+pub(crate) const SIN_COS_PI_REL: f64 = 1e-15;
+
+/// The absolute part of [`SIN_COS_PI_REL`]'s bound: results within an ulp of zero.
+#[cfg_attr(not(test), allow(dead_code))]
+pub(crate) const SIN_COS_PI_TINY: f64 = 1e-300;
+
+/// `(sin(pi g), cos(pi g))` for `|g| <= 1`, within [`SIN_COS_PI_REL`] of the true
+/// values, the same bits on every CPU and instruction set (IEEE operations only, no
+/// library call) and without a branch, so a loop over it runs two or four lanes to a
+/// register. `g` is folded exactly: `|g|` in `(1/2, 1]` to `1 - |g|` (the cosine
+/// changes sign), then `(1/4, 1/2]` to `1/2 - |g|` (sine and cosine swap), so the
+/// polynomials see `|pi c| <= pi / 4`, and `sin(pi g)` keeps its relative precision
+/// near every multiple of `pi`, where `(pi * g).sin()` loses it to the rounding of
+/// `pi` and of the product. Exactly `(+-0, 1)` at `g = +-0`, `(+-1, 0)` at `+-1/2`
+/// and `(+-0, -1)` at `+-1`; `sin` is odd and `cos` even in `g`, bit for bit. Beyond
+/// `|g| = 1` (and for NaN) the result is meaningless.
+#[inline(always)]
+pub(crate) fn sin_cos_pi(g: f64) -> (f64, f64) {
+    let a = g.abs();
+    let far = a > 0.5;
+    let b = if far { 1.0 - a } else { a };
+    let swap = b > 0.25;
+    let c = if swap { 0.5 - b } else { b };
+    let (s, co) = taylor_sin_cos(std::f64::consts::PI * c);
+    let (s, co) = if swap { (co, s) } else { (s, co) };
+    (s.copysign(g), if far { -co } else { co })
 }
 
 /// The bound on `|ln_near(u) - u.ln()|` is `LN_NEAR_REL |u.ln()|`, for every `u` in
@@ -236,6 +291,9 @@ mod tests {
         for y in spread_values(200_000) {
             assert_eq!(round(y).to_bits(), y.round().to_bits(), "round({y:e})");
         }
+        for y in specials.into_iter().chain(spread_values(200_000)) {
+            assert_eq!(round_select(y).to_bits(), round(y).to_bits(), "round_select({y:e})");
+        }
     }
 
     /// `sin_cos_near` keeps well inside its bound of the library's `sin_cos` on
@@ -302,6 +360,92 @@ mod tests {
             let (s, c) = sin_cos_near::<true>(y);
             assert!(s.is_nan() && c.is_nan(), "sin_cos_near::<true>({y:e})");
         }
+    }
+
+    /// `sin_cos_pi` keeps within its bound of the true values: against the library's
+    /// `sin_cos` of the rounded phase `pi g` (allowed the error that rounding makes,
+    /// `|cos| ulp(pi g)` in the sine and `|sin| ulp(pi g)` in the cosine, and the
+    /// library's ulp) on random `g` of `[-1, 1]`, the fold points `1/4`, `1/2`, `3/4`
+    /// and their neighbours, and tiny `g`; exact at `0`, `1/2`, `1` and their negatives;
+    /// odd and even bit for bit; `sin^2 + cos^2` within four ulps of 1; and on the
+    /// values the IG point-spread rows use (`k / 51`).
+    #[test]
+    fn sin_cos_pi_is_within_its_bound() {
+        let pi = std::f64::consts::PI;
+        let mut worst = 0.0f64;
+        let mut check = |g: f64| {
+            let (s, c) = sin_cos_pi(g);
+            let x = pi * g;
+            let (ls, lc) = x.sin_cos();
+            // The library's own ulp, and what rounding `pi g` moves its result by (half
+            // an ulp of `x`, plus `pi`'s own 1.2e-16 relative).
+            let moved = 0.5 * (x.abs().next_up() - x.abs()) + 1.3e-16 * x.abs();
+            for (v, lv, slope) in [(s, ls, lc.abs()), (c, lc, ls.abs())] {
+                let allowed = SIN_COS_PI_REL * lv.abs() + SIN_COS_PI_TINY + 1.2e-16 * lv.abs() + slope * moved;
+                worst = worst.max((v - lv).abs() / allowed);
+            }
+            assert!(
+                (s * s + c * c - 1.0).abs() <= 4.0 * f64::EPSILON,
+                "sin_cos_pi({g:e}): s^2 + c^2 = {}",
+                s * s + c * c
+            );
+            let (ns, nc) = sin_cos_pi(-g);
+            assert_eq!(
+                (ns.to_bits(), nc.to_bits()),
+                ((-s).to_bits(), c.to_bits()),
+                "sin_cos_pi(-{g:e})"
+            );
+        };
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        for _ in 0..1_000_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            check((x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0);
+        }
+        for q in [0.25f64, 0.5, 0.75, 1.0] {
+            let (mut lo, mut hi) = (q, q);
+            for _ in 0..2000 {
+                (lo, hi) = (lo.next_down(), hi.next_up());
+                check(lo);
+                if hi <= 1.0 {
+                    check(hi);
+                }
+            }
+        }
+        for g in [1e-300, 1e-20, 1e-9, 1.0 / 3.0, 1.0 / 6.0] {
+            check(g);
+        }
+        for n in [1usize, 2, 3, 15, 51, 64, 101] {
+            for k in 0..n {
+                check(k as f64 / n as f64);
+            }
+        }
+        // The reference's phase error is allowed at its full size (not doubled, as
+        // `SIN_COS_PI_REL` is): the worst seen is about 0.55 of the allowance, near
+        // `g = +-1/2, +-1`, where the library's result is the one that moved.
+        assert!(worst <= 1.0, "worst gap {worst} of the bound");
+        let exact = [(0.0, 0.0, 1.0), (0.5, 1.0, 0.0), (1.0, 0.0, -1.0)];
+        for (g, s, c) in exact {
+            for sign in [1.0, -1.0] {
+                let (gs, gc) = sin_cos_pi(sign * g);
+                assert_eq!(
+                    (gs.to_bits(), gc.to_bits()),
+                    ((sign * s).to_bits(), f64::to_bits(c)),
+                    "sin_cos_pi({})",
+                    sign * g
+                );
+            }
+        }
+        // Where `(pi g).sin()` loses its relative precision, `sin_cos_pi` keeps it:
+        // sin(pi (1 - 2^-40)) = sin(pi 2^-40) to within 1e-24 relative.
+        let g = 1.0 - 2f64.powi(-40);
+        let (s, _) = sin_cos_pi(g);
+        let want = (pi * 2f64.powi(-40)).sin();
+        assert!(
+            (s - want).abs() <= 2.0 * f64::EPSILON * want,
+            "sin_cos_pi(1 - 2^-40) = {s:e}, want {want:e}"
+        );
     }
 
     /// `ln_near` keeps well inside its bound of the library's `ln` on random
