@@ -501,15 +501,22 @@ impl Edge {
 /// to the ray caster anyway; a tie mark a skipped triangle would have left next to its
 /// edge is one the ray caster never needs.
 pub fn rasterize_into(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
-    crate::wide::wide(
-        #[inline(always)]
-        || rasterize_body(mesh, grid, tie, scratch),
-    );
+    // The wide build has SSE4.1's `roundpd`, so `f64::floor` is one instruction there;
+    // the baseline build would call libm for it and keeps the inline [`floor`].
+    if crate::wide::is_wide() {
+        crate::wide::wide(
+            #[inline(always)]
+            || rasterize_body::<true>(mesh, grid, tie, scratch),
+        );
+    } else {
+        rasterize_body::<false>(mesh, grid, tie, scratch);
+    }
 }
 
-/// [`rasterize_into`]'s work, inlined into its wide dispatch.
+/// [`rasterize_into`]'s work, inlined into its wide dispatch; `NATIVE` as
+/// [`floor_in`]'s.
 #[inline(always)]
-fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
+fn rasterize_body<const NATIVE: bool>(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut Scratch) {
     let Scratch {
         ids,
         depth,
@@ -605,7 +612,7 @@ fn rasterize_body(mesh: &RasterMesh, grid: &OrthoGrid, tie: f64, scratch: &mut S
         // branch (a third of them do, in no predictable pattern), two or four lanes at
         // a time ([`Footprints::fill`], which also drops those whose only lattice point
         // is outside them: [`Footprint::misses_its_point`]); then the drawn ones in order.
-        fp.fill(soup, &proj, tie_lat, (xmax, ymax), front);
+        fp.fill::<NATIVE>(soup, &proj, tie_lat, (xmax, ymax), front);
         // The drawn lanes in order, eight flags (bytes of 0 or 1) to a word.
         for (w, flags) in fp.drawn.chunks_exact(8).enumerate() {
             let mut bits = u64::from_le_bytes(std::array::from_fn(|b| u8::from(flags[b])));
@@ -653,20 +660,21 @@ impl Footprint {
     /// from the triangle's own corners, which differ from [`Edge::eval`]'s (from the
     /// smaller end) by rounding: a relative `1e-12` of the terms' bound is kept as a
     /// margin, thousands of times the worst rounding, so the answer only errs towards
-    /// drawing. Without branches.
+    /// drawing. The terms' bound takes `reach`, at least the L1 distance from the point
+    /// to any corner ([`Bound::reach`], one per triangle rather than one per edge).
+    /// Without branches.
     #[inline(always)]
-    fn misses_its_point(&self, tie_lat: f64) -> bool {
+    fn misses_its_point(&self, tie_lat: f64, reach: f64) -> bool {
         let single = (self.x0 == self.fx) & (self.y0 == self.fy);
         let [p0, p1, p2] = self.p;
         let (x, y) = (self.x0, self.y0);
         // Counter-clockwise edge functions: the raw ones times the sign of the area.
         let sign = if self.area < 0.0 { -1.0 } else { 1.0 };
+        let grow = tie_lat + 1e-12 * (4.0 + reach);
         let out = |a: (f64, f64, f64), b: (f64, f64, f64)| {
             let (dx, dy) = (b.0 - a.0, b.1 - a.1);
             let e = sign * (dx * (y - a.1) - dy * (x - a.0));
-            let len = dx.abs() + dy.abs();
-            let reach = (y - a.1).abs() + (x - a.0).abs();
-            e < -(tie_lat * len + 1e-12 * len * (4.0 + reach))
+            e < -(grow * (dx.abs() + dy.abs()))
         };
         single & (out(p1, p2) | out(p2, p0) | out(p0, p1))
     }
@@ -703,7 +711,14 @@ impl Footprints {
     /// never drawn; the footprints of lanes not drawn are formed too, and never read),
     /// so the loops run two (SSE2) or four (AVX2) lanes at a time.
     #[inline(always)]
-    fn fill(&mut self, l: &Soup, proj: &Projection, tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) {
+    fn fill<const NATIVE: bool>(
+        &mut self,
+        l: &Soup,
+        proj: &Projection,
+        tie_lat: f64,
+        (xmax, ymax): (f64, f64),
+        front: f64,
+    ) {
         for j in 0..3 {
             for k in 0..CLUSTER {
                 let p = l.corner(j, k);
@@ -713,14 +728,14 @@ impl Footprints {
         }
         for k in 0..CLUSTER {
             let p: [(f64, f64); 3] = std::array::from_fn(|j| (self.px[j][k], self.py[j][k]));
-            let b = bound(p, tie_lat, (xmax, ymax), front);
-            let f = b.footprint(std::array::from_fn(|j| (p[j].0, p[j].1, 0.0)));
+            let b = bound::<NATIVE>(p, tie_lat, (xmax, ymax), front);
+            let f = b.footprint::<NATIVE>(std::array::from_fn(|j| (p[j].0, p[j].1, 0.0)));
             self.x0[k] = f.x0;
             self.y0[k] = f.y0;
             self.fx[k] = f.fx;
             self.fy[k] = f.fy;
             self.area[k] = f.area;
-            self.drawn[k] = b.drawn & !f.misses_its_point(tie_lat);
+            self.drawn[k] = b.drawn & !f.misses_its_point(tie_lat, b.reach);
         }
     }
 
@@ -785,6 +800,9 @@ struct Bound {
     fy: f64,
     /// The projected area (twice the signed area).
     area: f64,
+    /// At least the L1 distance from any corner to any lattice point of the box: its
+    /// width and height, each grown by the tie distance.
+    reach: f64,
     /// The box holds a lattice point, the area is finite and non-zero and, with `front`
     /// non-zero, the triangle faces the sensor.
     drawn: bool,
@@ -795,12 +813,12 @@ impl Bound {
     /// depths, as given: [`Footprint::set_depths`] sets them once the triangle is known
     /// to reach a lattice point).
     #[inline(always)]
-    fn footprint(self, p: [(f64, f64, f64); 3]) -> Footprint {
+    fn footprint<const NATIVE: bool>(self, p: [(f64, f64, f64); 3]) -> Footprint {
         // When drawn, 0 <= lo <= floor(hi) <= max: ceil(lo) = -floor(-lo) is exact.
         Footprint {
             p,
-            x0: -floor(-self.lo.0),
-            y0: -floor(-self.lo.1),
+            x0: -floor_in::<NATIVE>(-self.lo.0),
+            y0: -floor_in::<NATIVE>(-self.lo.1),
             fx: self.fx,
             fy: self.fy,
             area: self.area,
@@ -814,17 +832,22 @@ impl Bound {
 /// Without branches, so that [`Footprints::fill`] runs two (SSE2) or four (AVX2)
 /// triangles at a time.
 #[inline(always)]
-fn bound(p: [(f64, f64); 3], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) -> Bound {
+fn bound<const NATIVE: bool>(p: [(f64, f64); 3], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64) -> Bound {
     let [p0, p1, p2] = p;
     // Most triangles are smaller than a cell: those around no lattice point are told in
     // `f64` compares only.
-    let lo_x = max(min(min(p0.0, p1.0), p2.0) - tie_lat, 0.0);
-    let hi_x = min(max(max(p0.0, p1.0), p2.0) + tie_lat, xmax);
-    let lo_y = max(min(min(p0.1, p1.1), p2.1) - tie_lat, 0.0);
-    let hi_y = min(max(max(p0.1, p1.1), p2.1) + tie_lat, ymax);
+    let (min_x, max_x) = (min(min(p0.0, p1.0), p2.0), max(max(p0.0, p1.0), p2.0));
+    let (min_y, max_y) = (min(min(p0.1, p1.1), p2.1), max(max(p0.1, p1.1), p2.1));
+    let lo_x = max(min_x - tie_lat, 0.0);
+    let hi_x = min(max_x + tie_lat, xmax);
+    let lo_y = max(min_y - tie_lat, 0.0);
+    let hi_y = min(max_y + tie_lat, ymax);
+    // A lattice point of the box lies within `tie_lat` of the corners' range on
+    // each axis (clamping only moves the box inwards).
+    let reach = (max_x - min_x) + (max_y - min_y) + 2.0 * tie_lat;
     // A lattice point in [lo, hi] exists when floor(hi) >= lo. A NaN corner (an unused
     // lane) gives the whole grid here and fails the area test.
-    let (fx, fy) = (floor(hi_x), floor(hi_y));
+    let (fx, fy) = (floor_in::<NATIVE>(hi_x), floor_in::<NATIVE>(hi_y));
     let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p1.1 - p0.1) * (p2.0 - p0.0);
     // Finite (`area * 0` is NaN otherwise) and non-zero, as two float compares.
     let drawn = (fx >= lo_x) & (fy >= lo_y) & (area * 0.0 == 0.0) & (area != 0.0) & (front * area >= 0.0);
@@ -833,6 +856,7 @@ fn bound(p: [(f64, f64); 3], tie_lat: f64, (xmax, ymax): (f64, f64), front: f64)
         fx,
         fy,
         area,
+        reach,
         drawn,
     }
 }
@@ -1081,6 +1105,17 @@ fn floor(x: f64) -> f64 {
     if r > x { r - 1.0 } else { r }
 }
 
+/// `floor(x)`: with `NATIVE`, [`f64::floor`] (one `roundpd` where the code is built
+/// for SSE4.1 or later, a libm call otherwise) plus `0.0`, else the inline [`floor`].
+/// The same bits for `|x| < 2^51` (the `+ 0.0` turns `floor(-0.0) = -0.0` into the
+/// inline version's `+0.0`, so a box starting at column or row 0 has `x0` or `y0`
+/// of `-0.0` on both paths), which holds wherever the value decides anything: a drawn
+/// triangle's bounds lie on the grid (a lane not drawn is never read).
+#[inline(always)]
+fn floor_in<const NATIVE: bool>(x: f64) -> f64 {
+    if NATIVE { x.floor() + 0.0 } else { floor(x) }
+}
+
 /// The integer `v` (`0 <= v < 2^52`, integer-valued) as an index: `v + 2^52` holds it
 /// in its low mantissa bits, which spares the checked float-to-`usize` conversion.
 #[inline(always)]
@@ -1280,13 +1315,13 @@ mod tests {
                 let e = [0.0, 1e-15, -1e-13, 1e-9, -1e-7, 1e-6][k / 2 % 6];
                 v[2] = (c.0 + t * (v[1].0 - c.0) + e, c.1 + t * (v[1].1 - c.1), 0.0);
             }
-            let b = bound(v.map(|p| (p.0, p.1)), tie_lat, lim, 0.0);
-            let f = b.footprint(v);
+            let b = bound::<false>(v.map(|p| (p.0, p.1)), tie_lat, lim, 0.0);
+            let f = b.footprint::<false>(v);
             if !b.drawn || f.x0 != f.fx || f.y0 != f.fy {
                 continue;
             }
             checked += 1;
-            if !f.misses_its_point(tie_lat) {
+            if !f.misses_its_point(tie_lat, b.reach) {
                 continue;
             }
             said += 1;
@@ -1362,11 +1397,11 @@ mod tests {
                 }
                 v
             };
-            let b = bound(v.map(|p| (p.0, p.1)), tie_lat, lim, 0.0);
+            let b = bound::<false>(v.map(|p| (p.0, p.1)), tie_lat, lim, 0.0);
             if !b.drawn {
                 continue;
             }
-            let f = b.footprint(v);
+            let f = b.footprint::<false>(v);
             let (cell, at) = Cell::new(t, f, tie, tie_lat);
             *shapes.entry((at.nx, at.ny)).or_default() += 1;
             draw(t, f, &grid, tie, tie_lat, &mut ids_a, &mut depth_a);
@@ -1429,6 +1464,9 @@ mod tests {
         ] {
             assert_eq!(floor(x), x.floor(), "{x}");
             assert_eq!(-floor(-x), x.ceil(), "{x}");
+            for y in [x, -x] {
+                assert_eq!(floor_in::<true>(y).to_bits(), floor_in::<false>(y).to_bits(), "{y}");
+            }
         }
         assert!(floor(f64::NAN).is_nan());
         for v in [0.0, -0.0, 1.0, 255.0, 16_777_216.0, 2.0f64.powi(40)] {
