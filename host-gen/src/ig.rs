@@ -180,7 +180,11 @@ pub fn dirichlet_power(x: f64, n: usize) -> f64 {
 /// `(sin, cos)(pi k / n)` for `k = 0..n`, as two arrays written out twice (`k = 0..2n`
 /// holds the value of `k mod n`), so that [`psf_row`]'s `n` pixels read one run of `n`
 /// entries whatever their shift: one loop of fixed length, two or four lanes at a time.
-/// The values are [`sin_cos_pi`]'s, the same bits on every CPU.
+/// The values are [`sin_cos_pi`]'s, the same bits on every CPU, of `k / n` folded on
+/// the integers first (`min(k, n - k)`, then `(n - 2k) / 2n` past a quarter turn), so
+/// the one rounding, of that quotient, stays relative to the value: within a few ulps
+/// of the true sine and cosine, where `sin_cos_pi(k / n)` (or libm's `sin(PI * k / n)`)
+/// loses relative precision near each component's zero.
 struct Trig {
     n: usize,
     sin: Vec<f64>,
@@ -189,7 +193,7 @@ struct Trig {
 
 impl Trig {
     fn new(n: usize) -> Trig {
-        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n).map(|k| sin_cos_pi(k as f64 / n as f64)).unzip();
+        let (sin, cos): (Vec<f64>, Vec<f64>) = (0..n).map(|k| Self::sin_cos_of(k, n)).unzip();
         let twice = |v: Vec<f64>| v.iter().chain(&v).copied().collect();
         Trig {
             n,
@@ -197,14 +201,28 @@ impl Trig {
             cos: twice(cos),
         }
     }
+
+    /// `(sin, cos)(pi k / n)` for `k <= n`, folded on the integers (see [`Trig`]).
+    fn sin_cos_of(k: usize, n: usize) -> (f64, f64) {
+        let kk = k.min(n - k);
+        let (s, c) = if 4 * kk > n {
+            // pi kk / n = pi / 2 - pi (n - 2 kk) / 2n.
+            let (a, b) = sin_cos_pi((n - 2 * kk) as f64 / (2 * n) as f64);
+            (b, a)
+        } else {
+            sin_cos_pi(kk as f64 / n as f64)
+        };
+        (s, if 2 * k > n { -c } else { c })
+    }
 }
 
 /// The trigonometry of the point-spread row of a point at offset `u` (pixels) on an
 /// axis of `nf` pixels: `[f, num2, sf, cf]` with `f = u - round(u)` in `[-1/2, 1/2]`,
 /// `num2 = sin^2(pi f) / nf^2` and `(sf, cf) = (sin, cos)(pi f / nf)`, by
 /// [`sin_cos_pi`]: IEEE operations only, so the same bits on every CPU and in every lane
-/// (a library `sin` picks its code by the CPU, and its last bits with it). Without a
-/// branch, so [`amplitude_by_columns`] forms a column's worth two or four at a time.
+/// (a library `sin` picks its code by the CPU, and its last bits with it). `f` is
+/// exact, so `sin(pi f)` keeps its relative precision. Without a branch, so
+/// [`amplitude_by_columns`] forms every hit's in one loop, four to an AVX2 register.
 #[inline(always)]
 fn psf_trig(u: f64, nf: f64) -> [f64; 4] {
     let f = u - round_select(u);
@@ -218,7 +236,7 @@ fn psf_trig(u: f64, nf: f64) -> [f64; 4] {
 /// sines and cosines ([`psf_trig`]) instead of `n`.
 #[inline(always)]
 fn psf_row(u: f64, table: &Trig, out: &mut [f64]) {
-    psf_row_with(u, psf_trig(u, table.n as f64), table, out, |o, p| *o = p);
+    psf_row_with(u, psf_trig(u, table.n.min(out.len()) as f64), table, out, |o, p| *o = p);
 }
 
 /// `out[k] += w |h(k - u)|^2`, `k = 0..n`: the same additions as [`psf_row`] into a
@@ -229,10 +247,12 @@ fn psf_row_add(u: f64, trig: [f64; 4], w: f64, table: &Trig, out: &mut [f64]) {
     psf_row_with(u, trig, table, out, |o, p| *o += w * p);
 }
 
-/// [`psf_row`]'s values `p_k` for offset `u`, whose [`psf_trig`] is `trig`, each
-/// handed to `put(&mut out[k], p_k)`.
+/// [`psf_row`]'s values `p_k` for offset `u`, whose [`psf_trig`] is `trig` (formed
+/// for `n = min(table.n, out.len())` pixels; every caller passes `out` of `table.n`),
+/// each handed to `put(&mut out[k], p_k)`.
 #[inline(always)]
 fn psf_row_with(u: f64, trig: [f64; 4], table: &Trig, out: &mut [f64], put: impl Fn(&mut f64, f64)) {
+    debug_assert_eq!(out.len(), table.n, "a PSF row spans the table's axis");
     let n = table.n.min(out.len());
     let nf = n as f64;
     let m = round(u);
@@ -669,6 +689,56 @@ mod tests {
                     let want = dirichlet_power(k as f64 - u, n);
                     assert!((o - want).abs() < 1e-12, "n {n} u {u} k {k}: {o} vs {want}");
                 }
+            }
+        }
+    }
+
+    /// The PSF table's `(sin, cos)(pi k / n)` keep their relative precision at every
+    /// `k`, near each component's zero too: against libm's sine of the smallest angle
+    /// that gives the value (`pi m / n` or `pi m / 2n` for an integer `m` within a
+    /// quarter turn, where the phase's rounding is relative), within 8 ulps; exact at
+    /// `k = 0` and, for even `n`, `k = n / 2`; signs as the quadrant's.
+    #[test]
+    fn psf_table_keeps_relative_precision() {
+        let pi = std::f64::consts::PI;
+        // sin(pi m / d) for 0 <= m / d <= 1/4, by libm at a small angle.
+        let small = |m: usize, d: usize| (pi * m as f64 / d as f64).sin();
+        for n in [1usize, 2, 3, 4, 7, 8, 15, 51, 64, 101, 256] {
+            let t = Trig::new(n);
+            assert_eq!(
+                (t.sin[0].to_bits(), t.cos[0].to_bits()),
+                (0f64.to_bits(), 1f64.to_bits()),
+                "n {n}"
+            );
+            if n % 2 == 0 {
+                assert_eq!((t.sin[n / 2], t.cos[n / 2]), (1.0, 0.0), "n {n}");
+            }
+            for k in 0..n {
+                // sin(pi k / n) = sin(pi kk / n), kk = min(k, n - k); |cos(pi k / n)| =
+                // sin(pi m / 2n), m = |n - 2k|; past a quarter turn, the cosine of the
+                // rest.
+                let kk = k.min(n - k);
+                let want_s = if 4 * kk <= n {
+                    small(kk, n)
+                } else {
+                    (pi * (n - 2 * kk) as f64 / (2 * n) as f64).cos()
+                };
+                let m = n.abs_diff(2 * k);
+                let want_c = if 2 * m <= n {
+                    small(m, 2 * n)
+                } else {
+                    (pi * (n - m) as f64 / (2 * n) as f64).cos()
+                };
+                let want_c = if 2 * k > n { -want_c } else { want_c };
+                for (got, want) in [(t.sin[k], want_s), (t.cos[k], want_c)] {
+                    assert!(
+                        (got - want).abs() <= 8.0 * f64::EPSILON * want.abs(),
+                        "n {n} k {k}: {got:e} vs {want:e}"
+                    );
+                    assert_eq!(got.is_sign_negative(), want.is_sign_negative(), "n {n} k {k}");
+                }
+                // The doubled table repeats the first run.
+                assert_eq!((t.sin[n + k], t.cos[n + k]), (t.sin[k], t.cos[k]));
             }
         }
     }

@@ -378,8 +378,8 @@ mod tests {
             let x = pi * g;
             let (ls, lc) = x.sin_cos();
             // The library's own ulp, and what rounding `pi g` moves its result by (half
-            // an ulp of `x`, plus `pi`'s own 1.2e-16 relative).
-            let moved = 0.5 * (x.abs().next_up() - x.abs()) + 1.3e-16 * x.abs();
+            // an ulp of `x`, plus the `f64` `pi`'s own 3.9e-17 relative).
+            let moved = 0.5 * (x.abs().next_up() - x.abs()) + 4e-17 * x.abs();
             for (v, lv, slope) in [(s, ls, lc.abs()), (c, lc, ls.abs())] {
                 let allowed = SIN_COS_PI_REL * lv.abs() + SIN_COS_PI_TINY + 1.2e-16 * lv.abs() + slope * moved;
                 worst = worst.max((v - lv).abs() / allowed);
@@ -437,15 +437,25 @@ mod tests {
                 );
             }
         }
-        // Where `(pi g).sin()` loses its relative precision, `sin_cos_pi` keeps it:
-        // sin(pi (1 - 2^-40)) = sin(pi 2^-40) to within 1e-24 relative.
-        let g = 1.0 - 2f64.powi(-40);
-        let (s, _) = sin_cos_pi(g);
-        let want = (pi * 2f64.powi(-40)).sin();
-        assert!(
-            (s - want).abs() <= 2.0 * f64::EPSILON * want,
-            "sin_cos_pi(1 - 2^-40) = {s:e}, want {want:e}"
-        );
+        // Where `(pi g).sin()` and `.cos()` lose their relative precision, near each
+        // component's zeros, `sin_cos_pi` keeps it: against libm at the small angle
+        // `pi d` (whose rounding is relative) for `g = 1 - d`, `1/2 -+ d` and `-1 + d`
+        // (all exact for `d = 2^-j`, `j <= 52`).
+        for j in 3..=52 {
+            let d = 2f64.powi(-j);
+            let want = (pi * d).sin();
+            let near = |v: f64, w: f64, what: &str| {
+                assert!(
+                    (v - w).abs() <= 4.0 * f64::EPSILON * w.abs(),
+                    "{what}, d = 2^-{j}: {v:e}, want {w:e}"
+                );
+            };
+            near(sin_cos_pi(1.0 - d).0, want, "sin(pi (1 - d))");
+            near(sin_cos_pi(-1.0 + d).0, -want, "sin(pi (-1 + d))");
+            near(sin_cos_pi(0.5 - d).1, want, "cos(pi (1/2 - d))");
+            near(sin_cos_pi(0.5 + d).1, -want, "cos(pi (1/2 + d))");
+            near(sin_cos_pi(-0.5 + d).1, want, "cos(pi (-1/2 + d))");
+        }
     }
 
     /// `ln_near` keeps well inside its bound of the library's `ln` on random

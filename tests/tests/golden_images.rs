@@ -73,9 +73,11 @@ fn ig_and_sal_images_match_their_golden_sha256() {
             .collect();
         panic!(
             "an IG or SAL image changed ({}): see this file's doc comment before blessing. \
-             The images' last bits depend on which sin and cos glibc's libm picks for the \
-             CPU: the digests came from x86-64 CPUs with FMA (__sin_fma, __sincos_fma); \
-             this CPU {}",
+             The images' last bits still depend on a few libm sines and cosines, whose \
+             code glibc picks for the CPU (the look's own angles, and the SAL phases \
+             libm is asked for where the inline kernels cannot vouch for its f32; IG \
+             point-spread rows no longer call it): the digests came from x86-64 CPUs \
+             with FMA (__sin_fma, __sincos_fma); this CPU {}",
             moved.join(", "),
             fma_note()
         );
