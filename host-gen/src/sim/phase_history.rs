@@ -153,19 +153,23 @@ fn near_tol(t1: f64, t2: f64, w: f64) -> f64 {
     2.0 * SIN_COS_NEAR_REL * (t1.abs() + t2.abs()) + 2.0 * SIN_COS_NEAR_TINY * w
 }
 
-/// `c32(cis(x[i]) * amp[i])` into `re[i]`, `im[i]` for every `i` (as far as the
-/// shortest slice goes) from [`sin_cos_near`], with `ok[i]` whether [`f32_within`]
-/// vouches that both are the library's bits. No branch: two (SSE2) or four (AVX2)
-/// lanes to a register ([`crate::wide`]).
-fn scaled_lanes(x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
+/// `c32(cis(k x[i]) * amp[i])` (`amp[i]` taken as 1 with `UNIT`, `amp` then unread)
+/// into `re[i]`, `im[i]` for every `i` (as far as the shortest slice goes) from
+/// [`sin_cos_near`], with `ok[i]` whether [`f32_within`] vouches that both are the
+/// library's bits. The phase `k x[i]` is formed here, so that callers keep one slice of
+/// `x` for several wavenumbers. No branch: two (SSE2) or four (AVX2) lanes to a
+/// register ([`crate::wide`]).
+fn scaled_lanes<const UNIT: bool>(k: f64, x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
     wide(
         #[inline(always)]
         || {
-            let n = x.len().min(amp.len()).min(re.len()).min(im.len()).min(ok.len());
-            let (x, amp, re, im, ok) = (&x[..n], &amp[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
+            let n = x.len().min(re.len()).min(im.len()).min(ok.len());
+            let n = if UNIT { n } else { n.min(amp.len()) };
+            let amp = if UNIT { &[][..] } else { &amp[..n] };
+            let (x, re, im, ok) = (&x[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
             for i in 0..n {
-                let (s, c) = sin_cos_near::<true>(x[i]);
-                let a = amp[i];
+                let (s, c) = sin_cos_near::<true>(k * x[i]);
+                let a = if UNIT { 1.0 } else { amp[i] };
                 let (vr, vi) = (c * a, s * a);
                 let (fr, ok_r) = f32_within(vr, near_tol(vr, 0.0, a.abs()));
                 let (fi, ok_i) = f32_within(vi, near_tol(vi, 0.0, a.abs()));
@@ -486,9 +490,12 @@ pub struct Columns {
     order: Vec<u32>,
     /// Scatterers `col_start[c]..col_start[c + 1]` (column order) form column `c`.
     col_start: Vec<usize>,
-    /// `a_i exp(j k_0 x_i)` and the frequency step `exp(j dk x_i)`, column order.
-    r0: Vec<Complex32>,
-    r_step: Vec<Complex32>,
+    /// `a_i exp(j k_0 x_i)` and the frequency step `exp(j dk x_i)`, column order,
+    /// real and imaginary planes (as the preparation's vector passes write them).
+    r0_re: Vec<f32>,
+    r0_im: Vec<f32>,
+    rs_re: Vec<f32>,
+    rs_im: Vec<f32>,
     /// `b_i` in column order.
     b: Vec<f32>,
     /// `E_col(0, m)` and its frequency step, real and imaginary planes,
@@ -620,25 +627,31 @@ impl Columns {
         let (k_first, dk) = (wf.k(0), wf.dk());
         let c32 = |z: Complex64| Complex::new(z.re as f32, z.im as f32);
         // Each scatterer's starting factor (times its amplitude) and step, in column
-        // order, in one branch-free pass; the library only where that cannot vouch.
+        // order, in two branch-free passes (one wavenumber each, no interleaving)
+        // straight into the stored planes; the library then replaces the few values
+        // those cannot vouch for.
         let x: Vec<f64> = order.iter().map(|&i| pos[i as usize].dot(s_c)).collect();
-        let phases: Vec<f64> = x.iter().flat_map(|&x| [k_first * x, dk * x]).collect();
-        let scales: Vec<f64> = order.iter().flat_map(|&i| [amp[i as usize], 1.0]).collect();
-        let (mut re, mut im, mut vouched) = (
-            vec![0f32; phases.len()],
-            vec![0f32; phases.len()],
-            vec![false; phases.len()],
-        );
-        scaled_lanes(&phases, &scales, &mut re, &mut im, &mut vouched);
-        let near = |o: usize| vouched[o].then(|| Complex::new(re[o], im[o]));
-        let mut r0 = Vec::with_capacity(n_scat);
-        let mut r_step = Vec::with_capacity(n_scat);
-        let mut b = Vec::with_capacity(n_scat);
-        for (k, (&i, &x)) in order.iter().zip(&x).enumerate() {
-            let (h, a) = (pos[i as usize], amp[i as usize]);
-            r0.push(near(2 * k).unwrap_or_else(|| c32(cis(k_first * x) * a)));
-            r_step.push(near(2 * k + 1).unwrap_or_else(|| c32(cis(dk * x))));
-            b.push((h.x * c_az + h.y * s_az) as f32);
+        let a: Vec<f64> = order.iter().map(|&i| amp[i as usize]).collect();
+        let b: Vec<f32> = order
+            .iter()
+            .map(|&i| {
+                let h = pos[i as usize];
+                (h.x * c_az + h.y * s_az) as f32
+            })
+            .collect();
+        let planes = || (vec![0f32; n_scat], vec![0f32; n_scat], vec![false; n_scat]);
+        let ((mut r0_re, mut r0_im, mut ok0), (mut rs_re, mut rs_im, mut ok_s)) = (planes(), planes());
+        scaled_lanes::<false>(k_first, &x, &a, &mut r0_re, &mut r0_im, &mut ok0);
+        scaled_lanes::<true>(dk, &x, &[], &mut rs_re, &mut rs_im, &mut ok_s);
+        for k in (0..n_scat).filter(|&k| !(ok0[k] & ok_s[k])) {
+            if !ok0[k] {
+                let z = c32(cis(k_first * x[k]) * a[k]);
+                (r0_re[k], r0_im[k]) = (z.re, z.im);
+            }
+            if !ok_s[k] {
+                let z = c32(cis(dk * x[k]));
+                (rs_re[k], rs_im[k]) = (z.re, z.im);
+            }
         }
         let ct = wf.el.cos();
         let sin_mu: Vec<f64> = (0..nm).map(|m| wf.mu(m).sin()).collect();
@@ -674,12 +687,12 @@ impl Columns {
         let one = Complex::new(1.0, 0.0);
         let q_mirror: Vec<Complex64> = (0..nm).map(|m| partner[m].map_or(one, |mm| q[mm])).collect();
         let lane = || Vec::with_capacity(n_own);
-        let (mut ya, mut yd, mut p_re, mut p_im, mut q_re, mut q_im) = (lane(), lane(), lane(), lane(), lane(), lane());
+        let (mut ys, mut ya, mut p_re, mut p_im, mut q_re, mut q_im) = (lane(), lane(), lane(), lane(), lane(), lane());
         for &c in &col_c {
             for &m in &own {
                 let y = ct * c * sin_mu[m];
+                ys.push(y);
                 ya.push(k_first * y);
-                yd.push(dk * y);
                 p_re.push(q[m].re);
                 p_im.push(q[m].im);
                 q_re.push(q_mirror[m].re);
@@ -698,7 +711,7 @@ impl Columns {
             (&mut ok_a, &mut ok_b),
         );
         let (mut d_re, mut d_im, mut ok_d) = (zeros(), zeros(), vec![false; n_own]);
-        scaled_lanes(&yd, &vec![1.0; n_own], &mut d_re, &mut d_im, &mut ok_d);
+        scaled_lanes::<true>(dk, &ys, &[], &mut d_re, &mut d_im, &mut ok_d);
         let zero = Complex::new(0.0, 0.0);
         let mut ez = vec![(zero, zero); nm];
         for ci in 0..col_c.len() {
@@ -710,7 +723,7 @@ impl Columns {
                         (ez[m], ez[mm]) = if ok_a[o] & ok_b[o] & ok_d[o] {
                             ((a, d), (Complex::new(b_re[o], b_im[o]), d.conj()))
                         } else {
-                            let ((a, a_neg), (d, d_neg)) = (cis_pm(ya[o]), cis_pm(yd[o]));
+                            let ((a, a_neg), (d, d_neg)) = (cis_pm(ya[o]), cis_pm(dk * ys[o]));
                             ((c32(a * q[m]), c32(d)), (c32(a_neg * q[mm]), c32(d_neg)))
                         };
                     }
@@ -718,7 +731,7 @@ impl Columns {
                         ez[m] = if ok_a[o] & ok_d[o] {
                             (a, d)
                         } else {
-                            (c32(cis(ya[o]) * q[m]), c32(cis(yd[o])))
+                            (c32(cis(ya[o]) * q[m]), c32(cis(dk * ys[o])))
                         };
                     }
                 }
@@ -728,11 +741,14 @@ impl Columns {
                 (e0_re[o], e0_im[o], es_re[o], es_im[o]) = (a.re, a.im, d.re, d.im);
             }
         }
+        // In storage order, block by block: `k_n cos(th)` once per frequency.
+        let kn_ct: Vec<f64> = (0..nf).map(|n| wf.k(n) * ct).collect();
         let mut g = vec![0f32; nf * nm_pad];
-        for n in 0..nf {
-            let kn = wf.k(n);
-            for (m, &cm) in cos_mu1.iter().enumerate() {
-                g[((m / M_LANES) * nf + n) * M_LANES + m % M_LANES] = (kn * ct * cm) as f32;
+        for (cm, blk) in cos_mu1.chunks(M_LANES).zip(g.chunks_exact_mut(nf * M_LANES)) {
+            for (&knc, lanes) in kn_ct.iter().zip(blk.chunks_exact_mut(M_LANES)) {
+                for (v, &c) in lanes.iter_mut().zip(cm) {
+                    *v = (knc * c) as f32;
+                }
             }
         }
         Self {
@@ -740,8 +756,10 @@ impl Columns {
             n_slow: nm,
             order,
             col_start,
-            r0,
-            r_step,
+            r0_re,
+            r0_im,
+            rs_re,
+            rs_im,
             b,
             e0_re,
             e0_im,
@@ -885,13 +903,19 @@ impl Columns {
         let mut si = [[0f32; J]; G];
         let mut bl = [[0f32; J]; G];
         for g in 0..G {
-            let first = k0 + g * L + l0;
-            for (l, k) in (first..(first + J).min(hi)).enumerate() {
-                let wi = w.get(self.order[k] as usize).copied().unwrap_or(zero);
-                let t = wi * self.r0[k];
+            // The group's lanes as slices of one length: one bounds check per plane.
+            let first = (k0 + g * L + l0).min(hi);
+            let ks = first..(first + J).min(hi);
+            let order = &self.order[ks.clone()];
+            let (r_re, r_im) = (&self.r0_re[ks.clone()], &self.r0_im[ks.clone()]);
+            let (s_re, s_im) = (&self.rs_re[ks.clone()], &self.rs_im[ks.clone()]);
+            let b = &self.b[ks];
+            for l in 0..order.len().min(J) {
+                let wi = w.get(order[l] as usize).copied().unwrap_or(zero);
+                let t = wi * Complex::new(r_re[l], r_im[l]);
                 (tr[g][l], ti[g][l]) = (t.re, t.im);
-                (sr[g][l], si[g][l]) = (self.r_step[k].re, self.r_step[k].im);
-                bl[g][l] = self.b[k];
+                (sr[g][l], si[g][l]) = (s_re[l], s_im[l]);
+                bl[g][l] = b[l];
             }
         }
         for acc in lanes.iter_mut() {
