@@ -373,8 +373,7 @@ impl PreparedLook {
     /// Forms the image of one speckle look's synthesized history: corrected by
     /// `correction` (a joint estimate) when given, else autofocused on its own when
     /// the parameters ask for it.
-    fn form(&self, s: &[Complex32], correction: Option<&[f64]>) -> Vec<Complex64> {
-        let mut ph = to_history(s, &self.grid);
+    fn form(&self, mut ph: PhaseHistory, correction: Option<&[f64]>) -> Vec<Complex64> {
         if let Some(c) = correction {
             pga::apply_correction(&mut ph, c);
         } else if let Some(opts) = self.autofocus.pga_options() {
@@ -389,13 +388,20 @@ impl PreparedLook {
     /// The synthesized phase history of speckle look `look` of seed `seed` (unit
     /// weights when `speckle` is false), QPE applied, before any autofocus.
     pub fn history(&self, seed: u64, look: u64, speckle: bool) -> PhaseHistory {
-        let mut w = vec![Complex::new(1.0f32, 0.0); self.sep.n_scat()];
+        let w = self.weights(seed, look, speckle);
+        self.sep.history(&w, &mut Vec::new(), &mut Vec::new(), &self.grid)
+    }
+
+    /// The scatterer weights of speckle look `look` of seed `seed` (unit weights when
+    /// `speckle` is false).
+    fn weights(&self, seed: u64, look: u64, speckle: bool) -> Vec<Complex32> {
+        let mut w = Vec::new();
         if speckle {
-            speckle::fill_cn01(&mut speckle::look_rng(seed, look), &mut w);
+            speckle::push_cn01(&mut speckle::look_rng(seed, look), self.sep.n_scat(), &mut w);
+        } else {
+            w.resize(self.sep.n_scat(), Complex::new(1.0f32, 0.0));
         }
-        let mut s = vec![Complex::new(0.0f32, 0.0); self.grid.rows * self.grid.cols];
-        self.sep.synth_into(&w, &mut Vec::new(), &mut s);
-        to_history(&s, &self.grid)
+        w
     }
 
     /// The joint autofocus correction of an image of `sa` looks of `seed`
@@ -430,45 +436,47 @@ impl PreparedLook {
     /// `speckle` is false), row-major. Autofocus, joint modes included, uses this one
     /// look's history only.
     pub fn complex_look(&self, seed: u64, look: u64, speckle: bool) -> Vec<Complex64> {
-        let mut w = vec![Complex::new(1.0f32, 0.0); self.sep.n_scat()];
-        if speckle {
-            speckle::fill_cn01(&mut speckle::look_rng(seed, look), &mut w);
-        }
-        let mut s = vec![Complex::new(0.0f32, 0.0); self.grid.rows * self.grid.cols];
-        self.sep.synth_into(&w, &mut Vec::new(), &mut s);
-        self.form(&s, None)
+        self.form(self.history(seed, look, speckle), None)
     }
 
     /// The SAL amplitude image: `sqrt` of the mean intensity of `sa` speckle looks
     /// (streams `0..sa` of `seed`). Looks run in parallel in fixed chunks and are
     /// summed in look order: the same bits whatever the thread count. A joint
     /// autofocus estimates its correction first ([`PreparedLook::joint_correction`]).
+    ///
+    /// A chunk's sum starts as its first look's intensities and the total as the first
+    /// chunk's sum, not as zeros: `0.0 + x` is `x` for every intensity (a sum of
+    /// squares is never `-0.0`; a NaN passes through), so the bits are those of
+    /// summing from zero, without the zeroed buffers.
     pub fn image(&self, sa: usize, seed: u64) -> Image {
         let sa = sa.max(1);
         let correction = self.joint_correction(sa, seed);
-        let npix = self.grid.rows * self.grid.cols;
         let chunks = sa.div_ceil(LOOKS_PER_CHUNK);
         let parts: Vec<Vec<f64>> = (0..chunks)
             .into_par_iter()
             .map(|ch| {
-                let mut acc = vec![0.0f64; npix];
-                let mut w = vec![Complex::new(0.0f32, 0.0); self.sep.n_scat()];
-                let mut s = vec![Complex::new(0.0f32, 0.0); npix];
-                let mut scratch = Vec::new();
-                for k in ch * LOOKS_PER_CHUNK..((ch + 1) * LOOKS_PER_CHUNK).min(sa) {
-                    speckle::fill_cn01(&mut speckle::look_rng(seed, k as u64), &mut w);
-                    self.sep.synth_into(&w, &mut scratch, &mut s);
-                    let img = self.form(&s, correction.as_deref());
-                    for (a, z) in acc.iter_mut().zip(&img) {
-                        *a += z.norm_sqr();
+                let mut acc: Vec<f64> = Vec::new();
+                let (mut w, mut s, mut scratch) = (Vec::new(), Vec::new(), Vec::new());
+                let first = ch * LOOKS_PER_CHUNK;
+                for k in first..(first + LOOKS_PER_CHUNK).min(sa) {
+                    speckle::push_cn01(&mut speckle::look_rng(seed, k as u64), self.sep.n_scat(), &mut w);
+                    let ph = self.sep.history(&w, &mut scratch, &mut s, &self.grid);
+                    let img = self.form(ph, correction.as_deref());
+                    if k == first {
+                        acc = img.iter().map(|z| z.norm_sqr()).collect();
+                    } else {
+                        for (a, z) in acc.iter_mut().zip(&img) {
+                            *a += z.norm_sqr();
+                        }
                     }
                 }
                 acc
             })
             .collect();
-        let mut total = vec![0.0f64; npix];
-        for part in &parts {
-            for (t, x) in total.iter_mut().zip(part) {
+        let mut parts = parts.into_iter();
+        let mut total = parts.next().unwrap_or_default();
+        for part in parts {
+            for (t, x) in total.iter_mut().zip(&part) {
                 *t += x;
             }
         }
@@ -496,19 +504,27 @@ impl Synth {
         }
     }
 
-    fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
+    /// The phase history of weights `w` (`f32` sums widened to `f64`); `scratch`
+    /// and, for the separable product, `s` are reused between calls.
+    fn history(
+        &self,
+        w: &[Complex32],
+        scratch: &mut Vec<f32>,
+        s: &mut Vec<Complex32>,
+        grid: &ImageGrid,
+    ) -> PhaseHistory {
         match self {
-            Synth::Separable(s) => s.synth_into(w, scratch, out),
-            Synth::Columns(c) => c.synth_into(w, scratch, out),
+            Synth::Separable(sep) => {
+                s.resize(grid.rows * grid.cols, Complex::new(0.0, 0.0));
+                sep.synth_into(w, scratch, s);
+                PhaseHistory {
+                    n_freq: grid.rows,
+                    n_slow: grid.cols,
+                    data: s.iter().map(|c| Complex::new(c.re as f64, c.im as f64)).collect(),
+                }
+            }
+            Synth::Columns(c) => c.synth_history(w, scratch),
         }
-    }
-}
-
-fn to_history(s: &[Complex32], grid: &ImageGrid) -> PhaseHistory {
-    PhaseHistory {
-        n_freq: grid.rows,
-        n_slow: grid.cols,
-        data: s.iter().map(|c| Complex::new(c.re as f64, c.im as f64)).collect(),
     }
 }
 

@@ -122,50 +122,52 @@ impl Pfa {
     pub fn form(&self, ph: &PhaseHistory) -> Vec<Complex64> {
         let (nf, nm, pf, pm) = (self.n_freq, self.n_slow, self.p_f, self.p_m);
         let zero = Complex::new(0.0, 0.0);
-        let mut img = vec![zero; pf * pm];
         if ph.n_freq != nf || ph.n_slow != nm || ph.data.len() != nf * nm {
-            return img;
+            return vec![zero; pf * pm];
         }
         let (nc, mc) = ((nf - 1) / 2, (nm - 1) / 2);
         let (pc, qc) = ((pf - 1) / 2, (pm - 1) / 2);
         let norm = 1.0 / (nf * nm) as f64;
+        // Every buffer below is built in order by appending, never zeroed and then
+        // overwritten: the transposes gather instead of scattering.
+        //
         // Slow time first: row n of S -> row[(m - mc) mod P_m] -> FFT -> out[(q - qc) mod P_m].
         // Rows are rotated by slice copies and transformed in one batched call (rustfft
         // runs the same algorithm on each `P_m` chunk, so the bits are those of one call
         // per row).
-        let mut tmp = vec![zero; nf * pm];
+        let mut tmp = Vec::with_capacity(nf * pm);
+        for src in ph.data.chunks_exact(nm) {
+            let (before, after) = src.split_at(mc);
+            tmp.extend(after.iter().map(|&x| x * norm));
+            tmp.extend(std::iter::repeat_n(zero, pm - nm));
+            tmp.extend(before.iter().map(|&x| x * norm));
+        }
         let mut scratch = vec![
             zero;
             self.fwd_m
                 .get_inplace_scratch_len()
                 .max(self.inv_f.get_inplace_scratch_len())
         ];
-        for (row, src) in tmp.chunks_exact_mut(pm).zip(ph.data.chunks_exact(nm)) {
-            let (before, after) = src.split_at(mc);
-            for (d, &x) in row.iter_mut().zip(after) {
-                *d = x * norm;
-            }
-            for (d, &x) in row[pm - mc..].iter_mut().zip(before) {
-                *d = x * norm;
-            }
-        }
         self.fwd_m.process_with_scratch(&mut tmp, &mut scratch);
-        // Then frequency, per output column: column q of the rotated rows, placed at
-        // (n - nc) mod P_f.
-        let q_at: Vec<usize> = (0..pm).map(|q| ((q + qc) % pm) * pf).collect();
-        let p_at: Vec<usize> = (0..pf).map(|p| ((p + pc) % pf) * pm).collect();
-        let mut cols = vec![zero; pm * pf];
-        for (n, row) in tmp.chunks_exact(pm).enumerate() {
-            let p = (n + pf - nc) % pf;
-            for (&o, &x) in q_at.iter().zip(row) {
-                cols[o + p] = x;
-            }
+        // Then frequency, per output column: column c holds column (c - qc) mod P_m of
+        // the rotated rows, sample p row (p + nc) mod P_f (zero past the last row).
+        let row_at: Vec<Option<usize>> = (0..pf)
+            .map(|p| {
+                let n = (p + nc) % pf;
+                (n < nf).then_some(n * pm)
+            })
+            .collect();
+        let mut cols = Vec::with_capacity(pm * pf);
+        for c in 0..pm {
+            let q = (c + pm - qc) % pm;
+            cols.extend(row_at.iter().map(|o| o.map_or(zero, |o| tmp[o + q])));
         }
         self.inv_f.process_with_scratch(&mut cols, &mut scratch);
-        for (q, col) in cols.chunks_exact(pf).enumerate() {
-            for (&o, &x) in p_at.iter().zip(col) {
-                img[o + q] = x;
-            }
+        // Image row r is sample (r - pc) mod P_f of every column, columns in order.
+        let mut img = Vec::with_capacity(pf * pm);
+        for r in 0..pf {
+            let p = (r + pf - pc) % pf;
+            img.extend(cols.chunks_exact(pf).map(|col| col[p]));
         }
         img
     }

@@ -782,12 +782,49 @@ impl Columns {
     /// The phase history for per-scatterer complex weights `w` (indexed like the
     /// scatterers given to [`Columns::new`]; missing weights count as 0), written into
     /// `out` (`n_freq * n_slow`, row-major). `scratch` is reused between calls.
+    pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
+        let (nf, nm) = (self.n_freq, self.n_slow);
+        let (s_re, s_im) = self.sums(w, scratch);
+        for (n, row) in out.chunks_exact_mut(nm).enumerate().take(nf) {
+            for (m, o) in row.iter_mut().enumerate() {
+                let (k, j) = ((m / M_LANES) * nf + n, m % M_LANES);
+                *o = Complex::new(s_re[k][j], s_im[k][j]);
+            }
+        }
+    }
+
+    /// The same history as [`Columns::synth_into`], widened to `f64` straight from the
+    /// sums (the values `f32` to `f64` of its samples, bit for bit): image formation
+    /// reads `f64`, and this spares it a zeroed `f32` buffer and a second pass.
+    pub fn synth_history(&self, w: &[Complex32], scratch: &mut Vec<f32>) -> PhaseHistory {
+        let (nf, nm) = (self.n_freq, self.n_slow);
+        let (s_re, s_im) = self.sums(w, scratch);
+        let mut data = Vec::with_capacity(nf * nm);
+        for n in 0..nf {
+            // Row n is block n of every run of `n_freq` blocks, the last one partial.
+            for (mq, m0) in (0..nm).step_by(M_LANES).enumerate() {
+                let k = mq * nf + n;
+                let len = (nm - m0).min(M_LANES);
+                let (re, im) = (&s_re[k][..len], &s_im[k][..len]);
+                data.extend(re.iter().zip(im).map(|(&r, &i)| Complex::new(r as f64, i as f64)));
+            }
+        }
+        PhaseHistory {
+            n_freq: nf,
+            n_slow: nm,
+            data,
+        }
+    }
+
+    /// The history's samples `S(n, m)` in `scratch` (resized as needed), in blocks of
+    /// [`M_LANES`] (`L`) slow-time samples, `[(m / L) * n_freq + n][m % L]`, real and
+    /// imaginary planes.
     ///
     /// Every sum is formed in the same order as one column at a time, one group of
     /// `COL_LANES` (8) scatterers at a time would: per lane, groups in order; per sample
     /// of `S`, columns in order. Two groups and two columns go through the loops
     /// together only so that the accumulators are loaded and stored once for both.
-    pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
+    fn sums<'a>(&self, w: &[Complex32], scratch: &'a mut Vec<f32>) -> (&'a [[f32; M_LANES]], &'a [[f32; M_LANES]]) {
         let (nf, nm) = (self.n_freq, self.n_slow);
         let nm_pad = nm.div_ceil(M_LANES) * M_LANES;
         scratch.clear();
@@ -808,13 +845,7 @@ impl Columns {
         } else {
             self.sum_columns::<4>(w, lanes, &mut uv, s_re, s_im);
         }
-        // S is held in blocks of M_LANES (L) slow-time samples, `[(m / L) * n_freq + n][m % L]`.
-        for (n, row) in out.chunks_exact_mut(nm).enumerate().take(nf) {
-            for (m, o) in row.iter_mut().enumerate() {
-                let (k, j) = ((m / M_LANES) * nf + n, m % M_LANES);
-                *o = Complex::new(s_re[k][j], s_im[k][j]);
-            }
-        }
+        (s_re, s_im)
     }
 
     /// Every column's sums ([`Columns::column_sums`], `J` lanes at a time) added into
@@ -999,13 +1030,7 @@ impl Columns {
     /// The phase history with unit weights (no speckle).
     pub fn synth_unit(&self) -> PhaseHistory {
         let w = vec![Complex::new(1.0f32, 0.0); self.n_scat()];
-        let mut out = vec![Complex::new(0.0f32, 0.0); self.n_freq * self.n_slow];
-        self.synth_into(&w, &mut Vec::new(), &mut out);
-        PhaseHistory {
-            n_freq: self.n_freq,
-            n_slow: self.n_slow,
-            data: out.iter().map(|c| Complex::new(c.re as f64, c.im as f64)).collect(),
-        }
+        self.synth_history(&w, &mut Vec::new())
     }
 }
 
@@ -1235,6 +1260,16 @@ mod tests {
             cols.synth_into(&w, &mut Vec::new(), &mut got);
             let bits = |v: &[Complex32]| v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want), "{nf} x {nm}, {n_cols} columns");
+            // The f64 history is the same samples widened (narrowing undoes widening
+            // exactly, so equal bits after it are equal values before).
+            let wide = cols.synth_history(&w, &mut Vec::new());
+            assert_eq!((wide.n_freq, wide.n_slow), (nf, nm));
+            let narrowed: Vec<Complex32> = wide
+                .data
+                .iter()
+                .map(|z| Complex::new(z.re as f32, z.im as f32))
+                .collect();
+            assert_eq!(bits(&narrowed), bits(&got), "{nf} x {nm}, {n_cols} columns, f64");
         }
     }
 

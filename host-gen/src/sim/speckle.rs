@@ -33,23 +33,78 @@ pub fn fill_cn01(rng: &mut ChaCha8Rng, out: &mut [Complex32]) {
     );
 }
 
+/// [`fill_cn01`] of `n` samples into `out`, cleared first: the same samples (the
+/// same draws, in the same blocks), appended, so a caller needs no zeroed buffer to
+/// overwrite.
+pub fn push_cn01(rng: &mut ChaCha8Rng, n: usize, out: &mut Vec<Complex32>) {
+    out.clear();
+    out.reserve(n);
+    crate::wide::wide(
+        #[inline(always)]
+        || {
+            let mut block = Block::default();
+            for start in (0..n).step_by(BLOCK) {
+                let len = (n - start).min(BLOCK);
+                block.draw(rng, len);
+                out.extend((0..len).map(|i| block.sample(i)));
+            }
+        },
+    );
+}
+
 /// [`fill_cn01`]'s work, inlined into its wide dispatch ([`crate::wide`]).
 #[inline(always)]
 fn fill_cn01_body(rng: &mut ChaCha8Rng, out: &mut [Complex32]) {
-    const N: usize = 64;
-    for chunk in out.chunks_mut(N) {
-        let mut x = [0u64; N];
-        for v in &mut x[..chunk.len()] {
+    let mut block = Block::default();
+    for chunk in out.chunks_mut(BLOCK) {
+        block.draw(rng, chunk.len());
+        for (i, a) in chunk.iter_mut().enumerate() {
+            *a = block.sample(i);
+        }
+    }
+}
+
+/// Draws per block of [`fill_cn01`] and [`push_cn01`].
+const BLOCK: usize = 64;
+
+/// One block of draws and their branch-free samples ([`cn01_lanes`]).
+struct Block {
+    x: [u64; BLOCK],
+    re: [f32; BLOCK],
+    im: [f32; BLOCK],
+    ok: [bool; BLOCK],
+}
+
+impl Default for Block {
+    fn default() -> Self {
+        Self {
+            x: [0; BLOCK],
+            re: [0.0; BLOCK],
+            im: [0.0; BLOCK],
+            ok: [false; BLOCK],
+        }
+    }
+}
+
+impl Block {
+    /// The next `len` (at most [`BLOCK`]) draws of `rng` and their samples; entries
+    /// past `len` are left from an earlier block and never read.
+    #[inline(always)]
+    fn draw(&mut self, rng: &mut ChaCha8Rng, len: usize) {
+        for v in &mut self.x[..len] {
             *v = rng.next_u64();
         }
-        let (mut re, mut im, mut ok) = ([0f32; N], [0f32; N], [false; N]);
-        cn01_lanes(&x, &mut re, &mut im, &mut ok);
-        for (i, a) in chunk.iter_mut().enumerate() {
-            *a = if ok[i] {
-                Complex::new(re[i], im[i])
-            } else {
-                cn01_of(x[i])
-            };
+        cn01_lanes(&self.x, &mut self.re, &mut self.im, &mut self.ok);
+    }
+
+    /// Sample `i`: the branch-free value where it is vouched for, else [`cn01_of`]
+    /// itself.
+    #[inline(always)]
+    fn sample(&self, i: usize) -> Complex32 {
+        if self.ok[i] {
+            Complex::new(self.re[i], self.im[i])
+        } else {
+            cn01_of(self.x[i])
         }
     }
 }
