@@ -534,11 +534,12 @@ const COL_LANES: usize = 8;
 /// sort: linear in the scatterers, where the sort was the largest part of a look's
 /// preparation.
 fn group_by_key(keys: &[i64]) -> (Vec<u32>, Vec<usize>) {
-    // Open addressing on a power-of-two table kept at most half full.
+    // Open addressing on a power-of-two table kept at most half full; a slot holds its
+    // key beside the key's id (`EMPTY`: free), so a probe reads one place.
     const EMPTY: u32 = u32::MAX;
-    let mut slots: Vec<u32> = vec![EMPTY; 256];
+    let mut slots: Vec<(i64, u32)> = vec![(0, EMPTY); 256];
+    let mut mask = slots.len() - 1;
     let mut distinct: Vec<i64> = Vec::new();
-    let mut col_of: Vec<u32> = Vec::with_capacity(keys.len());
     // Keys of a ray grid's columns step by one spacing: a multiplicative hash alone
     // sent 60 of them at some spacings (0.07 m) into 16 slots, and the probing into
     // long, unpredictable chains. A full 64-bit mix (MurmurHash3's finaliser) first.
@@ -551,34 +552,38 @@ fn group_by_key(keys: &[i64]) -> (Vec<u32>, Vec<usize>) {
         h ^= h >> 33;
         h as usize & mask
     };
-    for &key in keys {
-        if 2 * (distinct.len() + 1) > slots.len() {
-            let mask = 2 * slots.len() - 1;
-            slots = vec![EMPTY; mask + 1];
-            for (id, &k) in distinct.iter().enumerate() {
-                let mut s = slot(k, mask);
-                while slots[s] != EMPTY {
-                    s = (s + 1) & mask;
+    // The id of each key (ids in order of first appearance); the table grows after an
+    // insertion that leaves it more than half full, so a key already present (nearly
+    // every one) costs its probe only.
+    let mut col_of: Vec<u32> = keys
+        .iter()
+        .map(|&key| {
+            let mut s = slot(key, mask);
+            while slots[s].1 != EMPTY {
+                if slots[s].0 == key {
+                    return slots[s].1;
                 }
-                slots[s] = id as u32;
+                s = (s + 1) & mask;
             }
-        }
-        let mask = slots.len() - 1;
-        let mut s = slot(key, mask);
-        let id = loop {
-            match slots[s] {
-                EMPTY => {
-                    slots[s] = distinct.len() as u32;
-                    distinct.push(key);
-                    break distinct.len() as u32 - 1;
+            let id = distinct.len() as u32;
+            slots[s] = (key, id);
+            distinct.push(key);
+            if 2 * distinct.len() > slots.len() {
+                mask = 2 * slots.len() - 1;
+                slots = vec![(0, EMPTY); mask + 1];
+                for (id, &k) in distinct.iter().enumerate() {
+                    let mut s = slot(k, mask);
+                    while slots[s].1 != EMPTY {
+                        s = (s + 1) & mask;
+                    }
+                    slots[s] = (k, id as u32);
                 }
-                id if distinct[id as usize] == key => break id,
-                _ => s = (s + 1) & mask,
             }
-        };
-        col_of.push(id);
-    }
-    // Rank of each distinct key, then the start of each column and a stable scatter.
+            id
+        })
+        .collect();
+    // Rank of each distinct key, then each scatterer's column, the start of each
+    // column and a stable scatter.
     let mut by_key: Vec<u32> = (0..distinct.len() as u32).collect();
     by_key.sort_unstable_by_key(|&id| distinct[id as usize]);
     let mut rank = vec![0u32; distinct.len()];
@@ -586,18 +591,19 @@ fn group_by_key(keys: &[i64]) -> (Vec<u32>, Vec<usize>) {
         rank[id as usize] = r as u32;
     }
     let mut col_start = vec![0usize; distinct.len() + 1];
-    for &id in &col_of {
-        col_start[rank[id as usize] as usize + 1] += 1;
+    for c in &mut col_of {
+        *c = rank[*c as usize];
+        col_start[*c as usize + 1] += 1;
     }
     for c in 0..distinct.len() {
         col_start[c + 1] += col_start[c];
     }
     let mut next = col_start.clone();
     let mut order = vec![0u32; keys.len()];
-    for (i, &id) in col_of.iter().enumerate() {
-        let c = rank[id as usize] as usize;
-        order[next[c]] = i as u32;
-        next[c] += 1;
+    for (i, &c) in col_of.iter().enumerate() {
+        let at = &mut next[c as usize];
+        order[*at] = i as u32;
+        *at += 1;
     }
     (order, col_start)
 }
@@ -643,14 +649,27 @@ impl Columns {
         let ((mut r0_re, mut r0_im, mut ok0), (mut rs_re, mut rs_im, mut ok_s)) = (planes(), planes());
         scaled_lanes::<false>(k_first, &x, &a, &mut r0_re, &mut r0_im, &mut ok0);
         scaled_lanes::<true>(dk, &x, &[], &mut rs_re, &mut rs_im, &mut ok_s);
-        for k in (0..n_scat).filter(|&k| !(ok0[k] & ok_s[k])) {
-            if !ok0[k] {
-                let z = c32(cis(k_first * x[k]) * a[k]);
-                (r0_re[k], r0_im[k]) = (z.re, z.im);
+        // Nearly every value is vouched for: blocks of 32 are checked without a branch
+        // per value, and only a block with a miss is gone through.
+        const SCAN: usize = 32;
+        for k0 in (0..n_scat).step_by(SCAN) {
+            let k1 = (k0 + SCAN).min(n_scat);
+            let vouched = ok0[k0..k1]
+                .iter()
+                .zip(&ok_s[k0..k1])
+                .fold(true, |all, (&p, &q)| all & p & q);
+            if vouched {
+                continue;
             }
-            if !ok_s[k] {
-                let z = c32(cis(dk * x[k]));
-                (rs_re[k], rs_im[k]) = (z.re, z.im);
+            for k in k0..k1 {
+                if !ok0[k] {
+                    let z = c32(cis(k_first * x[k]) * a[k]);
+                    (r0_re[k], r0_im[k]) = (z.re, z.im);
+                }
+                if !ok_s[k] {
+                    let z = c32(cis(dk * x[k]));
+                    (rs_re[k], rs_im[k]) = (z.re, z.im);
+                }
             }
         }
         let ct = wf.el.cos();
@@ -712,33 +731,39 @@ impl Columns {
         );
         let (mut d_re, mut d_im, mut ok_d) = (zeros(), zeros(), vec![false; n_own]);
         scaled_lanes::<true>(dk, &ys, &[], &mut d_re, &mut d_im, &mut ok_d);
-        let zero = Complex::new(0.0, 0.0);
-        let mut ez = vec![(zero, zero); nm];
-        for ci in 0..col_c.len() {
+        // Straight into each column's rows of the four planes (every sample is written
+        // once: its own or its mirror's).
+        let rows = e0_re
+            .chunks_exact_mut(nm_pad)
+            .zip(e0_im.chunks_exact_mut(nm_pad))
+            .zip(es_re.chunks_exact_mut(nm_pad).zip(es_im.chunks_exact_mut(nm_pad)));
+        for (ci, ((r_e0, i_e0), (r_es, i_es))) in rows.enumerate() {
+            let mut put = |m: usize, (a, d): (Complex32, Complex32)| {
+                (r_e0[m], i_e0[m], r_es[m], i_es[m]) = (a.re, a.im, d.re, d.im);
+            };
             for (k, &m) in own.iter().enumerate() {
                 let o = ci * own.len() + k;
                 let (a, d) = (Complex::new(a_re[o], a_im[o]), Complex::new(d_re[o], d_im[o]));
                 match partner[m] {
                     Some(mm) => {
-                        (ez[m], ez[mm]) = if ok_a[o] & ok_b[o] & ok_d[o] {
+                        let (own_m, mirror) = if ok_a[o] & ok_b[o] & ok_d[o] {
                             ((a, d), (Complex::new(b_re[o], b_im[o]), d.conj()))
                         } else {
                             let ((a, a_neg), (d, d_neg)) = (cis_pm(ya[o]), cis_pm(dk * ys[o]));
                             ((c32(a * q[m]), c32(d)), (c32(a_neg * q[mm]), c32(d_neg)))
                         };
+                        put(m, own_m);
+                        put(mm, mirror);
                     }
-                    None => {
-                        ez[m] = if ok_a[o] & ok_d[o] {
+                    None => put(
+                        m,
+                        if ok_a[o] & ok_d[o] {
                             (a, d)
                         } else {
                             (c32(cis(ya[o]) * q[m]), c32(cis(dk * ys[o])))
-                        };
-                    }
+                        },
+                    ),
                 }
-            }
-            for (m, &(a, d)) in ez.iter().enumerate() {
-                let o = ci * nm_pad + m;
-                (e0_re[o], e0_im[o], es_re[o], es_im[o]) = (a.re, a.im, d.re, d.im);
             }
         }
         // In storage order, block by block: `k_n cos(th)` once per frequency.
