@@ -8,7 +8,7 @@
 //! Exp(1), so every pixel of a single look has exponential intensity (contrast 1)
 //! however few scatterers share a cell.
 
-use rand::{RngCore, SeedableRng};
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rustfft::num_complex::{Complex, Complex32};
 
@@ -89,11 +89,14 @@ impl Default for Block {
 impl Block {
     /// The next `len` (at most [`BLOCK`]) draws of `rng` and their samples; entries
     /// past `len` are left from an earlier block and never read.
+    ///
+    /// The draws are taken as bytes (`Rng::fill`, the stream's 32-bit words in order,
+    /// little-endian), without a call per draw: the same values as `len` calls of
+    /// `next_u64`, which also reads the next two words, the first as the low half
+    /// (across a refill of the buffer too).
     #[inline(always)]
     fn draw(&mut self, rng: &mut ChaCha8Rng, len: usize) {
-        for v in &mut self.x[..len] {
-            *v = rng.next_u64();
-        }
+        rng.fill(&mut self.x[..len]);
         cn01_lanes(&self.x, &mut self.re, &mut self.im, &mut self.ok);
     }
 
@@ -158,6 +161,7 @@ pub fn derive_seed(base: u64, index: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::RngCore;
 
     #[test]
     fn cn01_moments() {
@@ -202,6 +206,22 @@ mod tests {
                 "draw {i}"
             );
         }
+        // `push_cn01` gives the same samples; draws taken as bytes are `next_u64`'s,
+        // from an odd 32-bit word too (a pair then straddles a refill).
+        for n in [0, 1, 63, 64, 65, 1000] {
+            let mut want = vec![Complex::new(0.0f32, 0.0); n];
+            fill_cn01(&mut look_rng(3, 9), &mut want);
+            let mut got = vec![Complex::new(9.0f32, 9.0); 7];
+            push_cn01(&mut look_rng(3, 9), n, &mut got);
+            let bits = |v: &[Complex32]| v.iter().map(|a| (a.re.to_bits(), a.im.to_bits())).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{n} samples");
+        }
+        let (mut a, mut b) = (look_rng(2, 1), look_rng(2, 1));
+        a.next_u32();
+        b.next_u32();
+        let mut x = vec![0u64; 300];
+        a.fill(&mut x[..]);
+        assert!(x.iter().all(|&x| x == b.next_u64()));
         let edges = [0u64, 1 << 30, 1 << 31, 3 << 30, 0xffff_ffff];
         let xs: Vec<u64> = [0u64, 1, 0xffff_fffe, 0xffff_ffff]
             .iter()
