@@ -153,19 +153,23 @@ fn near_tol(t1: f64, t2: f64, w: f64) -> f64 {
     2.0 * SIN_COS_NEAR_REL * (t1.abs() + t2.abs()) + 2.0 * SIN_COS_NEAR_TINY * w
 }
 
-/// `c32(cis(x[i]) * amp[i])` into `re[i]`, `im[i]` for every `i` (as far as the
-/// shortest slice goes) from [`sin_cos_near`], with `ok[i]` whether [`f32_within`]
-/// vouches that both are the library's bits. No branch: two (SSE2) or four (AVX2)
-/// lanes to a register ([`crate::wide`]).
-fn scaled_lanes(x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
+/// `c32(cis(k x[i]) * amp[i])` (`amp[i]` taken as 1 with `UNIT`, `amp` then unread)
+/// into `re[i]`, `im[i]` for every `i` (as far as the shortest slice goes) from
+/// [`sin_cos_near`], with `ok[i]` whether [`f32_within`] vouches that both are the
+/// library's bits. The phase `k x[i]` is formed here, so that callers keep one slice of
+/// `x` for several wavenumbers. No branch: two (SSE2) or four (AVX2) lanes to a
+/// register ([`crate::wide`]).
+fn scaled_lanes<const UNIT: bool>(k: f64, x: &[f64], amp: &[f64], re: &mut [f32], im: &mut [f32], ok: &mut [bool]) {
     wide(
         #[inline(always)]
         || {
-            let n = x.len().min(amp.len()).min(re.len()).min(im.len()).min(ok.len());
-            let (x, amp, re, im, ok) = (&x[..n], &amp[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
+            let n = x.len().min(re.len()).min(im.len()).min(ok.len());
+            let n = if UNIT { n } else { n.min(amp.len()) };
+            let amp = if UNIT { &[][..] } else { &amp[..n] };
+            let (x, re, im, ok) = (&x[..n], &mut re[..n], &mut im[..n], &mut ok[..n]);
             for i in 0..n {
-                let (s, c) = sin_cos_near::<true>(x[i]);
-                let a = amp[i];
+                let (s, c) = sin_cos_near::<true>(k * x[i]);
+                let a = if UNIT { 1.0 } else { amp[i] };
                 let (vr, vi) = (c * a, s * a);
                 let (fr, ok_r) = f32_within(vr, near_tol(vr, 0.0, a.abs()));
                 let (fi, ok_i) = f32_within(vi, near_tol(vi, 0.0, a.abs()));
@@ -486,9 +490,12 @@ pub struct Columns {
     order: Vec<u32>,
     /// Scatterers `col_start[c]..col_start[c + 1]` (column order) form column `c`.
     col_start: Vec<usize>,
-    /// `a_i exp(j k_0 x_i)` and the frequency step `exp(j dk x_i)`, column order.
-    r0: Vec<Complex32>,
-    r_step: Vec<Complex32>,
+    /// `a_i exp(j k_0 x_i)` and the frequency step `exp(j dk x_i)`, column order,
+    /// real and imaginary planes (as the preparation's vector passes write them).
+    r0_re: Vec<f32>,
+    r0_im: Vec<f32>,
+    rs_re: Vec<f32>,
+    rs_im: Vec<f32>,
     /// `b_i` in column order.
     b: Vec<f32>,
     /// `E_col(0, m)` and its frequency step, real and imaginary planes,
@@ -527,11 +534,12 @@ const COL_LANES: usize = 8;
 /// sort: linear in the scatterers, where the sort was the largest part of a look's
 /// preparation.
 fn group_by_key(keys: &[i64]) -> (Vec<u32>, Vec<usize>) {
-    // Open addressing on a power-of-two table kept at most half full.
+    // Open addressing on a power-of-two table kept at most half full; a slot holds its
+    // key beside the key's id (`EMPTY`: free), so a probe reads one place.
     const EMPTY: u32 = u32::MAX;
-    let mut slots: Vec<u32> = vec![EMPTY; 256];
+    let mut slots: Vec<(i64, u32)> = vec![(0, EMPTY); 256];
+    let mut mask = slots.len() - 1;
     let mut distinct: Vec<i64> = Vec::new();
-    let mut col_of: Vec<u32> = Vec::with_capacity(keys.len());
     // Keys of a ray grid's columns step by one spacing: a multiplicative hash alone
     // sent 60 of them at some spacings (0.07 m) into 16 slots, and the probing into
     // long, unpredictable chains. A full 64-bit mix (MurmurHash3's finaliser) first.
@@ -544,34 +552,38 @@ fn group_by_key(keys: &[i64]) -> (Vec<u32>, Vec<usize>) {
         h ^= h >> 33;
         h as usize & mask
     };
-    for &key in keys {
-        if 2 * (distinct.len() + 1) > slots.len() {
-            let mask = 2 * slots.len() - 1;
-            slots = vec![EMPTY; mask + 1];
-            for (id, &k) in distinct.iter().enumerate() {
-                let mut s = slot(k, mask);
-                while slots[s] != EMPTY {
-                    s = (s + 1) & mask;
+    // The id of each key (ids in order of first appearance); the table grows after an
+    // insertion that leaves it more than half full, so a key already present (nearly
+    // every one) costs its probe only.
+    let mut col_of: Vec<u32> = keys
+        .iter()
+        .map(|&key| {
+            let mut s = slot(key, mask);
+            while slots[s].1 != EMPTY {
+                if slots[s].0 == key {
+                    return slots[s].1;
                 }
-                slots[s] = id as u32;
+                s = (s + 1) & mask;
             }
-        }
-        let mask = slots.len() - 1;
-        let mut s = slot(key, mask);
-        let id = loop {
-            match slots[s] {
-                EMPTY => {
-                    slots[s] = distinct.len() as u32;
-                    distinct.push(key);
-                    break distinct.len() as u32 - 1;
+            let id = distinct.len() as u32;
+            slots[s] = (key, id);
+            distinct.push(key);
+            if 2 * distinct.len() > slots.len() {
+                mask = 2 * slots.len() - 1;
+                slots = vec![(0, EMPTY); mask + 1];
+                for (id, &k) in distinct.iter().enumerate() {
+                    let mut s = slot(k, mask);
+                    while slots[s].1 != EMPTY {
+                        s = (s + 1) & mask;
+                    }
+                    slots[s] = (k, id as u32);
                 }
-                id if distinct[id as usize] == key => break id,
-                _ => s = (s + 1) & mask,
             }
-        };
-        col_of.push(id);
-    }
-    // Rank of each distinct key, then the start of each column and a stable scatter.
+            id
+        })
+        .collect();
+    // Rank of each distinct key, then each scatterer's column, the start of each
+    // column and a stable scatter.
     let mut by_key: Vec<u32> = (0..distinct.len() as u32).collect();
     by_key.sort_unstable_by_key(|&id| distinct[id as usize]);
     let mut rank = vec![0u32; distinct.len()];
@@ -579,18 +591,19 @@ fn group_by_key(keys: &[i64]) -> (Vec<u32>, Vec<usize>) {
         rank[id as usize] = r as u32;
     }
     let mut col_start = vec![0usize; distinct.len() + 1];
-    for &id in &col_of {
-        col_start[rank[id as usize] as usize + 1] += 1;
+    for c in &mut col_of {
+        *c = rank[*c as usize];
+        col_start[*c as usize + 1] += 1;
     }
     for c in 0..distinct.len() {
         col_start[c + 1] += col_start[c];
     }
     let mut next = col_start.clone();
     let mut order = vec![0u32; keys.len()];
-    for (i, &id) in col_of.iter().enumerate() {
-        let c = rank[id as usize] as usize;
-        order[next[c]] = i as u32;
-        next[c] += 1;
+    for (i, &c) in col_of.iter().enumerate() {
+        let at = &mut next[c as usize];
+        order[*at] = i as u32;
+        *at += 1;
     }
     (order, col_start)
 }
@@ -620,25 +633,44 @@ impl Columns {
         let (k_first, dk) = (wf.k(0), wf.dk());
         let c32 = |z: Complex64| Complex::new(z.re as f32, z.im as f32);
         // Each scatterer's starting factor (times its amplitude) and step, in column
-        // order, in one branch-free pass; the library only where that cannot vouch.
+        // order, in two branch-free passes (one wavenumber each, no interleaving)
+        // straight into the stored planes; the library then replaces the few values
+        // those cannot vouch for.
         let x: Vec<f64> = order.iter().map(|&i| pos[i as usize].dot(s_c)).collect();
-        let phases: Vec<f64> = x.iter().flat_map(|&x| [k_first * x, dk * x]).collect();
-        let scales: Vec<f64> = order.iter().flat_map(|&i| [amp[i as usize], 1.0]).collect();
-        let (mut re, mut im, mut vouched) = (
-            vec![0f32; phases.len()],
-            vec![0f32; phases.len()],
-            vec![false; phases.len()],
-        );
-        scaled_lanes(&phases, &scales, &mut re, &mut im, &mut vouched);
-        let near = |o: usize| vouched[o].then(|| Complex::new(re[o], im[o]));
-        let mut r0 = Vec::with_capacity(n_scat);
-        let mut r_step = Vec::with_capacity(n_scat);
-        let mut b = Vec::with_capacity(n_scat);
-        for (k, (&i, &x)) in order.iter().zip(&x).enumerate() {
-            let (h, a) = (pos[i as usize], amp[i as usize]);
-            r0.push(near(2 * k).unwrap_or_else(|| c32(cis(k_first * x) * a)));
-            r_step.push(near(2 * k + 1).unwrap_or_else(|| c32(cis(dk * x))));
-            b.push((h.x * c_az + h.y * s_az) as f32);
+        let a: Vec<f64> = order.iter().map(|&i| amp[i as usize]).collect();
+        let b: Vec<f32> = order
+            .iter()
+            .map(|&i| {
+                let h = pos[i as usize];
+                (h.x * c_az + h.y * s_az) as f32
+            })
+            .collect();
+        let planes = || (vec![0f32; n_scat], vec![0f32; n_scat], vec![false; n_scat]);
+        let ((mut r0_re, mut r0_im, mut ok0), (mut rs_re, mut rs_im, mut ok_s)) = (planes(), planes());
+        scaled_lanes::<false>(k_first, &x, &a, &mut r0_re, &mut r0_im, &mut ok0);
+        scaled_lanes::<true>(dk, &x, &[], &mut rs_re, &mut rs_im, &mut ok_s);
+        // Nearly every value is vouched for: blocks of 32 are checked without a branch
+        // per value, and only a block with a miss is gone through.
+        const SCAN: usize = 32;
+        for k0 in (0..n_scat).step_by(SCAN) {
+            let k1 = (k0 + SCAN).min(n_scat);
+            let vouched = ok0[k0..k1]
+                .iter()
+                .zip(&ok_s[k0..k1])
+                .fold(true, |all, (&p, &q)| all & p & q);
+            if vouched {
+                continue;
+            }
+            for k in k0..k1 {
+                if !ok0[k] {
+                    let z = c32(cis(k_first * x[k]) * a[k]);
+                    (r0_re[k], r0_im[k]) = (z.re, z.im);
+                }
+                if !ok_s[k] {
+                    let z = c32(cis(dk * x[k]));
+                    (rs_re[k], rs_im[k]) = (z.re, z.im);
+                }
+            }
         }
         let ct = wf.el.cos();
         let sin_mu: Vec<f64> = (0..nm).map(|m| wf.mu(m).sin()).collect();
@@ -674,12 +706,12 @@ impl Columns {
         let one = Complex::new(1.0, 0.0);
         let q_mirror: Vec<Complex64> = (0..nm).map(|m| partner[m].map_or(one, |mm| q[mm])).collect();
         let lane = || Vec::with_capacity(n_own);
-        let (mut ya, mut yd, mut p_re, mut p_im, mut q_re, mut q_im) = (lane(), lane(), lane(), lane(), lane(), lane());
+        let (mut ys, mut ya, mut p_re, mut p_im, mut q_re, mut q_im) = (lane(), lane(), lane(), lane(), lane(), lane());
         for &c in &col_c {
             for &m in &own {
                 let y = ct * c * sin_mu[m];
+                ys.push(y);
                 ya.push(k_first * y);
-                yd.push(dk * y);
                 p_re.push(q[m].re);
                 p_im.push(q[m].im);
                 q_re.push(q_mirror[m].re);
@@ -698,41 +730,50 @@ impl Columns {
             (&mut ok_a, &mut ok_b),
         );
         let (mut d_re, mut d_im, mut ok_d) = (zeros(), zeros(), vec![false; n_own]);
-        scaled_lanes(&yd, &vec![1.0; n_own], &mut d_re, &mut d_im, &mut ok_d);
-        let zero = Complex::new(0.0, 0.0);
-        let mut ez = vec![(zero, zero); nm];
-        for ci in 0..col_c.len() {
+        scaled_lanes::<true>(dk, &ys, &[], &mut d_re, &mut d_im, &mut ok_d);
+        // Straight into each column's rows of the four planes (every sample is written
+        // once: its own or its mirror's).
+        let rows = e0_re
+            .chunks_exact_mut(nm_pad)
+            .zip(e0_im.chunks_exact_mut(nm_pad))
+            .zip(es_re.chunks_exact_mut(nm_pad).zip(es_im.chunks_exact_mut(nm_pad)));
+        for (ci, ((r_e0, i_e0), (r_es, i_es))) in rows.enumerate() {
+            let mut put = |m: usize, (a, d): (Complex32, Complex32)| {
+                (r_e0[m], i_e0[m], r_es[m], i_es[m]) = (a.re, a.im, d.re, d.im);
+            };
             for (k, &m) in own.iter().enumerate() {
                 let o = ci * own.len() + k;
                 let (a, d) = (Complex::new(a_re[o], a_im[o]), Complex::new(d_re[o], d_im[o]));
                 match partner[m] {
                     Some(mm) => {
-                        (ez[m], ez[mm]) = if ok_a[o] & ok_b[o] & ok_d[o] {
+                        let (own_m, mirror) = if ok_a[o] & ok_b[o] & ok_d[o] {
                             ((a, d), (Complex::new(b_re[o], b_im[o]), d.conj()))
                         } else {
-                            let ((a, a_neg), (d, d_neg)) = (cis_pm(ya[o]), cis_pm(yd[o]));
+                            let ((a, a_neg), (d, d_neg)) = (cis_pm(ya[o]), cis_pm(dk * ys[o]));
                             ((c32(a * q[m]), c32(d)), (c32(a_neg * q[mm]), c32(d_neg)))
                         };
+                        put(m, own_m);
+                        put(mm, mirror);
                     }
-                    None => {
-                        ez[m] = if ok_a[o] & ok_d[o] {
+                    None => put(
+                        m,
+                        if ok_a[o] & ok_d[o] {
                             (a, d)
                         } else {
-                            (c32(cis(ya[o]) * q[m]), c32(cis(yd[o])))
-                        };
-                    }
+                            (c32(cis(ya[o]) * q[m]), c32(cis(dk * ys[o])))
+                        },
+                    ),
                 }
             }
-            for (m, &(a, d)) in ez.iter().enumerate() {
-                let o = ci * nm_pad + m;
-                (e0_re[o], e0_im[o], es_re[o], es_im[o]) = (a.re, a.im, d.re, d.im);
-            }
         }
+        // In storage order, block by block: `k_n cos(th)` once per frequency.
+        let kn_ct: Vec<f64> = (0..nf).map(|n| wf.k(n) * ct).collect();
         let mut g = vec![0f32; nf * nm_pad];
-        for n in 0..nf {
-            let kn = wf.k(n);
-            for (m, &cm) in cos_mu1.iter().enumerate() {
-                g[((m / M_LANES) * nf + n) * M_LANES + m % M_LANES] = (kn * ct * cm) as f32;
+        for (cm, blk) in cos_mu1.chunks(M_LANES).zip(g.chunks_exact_mut(nf * M_LANES)) {
+            for (&knc, lanes) in kn_ct.iter().zip(blk.chunks_exact_mut(M_LANES)) {
+                for (v, &c) in lanes.iter_mut().zip(cm) {
+                    *v = (knc * c) as f32;
+                }
             }
         }
         Self {
@@ -740,8 +781,10 @@ impl Columns {
             n_slow: nm,
             order,
             col_start,
-            r0,
-            r_step,
+            r0_re,
+            r0_im,
+            rs_re,
+            rs_im,
             b,
             e0_re,
             e0_im,
@@ -764,12 +807,49 @@ impl Columns {
     /// The phase history for per-scatterer complex weights `w` (indexed like the
     /// scatterers given to [`Columns::new`]; missing weights count as 0), written into
     /// `out` (`n_freq * n_slow`, row-major). `scratch` is reused between calls.
+    pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
+        let (nf, nm) = (self.n_freq, self.n_slow);
+        let (s_re, s_im) = self.sums(w, scratch);
+        for (n, row) in out.chunks_exact_mut(nm).enumerate().take(nf) {
+            for (m, o) in row.iter_mut().enumerate() {
+                let (k, j) = ((m / M_LANES) * nf + n, m % M_LANES);
+                *o = Complex::new(s_re[k][j], s_im[k][j]);
+            }
+        }
+    }
+
+    /// The same history as [`Columns::synth_into`], widened to `f64` straight from the
+    /// sums (the values `f32` to `f64` of its samples, bit for bit): image formation
+    /// reads `f64`, and this spares it a zeroed `f32` buffer and a second pass.
+    pub fn synth_history(&self, w: &[Complex32], scratch: &mut Vec<f32>) -> PhaseHistory {
+        let (nf, nm) = (self.n_freq, self.n_slow);
+        let (s_re, s_im) = self.sums(w, scratch);
+        let mut data = Vec::with_capacity(nf * nm);
+        for n in 0..nf {
+            // Row n is block n of every run of `n_freq` blocks, the last one partial.
+            for (mq, m0) in (0..nm).step_by(M_LANES).enumerate() {
+                let k = mq * nf + n;
+                let len = (nm - m0).min(M_LANES);
+                let (re, im) = (&s_re[k][..len], &s_im[k][..len]);
+                data.extend(re.iter().zip(im).map(|(&r, &i)| Complex::new(r as f64, i as f64)));
+            }
+        }
+        PhaseHistory {
+            n_freq: nf,
+            n_slow: nm,
+            data,
+        }
+    }
+
+    /// The history's samples `S(n, m)` in `scratch` (resized as needed), in blocks of
+    /// [`M_LANES`] (`L`) slow-time samples, `[(m / L) * n_freq + n][m % L]`, real and
+    /// imaginary planes.
     ///
     /// Every sum is formed in the same order as one column at a time, one group of
     /// `COL_LANES` (8) scatterers at a time would: per lane, groups in order; per sample
     /// of `S`, columns in order. Two groups and two columns go through the loops
     /// together only so that the accumulators are loaded and stored once for both.
-    pub fn synth_into(&self, w: &[Complex32], scratch: &mut Vec<f32>, out: &mut [Complex32]) {
+    fn sums<'a>(&self, w: &[Complex32], scratch: &'a mut Vec<f32>) -> (&'a [[f32; M_LANES]], &'a [[f32; M_LANES]]) {
         let (nf, nm) = (self.n_freq, self.n_slow);
         let nm_pad = nm.div_ceil(M_LANES) * M_LANES;
         scratch.clear();
@@ -790,13 +870,7 @@ impl Columns {
         } else {
             self.sum_columns::<4>(w, lanes, &mut uv, s_re, s_im);
         }
-        // S is held in blocks of M_LANES (L) slow-time samples, `[(m / L) * n_freq + n][m % L]`.
-        for (n, row) in out.chunks_exact_mut(nm).enumerate().take(nf) {
-            for (m, o) in row.iter_mut().enumerate() {
-                let (k, j) = ((m / M_LANES) * nf + n, m % M_LANES);
-                *o = Complex::new(s_re[k][j], s_im[k][j]);
-            }
-        }
+        (s_re, s_im)
     }
 
     /// Every column's sums ([`Columns::column_sums`], `J` lanes at a time) added into
@@ -885,13 +959,19 @@ impl Columns {
         let mut si = [[0f32; J]; G];
         let mut bl = [[0f32; J]; G];
         for g in 0..G {
-            let first = k0 + g * L + l0;
-            for (l, k) in (first..(first + J).min(hi)).enumerate() {
-                let wi = w.get(self.order[k] as usize).copied().unwrap_or(zero);
-                let t = wi * self.r0[k];
+            // The group's lanes as slices of one length: one bounds check per plane.
+            let first = (k0 + g * L + l0).min(hi);
+            let ks = first..(first + J).min(hi);
+            let order = &self.order[ks.clone()];
+            let (r_re, r_im) = (&self.r0_re[ks.clone()], &self.r0_im[ks.clone()]);
+            let (s_re, s_im) = (&self.rs_re[ks.clone()], &self.rs_im[ks.clone()]);
+            let b = &self.b[ks];
+            for l in 0..order.len().min(J) {
+                let wi = w.get(order[l] as usize).copied().unwrap_or(zero);
+                let t = wi * Complex::new(r_re[l], r_im[l]);
                 (tr[g][l], ti[g][l]) = (t.re, t.im);
-                (sr[g][l], si[g][l]) = (self.r_step[k].re, self.r_step[k].im);
-                bl[g][l] = self.b[k];
+                (sr[g][l], si[g][l]) = (s_re[l], s_im[l]);
+                bl[g][l] = b[l];
             }
         }
         for acc in lanes.iter_mut() {
@@ -975,13 +1055,7 @@ impl Columns {
     /// The phase history with unit weights (no speckle).
     pub fn synth_unit(&self) -> PhaseHistory {
         let w = vec![Complex::new(1.0f32, 0.0); self.n_scat()];
-        let mut out = vec![Complex::new(0.0f32, 0.0); self.n_freq * self.n_slow];
-        self.synth_into(&w, &mut Vec::new(), &mut out);
-        PhaseHistory {
-            n_freq: self.n_freq,
-            n_slow: self.n_slow,
-            data: out.iter().map(|c| Complex::new(c.re as f64, c.im as f64)).collect(),
-        }
+        self.synth_history(&w, &mut Vec::new())
     }
 }
 
@@ -1211,6 +1285,16 @@ mod tests {
             cols.synth_into(&w, &mut Vec::new(), &mut got);
             let bits = |v: &[Complex32]| v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want), "{nf} x {nm}, {n_cols} columns");
+            // The f64 history is the same samples widened (narrowing undoes widening
+            // exactly, so equal bits after it are equal values before).
+            let wide = cols.synth_history(&w, &mut Vec::new());
+            assert_eq!((wide.n_freq, wide.n_slow), (nf, nm));
+            let narrowed: Vec<Complex32> = wide
+                .data
+                .iter()
+                .map(|z| Complex::new(z.re as f32, z.im as f32))
+                .collect();
+            assert_eq!(bits(&narrowed), bits(&got), "{nf} x {nm}, {n_cols} columns, f64");
         }
     }
 

@@ -8,7 +8,7 @@
 //! Exp(1), so every pixel of a single look has exponential intensity (contrast 1)
 //! however few scatterers share a cell.
 
-use rand::{RngCore, SeedableRng};
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rustfft::num_complex::{Complex, Complex32};
 
@@ -33,23 +33,81 @@ pub fn fill_cn01(rng: &mut ChaCha8Rng, out: &mut [Complex32]) {
     );
 }
 
+/// [`fill_cn01`] of `n` samples into `out`, cleared first: the same samples (the
+/// same draws, in the same blocks), appended, so a caller needs no zeroed buffer to
+/// overwrite.
+pub fn push_cn01(rng: &mut ChaCha8Rng, n: usize, out: &mut Vec<Complex32>) {
+    out.clear();
+    out.reserve(n);
+    crate::wide::wide(
+        #[inline(always)]
+        || {
+            let mut block = Block::default();
+            for start in (0..n).step_by(BLOCK) {
+                let len = (n - start).min(BLOCK);
+                block.draw(rng, len);
+                out.extend((0..len).map(|i| block.sample(i)));
+            }
+        },
+    );
+}
+
 /// [`fill_cn01`]'s work, inlined into its wide dispatch ([`crate::wide`]).
 #[inline(always)]
 fn fill_cn01_body(rng: &mut ChaCha8Rng, out: &mut [Complex32]) {
-    const N: usize = 64;
-    for chunk in out.chunks_mut(N) {
-        let mut x = [0u64; N];
-        for v in &mut x[..chunk.len()] {
-            *v = rng.next_u64();
-        }
-        let (mut re, mut im, mut ok) = ([0f32; N], [0f32; N], [false; N]);
-        cn01_lanes(&x, &mut re, &mut im, &mut ok);
+    let mut block = Block::default();
+    for chunk in out.chunks_mut(BLOCK) {
+        block.draw(rng, chunk.len());
         for (i, a) in chunk.iter_mut().enumerate() {
-            *a = if ok[i] {
-                Complex::new(re[i], im[i])
-            } else {
-                cn01_of(x[i])
-            };
+            *a = block.sample(i);
+        }
+    }
+}
+
+/// Draws per block of [`fill_cn01`] and [`push_cn01`].
+const BLOCK: usize = 64;
+
+/// One block of draws and their branch-free samples ([`cn01_lanes`]).
+struct Block {
+    x: [u64; BLOCK],
+    re: [f32; BLOCK],
+    im: [f32; BLOCK],
+    ok: [bool; BLOCK],
+}
+
+impl Default for Block {
+    fn default() -> Self {
+        Self {
+            x: [0; BLOCK],
+            re: [0.0; BLOCK],
+            im: [0.0; BLOCK],
+            ok: [false; BLOCK],
+        }
+    }
+}
+
+impl Block {
+    /// The next `len` (at most [`BLOCK`]) draws of `rng` and their samples; entries
+    /// past `len` are left from an earlier block and never read.
+    ///
+    /// The draws are taken as bytes (`Rng::fill`, the stream's 32-bit words in order,
+    /// little-endian), without a call per draw: the same values as `len` calls of
+    /// `next_u64`, which also reads the next two words, the first as the low half
+    /// (across a refill of the buffer too).
+    #[inline(always)]
+    fn draw(&mut self, rng: &mut ChaCha8Rng, len: usize) {
+        rng.fill(&mut self.x[..len]);
+        cn01_lanes(&self.x, &mut self.re, &mut self.im, &mut self.ok);
+    }
+
+    /// Sample `i`: the branch-free value where it is vouched for, else [`cn01_of`]
+    /// itself.
+    #[inline(always)]
+    fn sample(&self, i: usize) -> Complex32 {
+        if self.ok[i] {
+            Complex::new(self.re[i], self.im[i])
+        } else {
+            cn01_of(self.x[i])
         }
     }
 }
@@ -103,6 +161,7 @@ pub fn derive_seed(base: u64, index: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::RngCore;
 
     #[test]
     fn cn01_moments() {
@@ -147,6 +206,22 @@ mod tests {
                 "draw {i}"
             );
         }
+        // `push_cn01` gives the same samples; draws taken as bytes are `next_u64`'s,
+        // from an odd 32-bit word too (a pair then straddles a refill).
+        for n in [0, 1, 63, 64, 65, 1000] {
+            let mut want = vec![Complex::new(0.0f32, 0.0); n];
+            fill_cn01(&mut look_rng(3, 9), &mut want);
+            let mut got = vec![Complex::new(9.0f32, 9.0); 7];
+            push_cn01(&mut look_rng(3, 9), n, &mut got);
+            let bits = |v: &[Complex32]| v.iter().map(|a| (a.re.to_bits(), a.im.to_bits())).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{n} samples");
+        }
+        let (mut a, mut b) = (look_rng(2, 1), look_rng(2, 1));
+        a.next_u32();
+        b.next_u32();
+        let mut x = vec![0u64; 300];
+        a.fill(&mut x[..]);
+        assert!(x.iter().all(|&x| x == b.next_u64()));
         let edges = [0u64, 1 << 30, 1 << 31, 3 << 30, 0xffff_ffff];
         let xs: Vec<u64> = [0u64, 1, 0xffff_fffe, 0xffff_ffff]
             .iter()
