@@ -513,18 +513,24 @@ pub fn amplitude_by_columns(
     Ok((img, report))
 }
 
+/// Buckets per pixel of [`sorted_by_column`]'s counting sort: an IG ray grid has
+/// about two columns to a pixel, so a quarter pixel holds one ray-grid column's hits,
+/// which come in order to rounding (4 gave fewer instructions than 2 or 8).
+const FINE: usize = 4;
+
 /// `v` in the order of a stable sort by `.0` ([`f64::total_cmp`]): a counting sort
-/// into whole pixels of `.0` (`cols` of them and one bucket past each end, an order
-/// that agrees with `total_cmp`), then a stable insertion sort of each bucket, whose
-/// entries come nearly in order (the hits of a ray-grid column, in row order), with
-/// branches that are easy to predict. A bucket above 64 entries gets the library's
-/// stable sort instead.
+/// into [`FINE`] buckets per pixel of `.0` (`FINE cols` of them and one past each
+/// end, an order that agrees with `total_cmp`), then a stable insertion sort of each
+/// bucket, whose entries come nearly in order (the hits of a ray-grid column, in row
+/// order), with branches that are easy to predict. A bucket above 64 entries gets
+/// the library's stable sort instead. Any stable sort gives the same order, so the
+/// bucket width changes only the speed.
 fn sorted_by_column(v: &[(f64, f64, f64)], cols: usize) -> Vec<(f64, f64, f64)> {
-    let nb = cols + 2;
+    let nb = FINE * cols + 2;
     let bucket = |c: f64| {
         if c >= 0.0 {
-            // Truncation is `floor` here; `+inf` saturates.
-            (c as usize).saturating_add(1).min(nb - 1)
+            // Truncation is `floor` here (of the exact `FINE c`); `+inf` saturates.
+            ((FINE as f64 * c) as usize).saturating_add(1).min(nb - 1)
         } else if c.is_nan() && c.is_sign_positive() {
             nb - 1
         } else {
