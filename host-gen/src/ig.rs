@@ -32,7 +32,7 @@ use rayon::prelude::*;
 use crate::geometry::{ExtentError, ExtentPolicy, ExtentReport, ImageGrid, Look, Plane, check_extent};
 pub use crate::image::Image;
 use crate::mesh::Mesh;
-use crate::num::{order_key, round, round_select, sin_cos_pi};
+use crate::num::{order_key, round_select, sin_cos_pi};
 use crate::raycast::{GridSpec, Hit, Scene};
 
 /// What a pixel holds.
@@ -255,8 +255,11 @@ fn psf_row_with(u: f64, trig: [f64; 4], table: &Trig, out: &mut [f64], put: impl
     debug_assert_eq!(out.len(), table.n, "a PSF row spans the table's axis");
     let n = table.n.min(out.len());
     let nf = n as f64;
-    let m = round(u);
     let [f, num2, sf, cf] = trig;
+    // `round(u)` as `psf_trig` found it: `f = u - round(u)` is exact, so `u - f` gives
+    // it back (but for the sign of a zero, which the shift ignores; and NaN where `u`
+    // is infinite, which takes the same shift 0 below).
+    let m = u - f;
     // Integer shift of pixel 0 relative to the nearest sample, mod n: `m` is an
     // integer, so below 2^53 the integer remainder is `m.rem_euclid(nf)` exactly.
     let shift = if m.abs() < 9_007_199_254_740_992.0 {
