@@ -258,49 +258,71 @@ impl Scene {
         )
     }
 
-    /// The hit of the ray `origin + t dir` on BVH primitive `id`, computed as the BVH
-    /// traversal computes it (`f32` Moeller-Trumbore, point rebuilt in `f64`); when that
-    /// test misses the triangle (the ray grazes one of its edges within `f32` rounding),
-    /// the BVH answers for the ray instead.
-    ///
-    /// `along` is the ray along `dir` ([`Scene::ray`]) with any origin, which is
-    /// replaced by `origin` (a grid's rays share their direction, so its inverse is
-    /// found once).
-    fn hit_on(&self, id: usize, origin: DVec3, along: &Ray, dir: DVec3, s: DVec3) -> Option<Hit> {
-        let ray = Ray {
-            origin: Vec3A::from(origin.as_vec3()),
-            ..*along
-        };
-        let t = self.tris.get(id).map_or(f32::INFINITY, |tri| tri.intersect(&ray));
-        if t >= ray.tmax {
-            return self.trace(origin, dir, s);
+    /// The first hits of a grid's covered cells `cells` (`put(j, hit)` for each cell
+    /// `j` whose ray meets the mesh, in order; `dist` is a buffer). Every cell's
+    /// distance to its z-buffer triangle comes first, [`HIT_LANES`] cells at a time
+    /// ([`intersect_lanes`]: the caster's own `f32` test, bit for bit), then the hit
+    /// point is rebuilt in `f64`. A [`TIE`], or a ray that the test finds grazing past
+    /// an edge of the z-buffer's triangle within `f32` rounding, is traced through the
+    /// BVH, as the ray caster would settle it.
+    fn covered_hits(&self, cells: &[Covered], gr: &GridRays, dist: &mut Vec<f32>, mut put: impl FnMut(usize, Hit)) {
+        let (s, dir) = (gr.grid.s, -gr.grid.s);
+        let along = Self::ray(DVec3::ZERO, dir);
+        dist.clear();
+        crate::wide::wide(
+            #[inline(always)]
+            || {
+                for block in cells.chunks(HIT_LANES) {
+                    let t = self.distances(block, gr, &along);
+                    dist.extend_from_slice(&t[..block.len()]);
+                }
+            },
+        );
+        for (j, (&(id, i, k), &t)) in cells.iter().zip(dist.iter()).enumerate() {
+            let origin = gr.origin(i as usize, k as usize);
+            let hit = if id & TIE != 0 || t >= along.tmax {
+                self.trace(origin, dir, s)
+            } else {
+                self.prims.get(id as usize).map(|&(normal, tri)| Hit {
+                    point: origin + f64::from(t) * dir,
+                    normal,
+                    tri,
+                    cos_gamma: normal.dot(s),
+                })
+            };
+            if let Some(h) = hit {
+                put(j, h);
+            }
         }
-        let (normal, tri) = *self.prims.get(id)?;
-        Some(Hit {
-            point: origin + f64::from(t) * dir,
-            normal,
-            tri,
-            cos_gamma: normal.dot(s),
-        })
     }
 
-    /// Asks for the cache lines [`Scene::hit_on`] reads of BVH primitive `id`.
+    /// The distances ([`Triangle::intersect`]) of up to [`HIT_LANES`] covered cells'
+    /// rays to their z-buffer triangles, lane by lane ([`intersect_lanes`]); a tie's
+    /// lane (settled by the BVH) and lanes past `block` are left infinite.
     #[inline(always)]
-    fn prefetch_prim(&self, id: usize) {
-        if let (Some(t), Some(p)) = (self.tris.get(id), self.prims.get(id)) {
-            crate::wide::prefetch(t);
-            crate::wide::prefetch(p);
+    fn distances(&self, block: &[Covered], gr: &GridRays, along: &Ray) -> [f32; HIT_LANES] {
+        let mut v = [[[0f32; HIT_LANES]; 3]; 3];
+        let mut o = [[0f32; HIT_LANES]; 3];
+        let mut live = [false; HIT_LANES];
+        for (l, &(id, i, k)) in block.iter().enumerate().take(HIT_LANES) {
+            let Some(tri) = self.tris.get(id as usize).filter(|_| id & TIE == 0) else {
+                continue;
+            };
+            live[l] = true;
+            for (vj, c) in v.iter_mut().zip([tri.v0, tri.v1, tri.v2]) {
+                (vj[0][l], vj[1][l], vj[2][l]) = (c.x, c.y, c.z);
+            }
+            let p = gr.origin(i as usize, k as usize).as_vec3();
+            (o[0][l], o[1][l], o[2][l]) = (p.x, p.y, p.z);
         }
-    }
-
-    /// The hit of one rasterized cell: a [`TIE`] is settled by the BVH, as the ray
-    /// caster would settle it; otherwise the hit on the z-buffer's triangle.
-    fn hit_of(&self, id: u32, origin: DVec3, along: &Ray, dir: DVec3, s: DVec3) -> Option<Hit> {
-        if id & TIE != 0 {
-            self.trace(origin, dir, s)
-        } else {
-            self.hit_on(id as usize, origin, along, dir, s)
+        let d = [along.direction.x, along.direction.y, along.direction.z];
+        let mut t = intersect_lanes(&v, &o, d, (along.tmin, along.tmax));
+        for (t, &live) in t.iter_mut().zip(&live) {
+            if !live {
+                *t = f32::INFINITY;
+            }
         }
+        t
     }
 
     /// The rays of the grid of `spec` for `look` (`DESIGN.md` section 4): rays along
@@ -379,10 +401,8 @@ impl Scene {
         let mut out = Self::empty_grid(look, spec);
         out.rays = gr.grid.cells();
         SCRATCH.with(|cell| {
-            let (scratch, cells) = &mut *cell.borrow_mut();
+            let (scratch, cells, dist) = &mut *cell.borrow_mut();
             rasterize_into(&self.raster, &gr.grid, gr.tie, scratch);
-            let (s, dir) = (gr.grid.s, -gr.grid.s);
-            let along = Self::ray(DVec3::ZERO, dir);
             // The covered cells, row by row (no division per cell for its lattice
             // indices).
             cells.clear();
@@ -394,24 +414,11 @@ impl Scene {
                 }
             }
             out.hits.reserve_exact(cells.len());
-            // A hit reads its primitive from memory (the z-buffer reads its own copy
-            // of the corners): asked for a few cells ahead, the loads of several hits
-            // overlap instead of waiting one after another.
-            for (j, &(id, i, k)) in cells.iter().enumerate() {
-                // (A tie goes to the BVH: nothing to ask for.)
-                if let Some(&(next, _, _)) = cells.get(j + crate::wide::PREFETCH_AHEAD)
-                    && next & TIE == 0
-                {
-                    self.prefetch_prim(next as usize);
-                }
-                let origin = gr.origin(i as usize, k as usize);
-                if let Some(h) = self.hit_of(id, origin, &along, dir, s) {
-                    out.hits.push(h);
-                }
-            }
-            if scratch.bytes() + cells.capacity() * std::mem::size_of::<Covered>() > SCRATCH_KEEP {
+            self.covered_hits(cells, &gr, dist, |_, h| out.hits.push(h));
+            if scratch.bytes() + cells.capacity() * (std::mem::size_of::<Covered>() + 4) > SCRATCH_KEEP {
                 *scratch = Scratch::default();
                 *cells = Vec::new();
+                *dist = Vec::new();
             }
         });
         out
@@ -465,25 +472,85 @@ impl Scene {
             return Vec::new();
         };
         let (nv, s, dir) = (gr.grid.nv, gr.grid.s, -gr.grid.s);
-        let along = Self::ray(DVec3::ZERO, dir);
         match caster {
             Caster::Bvh => (0..gr.grid.cells())
                 .into_par_iter()
                 .map(|c| self.trace(gr.origin(c % nv, c / nv), dir, s))
                 .collect(),
-            Caster::Raster => rasterize(&self.raster, &gr.grid, gr.tie)
-                .iter()
-                .enumerate()
-                .map(|(c, &id)| {
-                    if id == NO_TRIANGLE {
-                        None
-                    } else {
-                        self.hit_of(id, gr.origin(c % nv, c / nv), &along, dir, s)
-                    }
-                })
-                .collect(),
+            Caster::Raster => {
+                let ids = rasterize(&self.raster, &gr.grid, gr.tie);
+                let (cells, at): (Vec<Covered>, Vec<usize>) = (ids.iter().enumerate())
+                    .filter(|&(_, &id)| id != NO_TRIANGLE)
+                    .map(|(c, &id)| ((id, (c % nv) as u32, (c / nv) as u32), c))
+                    .unzip();
+                let mut hits = vec![None; ids.len()];
+                self.covered_hits(&cells, &gr, &mut Vec::new(), |j, h| hits[at[j]] = Some(h));
+                hits
+            }
         }
     }
+}
+
+/// Covered cells whose distances [`Scene::cast_grid`] finds at once (one AVX2
+/// register of `f32`, two SSE2 ones).
+const HIT_LANES: usize = 8;
+
+/// `c - a b` as glam forms each component of `Vec3A::cross`: fused when glam is
+/// compiled with FMA, else a rounded product subtracted.
+#[inline(always)]
+fn neg_mul_sub(a: f32, b: f32, c: f32) -> f32 {
+    if cfg!(target_feature = "fma") {
+        (-a).mul_add(b, c)
+    } else {
+        c - a * b
+    }
+}
+
+/// obvhs' [`Triangle::intersect`] (Moeller-Trumbore, `f32`, no back-face cull) of
+/// `L` rays along one direction `d` from origins `o[axis][lane]` to triangles with
+/// corners `v[corner][axis][lane]`, accepting distances in `[tmin, tmax]`
+/// (`f32::INFINITY` for a miss): the same IEEE operations in the same order as
+/// glam's `Vec3A` arithmetic there (products rounded one by one, dot products summed
+/// `x, y, z` in turn, cross products as [`neg_mul_sub`]), so every lane gives the bits
+/// of the library's own test, and a loop over lanes the compiler can vectorise.
+#[inline(always)]
+fn intersect_lanes<const L: usize>(
+    v: &[[[f32; L]; 3]; 3],
+    o: &[[f32; L]; 3],
+    d: [f32; 3],
+    (tmin, tmax): (f32, f32),
+) -> [f32; L] {
+    let mut out = [f32::INFINITY; L];
+    for l in 0..L {
+        let p = |j: usize| [v[j][0][l], v[j][1][l], v[j][2][l]];
+        let (v0, v1, v2) = (p(0), p(1), p(2));
+        let sub = |a: [f32; 3], b: [f32; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        // glam: (a.zxy() * b - b.zxy() * a).zxy().
+        let cross = |a: [f32; 3], b: [f32; 3]| {
+            [
+                neg_mul_sub(b[1], a[2], a[1] * b[2]),
+                neg_mul_sub(b[2], a[0], a[2] * b[0]),
+                neg_mul_sub(b[0], a[1], a[0] * b[1]),
+            ]
+        };
+        let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let e1 = sub(v0, v1);
+        let e2 = sub(v2, v0);
+        let n = cross(e1, e2);
+        let c = sub(v0, [o[0][l], o[1][l], o[2][l]]);
+        let r = cross(d, c);
+        let inv_det = 1.0 / dot(n, d);
+        let u = dot(r, e2) * inv_det;
+        let w_v = dot(r, e1) * inv_det;
+        let w = 1.0 - u - w_v;
+        let hit = u.to_bits() | w_v.to_bits() | w.to_bits();
+        let valid = inv_det != 0.0 && hit & 0x8000_0000 == 0;
+        let t = dot(n, c) * inv_det;
+        if valid && t >= tmin && t <= tmax {
+            out[l] = t;
+        }
+    }
+    out
 }
 
 /// Largest grid [`Scene::cast_grid`] rasterizes (its z-buffer takes 12 bytes a cell,
@@ -501,7 +568,7 @@ type Covered = (u32, u32, u32);
 thread_local! {
     /// Per-thread z-buffer (triangle ids and depths) and its covered cells, reused
     /// across looks.
-    static SCRATCH: std::cell::RefCell<(Scratch, Vec<Covered>)> = std::cell::RefCell::new(Default::default());
+    static SCRATCH: std::cell::RefCell<(Scratch, Vec<Covered>, Vec<f32>)> = std::cell::RefCell::new(Default::default());
 }
 
 /// Which first-hit method [`Scene::cell_hits`] uses.
@@ -535,6 +602,96 @@ impl GridRays {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`intersect_lanes`] gives the bits of obvhs' `Triangle::intersect`, lane for
+    /// lane, on the baseline and the wide path: on random triangles, on rays through
+    /// their edges and corners (where the signs of the barycentric weights decide), on
+    /// degenerate and edge-on triangles, and on non-finite coordinates.
+    #[test]
+    fn lane_test_gives_the_casters_bits() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut unit = move || (next() >> 11) as f64 / (1u64 << 53) as f64;
+        let (mut hits, mut cases) = (0, 0);
+        for trial in 0..4000 {
+            let mut r = |scale: f64| (2.0 * unit() - 1.0) * scale;
+            let mut unit = || 0.5 * (r(1.0) + 1.0);
+            let d = if trial % 7 == 0 {
+                Vec3A::new(0.0, -0.0, -1.0)
+            } else {
+                let mut x = || (2.0 * unit() - 1.0) as f32;
+                Vec3A::new(x(), x(), x())
+            };
+            let mut v = [[[0f32; HIT_LANES]; 3]; 3];
+            let mut o = [[0f32; HIT_LANES]; 3];
+            let mut tris = [Triangle::default(); HIT_LANES];
+            let mut origins = [Vec3A::ZERO; HIT_LANES];
+            for l in 0..HIT_LANES {
+                let mut c: [Vec3A; 3] = std::array::from_fn(|_| {
+                    let mut x = || (10.0 * unit() - 5.0) as f32;
+                    Vec3A::new(x(), x(), x())
+                });
+                match (trial + l) % 9 {
+                    // A repeated corner, or three on a line.
+                    0 => c[2] = c[0],
+                    1 => c[2] = c[0] + (c[1] - c[0]) * 0.5,
+                    // Edge-on to the ray.
+                    2 => c[2] = c[0] + d * 2.0,
+                    3 if trial % 11 == 0 => c[1].x = f32::NAN,
+                    4 if trial % 13 == 0 => c[0].y = f32::INFINITY,
+                    _ => {}
+                }
+                // The ray's point across: inside, on an edge, at a corner, or a
+                // rounding step off an edge.
+                let (a, b) = (unit() as f32, unit() as f32);
+                let p = match (trial / 3 + l) % 4 {
+                    0 => c[0] + (c[1] - c[0]) * a + (c[2] - c[0]) * (b * (1.0 - a)),
+                    1 => c[1] + (c[2] - c[1]) * a,
+                    2 => c[(l + trial) % 3],
+                    _ => (c[2] + (c[0] - c[2]) * a) * (1.0 + f32::EPSILON * (b - 0.5)),
+                };
+                let origin = p - d * (6.0 * unit() as f32 + 1.0);
+                for (j, cj) in c.iter().enumerate() {
+                    (v[j][0][l], v[j][1][l], v[j][2][l]) = (cj.x, cj.y, cj.z);
+                }
+                (o[0][l], o[1][l], o[2][l]) = (origin.x, origin.y, origin.z);
+                tris[l] = Triangle {
+                    v0: c[0],
+                    v1: c[1],
+                    v2: c[2],
+                };
+                origins[l] = origin;
+            }
+            // Some batches bound the distances, at times exactly at lane 0's.
+            let t0 = tris[0].intersect(&Ray::new(origins[0], d, 0.0, f32::INFINITY));
+            let (tmin, tmax) = match trial % 5 {
+                0 => (0.5, 20.0),
+                1 if t0.is_finite() => (0.0, t0),
+                2 if t0.is_finite() => (t0, f32::INFINITY),
+                _ => (0.0, f32::INFINITY),
+            };
+            let want: [f32; HIT_LANES] =
+                std::array::from_fn(|l| tris[l].intersect(&Ray::new(origins[l], d, tmin, tmax)));
+            hits += want.iter().filter(|t| t.is_finite()).count();
+            cases += HIT_LANES;
+            let d3 = [d.x, d.y, d.z];
+            let bits = |t: [f32; HIT_LANES]| t.map(f32::to_bits);
+            let baseline = intersect_lanes(&v, &o, d3, (tmin, tmax));
+            let wide = crate::wide::wide(
+                #[inline(always)]
+                || intersect_lanes(&v, &o, d3, (tmin, tmax)),
+            );
+            assert_eq!(bits(baseline), bits(want), "trial {trial}, baseline path");
+            assert_eq!(bits(wide), bits(want), "trial {trial}, wide path");
+        }
+        // Both outcomes are well represented.
+        assert!(hits > cases / 4 && hits < 3 * cases / 4, "{hits} hits of {cases}");
+    }
 
     fn plate(z: f64) -> Mesh {
         Mesh {
