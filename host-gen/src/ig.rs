@@ -467,12 +467,14 @@ pub fn amplitude_by_columns(
     let report = check_extent(look, g, pts.iter().map(|&(r, c, _)| (r, c)), p.extent)?;
     // (c, r, w) in pixel offsets from pixel 0, sorted by column (stable: ties keep
     // hit order, so the sums run in a fixed order).
-    let v: Vec<(f64, f64, f64)> = pts
-        .iter()
-        .filter(|&&(r, c, _)| g.contains(r, c))
-        .map(|&(r, c, f)| (c / g.pitch + g.jc(), r / g.pitch + g.ic(), f * f * a_ray))
-        .filter(|&(_, _, w)| w != 0.0)
-        .collect();
+    // (Room for every hit at once: a filtered collect grows the vector step by step.)
+    let mut v: Vec<(f64, f64, f64)> = Vec::with_capacity(pts.len());
+    v.extend(
+        pts.iter()
+            .filter(|&&(r, c, _)| g.contains(r, c))
+            .map(|&(r, c, f)| (c / g.pitch + g.jc(), r / g.pitch + g.ic(), f * f * a_ray))
+            .filter(|&(_, _, w)| w != 0.0),
+    );
     let v = sorted_by_column(&v, g.cols);
     let (trow, tcol) = (Trig::new(g.rows), Trig::new(g.cols));
     let mut img = Image::zeros(g.rows, g.cols);
