@@ -309,6 +309,11 @@ impl Scene {
                 continue;
             };
             live[l] = true;
+            // The hit loop reads the primitive's normal soon after: asked for now,
+            // its load overlaps this pass.
+            if let Some(p) = self.prims.get(id as usize) {
+                crate::wide::prefetch(p);
+            }
             for (vj, c) in v.iter_mut().zip([tri.v0, tri.v1, tri.v2]) {
                 (vj[0][l], vj[1][l], vj[2][l]) = (c.x, c.y, c.z);
             }
