@@ -272,7 +272,15 @@ impl Scene {
         crate::wide::wide(
             #[inline(always)]
             || {
-                for block in cells.chunks(HIT_LANES) {
+                for (b, block) in cells.chunks(HIT_LANES).enumerate() {
+                    // The triangles are read in cell order, far apart in memory: the
+                    // next blocks' asked for now, their loads overlap this one's work.
+                    let lo = (b * HIT_LANES + HIT_AHEAD).min(cells.len());
+                    for &(id, _, _) in &cells[lo..(lo + HIT_LANES).min(cells.len())] {
+                        if let Some(t) = self.tris.get(id as usize) {
+                            crate::wide::prefetch(t);
+                        }
+                    }
                     let t = self.distances(block, gr, &along);
                     dist.extend_from_slice(&t[..block.len()]);
                 }
@@ -499,6 +507,9 @@ impl Scene {
 /// Covered cells whose distances [`Scene::cast_grid`] finds at once (one AVX2
 /// register of `f32`, two SSE2 ones).
 const HIT_LANES: usize = 8;
+
+/// How many cells ahead [`Scene::cast_grid`] asks for the triangles it will test.
+const HIT_AHEAD: usize = 2 * HIT_LANES;
 
 /// `c - a b` as glam forms each component of `Vec3A::cross`: fused when glam is
 /// compiled with FMA, else a rounded product subtracted.

@@ -12,8 +12,10 @@
 //!
 //! Only the instructions differ, never the arithmetic: each lane sees the same IEEE
 //! operations in the same order (Rust never fuses a multiply and an add by itself, and
-//! no kernel asks for `mul_add`; glam's own choice of instructions is fixed when glam is
-//! compiled), so both paths give the same bits. `wide_paths_give_the_same_bits` checks
+//! no kernel asks for `mul_add`, but for the ray caster's lane copy of glam's cross
+//! product, which fuses exactly where glam does: when the whole build has FMA; glam's
+//! own choice of instructions is fixed when glam is compiled), so both paths give the
+//! same bits. `wide_paths_give_the_same_bits` checks
 //! that on whole IG and SAL images; `SALATR_SIMD=baseline` in the environment (or
 //! [`set_enabled`]) runs the baseline path, for comparison. Other architectures always
 //! run as compiled.
