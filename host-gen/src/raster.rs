@@ -387,6 +387,12 @@ pub struct Scratch {
 }
 
 impl Scratch {
+    /// Per cell: the depth `p . s` of the triangle in [`Scratch::ids`] (`-inf` for
+    /// none), as the last [`rasterize_into`] left it.
+    pub fn depth(&self) -> &[f64] {
+        &self.depth
+    }
+
     /// Bytes held.
     pub fn bytes(&self) -> usize {
         self.ids.capacity() * 4

@@ -236,6 +236,34 @@ impl Scene {
         if !bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
             return None;
         }
+        self.hit_at(origin, dir, s, &hit)
+    }
+
+    /// As [`Scene::trace`], first with the ray cut short at `t_max`, so that the
+    /// traversal skips every node that starts beyond it (a tie's ray crosses most of
+    /// the mesh behind its first hit). The nearest hit before `t_max`, when there is
+    /// one, is the ray's nearest hit, and the same one: the cut traversal meets the
+    /// nodes that reach nearer than `t_max` in the same order, and its bound is below
+    /// the full one's only by nodes beyond `t_max`. So `t_max` decides how much is
+    /// skipped, never which triangle is hit; a ray that meets nothing before it (one
+    /// that slips past the z-buffer's triangle at an edge) is traced again in full.
+    fn trace_before(&self, origin: DVec3, dir: DVec3, s: DVec3, t_max: f64) -> Option<Hit> {
+        let bvh = self.bvh.as_ref()?;
+        if t_max > 0.0 && t_max < f64::from(f32::MAX) {
+            let ray = Ray {
+                tmax: t_max as f32,
+                ..Self::ray(origin, dir)
+            };
+            let mut hit = RayHit::none();
+            if bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
+                return self.hit_at(origin, dir, s, &hit);
+            }
+        }
+        self.trace(origin, dir, s)
+    }
+
+    /// The [`Hit`] of a traversal's `hit` on the ray `origin + t dir`.
+    fn hit_at(&self, origin: DVec3, dir: DVec3, s: DVec3, hit: &RayHit) -> Option<Hit> {
         let (normal, tri) = *self.prims.get(hit.primitive_id as usize)?;
         Some(Hit {
             point: origin + f64::from(hit.t) * dir,
@@ -265,7 +293,17 @@ impl Scene {
     /// point is rebuilt in `f64`. A [`TIE`], or a ray that the test finds grazing past
     /// an edge of the z-buffer's triangle within `f32` rounding, is traced through the
     /// BVH, as the ray caster would settle it.
-    fn covered_hits(&self, cells: &[Covered], gr: &GridRays, dist: &mut Vec<f32>, mut put: impl FnMut(usize, Hit)) {
+    ///
+    /// `depth` is the z-buffer's depth per cell (`Scratch::depth`): a traced ray's
+    /// first search stops a little past it ([`Scene::trace_before`]).
+    fn covered_hits(
+        &self,
+        cells: &[Covered],
+        depth: &[f64],
+        gr: &GridRays,
+        dist: &mut Vec<f32>,
+        mut put: impl FnMut(usize, Hit),
+    ) {
         let (s, dir) = (gr.grid.s, -gr.grid.s);
         let along = Self::ray(DVec3::ZERO, dir);
         dist.clear();
@@ -289,7 +327,8 @@ impl Scene {
         for (j, (&(id, i, k), &t)) in cells.iter().zip(dist.iter()).enumerate() {
             let origin = gr.origin(i as usize, k as usize);
             let hit = if id & TIE != 0 || t >= along.tmax {
-                self.trace(origin, dir, s)
+                let d = depth.get(k as usize * gr.grid.nv + i as usize);
+                self.trace_before(origin, dir, s, gr.t_max(d))
             } else {
                 self.prims.get(id as usize).map(|&(normal, tri)| Hit {
                     point: origin + f64::from(t) * dir,
@@ -427,7 +466,7 @@ impl Scene {
                 }
             }
             out.hits.reserve_exact(cells.len());
-            self.covered_hits(cells, &gr, dist, |_, h| out.hits.push(h));
+            self.covered_hits(cells, scratch.depth(), &gr, dist, |_, h| out.hits.push(h));
             if scratch.bytes() + cells.capacity() * (std::mem::size_of::<Covered>() + 4) > SCRATCH_KEEP {
                 *scratch = Scratch::default();
                 *cells = Vec::new();
@@ -491,13 +530,17 @@ impl Scene {
                 .map(|c| self.trace(gr.origin(c % nv, c / nv), dir, s))
                 .collect(),
             Caster::Raster => {
-                let ids = rasterize(&self.raster, &gr.grid, gr.tie);
+                let mut scratch = Scratch::default();
+                rasterize_into(&self.raster, &gr.grid, gr.tie, &mut scratch);
+                let ids = &scratch.ids;
                 let (cells, at): (Vec<Covered>, Vec<usize>) = (ids.iter().enumerate())
                     .filter(|&(_, &id)| id != NO_TRIANGLE)
                     .map(|(c, &id)| ((id, (c % nv) as u32, (c / nv) as u32), c))
                     .unzip();
                 let mut hits = vec![None; ids.len()];
-                self.covered_hits(&cells, &gr, &mut Vec::new(), |j, h| hits[at[j]] = Some(h));
+                self.covered_hits(&cells, scratch.depth(), &gr, &mut Vec::new(), |j, h| {
+                    hits[at[j]] = Some(h)
+                });
                 hits
             }
         }
@@ -507,6 +550,11 @@ impl Scene {
 /// Covered cells whose distances [`Scene::cast_grid`] finds at once (one AVX2
 /// register of `f32`, two SSE2 ones).
 const HIT_LANES: usize = 8;
+
+/// How many tie distances past a cell's z-buffer depth its ray's first BVH search
+/// reaches ([`GridRays::t_max`]). Any number gives the same hits; one that covers the
+/// rounding of the depth and of the `f32` ray spares most tie rays a second search.
+const TIE_REACH: f64 = 4.0;
 
 /// How many cells ahead [`Scene::cast_grid`] asks for the triangles it will test.
 const HIT_AHEAD: usize = 2 * HIT_LANES;
@@ -613,11 +661,68 @@ impl GridRays {
     pub fn origin(&self, i: usize, k: usize) -> DVec3 {
         self.grid.centre(i, k) + self.back * self.grid.s
     }
+
+    /// Where the first BVH search of a cell's ray may stop ([`Scene::trace_before`]),
+    /// from the cell's z-buffer `depth` (`p . s` of its triangle; `-inf` or `None`
+    /// for none): that depth's distance along the ray, `back - depth`, and
+    /// [`TIE_REACH`] tie distances more; infinite for no depth.
+    fn t_max(&self, depth: Option<&f64>) -> f64 {
+        depth.map_or(f64::INFINITY, |&d| self.back - d + TIE_REACH * self.tie)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A tie's bounded first search ([`Scene::trace_before`]) gives the full search's
+    /// hit whatever the bound: on every ray of IG and SAL grids of two built-ins from
+    /// three looks, with the bound at the z-buffer's depth ([`GridRays::t_max`]), at
+    /// the hit's own `f32` distance (which the cut search leaves out), one `f32` step
+    /// either side of it, far short of it, and past surfaces behind it.
+    #[test]
+    fn a_bounded_first_search_finds_the_full_searchs_hit() {
+        let (mut rays, mut ties, mut cut) = (0, 0, 0);
+        for name in ["tacoma", "mpv"] {
+            let mesh = crate::targets::builtin(name).unwrap();
+            let sc = Scene::new(&mesh);
+            let Some(bvh) = sc.bvh.as_ref() else {
+                panic!("{name}: no BVH")
+            };
+            for (az, el) in [(0.0, 17.0), (37.0, 15.0), (212.5, 17.0)] {
+                for spec in [GridSpec::ig(), GridSpec::sal()] {
+                    let gr = sc.grid_rays(Look::new(az, el), &spec).unwrap();
+                    let mut scratch = Scratch::default();
+                    rasterize_into(&sc.raster, &gr.grid, gr.tie, &mut scratch);
+                    let (s, dir, nv) = (gr.grid.s, -gr.grid.s, gr.grid.nv);
+                    for (c, &id) in scratch.ids.iter().enumerate() {
+                        let origin = gr.origin(c % nv, c / nv);
+                        let full = sc.trace(origin, dir, s);
+                        let mut hit = RayHit::none();
+                        let t = bvh
+                            .ray_traverse(Scene::ray(origin, dir), &mut hit, |r, i| sc.tris[i].intersect(r))
+                            .then_some(hit.t);
+                        let mut bounds = vec![gr.t_max(scratch.depth().get(c)), 1.0];
+                        if let Some(t) = t {
+                            bounds.extend([t, t.next_up(), t.next_down(), 0.5 * t].map(f64::from));
+                            // Past surfaces behind the first.
+                            bounds.extend([0.25, 1.0, 3.0].map(|m| f64::from(t) + m));
+                        }
+                        for b in bounds {
+                            let got = sc.trace_before(origin, dir, s, b);
+                            assert_eq!(got, full, "{name} az {az} cell {c}: bound {b}, hit at {t:?}");
+                            cut += usize::from(t.is_some_and(|t| f64::from(t) < b));
+                        }
+                        rays += 1;
+                        ties += usize::from(id != NO_TRIANGLE && id & TIE != 0);
+                    }
+                }
+            }
+        }
+        // The z-buffer's ties are among them, and most hits came from the cut search.
+        assert!(ties > 200, "{ties} ties in {rays} rays");
+        assert!(cut > rays / 4, "{cut} cut searches hit, of {rays} rays");
+    }
 
     /// [`intersect_lanes`] gives the bits of obvhs' `Triangle::intersect`, lane for
     /// lane, on the baseline and the wide path: on random triangles, on rays through
