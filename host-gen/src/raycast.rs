@@ -788,16 +788,24 @@ mod tests {
                 };
                 origins[l] = origin;
             }
+            // The library's test reads the ray's origin, direction and bounds only
+            // (`Ray::new` would refuse a non-finite origin in a debug build).
+            let ray = |origin: Vec3A, tmin: f32, tmax: f32| Ray {
+                origin,
+                direction: d,
+                inv_direction: d.recip(),
+                tmin,
+                tmax,
+            };
             // Some batches bound the distances, at times exactly at lane 0's.
-            let t0 = tris[0].intersect(&Ray::new(origins[0], d, 0.0, f32::INFINITY));
+            let t0 = tris[0].intersect(&ray(origins[0], 0.0, f32::INFINITY));
             let (tmin, tmax) = match trial % 5 {
                 0 => (0.5, 20.0),
                 1 if t0.is_finite() => (0.0, t0),
                 2 if t0.is_finite() => (t0, f32::INFINITY),
                 _ => (0.0, f32::INFINITY),
             };
-            let want: [f32; HIT_LANES] =
-                std::array::from_fn(|l| tris[l].intersect(&Ray::new(origins[l], d, tmin, tmax)));
+            let want: [f32; HIT_LANES] = std::array::from_fn(|l| tris[l].intersect(&ray(origins[l], tmin, tmax)));
             hits += want.iter().filter(|t| t.is_finite()).count();
             cases += HIT_LANES;
             let d3 = [d.x, d.y, d.z];
