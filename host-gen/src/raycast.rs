@@ -230,13 +230,8 @@ impl Scene {
     }
 
     fn trace(&self, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
-        let bvh = self.bvh.as_ref()?;
-        let ray = Self::ray(origin, dir);
-        let mut hit = RayHit::none();
-        if !bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
-            return None;
-        }
-        self.hit_at(origin, dir, s, &hit)
+        let hit = self.nearest(origin, dir, f32::INFINITY)?;
+        self.hit_at(hit.primitive_id as usize, hit.t, origin, dir, s)
     }
 
     /// As [`Scene::trace`], first with the ray cut short at `t_max`, so that the
@@ -248,25 +243,34 @@ impl Scene {
     /// skipped, never which triangle is hit; a ray that meets nothing before it (one
     /// that slips past the z-buffer's triangle at an edge) is traced again in full.
     fn trace_before(&self, origin: DVec3, dir: DVec3, s: DVec3, t_max: f64) -> Option<Hit> {
-        let bvh = self.bvh.as_ref()?;
-        if t_max > 0.0 && t_max < f64::from(f32::MAX) {
-            let ray = Ray {
-                tmax: t_max as f32,
-                ..Self::ray(origin, dir)
-            };
-            let mut hit = RayHit::none();
-            if bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
-                return self.hit_at(origin, dir, s, &hit);
-            }
+        if t_max > 0.0
+            && t_max < f64::from(f32::MAX)
+            && let Some(hit) = self.nearest(origin, dir, t_max as f32)
+        {
+            return self.hit_at(hit.primitive_id as usize, hit.t, origin, dir, s);
         }
         self.trace(origin, dir, s)
     }
 
-    /// The [`Hit`] of a traversal's `hit` on the ray `origin + t dir`.
-    fn hit_at(&self, origin: DVec3, dir: DVec3, s: DVec3, hit: &RayHit) -> Option<Hit> {
-        let (normal, tri) = *self.prims.get(hit.primitive_id as usize)?;
+    /// The BVH traversal's nearest hit on the ray from `origin` along `dir` before
+    /// `tmax` ([`Scene::ray`], its bound replaced), if any.
+    fn nearest(&self, origin: DVec3, dir: DVec3, tmax: f32) -> Option<RayHit> {
+        let bvh = self.bvh.as_ref()?;
+        let ray = Ray {
+            tmax,
+            ..Self::ray(origin, dir)
+        };
+        let mut hit = RayHit::none();
+        bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r))
+            .then_some(hit)
+    }
+
+    /// The [`Hit`] on BVH primitive `id` at distance `t` along the ray `origin + t
+    /// dir` (the point rebuilt in `f64`).
+    fn hit_at(&self, id: usize, t: f32, origin: DVec3, dir: DVec3, s: DVec3) -> Option<Hit> {
+        let (normal, tri) = *self.prims.get(id)?;
         Some(Hit {
-            point: origin + f64::from(hit.t) * dir,
+            point: origin + f64::from(t) * dir,
             normal,
             tri,
             cos_gamma: normal.dot(s),
@@ -330,12 +334,7 @@ impl Scene {
                 let d = depth.get(k as usize * gr.grid.nv + i as usize);
                 self.trace_before(origin, dir, s, gr.t_max(d))
             } else {
-                self.prims.get(id as usize).map(|&(normal, tri)| Hit {
-                    point: origin + f64::from(t) * dir,
-                    normal,
-                    tri,
-                    cos_gamma: normal.dot(s),
-                })
+                self.hit_at(id as usize, t, origin, dir, s)
             };
             if let Some(h) = hit {
                 put(j, h);
@@ -686,9 +685,7 @@ mod tests {
         for name in ["tacoma", "mpv"] {
             let mesh = crate::targets::builtin(name).unwrap();
             let sc = Scene::new(&mesh);
-            let Some(bvh) = sc.bvh.as_ref() else {
-                panic!("{name}: no BVH")
-            };
+            assert!(sc.bvh.is_some(), "{name}: no BVH");
             for (az, el) in [(0.0, 17.0), (37.0, 15.0), (212.5, 17.0)] {
                 for spec in [GridSpec::ig(), GridSpec::sal()] {
                     let gr = sc.grid_rays(Look::new(az, el), &spec).unwrap();
@@ -698,10 +695,7 @@ mod tests {
                     for (c, &id) in scratch.ids.iter().enumerate() {
                         let origin = gr.origin(c % nv, c / nv);
                         let full = sc.trace(origin, dir, s);
-                        let mut hit = RayHit::none();
-                        let t = bvh
-                            .ray_traverse(Scene::ray(origin, dir), &mut hit, |r, i| sc.tris[i].intersect(r))
-                            .then_some(hit.t);
+                        let t = sc.nearest(origin, dir, f32::INFINITY).map(|h| h.t);
                         let mut bounds = vec![gr.t_max(scratch.depth().get(c)), 1.0];
                         if let Some(t) = t {
                             bounds.extend([t, t.next_up(), t.next_down(), 0.5 * t].map(f64::from));
