@@ -175,7 +175,9 @@ pub fn build_packs(
 /// holds its label and a digest of everything its bytes depend on: this executable's
 /// SHA-256, the recorded command ([`pack_command`]), the source, the training
 /// parameters and the targets' meshes; a changed build, command or mesh misses. A
-/// cached file that does not validate is reported and trained again.
+/// cached file that does not validate is reported and trained again. What training a
+/// pack warned of (all-zero training images, saturated MPM penalties) is kept in a
+/// `.warnings` file beside it and said again by every run that reads it.
 #[allow(clippy::too_many_arguments)]
 pub fn build_packs_step(
     targets: &[TargetModel],
@@ -188,6 +190,28 @@ pub fn build_packs_step(
     az_step: f64,
     progress: bool,
     cache: Option<&Path>,
+) -> Result<Vec<PackEntry>> {
+    let mut say = |line: String| eprintln!("{line}");
+    build_packs_saying(
+        targets, source, label, nqs, bins, ndups, seed, az_step, progress, cache, &mut say,
+    )
+}
+
+/// [`build_packs_step`], its stderr lines (warnings and the pack cache's notes, but
+/// the lock's wait and the progress bars) handed to `say`.
+#[allow(clippy::too_many_arguments)]
+fn build_packs_saying(
+    targets: &[TargetModel],
+    source: &ImageSource,
+    label: &str,
+    nqs: &[u8],
+    bins: &[f64],
+    ndups: usize,
+    seed: u64,
+    az_step: f64,
+    progress: bool,
+    cache: Option<&Path>,
+    say: &mut dyn FnMut(String),
 ) -> Result<Vec<PackEntry>> {
     let base = TrainSpec {
         n_dups: ndups,
@@ -222,7 +246,7 @@ pub fn build_packs_step(
             .iter()
             .map(|&(nq, bin)| {
                 let key = format!(
-                    "salatr pack cache 1\nexe {exe}\ncommand {command:?}\nlabel {label}\nnq {nq}\nbin {bin:?}\n\
+                    "salatr pack cache 2\nexe {exe}\ncommand {command:?}\nlabel {label}\nnq {nq}\nbin {bin:?}\n\
                      ndups {ndups}\nseed {seed}\naz_step {az_step:?}\nsource {source:?}\nmeshes {meshes:?}\n"
                 );
                 let digest = host_gen::provenance::sha256_hex(key.as_bytes());
@@ -235,10 +259,10 @@ pub fn build_packs_step(
     let cached = cached.filter(|(dir, _)| match std::fs::create_dir_all(dir) {
         Ok(()) => true,
         Err(e) => {
-            eprintln!(
+            say(format!(
                 "warning: pack cache {}: {e}; packs {label} are trained but not cached",
                 dir.display()
-            );
+            ));
             false
         }
     });
@@ -247,18 +271,26 @@ pub fn build_packs_step(
     let lock = cached.as_ref().map(|(dir, paths)| lock_set(dir, label, paths));
     if let Some((dir, paths)) = &cached {
         // Every file read (each bad one named) before any is missed.
-        let read: Vec<Option<Vec<u8>>> = paths.iter().map(|p| read_cached(p)).collect();
+        let read: Vec<Option<(Vec<u8>, Vec<String>)>> = paths.iter().map(|p| read_cached(p, say)).collect();
         if let Some(read) = read.into_iter().collect::<Option<Vec<_>>>() {
-            eprintln!(
+            say(format!(
                 "  packs {label}: {} read from the pack cache {}",
                 paths.len(),
                 dir.display()
-            );
-            return Ok(grid.iter().zip(read).map(|(&(nq, bin), b)| entry(nq, bin, b)).collect());
+            ));
+            // What training them said, said again.
+            for w in read.iter().flat_map(|(_, w)| w) {
+                say(format!("warning: {w}"));
+            }
+            return Ok(grid
+                .iter()
+                .zip(read)
+                .map(|(&(nq, bin), (b, _))| entry(nq, bin, b))
+                .collect());
         }
     }
     if let Some(Err(why)) = &lock {
-        eprintln!("warning: {why}; packs {label} are trained without it");
+        say(format!("warning: {why}; packs {label} are trained without it"));
     }
     let set = training_set(targets, source, &base, progress)?;
     // Built-in classes are recorded; a study's mesh classes are recorded in its
@@ -276,32 +308,48 @@ pub fn build_packs_step(
             ..base.clone()
         };
         let t = train_from_set(&set, &names, &source.grid(), &spec)?;
-        for w in zero_image_warnings(&set, &names, source, &spec, &format!("pack {label} nQ {nq} bin {bin}")) {
-            eprintln!("warning: {w}");
-        }
+        let mut warnings = zero_image_warnings(&set, &names, source, &spec, &format!("pack {label} nQ {nq} bin {bin}"));
         let provenance = host_gen::provenance::pack_provenance(&command, source, &spec, &records);
         let (bytes, rep) = pack_templates(&t, source, &spec, true, true, &provenance)?;
         if rep.saturated > 0 {
-            eprintln!(
-                "warning: pack {label} nQ {nq} bin {bin}: {} MPM penalties saturated",
+            warnings.push(format!(
+                "pack {label} nQ {nq} bin {bin}: {} MPM penalties saturated",
                 rep.saturated
-            );
+            ));
+        }
+        for w in &warnings {
+            say(format!("warning: {w}"));
         }
         if let Some(path) = cached.as_ref().and_then(|(_, paths)| paths.get(k)) {
-            match host_gen::io::atomic::write_atomic(path, &bytes) {
+            match write_cached(path, &bytes, &warnings) {
                 Ok(()) => written += 1,
-                Err(e) => eprintln!("warning: pack cache: {e}; the pack is used but not cached"),
+                Err(e) => say(format!("warning: pack cache: {e}; the pack is used but not cached")),
             }
         }
         out.push(entry(nq, bin, bytes));
     }
     if let (Some((dir, _)), true) = (&cached, written > 0) {
-        eprintln!(
+        say(format!(
             "  packs {label}: {written} trained into the pack cache {}",
             dir.display()
-        );
+        ));
     }
     Ok(out)
+}
+
+/// The file beside cached pack `path` that holds what training it warned of, one
+/// warning a line (without `warning: `; empty when it warned of nothing), so that a
+/// run reading the pack says it again.
+fn warnings_path(path: &Path) -> PathBuf {
+    path.with_extension("warnings")
+}
+
+/// Writes a pack into the cache: its warnings first, then its bytes, each atomically,
+/// so a cached pack always has its warnings beside it.
+fn write_cached(path: &Path, bytes: &[u8], warnings: &[String]) -> Result<(), host_gen::io::atomic::AtomicWriteError> {
+    let text: String = warnings.iter().map(|w| format!("{w}\n")).collect();
+    host_gen::io::atomic::write_atomic(&warnings_path(path), text.as_bytes())?;
+    host_gen::io::atomic::write_atomic(path, bytes)
 }
 
 /// The warnings (without `warning: `) for the classes of `names` with all-zero
@@ -326,17 +374,25 @@ fn zero_image_warnings(
         .collect()
 }
 
-/// A cached pack's bytes if the file is there and validates; a file that is there
-/// but unreadable or invalid is reported (and trained again).
-fn read_cached(path: &Path) -> Option<Vec<u8>> {
+/// A cached pack's bytes and the warnings its training gave ([`write_cached`]) if the
+/// pack is there and validates and its warnings file is there too; a pack that is
+/// there but unreadable or invalid, or without its warnings file, is reported to `say`
+/// (and trained again).
+fn read_cached(path: &Path, say: &mut dyn FnMut(String)) -> Option<(Vec<u8>, Vec<String>)> {
     use atr_model::pack_file::PackFileError;
     let why = match atr_model::pack_file::read(path) {
-        Ok(bytes) => return Some(bytes),
+        Ok(bytes) => match std::fs::read_to_string(warnings_path(path)) {
+            Ok(text) => return Some((bytes, text.lines().map(str::to_string).collect())),
+            Err(e) => format!("its warnings file {}: {e}", warnings_path(path).display()),
+        },
         Err(PackFileError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => return None,
         Err(PackFileError::Io(e)) => e.to_string(),
         Err(PackFileError::Pack(e)) => e.to_string(),
     };
-    eprintln!("warning: pack cache: {}: {why}; training it again", path.display());
+    say(format!(
+        "warning: pack cache: {}: {why}; training it again",
+        path.display()
+    ));
     None
 }
 
@@ -690,6 +746,81 @@ mod tests {
         assert_eq!(w[0], format!("pack ig nQ 4 bin 90: {}", z[0].warning("dark", &source)));
         // Nothing to say of a lit set.
         assert!(zero_image_warnings(&set[8..], &names, &source, &spec, "pack ig nQ 4 bin 90").is_empty());
+    }
+
+    #[test]
+    fn a_cached_pack_says_its_training_warnings_again() {
+        // A vertical plate in the x-z plane, edge-on to the looks at 0 and 180 degrees:
+        // two of its eight training images are all zero.
+        let obj = "v -1 0 0\nv 1 0 0\nv 1 0 1\nv -1 0 1\nf 1 2 3\nf 1 3 4\n";
+        let (plate, _) = host_gen::mesh::load_raw_bytes(obj.as_bytes(), Path::new("plate.obj")).unwrap();
+        let camry = host_gen::targets::builtin("camry").unwrap();
+        let targets = [TargetModel::new("plate", &plate), TargetModel::new("camry", &camry)];
+        let d = std::env::temp_dir().join(format!("fs-plan-cache-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let run = |cache: Option<&Path>| {
+            let mut lines = Vec::new();
+            let packs = build_packs_saying(
+                &targets,
+                &ig_source(),
+                "ig",
+                &[4],
+                &[90.0],
+                1,
+                0,
+                45.0,
+                false,
+                cache,
+                &mut |l| lines.push(l),
+            )
+            .unwrap();
+            let bytes: Vec<Vec<u8>> = packs.into_iter().map(|p| p.bytes).collect();
+            (bytes, lines)
+        };
+        let warnings = |lines: &[String]| -> Vec<String> {
+            lines.iter().filter(|l| l.starts_with("warning: ")).cloned().collect()
+        };
+        let said = |lines: &[String], what: &str| lines.iter().any(|l| l.contains(what));
+        let (packs, lines) = run(None);
+        let expected = vec![
+            "warning: pack ig nQ 4 bin 90: class plate: 2 of 8 training images are all zero \
+                             (no ray hit the mesh)"
+                .to_string(),
+        ];
+        assert_eq!(warnings(&lines), expected, "{lines:?}");
+        // Trained into the cache, then read from it: the same packs and the same warnings.
+        let cache = d.join("packs");
+        let (trained, lines) = run(Some(&cache));
+        assert!(said(&lines, "1 trained into the pack cache"), "{lines:?}");
+        assert!(trained == packs, "the cache changed the packs");
+        assert_eq!(warnings(&lines), expected);
+        let (read, lines) = run(Some(&cache));
+        assert!(said(&lines, "1 read from the pack cache"), "{lines:?}");
+        assert!(read == packs, "the packs read from the cache differ");
+        assert_eq!(warnings(&lines), expected, "{lines:?}");
+        // A cached pack without its warnings file is named and trained again.
+        let gone: Vec<PathBuf> = std::fs::read_dir(&cache)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "warnings"))
+            .collect();
+        assert_eq!(gone.len(), 1, "{gone:?}");
+        std::fs::remove_file(&gone[0]).unwrap();
+        let (again, lines) = run(Some(&cache));
+        let w = warnings(&lines);
+        assert!(
+            w.len() == 2
+                && w[0].contains("its warnings file")
+                && w[0].ends_with("training it again")
+                && w[1] == expected[0],
+            "{lines:?}"
+        );
+        assert!(
+            said(&lines, "1 trained into the pack cache") && gone[0].exists(),
+            "{lines:?}"
+        );
+        assert!(again == packs, "the packs trained again differ");
+        std::fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]
