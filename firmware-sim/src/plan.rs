@@ -381,10 +381,13 @@ fn zero_image_warnings(
 fn read_cached(path: &Path, say: &mut dyn FnMut(String)) -> Option<(Vec<u8>, Vec<String>)> {
     use atr_model::pack_file::PackFileError;
     let why = match atr_model::pack_file::read(path) {
-        Ok(bytes) => match std::fs::read_to_string(warnings_path(path)) {
-            Ok(text) => return Some((bytes, text.lines().map(str::to_string).collect())),
-            Err(e) => format!("its warnings file {}: {e}", warnings_path(path).display()),
-        },
+        Ok(bytes) => {
+            let warnings = warnings_path(path);
+            match std::fs::read_to_string(&warnings) {
+                Ok(text) => return Some((bytes, text.lines().map(str::to_string).collect())),
+                Err(e) => format!("its warnings file {}: {e}", warnings.display()),
+            }
+        }
         Err(PackFileError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => return None,
         Err(PackFileError::Io(e)) => e.to_string(),
         Err(PackFileError::Pack(e)) => e.to_string(),
